@@ -1,0 +1,1 @@
+"""HTTP adapter (aiohttp): only translates requests to the pipeline and bundle."""

@@ -1,0 +1,55 @@
+"""Read / write any supported splat file by content sniffing and extension."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .atomic import write_bytes_atomic
+from .dot_splat import decode_splat, encode_splat
+from .errors import BundleFormatError
+from .ply import decode_ply, encode_ply
+from .splats import Splats
+from .spz import MAGIC, SpzWriteOptions, decode_spz, encode_spz
+
+FORMATS = ("spz", "ply", "splat")
+
+
+def sniff_format(data: bytes, name: str = "") -> str:
+    """'spz' | 'ply' | 'splat' from magic bytes; .splat has none, so its extension decides."""
+    if data[:2] == b"\x1f\x8b" or data[:4] == MAGIC.to_bytes(4, "little"):
+        return "spz"
+    if data[:3] == b"ply":
+        return "ply"
+    if name.lower().endswith(".splat"):
+        return "splat"
+    raise BundleFormatError("file", "format", f"'{name or 'data'}' is not SPZ, PLY or .splat")
+
+
+def decode_splats(data: bytes, name: str = "") -> Splats:
+    fmt = sniff_format(data, name)
+    if fmt == "spz":
+        return decode_spz(data)[0]
+    return decode_ply(data) if fmt == "ply" else decode_splat(data)
+
+
+def encode_splats(splats: Splats, fmt: str, spz_options: SpzWriteOptions = SpzWriteOptions()) -> bytes:
+    if fmt == "spz":
+        return encode_spz(splats, spz_options)
+    if fmt == "ply":
+        return encode_ply(splats)
+    if fmt == "splat":
+        return encode_splat(splats)
+    raise BundleFormatError("file", "format", f"unknown format '{fmt}' (one of {', '.join(FORMATS)})")
+
+
+def read_splats(path: str | os.PathLike[str]) -> Splats:
+    path = Path(path)
+    return decode_splats(path.read_bytes(), path.name)
+
+
+def write_splats(path: str | os.PathLike[str], splats: Splats,
+                 spz_options: SpzWriteOptions = SpzWriteOptions()) -> None:
+    """Write by extension (.spz / .ply / .splat), atomically."""
+    path = Path(path)
+    write_bytes_atomic(path, encode_splats(splats, path.suffix.lstrip(".").lower(), spz_options))

@@ -1,0 +1,97 @@
+"""The ``strata`` command line. Scripts depend on it: keep flags stable."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .bundle import BundleFormatError, SpzWriteOptions, decode_splats, encode_splats, sniff_format
+from .bundle.spz import decode_spz
+
+
+def _repo_root() -> Path:
+    return Path(__file__).resolve().parents[2]
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from aiohttp import web
+
+    from .api.app import create_app
+    from .api.config import ServerConfig
+
+    web_dist = None if args.no_viewer else Path(args.web_dist)
+    config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist)
+    app = create_app(config)
+    print(f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})", flush=True)
+    web.run_app(app, host=config.host, port=config.port, print=None)
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    data = Path(args.file).read_bytes()
+    fmt = sniff_format(data, args.file)
+    splats = decode_splats(data, args.file)
+    info: dict = {"file": args.file, "format": fmt, "bytes": len(data), "count": splats.count,
+                  "sh_degree": splats.sh_degree}
+    if fmt == "spz":
+        header = decode_spz(data)[1]
+        info.update(version=header.version, fractional_bits=header.fractional_bits, flags=header.flags)
+    if splats.count:
+        info["aabb"] = {"min": splats.positions.min(0).tolist(), "max": splats.positions.max(0).tolist()}
+    info["bytes_per_splat"] = len(data) / max(splats.count, 1)
+    print(json.dumps(info, indent=None if args.json else 2))
+    return 0
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    from .bundle.atomic import write_bytes_atomic
+
+    src = Path(args.input)
+    splats = decode_splats(src.read_bytes(), src.name)
+    fmt = Path(args.output).suffix.lstrip(".").lower()
+    write_bytes_atomic(args.output, encode_splats(splats, fmt, SpzWriteOptions(version=args.spz_version)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="strata", description="Strata: prompt / panorama -> layered 3D Gaussian scene")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    serve = sub.add_parser("serve", help="run the HTTP server and the viewer")
+    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
+    serve.add_argument("--port", type=int, default=8000, help="TCP port (default 8000)")
+    serve.add_argument("--data-dir", default="data", help="folder holding scenes/<id>/ bundles (default ./data)")
+    serve.add_argument("--web-dist", default=str(_repo_root() / "web" / "dist"),
+                       help="built viewer folder (default: web/dist of this checkout)")
+    serve.add_argument("--no-viewer", action="store_true", help="serve the API and scene files only")
+    serve.set_defaults(func=cmd_serve)
+
+    bundle = sub.add_parser("bundle", help="inspect and convert splat files").add_subparsers(dest="bundle_cmd", required=True)
+    info = bundle.add_parser("info", help="decode a .spz / .ply / .splat file and print its facts")
+    info.add_argument("file", help="path of the splat file")
+    info.add_argument("--json", action="store_true", help="one-line JSON")
+    info.set_defaults(func=cmd_info)
+    convert = bundle.add_parser("convert", help="convert between .spz, .ply and .splat (by extension)")
+    convert.add_argument("input", help="source file (.spz v2-v4, .ply, .splat)")
+    convert.add_argument("output", help="destination file; its extension picks the format")
+    convert.add_argument("--spz-version", type=int, default=3, choices=(2, 3, 4), help="SPZ version to write (default 3)")
+    convert.set_defaults(func=cmd_convert)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except BundleFormatError as exc:
+        print(f"strata: error: {exc}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as exc:
+        print(f"strata: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
