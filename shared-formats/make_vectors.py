@@ -27,6 +27,7 @@ from strata.bundle.spz import COLOR_SCALE, SQRT1_2, ROT_MAG_MAX, decode_spz
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+OUT = HERE / "vectors"  # --out DIR writes elsewhere (the regeneration test)
 FLOAT_SLOP = 2e-6  # float32 arithmetic on top of the quantisation bound
 
 
@@ -65,7 +66,7 @@ def values(s: Splats) -> dict[str, list[float]]:
 
 
 def write_vector(name: str, data: bytes, source: Splats, fmt: str, note: str, writer: str = "strata") -> None:
-    (HERE / "vectors" / name).write_bytes(data)
+    (OUT / name).write_bytes(data)
     decoded = decode_splats(data, name)
     meta: dict = {"file": name, "format": fmt, "writer": writer, "note": note, "count": decoded.count,
                   "sh_degree": decoded.sh_degree, "antialiased": decoded.antialiased}
@@ -78,7 +79,7 @@ def write_vector(name: str, data: bytes, source: Splats, fmt: str, note: str, wr
     meta["source"] = values(source)
     meta["expected"] = values(decoded)
     text = json.dumps(meta, indent=1)
-    (HERE / "vectors" / f"{Path(name).stem}.json").write_text(text + "\n", encoding="utf-8")
+    (OUT / f"{Path(name).stem}.json").write_text(text + "\n", encoding="utf-8")
     print(f"{name}: {len(data)} bytes, {decoded.count} splats, sh {decoded.sh_degree}")
 
 
@@ -108,7 +109,7 @@ def edge_splats() -> Splats:
 
 
 def main() -> int:
-    (HERE / "vectors").mkdir(exist_ok=True)
+    OUT.mkdir(parents=True, exist_ok=True)
     s = v2_friendly(random_splats(6, 1, seed=21, extent=5.0))
     write_vector("spz_v2_sh1.spz", encode_splats(s, "spz", SpzWriteOptions(version=2)), s, "spz",
                  "version 2: xyz quaternion bytes, w rebuilt")
@@ -144,12 +145,16 @@ def write_splat_transform_vector(source: Splats) -> int:
     if not tool.exists():
         print("splat-transform missing: run `npm ci` first", file=sys.stderr)
         return 1
-    out = HERE / "vectors" / "spz_v4_splat_transform.spz"
-    subprocess.run([str(tool), "-q", "-w", str(HERE / "vectors" / "ply_sh1.ply"), str(out)], check=True)
+    out = OUT / "spz_v4_splat_transform.spz"
+    subprocess.run([str(tool), "-q", "-w", str(OUT / "ply_sh1.ply"), str(out)], check=True)
     write_vector(out.name, out.read_bytes(), source, "spz",
                  "written by @playcanvas/splat-transform (Niantic's library) from ply_sh1.ply", "splat-transform")
     return 0
 
 
 if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--out":
+        OUT = Path(sys.argv[2])
+    elif len(sys.argv) != 1:
+        sys.exit("usage: make_vectors.py [--out DIR]")
     sys.exit(main())

@@ -89,6 +89,8 @@ def _parse_header(data: bytes) -> tuple[list[tuple[str, int, list[tuple[str, str
         elif words[0] == "property" and len(words) == 3 and elements:
             if words[1] not in _PLY_TYPES:
                 raise BundleFormatError("ply", f"header.property.{words[2]}", f"unknown type '{words[1]}'")
+            if any(words[2] == name for name, _ in elements[-1][2]):
+                raise BundleFormatError("ply", f"header.property.{words[2]}", "declared twice")
             elements[-1][2].append((words[2], _PLY_TYPES[words[1]]))
         elif words[0] == "property" and len(words) >= 2 and words[1] == "list":
             raise BundleFormatError("ply", f"header line {number}", "list properties are not supported")
@@ -126,13 +128,18 @@ def decode_ply(data: bytes, max_points: int = DEFAULT_MAX_POINTS) -> Splats:
     for name in required:
         if name not in fields:
             raise BundleFormatError("ply", f"property.{name}", "missing (a 3DGS PLY needs it)")
-    rest = sorted((f for f in fields if f.startswith("f_rest_")), key=lambda f: int(f[7:]))
+    rest = [f for f in fields if f.startswith("f_rest_")]
+    if any(not f[7:].isdigit() for f in rest):
+        raise BundleFormatError("ply", "property.f_rest", "f_rest_ properties must be numbered")
+    rest.sort(key=lambda f: int(f[7:]))
     k = len(rest) // 3
     if len(rest) % 3 or k not in [sh_rest_count(d) for d in range(4)] or rest != [f"f_rest_{i}" for i in range(3 * k)]:
         raise BundleFormatError("ply", "property.f_rest", f"{len(rest)} f_rest properties is no SH degree 0-3")
     col = lambda names: np.stack([table[n].astype(np.float64) for n in names], axis=1)  # noqa: E731
     for name in required + rest:
-        bad = ~np.isfinite(table[name])
+        # opacity = logit(alpha) is +/-inf for alpha 1 / 0, and other writers (splat-transform) do write
+        # that; it is a limit, not corruption. NaN anywhere and inf elsewhere are rejected.
+        bad = np.isnan(table[name]) if name == "opacity" else ~np.isfinite(table[name])
         if bad.any():
             raise BundleFormatError("ply", f"property.{name}[{int(np.argmax(bad))}]", "value is NaN or infinite")
     rotations = col(["rot_1", "rot_2", "rot_3", "rot_0"])
@@ -146,7 +153,7 @@ def decode_ply(data: bytes, max_points: int = DEFAULT_MAX_POINTS) -> Splats:
         scales=np.exp(log_scales),
         rotations=rotations / norms,
         colors=0.5 + SH_C0 * col(["f_dc_0", "f_dc_1", "f_dc_2"]),
-        alphas=_sigmoid(table["opacity"].astype(np.float64)),
+        alphas=_sigmoid(np.clip(table["opacity"].astype(np.float64), -80.0, 80.0)),
         sh=sh,
     )
     return flip_yz(rdf)

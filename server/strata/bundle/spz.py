@@ -8,6 +8,7 @@ world is, so no axis conversion happens here.
 from __future__ import annotations
 
 import gzip
+import io
 import struct
 import zlib
 from dataclasses import dataclass
@@ -34,7 +35,8 @@ MAX_SH_DEGREE_READ = 4  # the format allows degree 4; Strata's layout stops at 3
 # The best deflate ratio is ~1032:1 and zstd's is bounded similarly; a header
 # that claims more bytes than that can expand to is lying (spz's own check).
 MAX_COMPRESSION_RATIO = 1100
-DEFAULT_MAX_POINTS = 1 << 26  # 67M splats: ~1 GiB of decoded SPZ; a reader may pass less
+DEFAULT_MAX_POINTS = 1 << 26
+ZSTD_MAX_WINDOW = 1 << 27  # 128 MiB: libzstd's own default decoding limit, made explicit  # 67M splats: ~1 GiB of decoded SPZ; a reader may pass less
 
 _header_v3 = struct.Struct("<IIIBBBB")
 _header_v4 = struct.Struct("<IIIBBBBI12x")
@@ -282,7 +284,7 @@ def _decode_v4(data: bytes, max_points: int) -> tuple[Splats, SpzInfo]:
     if sum(sizes) > len(data) * MAX_COMPRESSION_RATIO:
         raise BundleFormatError("spz", "header.numPoints", f"{count} splats cannot fit in {len(data)} bytes")
     offset = toc_offset + num_streams * TOC_ENTRY_SIZE
-    decompressor = zstandard.ZstdDecompressor()
+    decompressor = zstandard.ZstdDecompressor(max_window_size=ZSTD_MAX_WINDOW)
     blocks = []
     for i, expected in enumerate(sizes):
         compressed, uncompressed = _toc_entry.unpack_from(data, toc_offset + i * TOC_ENTRY_SIZE)
@@ -291,18 +293,27 @@ def _decode_v4(data: bytes, max_points: int) -> tuple[Splats, SpzInfo]:
             raise BundleFormatError("spz", f"toc[{i}].uncompressedSize", f"{uncompressed} for {name}, expected {expected}")
         if compressed > len(data) - offset:
             raise BundleFormatError("spz", f"toc[{i}].compressedSize", f"{name} runs past the end of the file")
-        if expected == 0:
-            block = b""
-        else:
-            try:
-                block = decompressor.decompress(data[offset:offset + compressed], max_output_size=expected)
-            except zstandard.ZstdError as exc:
-                raise BundleFormatError("spz", name, f"corrupt zstd stream ({exc})") from None
+        block = _unzstd_bounded(decompressor, data[offset:offset + compressed], expected, name) if expected else b""
         if len(block) != expected:
             raise BundleFormatError("spz", name, f"stream decodes to {len(block)} bytes, expected {expected}")
         blocks.append(block)
         offset += compressed
     return _unpack(blocks, version, count, sh_degree, bits, flags), SpzInfo(version, count, sh_degree, bits, flags)
+
+
+def _unzstd_bounded(decompressor: zstandard.ZstdDecompressor, chunk: bytes, limit: int, name: str) -> bytes:
+    """Decode at most ``limit`` + 1 bytes; a frame's own content-size claim is never trusted for allocation."""
+    out = bytearray()
+    try:
+        with decompressor.stream_reader(io.BytesIO(chunk), read_across_frames=False) as reader:
+            while len(out) <= limit:
+                piece = reader.read(min(limit + 1 - len(out), 1 << 20))
+                if not piece:
+                    break
+                out += piece
+    except (zstandard.ZstdError, MemoryError) as exc:
+        raise BundleFormatError("spz", name, f"corrupt zstd stream ({exc})") from None
+    return bytes(out)
 
 
 def _check_extensions(data: bytes, flags: int, toc_offset: int) -> None:

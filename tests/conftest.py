@@ -1,0 +1,33 @@
+"""Shared fixtures: where the repository, the vectors and the node tools are."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+VECTORS = REPO / "shared-formats" / "vectors"
+sys.path.insert(0, str(REPO / "shared-formats"))  # make_vectors: the tolerance formulas
+
+
+def vector_names() -> list[str]:
+    return sorted(p.stem for p in VECTORS.glob("*.json"))
+
+
+def load_vector(stem: str) -> tuple[dict, bytes]:
+    meta = json.loads((VECTORS / f"{stem}.json").read_text(encoding="utf-8"))
+    return meta, (VECTORS / meta["file"]).read_bytes()
+
+
+@pytest.fixture(scope="session")
+def splat_transform() -> Path:
+    tool = REPO / "node_modules" / ".bin" / "splat-transform"
+    if not tool.exists():
+        if shutil.which("npm"):
+            pytest.fail("node_modules/.bin/splat-transform is missing: run `npm ci` (make test does)")
+        pytest.skip("node / npm not installed")
+    return tool
