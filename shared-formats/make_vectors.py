@@ -80,7 +80,7 @@ def write_vector(name: str, data: bytes, source: Splats, fmt: str, note: str, wr
     meta["expected"] = values(decoded)
     text = json.dumps(meta, indent=1)
     (OUT / f"{Path(name).stem}.json").write_text(text + "\n", encoding="utf-8")
-    print(f"{name}: {len(data)} bytes, {decoded.count} splats, sh {decoded.sh_degree}")
+    print(f"{name}: {len(data)} bytes, {decoded.count} splats, sh {decoded.sh_degree}", file=sys.stderr)
 
 
 def v2_friendly(s: Splats) -> Splats:
@@ -152,9 +152,32 @@ def write_splat_transform_vector(source: Splats) -> int:
     return 0
 
 
+def write_random_set(seed: int, count: int) -> int:
+    """Random files in every format / version / SH degree (cross-language round trips; not committed)."""
+    OUT.mkdir(parents=True, exist_ok=True)
+    for degree in range(4):
+        for version in (2, 3, 4):
+            s = random_splats(count, degree, seed=seed + 10 * degree + version, extent=40.0)
+            s = v2_friendly(s) if version == 2 else s
+            write_vector(f"random_v{version}_sh{degree}.spz", encode_splats(s, "spz", SpzWriteOptions(version=version)),
+                         s, "spz", f"random, seed {seed}")
+        s = random_splats(count, degree, seed=seed + 10 * degree + 7, extent=40.0)
+        write_vector(f"random_sh{degree}.ply", encode_splats(s, "ply"), s, "ply", f"random, seed {seed}")
+    s = random_splats(count, 0, seed=seed + 99, extent=40.0)
+    s.colors = np.clip(s.colors, 0, 1)
+    write_vector("random.splat", encode_splats(s, "splat"), s, "splat", f"random, seed {seed}")
+    return 0
+
+
+USAGE = "usage: make_vectors.py [--out DIR] | --random DIR SEED COUNT"
+
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "--out":
-        OUT = Path(sys.argv[2])
-    elif len(sys.argv) != 1:
-        sys.exit("usage: make_vectors.py [--out DIR]")
+    args = sys.argv[1:]
+    if args[:1] == ["--random"] and len(args) == 4:
+        OUT = Path(args[1])
+        sys.exit(write_random_set(int(args[2]), int(args[3])))
+    if args[:1] == ["--out"] and len(args) == 2:
+        OUT = Path(args[1])
+    elif args:
+        sys.exit(USAGE)
     sys.exit(main())
