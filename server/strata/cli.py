@@ -24,8 +24,9 @@ def cmd_serve(args: argparse.Namespace) -> int:
     web_dist = None if args.no_viewer else Path(args.web_dist)
     config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist)
     app = create_app(config)
-    print(f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})", flush=True)
-    web.run_app(app, host=config.host, port=config.port, print=None)
+    # run_app calls `print` once the socket is bound, so this line never claims more than is true
+    ready = f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})"
+    web.run_app(app, host=config.host, port=config.port, print=lambda _msg: print(ready, flush=True))
     return 0
 
 

@@ -52,7 +52,7 @@ class SpzWriteOptions:
     fractional_bits: int | None = None  # None: 12 (0.24 mm steps) unless the extent needs fewer bits
     sh1_bits: int = 5  # quantisation bits kept for SH degree-1 coefficients (1-8)
     sh_rest_bits: int = 4  # bits kept for SH degree 2-3 coefficients (1-8)
-    gzip_level: int = 9  # v2 / v3 gzip level
+    gzip_level: int = 6  # v2 / v3 gzip level: 9 is ~4% smaller on smooth scenes but ~10x slower (bench/bundle_sizes.py)
     zstd_level: int = 12  # v4 zstd level
     extensions: tuple[tuple[int, bytes], ...] = ()  # v4 only: (type, payload) records, written verbatim
 

@@ -1,0 +1,85 @@
+# Strata's front door. `make run` and `make test` install whatever is missing
+# (idempotent: stamps under .stamps/ skip work whose inputs did not change),
+# then start the server or run every test suite. Caches stay inside the project.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+PYTHON ?= python3
+PORT ?= 8000
+VENV := .venv
+STAMPS := .stamps
+SYSTEM_PACKAGES := chromium libusb-1.0-0
+export npm_config_cache := $(CURDIR)/.cache/npm
+export npm_config_update_notifier := false
+export PIP_DISABLE_PIP_VERSION_CHECK := 1
+
+WEB_SOURCES := $(shell find web/src -type f 2>/dev/null) web/index.html web/vite.config.ts web/tsconfig.json \
+	shared-formats/scene.schema.json
+
+.PHONY: run test test-python test-web test-e2e setup build lock vectors bench clean
+
+run: $(STAMPS)/system $(STAMPS)/venv web/dist/index.html
+	$(VENV)/bin/strata serve --port $(PORT)
+
+test: setup web/dist/index.html
+	@echo "== pytest"; $(MAKE) --no-print-directory test-python
+	@echo "== vitest"; $(MAKE) --no-print-directory test-web
+	@echo "== browser (Playwright + Chromium)"; $(MAKE) --no-print-directory test-e2e
+
+test-python: $(STAMPS)/venv $(STAMPS)/npm
+	$(VENV)/bin/python -m pytest -q
+
+test-web: $(STAMPS)/npm $(STAMPS)/venv
+	npm run --silent typecheck
+	npm run --silent test:unit
+
+test-e2e: $(STAMPS)/system $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
+	npm run --silent test:e2e
+
+setup: $(STAMPS)/system $(STAMPS)/venv $(STAMPS)/npm
+
+build: web/dist/index.html
+
+# Debian packages: Chromium for the browser tests, libusb for open3d's import.
+$(STAMPS)/system: Makefile
+	@mkdir -p $(STAMPS)
+	@missing=$$(for p in $(SYSTEM_PACKAGES); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  sudo=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+	  echo "installing Debian packages: $$missing"; \
+	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing >/dev/null; \
+	fi
+	@touch $@
+
+$(STAMPS)/venv: server/requirements.lock server/pyproject.toml
+	@mkdir -p $(STAMPS)
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else "Strata needs Python 3.11 (set PYTHON=python3.11); found " + sys.version.split()[0])'
+	[ -x $(VENV)/bin/python ] || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --no-cache-dir -r server/requirements.lock
+	$(VENV)/bin/pip install -q --no-cache-dir --no-deps --no-build-isolation -e server
+	@touch $@
+
+$(STAMPS)/npm: package-lock.json package.json web/package.json e2e/package.json
+	@mkdir -p $(STAMPS)
+	npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+web/dist/index.html: $(STAMPS)/npm $(WEB_SOURCES)
+	npm run --silent build
+
+# Regenerate server/requirements.lock from requirements.in (then commit both).
+lock:
+	rm -rf .lock-venv && $(PYTHON) -m venv .lock-venv
+	.lock-venv/bin/pip install -q --no-cache-dir -r server/requirements.in
+	(echo "# Pinned, complete Python environment for strata (generated from requirements.in by 'make lock')."; \
+	  .lock-venv/bin/pip freeze --all --exclude-editable) > server/requirements.lock
+	rm -rf .lock-venv
+
+vectors: $(STAMPS)/venv $(STAMPS)/npm
+	$(VENV)/bin/python shared-formats/make_vectors.py
+
+bench: $(STAMPS)/venv
+	$(VENV)/bin/python bench/bundle_sizes.py
+
+clean:
+	rm -rf $(VENV) $(STAMPS) node_modules web/node_modules e2e/node_modules web/dist .cache

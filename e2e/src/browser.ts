@@ -1,0 +1,21 @@
+/** Debian's Chromium driven by playwright-core, with software WebGPU (SwiftShader) enabled. */
+import { chromium, type Browser } from 'playwright-core';
+
+export const CHROMIUM_FLAGS = [
+  '--headless=new',
+  '--no-sandbox',
+  '--disable-quic',
+  '--no-first-run',
+  '--disable-background-networking',
+  '--disable-component-update',
+  '--disable-sync',
+  '--enable-unsafe-webgpu',
+  '--enable-features=Vulkan',
+  '--use-angle=swiftshader',
+  '--use-vulkan=swiftshader',
+];
+
+export async function launchChromium(): Promise<Browser> {
+  const executablePath = process.env.STRATA_CHROMIUM ?? '/usr/bin/chromium';
+  return chromium.launch({ executablePath, args: CHROMIUM_FLAGS, headless: true });
+}

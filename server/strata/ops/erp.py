@@ -1,0 +1,37 @@
+"""Equirectangular pixel <-> direction, exactly as shared-formats/SPEC.md section 1 defines them."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def erp_angles(u: np.ndarray,  # [...] float, column (pixel centre = integer)
+               v: np.ndarray,  # [...] float, row from the top
+               width: int, height: int,
+               ) -> tuple[np.ndarray, np.ndarray]:  # longitude theta, latitude phi, radians
+    theta = 2.0 * np.pi * (np.asarray(u, np.float64) + 0.5) / width - np.pi
+    phi = np.pi / 2.0 - np.pi * (np.asarray(v, np.float64) + 0.5) / height
+    return theta, phi
+
+
+def erp_to_directions(u: np.ndarray, v: np.ndarray, width: int, height: int) -> np.ndarray:  # [..., 3] unit, RUB
+    theta, phi = erp_angles(u, v, width, height)
+    cos_phi = np.cos(phi)
+    return np.stack([cos_phi * np.sin(theta), np.sin(phi), -cos_phi * np.cos(theta)], axis=-1)
+
+
+def erp_pixel_directions(width: int, height: int) -> np.ndarray:  # [H, W, 3] float64, direction of every pixel centre
+    v, u = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
+    return erp_to_directions(u, v, width, height)
+
+
+def directions_to_erp(d: np.ndarray,  # [..., 3] (need not be unit), RUB
+                      width: int, height: int,
+                      ) -> tuple[np.ndarray, np.ndarray]:  # u, v (fractional pixel coordinates)
+    d = np.asarray(d, np.float64)
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    theta = np.arctan2(d[..., 0], -d[..., 2])
+    phi = np.arcsin(np.clip(d[..., 1], -1.0, 1.0))
+    u = width * (theta + np.pi) / (2.0 * np.pi) - 0.5
+    v = height * (np.pi / 2.0 - phi) / np.pi - 0.5
+    return u, v
