@@ -1,0 +1,1 @@
+"""Swappable model adapters: the offline `procedural` backends and, later, learned-model backends."""

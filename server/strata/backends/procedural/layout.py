@@ -1,0 +1,325 @@
+"""Prompt + seed -> SceneDescription: palette, lighting, background surfaces and object placement.
+
+Layouts make the layered problem real: objects at several distinct depths, some
+in front of others (a coffee table before the sofa, trees in bands), resting on
+the floor or ground, some against walls; the camera at eye height.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from . import assets
+from .scene import Lighting, Material, Primitive, SceneDescription, SceneObject
+from .terrain import TerrainParams, terrain_height
+from .vocabulary import SCENE_TYPES, parse_prompt
+
+CAMERA_HEIGHT = 1.6
+SKY_RADIUS = 1500.0
+TABLE_LIKE = {"table": 0.765, "desk": 0.78, "nightstand": 0.56, "coffee_table": 0.45, "counter": 0.925}
+
+
+def _rng(prompt: str, seed: int) -> np.random.Generator:
+    digest = hashlib.sha256(f"{seed}\x00{prompt.strip().lower()}".encode()).digest()
+    return np.random.default_rng(int.from_bytes(digest[:8], "little"))
+
+
+def _jitter(rng, c, amount=0.08):
+    return tuple(float(v) for v in np.clip(np.asarray(c) * (1 + rng.uniform(-amount, amount, 3)), 0, 4))
+
+
+def make_palette(rng: np.random.Generator, styles: list[str], night: bool) -> tuple[str, dict[str, Material]]:
+    warm = "warm" in styles
+    modern = "modern" in styles
+    name = "warm" if warm else "modern" if modern else "neutral"
+    wood = (0.45, 0.25, 0.1) if warm else (0.6, 0.45, 0.3) if modern else (0.5, 0.32, 0.16)
+    fabric = tuple(rng.choice([[0.5, 0.12, 0.08], [0.15, 0.25, 0.45], [0.35, 0.4, 0.25], [0.55, 0.5, 0.45], [0.25, 0.2, 0.3]]))
+    m = lambda tex, c, c2=None, s=1.0, e=0.0: Material(tex, _jitter(rng, c), None if c2 is None else _jitter(rng, c2), s, e)  # noqa: E731
+    palette = {
+        "wood": m("wood", wood, np.asarray(wood) * 0.6, 5.0), "wood2": m("wood", np.asarray(wood) * 0.75, np.asarray(wood) * 0.45, 7.0),
+        "fabric": m("fabric", fabric, np.asarray(fabric) * 0.7, 40.0), "fabric2": m("fabric", np.asarray(fabric)[::-1], np.asarray(fabric)[::-1] * 0.7, 40.0),
+        "linen": m("fabric", (0.8, 0.78, 0.72), (0.7, 0.68, 0.62), 30.0), "linen2": m("fabric", (0.9, 0.9, 0.88), (0.8, 0.8, 0.78), 30.0),
+        "rug": m("fabric", np.asarray(fabric) * 0.8, (0.7, 0.6, 0.4), 3.0), "metal": m("metal", (0.35, 0.35, 0.37)),
+        "dark": m("plain", (0.03, 0.03, 0.035)), "ceramic": m("plain", (0.75, 0.72, 0.68)), "ceramic2": m("marble", (0.2, 0.35, 0.6), (0.8, 0.8, 0.85), 8.0),
+        "leaves": m("leaves", (0.12, 0.35, 0.08), (0.05, 0.18, 0.04), 6.0), "needles": m("leaves", (0.05, 0.22, 0.08), (0.02, 0.12, 0.04), 9.0),
+        "bark": m("bark", (0.25, 0.16, 0.1), (0.12, 0.08, 0.05), 6.0), "rock": m("rock", (0.4, 0.38, 0.35), (0.25, 0.24, 0.22), 2.0),
+        "stone": m("brick", (0.55, 0.5, 0.45), (0.35, 0.32, 0.3), 2.0), "marble": m("marble", (0.85, 0.85, 0.82), (0.5, 0.5, 0.52), 3.0),
+        "cabinet": m("wood", (0.8, 0.8, 0.78) if modern else wood, (0.7, 0.7, 0.68), 2.0), "cabinet2": m("plain", (0.85, 0.85, 0.83) if modern else np.asarray(wood) * 0.9),
+        "appliance": m("metal", (0.75, 0.76, 0.78)), "tire": m("plain", (0.03, 0.03, 0.03)),
+        "house": m("brick", tuple(rng.choice([[0.6, 0.3, 0.2], [0.8, 0.75, 0.6], [0.6, 0.62, 0.65], [0.75, 0.55, 0.4]])), (0.5, 0.45, 0.4), 3.0),
+        "roof": m("tiles", (0.35, 0.12, 0.08), (0.2, 0.08, 0.05), 3.0), "sail": m("fabric", (0.92, 0.9, 0.85), (0.8, 0.8, 0.75), 4.0),
+        "snowball": m("snow", (0.92, 0.94, 0.98), (0.8, 0.84, 0.9), 3.0),
+        "window_glow": Material("emissive", (0.9, 0.75, 0.45), emission=1.6 if night else 0.0),
+    }
+    return name, palette
+
+
+def make_lighting(rng: np.random.Generator, styles: list[str], indoor: bool) -> Lighting:
+    time = next((s for s in styles if s in ("noon", "morning", "sunset", "night", "overcast")), None)
+    if time is None:
+        time = "night" if "neon" in styles else "overcast" if "snowy" in styles or "foggy" in styles else "noon"
+    elevation, sun, zenith, horizon = {
+        "noon": (62, (2.2, 2.05, 1.9), (0.18, 0.36, 0.75), (0.6, 0.72, 0.85)),
+        "morning": (16, (2.0, 1.6, 1.2), (0.25, 0.4, 0.7), (0.85, 0.7, 0.55)),
+        "sunset": (5, (2.0, 1.0, 0.45), (0.18, 0.2, 0.45), (1.0, 0.5, 0.25)),
+        "night": (35, (0.12, 0.14, 0.22), (0.005, 0.008, 0.02), (0.02, 0.03, 0.06)),
+        "overcast": (50, (0.9, 0.9, 0.92), (0.5, 0.53, 0.57), (0.68, 0.7, 0.72)),
+    }[time]
+    azimuth = np.radians(rng.uniform(0, 360))
+    el = np.radians(elevation + rng.uniform(-3, 3))
+    direction = (float(np.cos(el) * np.sin(azimuth)), float(np.sin(el)), float(-np.cos(el) * np.cos(azimuth)))
+    ambient = tuple(float(v) for v in np.asarray(zenith) * 0.35 + np.asarray(horizon) * 0.25)
+    fog = 0.0
+    fog_color = horizon
+    if "foggy" in styles:
+        fog, fog_color = (0.012 if indoor else 0.035), (0.62, 0.64, 0.66)
+    elif "snowy" in styles and not indoor:
+        fog, fog_color = 0.006, (0.75, 0.78, 0.82)
+    elif not indoor:
+        fog = 0.0007  # aerial perspective
+    if indoor:
+        sun = (0.0, 0.0, 0.0)
+        ambient = (0.11, 0.1, 0.09) if time != "night" else (0.03, 0.03, 0.045)
+    exposure = 1.6 if time == "night" else 0.9 if indoor else 0.75
+    return Lighting(time, direction, sun, zenith, horizon, ambient, fog, tuple(fog_color), exposure)
+
+
+def _background(id_: int, kind: str, label: str, prims: list[Primitive]) -> SceneObject:
+    return SceneObject(id_, kind, label, True, (0.0, 0.0, 0.0), 0.0, 1.0, "none", prims)
+
+
+def _sky(lighting: Lighting, id_: int) -> SceneObject:
+    tex = "stars" if lighting.time_of_day == "night" else "plain"
+    return _background(id_, "sky", "sky", [Primitive("dome", (0.0, 0.0, 0.0), (SKY_RADIUS, 0.0, 0.0), Material(tex, lighting.sky_zenith))])
+
+
+class _Placer:
+    """Keeps footprints (x, z, radius) apart and away from the camera."""
+
+    def __init__(self, rng: np.random.Generator, camera_clearance: float):
+        self.rng = rng
+        self.taken: list[tuple[float, float, float]] = [(0.0, 0.0, camera_clearance)]
+
+    def free(self, x: float, z: float, r: float) -> bool:
+        return all((x - tx) ** 2 + (z - tz) ** 2 >= (r + tr) ** 2 for tx, tz, tr in self.taken)
+
+    def take(self, x: float, z: float, r: float) -> None:
+        self.taken.append((x, z, r))
+
+
+def build_scene(prompt: str, seed: int) -> SceneDescription:
+    parsed = parse_prompt(prompt)
+    rng = _rng(prompt, seed)
+    spec = SCENE_TYPES[parsed.scene_type]
+    styles = list(parsed.styles)
+    if parsed.scene_type == "snowy_village" and "snowy" not in styles:
+        styles.append("snowy")
+    lighting = make_lighting(rng, styles, spec["indoor"])
+    palette_name, palette = make_palette(rng, styles, lighting.time_of_day == "night")
+    kinds = list(parsed.objects)
+    want = int(rng.integers(7, 11)) if spec["indoor"] else int(rng.integers(12, 20))
+    defaults = list(spec["defaults"])
+    rng.shuffle(defaults)
+    for kind in defaults:
+        if len(kinds) >= want:
+            break
+        if kind not in kinds:
+            kinds.append(kind)
+    while len(kinds) < want:  # outdoor scenes repeat their vegetation / props
+        kinds.append(str(rng.choice(spec["defaults"])))
+    notes = list(parsed.notes)
+    if spec["indoor"]:
+        objects = _indoor(rng, kinds, palette, styles, lighting, notes)
+    else:
+        objects = _outdoor(rng, parsed.scene_type, kinds, palette, styles, lighting, notes)
+    return SceneDescription(prompt=prompt, seed=seed, scene_type=parsed.scene_type, indoor=spec["indoor"], styles=styles,
+                            palette=palette_name, lighting=lighting, objects=objects, camera_height=CAMERA_HEIGHT, notes=notes)
+
+
+def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
+    w, d, h = rng.uniform(5.0, 7.5), rng.uniform(5.0, 7.5), rng.uniform(2.6, 3.1)
+    ox, oz = rng.uniform(-w / 6, w / 6), rng.uniform(-d / 6, d / 6)
+    x0, x1, z0, z1 = ox - w / 2, ox + w / 2, oz - d / 2, oz + d / 2
+    floor_y, ceil_y = -CAMERA_HEIGHT, h - CAMERA_HEIGHT
+    floor_tex = Material("tiles", (0.7, 0.68, 0.64), (0.5, 0.48, 0.45), 1.5) if "modern" in styles or rng.random() < 0.3 else \
+        Material("wood", (0.55, 0.36, 0.2), (0.35, 0.22, 0.12), 3.0)
+    wall_color = tuple(rng.choice([[0.8, 0.78, 0.72], [0.72, 0.75, 0.7], [0.78, 0.7, 0.62], [0.65, 0.7, 0.78]]))
+    wall = Material("brick" if "warm" in styles and rng.random() < 0.5 else "plaster", wall_color, tuple(np.asarray(wall_color) * 0.8), 3.0)
+    t = 0.1
+    cy, cz, cxm = (floor_y + ceil_y) / 2, (z0 + z1) / 2, (x0 + x1) / 2
+    objects = [
+        _background(1, "floor", "floor", [Primitive("box", (cxm, floor_y - t, cz), (w / 2 + t, t, d / 2 + t), floor_tex)]),
+        _background(2, "ceiling", "ceiling", [Primitive("box", (cxm, ceil_y + t, cz), (w / 2 + t, t, d / 2 + t), Material("plaster", (0.85, 0.85, 0.83), (0.75, 0.75, 0.73), 2.0))]),
+        _background(3, "wall", "wall", [Primitive("box", (cxm, cy, z0 - t), (w / 2 + t, h / 2 + t, t), wall)]),
+        _background(4, "wall", "wall", [Primitive("box", (cxm, cy, z1 + t), (w / 2 + t, h / 2 + t, t), wall)]),
+        _background(5, "wall", "wall", [Primitive("box", (x0 - t, cy, cz), (t, h / 2 + t, d / 2 + t), wall)]),
+        _background(6, "wall", "wall", [Primitive("box", (x1 + t, cy, cz), (t, h / 2 + t, d / 2 + t), wall)]),
+    ]
+    walls = [("-z", z0), ("+z", z1), ("-x", x0), ("+x", x1)]
+    placer = _Placer(rng, 0.9)
+    placed: dict[str, list[SceneObject]] = {}
+    # the ceiling light: the key light (it casts soft shadows), plus the lamps' own glow
+    lighting.lamps.append((cxm, ceil_y - 0.2, cz, 2.4, 2.2, 1.9, 0.0))
+    order = sorted(kinds, key=lambda k: {"wall": 0, "floor": 1, "table": 2}[_support_of(k)])
+    next_id = 7
+    for kind in order:
+        prims, radius, support = assets.KINDS[kind](rng, palette)
+        pose = None
+        if support == "table":
+            hosts = [o for k, os in placed.items() if k in TABLE_LIKE for o in os]
+            if hosts:
+                host = hosts[int(rng.integers(len(hosts)))]
+                yaw = np.radians(host.yaw)
+                off = rng.uniform(-0.25, 0.25)
+                pose = (host.position[0] + off * np.cos(yaw), floor_y + TABLE_LIKE[host.kind], host.position[2] - off * np.sin(yaw), host.yaw, "table")
+            else:
+                support = "floor"
+        if support == "wall":
+            for _ in range(40):
+                side, coord = walls[int(rng.integers(4))]
+                along = rng.uniform(-0.5, 0.5)
+                depth = 0.33 if kind in ("shelf", "wardrobe", "fridge", "stove", "counter", "tv") else 0.02
+                if side in ("-z", "+z"):
+                    x = cxm + along * (w - 2 * radius)
+                    z = coord + (depth if side == "-z" else -depth)
+                    yaw = 0.0 if side == "-z" else 180.0
+                else:
+                    z = cz + along * (d - 2 * radius)
+                    x = coord + (depth if side == "-x" else -depth)
+                    yaw = 90.0 if side == "-x" else -90.0
+                if kind == "painting" or placer.free(x, z, radius * 0.6):
+                    if kind != "painting":
+                        placer.take(x, z, radius * 0.6)
+                    pose = (x, floor_y, z, yaw, "wall")
+                    break
+        if support == "floor":
+            front_of = [o for k in ("sofa", "bed", "desk", "tv") for o in placed.get(k, [])]
+            for attempt in range(60):
+                if kind in ("coffee_table", "rug", "chair", "armchair") and front_of and attempt < 20:
+                    host = front_of[int(rng.integers(len(front_of)))]
+                    to_cam = -np.asarray(host.position)[[0, 2]]
+                    to_cam /= np.linalg.norm(to_cam) + 1e-9
+                    dist = rng.uniform(0.9, 1.6)
+                    x, z = host.position[0] + to_cam[0] * dist, host.position[2] + to_cam[1] * dist
+                    yaw = host.yaw
+                else:
+                    x, z = rng.uniform(x0 + radius + 0.2, x1 - radius - 0.2), rng.uniform(z0 + radius + 0.2, z1 - radius - 0.2)
+                    yaw = float(np.degrees(np.arctan2(-x, -z)) + rng.uniform(-30, 30))  # roughly face the camera
+                r_eff = radius * (0.3 if kind == "rug" else 0.8)
+                if kind == "rug" or placer.free(x, z, r_eff):
+                    if kind != "rug":
+                        placer.take(x, z, r_eff)
+                    pose = (x, floor_y, z, yaw, "floor")
+                    break
+        if pose is None:
+            notes.append(f"no room left for a {kind}")
+            continue
+        x, y, z, yaw, support = pose
+        obj = SceneObject(next_id, kind, kind.replace("_", " "), False, (float(x), float(y), float(z)), float(yaw), 1.0, support, prims)
+        placed.setdefault(kind, []).append(obj)
+        objects.append(obj)
+        next_id += 1
+        _add_lamp_light(obj, lighting)
+    return objects
+
+
+def _support_of(kind: str) -> str:
+    return {"table_lamp": "table", "vase": "table", "painting": "wall", "shelf": "wall", "wardrobe": "wall",
+            "tv": "wall", "counter": "wall", "fridge": "wall", "stove": "wall"}.get(kind, "floor")
+
+
+def _add_lamp_light(obj: SceneObject, lighting: Lighting) -> None:
+    for p in obj.primitives:
+        if p.material.texture == "emissive" and p.material.emission >= 1.0 and obj.kind in ("lamp", "table_lamp", "street_lamp"):
+            yaw = np.radians(obj.yaw)
+            lx = obj.position[0] + p.center[0] * np.cos(yaw) + p.center[2] * np.sin(yaw)
+            lz = obj.position[2] - p.center[0] * np.sin(yaw) + p.center[2] * np.cos(yaw)
+            c = np.asarray(p.material.color) * p.material.emission * 0.5
+            lighting.lamps.append((float(lx), float(obj.position[1] + p.center[1]), float(lz), *map(float, c), 6.0))
+
+
+GROUND = {
+    "street": ("plane", Material("asphalt", (0.12, 0.12, 0.13), (0.3, 0.3, 0.3), 1.0), TerrainParams(0, 1, 1, 0, 0)),
+    "forest": ("terrain", Material("grass", (0.18, 0.32, 0.08), (0.3, 0.25, 0.1), 1.5), TerrainParams(1.5, 18.0, 10.0, 0.0, 0.0)),
+    "beach": ("terrain", Material("sand", (0.76, 0.66, 0.48), (0.6, 0.52, 0.38), 2.0), TerrainParams(0.5, 14.0, 6.0, 0.0, -0.09)),
+    "mountains": ("terrain", Material("grass", (0.25, 0.33, 0.12), (0.4, 0.36, 0.3), 1.0), TerrainParams(35.0, 70.0, 35.0, 0.0, 0.0)),
+    "desert": ("terrain", Material("sand", (0.8, 0.6, 0.35), (0.65, 0.45, 0.25), 1.0), TerrainParams(3.0, 22.0, 8.0, 0.0, 0.0)),
+    "snowy_village": ("terrain", Material("snow", (0.9, 0.92, 0.96), (0.75, 0.8, 0.88), 1.0), TerrainParams(2.0, 30.0, 14.0, 0.0, 0.0)),
+}
+
+
+def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
+    shape, ground_mat, params = GROUND[scene_type]
+    if "snowy" in styles and scene_type != "street":
+        ground_mat = GROUND["snowy_village"][1]
+    ground_prims = [Primitive("plane" if shape == "plane" else "terrain", (0.0, -CAMERA_HEIGHT, 0.0),
+                              (params.wavelength, params.amplitude, params.flat_radius) if shape == "terrain" else (0.0, 0.0, 0.0),
+                              ground_mat, (params.slope_x, 0.0, params.slope_z))]
+    objects = [_background(1, "terrain" if shape == "terrain" else "road", "terrain" if shape == "terrain" else "road", ground_prims),
+               _sky(lighting, 2)]
+    next_id = 3
+    if scene_type == "beach":
+        water = Material("water", (0.03, 0.12, 0.2), (0.1, 0.3, 0.4), 0.6)
+        objects.append(_background(next_id, "water", "water", [Primitive("plane", (0.0, -CAMERA_HEIGHT - 0.35, 0.0), (0.0, 0.0, 0.0), water)]))
+        next_id += 1
+    if scene_type in ("mountains", "desert", "snowy_village", "forest"):  # far ranges on the horizon
+        for a in np.linspace(0, 2 * np.pi, int(rng.integers(5, 9)), endpoint=False):
+            a += rng.uniform(-0.3, 0.3)
+            dist = rng.uniform(450, 900)
+            height = rng.uniform(120, 320) * (0.5 if scene_type == "desert" else 1.0)
+            mat = Material("rock", (0.32, 0.3, 0.32), (0.9, 0.92, 0.95) if scene_type != "desert" else (0.6, 0.42, 0.3), 0.01)
+            prim = Primitive("cone", (float(np.sin(a) * dist), float(height - CAMERA_HEIGHT - 20), float(-np.cos(a) * dist)),
+                             (float(height * rng.uniform(1.2, 2.0)), float(height), float(height * rng.uniform(1.2, 2.0))), mat)
+            objects.append(_background(next_id, "mountain", "mountain", [prim]))
+            next_id += 1
+    if scene_type == "street":  # sidewalks either side of the road, houses beyond
+        for side in (-1, 1):
+            objects.append(_background(next_id, "sidewalk", "sidewalk", [Primitive("box", (side * 6.5, -CAMERA_HEIGHT + 0.06, 0.0), (2.5, 0.06, 200.0),
+                                                                                     Material("tiles", (0.45, 0.44, 0.42), (0.3, 0.3, 0.3), 1.0))]))
+            next_id += 1
+    placer = _Placer(rng, 1.6)
+    bands = {"house": (12, 40), "tower": (25, 70), "tree": (5, 45), "pine": (5, 50), "palm": (4, 25), "boat": (14, 40),
+             "fountain": (6, 14), "car": (4, 16), "tent": (4, 12)}
+    for kind in kinds:
+        prims, radius, support = assets.KINDS[kind](rng, palette)
+        lo, hi = bands.get(kind, (2.5, 12.0))
+        pose = None
+        for _ in range(60):
+            dist, ang = rng.uniform(lo, hi), rng.uniform(0, 2 * np.pi)
+            x, z = float(np.sin(ang) * dist), float(-np.cos(ang) * dist)
+            if scene_type == "street":
+                if kind in ("house", "tower"):
+                    x = float(np.sign(x or 1) * rng.uniform(10.5, 14.0))
+                elif kind in ("street_lamp", "bench", "hydrant", "trash_can", "mailbox"):
+                    x = float(np.sign(x or 1) * rng.uniform(4.6, 5.4))
+                elif kind == "car":
+                    x = float(np.sign(x or 1) * 2.0)
+            if scene_type == "beach":
+                y_ground = float(terrain_height(x, z, params)) - CAMERA_HEIGHT
+                water_y = -CAMERA_HEIGHT - 0.35
+                if (kind == "boat") != (y_ground < water_y):
+                    continue
+            if placer.free(x, z, radius * 0.9):
+                placer.take(x, z, radius * 0.9)
+                pose = (x, z)
+                break
+        if pose is None:
+            notes.append(f"no room left for a {kind}")
+            continue
+        x, z = pose
+        if kind == "boat":
+            y, support = -CAMERA_HEIGHT - 0.35 - 0.1, "water"
+        elif shape == "terrain":
+            y = float(terrain_height(x, z, params)) - CAMERA_HEIGHT - 0.05  # sink slightly: no gap on slopes
+        else:
+            y = -CAMERA_HEIGHT + (0.12 if scene_type == "street" and abs(x) > 4.0 else 0.0)
+        yaw = float(np.degrees(np.arctan2(-x, -z)) + rng.uniform(-40, 40))
+        if scene_type == "street" and kind in ("house", "tower"):
+            yaw = -90.0 if x > 0 else 90.0
+        obj = SceneObject(next_id, kind, kind.replace("_", " "), False, (x, y, z), yaw, 1.0, support, prims)
+        objects.append(obj)
+        next_id += 1
+        _add_lamp_light(obj, lighting)
+    return objects

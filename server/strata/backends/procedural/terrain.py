@@ -1,0 +1,54 @@
+"""The height field of outdoor ground, one definition for placement (Python) and the ray caster (numba)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+
+class TerrainParams(NamedTuple):
+    amplitude: float  # metres of relief far from the camera
+    wavelength: float  # metres per noise cycle
+    flat_radius: float  # relief ramps in from here to 3x here (the camera stands on flat ground)
+    slope_x: float  # a tilt of the whole ground (beaches slope into the water)
+    slope_z: float
+
+
+@njit(cache=True, error_model="numpy")
+def _hash2(ix: int, iz: int, seed: int) -> float:
+    h = (ix * 374761393 + iz * 668265263 + seed * 2147483647) & 0xFFFFFFFF
+    h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
+    return ((h ^ (h >> 16)) & 0xFFFFFF) / 16777215.0
+
+
+@njit(cache=True, error_model="numpy")
+def value_noise2(x: float, z: float, seed: int) -> float:
+    ix, iz = int(np.floor(x)), int(np.floor(z))
+    fx, fz = x - ix, z - iz
+    ux, uz = fx * fx * (3 - 2 * fx), fz * fz * (3 - 2 * fz)
+    a, b = _hash2(ix, iz, seed), _hash2(ix + 1, iz, seed)
+    c, d = _hash2(ix, iz + 1, seed), _hash2(ix + 1, iz + 1, seed)
+    return (a + (b - a) * ux) * (1 - uz) + (c + (d - c) * ux) * uz
+
+
+@njit(cache=True, error_model="numpy")
+def height(x: float, z: float, amplitude: float, wavelength: float, flat_radius: float, slope_x: float, slope_z: float) -> float:
+    """Ground height (relative to the ground plane through the camera's feet) at (x, z)."""
+    h = slope_x * x + slope_z * z
+    if amplitude <= 0.0:
+        return h
+    r = np.sqrt(x * x + z * z)
+    t = min(max((r - flat_radius) / (2.0 * flat_radius + 1e-9), 0.0), 1.0)
+    ramp = t * t * (3 - 2 * t)
+    n, f, a = 0.0, 1.0 / wavelength, 1.0
+    for octave in range(4):
+        n += a * (value_noise2(x * f, z * f, 17 + octave) - 0.5)
+        f *= 2.0
+        a *= 0.5
+    return h + amplitude * (0.35 * ramp + ramp * n + 0.15 * n)
+
+
+def terrain_height(x: float, z: float, p: TerrainParams) -> float:
+    return float(height(float(x), float(z), *map(float, p)))

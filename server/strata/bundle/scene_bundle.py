@@ -1,0 +1,82 @@
+"""A scene bundle on disk: scene.json + payloads. Write (payloads first, manifest last) and load merged splats."""
+
+from __future__ import annotations
+
+import datetime as dt
+from pathlib import Path
+
+import numpy as np
+
+from .io import read_splats, write_splats
+from .manifest import FORMAT_VERSION, read_manifest, write_manifest
+from .splats import Splats
+
+MANIFEST = "scene.json"
+
+
+def _aabb(s: Splats) -> dict:
+    if s.count == 0:
+        return {"min": [0.0, 0.0, 0.0], "max": [0.0, 0.0, 0.0]}
+    return {"min": [float(v) for v in s.positions.min(0)], "max": [float(v) for v in s.positions.max(0)]}
+
+
+def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings: dict,
+                       layers: list[tuple[str, Splats, tuple[float, float]]], metrics: dict | None = None,
+                       revision: int = 1) -> dict:
+    """Write layers (name, splats, depth range) as layers/layer-<order>.spz and then scene.json."""
+    folder = Path(folder)
+    entries = []
+    for order, (name, splats, depth_range) in enumerate(layers):
+        file = f"layers/layer-{order}.spz"
+        write_splats(folder / file, splats)
+        entries.append({"id": f"layer-{order}", "name": name, "order": order, "depth_range": [float(depth_range[0]), float(depth_range[1])],
+                        "file": file, "splat_count": splats.count, "aabb": _aabb(splats), "visible": True})
+    manifest = {
+        "format": "strata-scene", "format_version": FORMAT_VERSION, "scene_id": scene_id, "revision": revision,
+        "created_at": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "prompt": prompt,
+        "settings": settings, "layers": entries, "objects": [], "metrics": metrics or {},
+    }
+    write_manifest(folder / MANIFEST, manifest)
+    return manifest
+
+
+def _quat_matrix(q) -> np.ndarray:
+    x, y, z, w = np.asarray(q, np.float64) / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # xyzw, a [4] times b [N, 4]
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz], 1)
+
+
+def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tuple[dict, Splats]:
+    """All visible layers and objects (object transforms applied) merged into one world-space Splats."""
+    folder = Path(folder)
+    manifest = read_manifest(folder / MANIFEST)
+    parts: list[Splats] = []
+    for layer in manifest["layers"]:
+        if include_hidden or layer.get("visible", True):
+            parts.append(read_splats(folder / layer["file"]))
+    for obj in manifest["objects"]:
+        if not (include_hidden or obj.get("visible", True)):
+            continue
+        s = read_splats(folder / obj["file"])
+        t = obj["transform"]
+        rot = _quat_matrix(t["rotation"])
+        s.positions = (s.positions.astype(np.float64) @ rot.T * t["scale"] + np.asarray(t["translation"])).astype(np.float32)
+        s.scales = (s.scales * t["scale"]).astype(np.float32)
+        s.rotations = _quat_mul(np.asarray(t["rotation"], np.float64), s.rotations.astype(np.float64)).astype(np.float32)
+        parts.append(s)
+    if not parts:
+        return manifest, Splats(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)), np.zeros(0))
+    k = max(p.sh.shape[1] for p in parts)
+    sh = [np.concatenate([p.sh, np.zeros((p.count, k - p.sh.shape[1], 3), np.float32)], 1) for p in parts]
+    merged = Splats(np.concatenate([p.positions for p in parts]), np.concatenate([p.scales for p in parts]),
+                    np.concatenate([p.rotations for p in parts]), np.concatenate([p.colors for p in parts]),
+                    np.concatenate([p.alphas for p in parts]), np.concatenate(sh) if k else None)
+    return manifest, merged

@@ -1,0 +1,180 @@
+"""Render a bundle's Gaussians (reference rasteriser) and the ground truth (ray caster) from the same cameras; score them.
+
+Camera sets: "centre" — the capture point, the 6 cube faces; "offcentre" — at 0.25 m, 0.5 m and
+1.0 m from it in random directions inside the free space (never inside an object), looking in
+random directions. Metrics per view: PSNR, SSIM (scikit-image), hole fraction (accumulated
+alpha < 0.5) and depth AbsRel where the render has depth; a set reports the mean over its views.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from skimage.metrics import structural_similarity
+
+from ..backends.procedural.render import Camera, SceneArrays, pack_scene, render
+from ..backends.procedural.scene import SceneDescription
+from ..bundle.scene_bundle import MANIFEST, load_bundle_splats, write_layer_bundle
+from ..bundle.splats import Splats
+from ..ops.rasterize_reference import rasterize
+from ..pipeline.panorama import read_ground_truth
+from .baseline import lift_erp_pixels
+from .report import contact_sheet
+
+OFFSETS = (0.25, 0.5, 1.0)
+CUBE_FACES = ((0.0, 0.0), (90.0, 0.0), (180.0, 0.0), (-90.0, 0.0), (0.0, 90.0), (0.0, -90.0))
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    view_size: int = 192  # square views, pixels
+    fov: float = 90.0  # vertical field of view of every view, degrees
+    views_per_offset: int = 4  # off-centre views at each of OFFSETS
+    baseline_width: int = 768  # ERP width the baseline is lifted at (~ the views' angular resolution)
+    gt_supersample: int = 2  # anti-aliasing of the ground-truth renders
+    seed: int = 0  # camera placement
+
+
+@dataclass
+class View:
+    group: str  # "centre" or the offset in metres as a string
+    camera: Camera
+
+
+@dataclass
+class ViewScore:
+    psnr: float
+    ssim: float
+    hole_fraction: float
+    depth_absrel: float | None
+
+
+@dataclass
+class EvalResult:
+    scores: dict[str, dict[str, list[ViewScore]]] = field(default_factory=dict)  # subject -> group -> views
+    images: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)  # subject -> (gt, render)
+
+
+def point_is_free(arrays: SceneArrays, p: np.ndarray, clearance: float = 0.2) -> bool:
+    """No surface within ``clearance`` in 26 directions, and the point is not enclosed by an object."""
+    dirs = np.array([[x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1) if (x, y, z) != (0, 0, 0)], float)
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    hits = []
+    for d in dirs:
+        yaw = np.degrees(np.arctan2(d[0], -d[2]))
+        pitch = np.degrees(np.arcsin(np.clip(d[1], -1, 1)))
+        r = render(arrays, Camera(tuple(p), yaw, pitch, 1.0), 1, 1, erp=False, supersample=1)
+        hits.append((float(r.depth[0, 0]), int(r.instance[0, 0])))
+    if min(t for t, _ in hits) < clearance:
+        return False
+    # inside a closed object, every direction hits the same foreground instance
+    fg = {i for _, i in hits}
+    return len(fg) > 1
+
+
+def make_views(desc: SceneDescription, arrays: SceneArrays, config: EvalConfig) -> list[View]:
+    rng = np.random.default_rng(config.seed)
+    views = [View("centre", Camera((0.0, 0.0, 0.0), yaw, pitch, config.fov)) for yaw, pitch in CUBE_FACES]
+    for offset in OFFSETS:
+        made, tries = 0, 0
+        while made < config.views_per_offset and tries < 400:
+            tries += 1
+            d = rng.normal(size=3)
+            d[1] *= 0.4  # mostly sideways: a person steps, rarely jumps
+            d /= np.linalg.norm(d)
+            p = d * offset
+            if not point_is_free(arrays, p):
+                continue
+            views.append(View(str(offset), Camera(tuple(p), float(rng.uniform(-180, 180)), float(rng.uniform(-30, 30)), config.fov)))
+            made += 1
+    return views
+
+
+def score(gt_rgb: np.ndarray, gt_depth: np.ndarray, out_rgb: np.ndarray, alpha: np.ndarray, depth: np.ndarray) -> ViewScore:
+    rgb = np.clip(out_rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    mse = float(np.mean((rgb.astype(np.float64) - gt_rgb.astype(np.float64)) ** 2))
+    psnr = float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+    ssim = float(structural_similarity(gt_rgb, rgb, channel_axis=2, data_range=255))
+    covered = alpha >= 0.5
+    valid = covered & np.isfinite(gt_depth) & np.isfinite(depth) & (gt_depth > 0)
+    absrel = float(np.mean(np.abs(depth[valid] - gt_depth[valid]) / gt_depth[valid])) if valid.any() else None
+    return ViewScore(psnr, ssim, float(1.0 - covered.mean()), absrel)
+
+
+def evaluate_splats(splats: Splats, desc: SceneDescription, views: list[View], config: EvalConfig, arrays: SceneArrays,
+                    gt_cache: dict) -> tuple[dict[str, list[ViewScore]], list[tuple[np.ndarray, np.ndarray]]]:
+    groups: dict[str, list[ViewScore]] = {}
+    images = []
+    for k, view in enumerate(views):
+        if k not in gt_cache:
+            gt_cache[k] = render(arrays, view.camera, config.view_size, config.view_size, erp=False, supersample=config.gt_supersample)
+        gt = gt_cache[k]
+        out = rasterize(splats.positions, splats.scales, splats.rotations, splats.colors, splats.alphas, splats.sh,
+                        view.camera.rotation(), np.asarray(view.camera.position), config.fov, config.view_size, config.view_size)
+        groups.setdefault(view.group, []).append(score(gt.rgb, gt.depth, out.rgb, out.alpha, out.depth))
+        images.append((gt.rgb, np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8)))
+    return groups, images
+
+
+def summarise(groups: dict[str, list[ViewScore]]) -> dict:
+    def mean(scores: list[ViewScore]) -> dict:
+        rel = [s.depth_absrel for s in scores if s.depth_absrel is not None]
+        finite = [s.psnr for s in scores if np.isfinite(s.psnr)]
+        return {"psnr": round(float(np.mean(finite)), 3) if finite else None, "ssim": round(float(np.mean([s.ssim for s in scores])), 4),
+                "hole_fraction": round(float(np.mean([s.hole_fraction for s in scores])), 5),
+                "depth_absrel": round(float(np.mean(rel)), 5) if rel else None, "views": len(scores)}
+    return {"centre": mean(groups["centre"]) if "centre" in groups else None,
+            "offcentre": {str(o): mean(groups[str(o)]) if str(o) in groups else None for o in OFFSETS}}
+
+
+def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, config: EvalConfig) -> Path:
+    """Lift the panorama (resized to baseline_width) with its ground-truth depth; cached as a real bundle."""
+    out = folder / "baseline"
+    marker = out / "baseline.json"
+    if marker.exists() and json.loads(marker.read_text()).get("width") == config.baseline_width and (out / MANIFEST).exists():
+        return out
+    w = config.baseline_width
+    pano = Image.open(folder / "panorama.png").convert("RGB").resize((w, w // 2), Image.Resampling.BOX)
+    depth = render(arrays, Camera(), w, w // 2, erp=True, supersample=1).depth  # exact at the pixel centres
+    splats = lift_erp_pixels(np.asarray(pano), depth)
+    finite = depth[np.isfinite(depth)]
+    write_layer_bundle(out, "baseline", desc.prompt, {"backend": "baseline-one-per-pixel", "width": w},
+                       [("single layer", splats, (float(finite.min()), float(finite.max())))])
+    marker.write_text(json.dumps({"width": w}) + "\n")
+    return out
+
+
+def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet: bool = True) -> dict:
+    folder = Path(folder)
+    start = time.perf_counter()
+    desc, _, _ = read_ground_truth(folder)
+    arrays = pack_scene(desc)
+    views = make_views(desc, arrays, config)
+    gt_cache: dict = {}
+    report: dict = {"folder": str(folder), "prompt": desc.prompt, "scene_type": desc.scene_type, "config": config.__dict__}
+    subjects = []
+    if (folder / MANIFEST).exists():
+        subjects.append(("bundle", folder))
+    subjects.append(("baseline", baseline_bundle(folder, desc, arrays, config)))
+    sheets = {}
+    for name, path in subjects:
+        manifest, splats = load_bundle_splats(path)
+        groups, images = evaluate_splats(splats, desc, views, config, arrays, gt_cache)
+        report[name] = {**summarise(groups), "splats": splats.count}
+        sheets[name] = images
+    if "bundle" not in report:
+        report["centre"] = None
+        report["offcentre"] = None
+        report["note"] = "no scene.json in the folder: only the baseline was scored"
+    else:
+        report["centre"], report["offcentre"] = report["bundle"]["centre"], report["bundle"]["offcentre"]
+    report["views"] = [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views]
+    report["seconds"] = round(time.perf_counter() - start, 2)
+    if sheet:
+        contact_sheet(folder / "eval_contact_sheet.png", views, sheets)
+    return report

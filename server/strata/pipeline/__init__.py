@@ -1,0 +1,1 @@
+"""Pipeline stages: typed artifacts in, typed artifacts out, each with a dataclass config."""
