@@ -56,6 +56,43 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_generate(args: argparse.Namespace) -> int:
+    from .pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
+
+    if args.image is not None:
+        print("strata: error: --image: lifting a user's panorama arrives with the layered pipeline; "
+              "today only --prompt is supported", file=sys.stderr)
+        return 2
+    config = PanoramaConfig(backend=args.backend, width=args.width, supersample=args.supersample)
+    try:
+        result = generate_panorama(args.prompt, args.seed, config)
+    except ValueError as exc:
+        print(f"strata: error: {exc}", file=sys.stderr)
+        return 2
+    write_panorama(Path(args.out), result, config)
+    desc = result.description
+    print(f"strata: {desc.scene_type} scene, {len(desc.objects)} objects, {result.rgb.shape[1]}x{result.rgb.shape[0]} "
+          f"panorama in {result.seconds:.1f} s -> {args.out}")
+    for note in desc.notes:
+        print(f"strata: note: {note}")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .eval import EvalConfig, evaluate_folder
+    from .eval.report import format_table
+
+    folder = Path(args.dir)
+    if not (folder / "ground_truth" / "scene_description.json").is_file():
+        print(f"strata: error: {folder}: no ground truth (ground_truth/scene_description.json); "
+              "eval needs a folder written by `strata generate --backend procedural`", file=sys.stderr)
+        return 2
+    config = EvalConfig(view_size=args.view_size, views_per_offset=args.views, baseline_width=args.baseline_width, seed=args.seed)
+    report = evaluate_folder(folder, config, sheet=not args.no_sheet)
+    print(json.dumps(report) if args.json else format_table(report))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="strata", description="Strata: prompt / panorama -> layered 3D Gaussian scene")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -68,6 +105,26 @@ def build_parser() -> argparse.ArgumentParser:
                        help="built viewer folder (default: web/dist of this checkout)")
     serve.add_argument("--no-viewer", action="store_true", help="serve the API and scene files only")
     serve.set_defaults(func=cmd_serve)
+
+    gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")
+    gen.add_argument("--backend", default="procedural", help="panorama backend (default: procedural, offline)")
+    gen.add_argument("--prompt", default="", help="what to build, e.g. 'a cozy living room with a sofa and a lamp'")
+    gen.add_argument("--image", default=None, help="a 2:1 equirectangular image to use instead of a prompt (coming)")
+    gen.add_argument("--seed", type=int, default=0, help="layout seed, 0..2^32-1 (same prompt + seed = same scene)")
+    gen.add_argument("--width", type=int, default=2048, help="panorama width in pixels, even, 64..4096 (height = width/2)")
+    gen.add_argument("--supersample", type=int, default=2, help="anti-aliasing rays per pixel per axis, 1..4 (default 2)")
+    gen.add_argument("--out", required=True, help="scene folder to write (created if missing)")
+    gen.set_defaults(func=cmd_generate)
+
+    ev = sub.add_parser("eval", help="score a scene folder against its procedural ground truth")
+    ev.add_argument("dir", help="folder written by `strata generate` (a scene.json there is scored too)")
+    ev.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    ev.add_argument("--view-size", type=int, default=192, help="side of the square evaluation views, pixels (default 192)")
+    ev.add_argument("--views", type=int, default=4, help="views per off-centre distance (default 4)")
+    ev.add_argument("--baseline-width", type=int, default=768, help="ERP width the baseline is lifted at (default 768)")
+    ev.add_argument("--seed", type=int, default=0, help="camera placement seed (default 0)")
+    ev.add_argument("--no-sheet", action="store_true", help="skip the contact sheet PNG (eval_contact_sheet.png)")
+    ev.set_defaults(func=cmd_eval)
 
     bundle = sub.add_parser("bundle", help="inspect and convert splat files").add_subparsers(dest="bundle_cmd", required=True)
     info = bundle.add_parser("info", help="decode a .spz / .ply / .splat file and print its facts")

@@ -23,7 +23,8 @@ LOW_PASS = 0.3  # px^2 added to the 2D covariance
 ALPHA_MIN = 1.0 / 255.0
 ALPHA_MAX = 0.99
 T_MIN = 1e-4
-MAX_RADIUS = 512  # px; footprints are clipped to the image anyway
+MAX_RADIUS = 4096  # px; footprints are clipped to the image anyway
+SMALL_RADIUS = 12  # px; larger footprints are splatted one by one over their clipped box
 
 
 @dataclass
@@ -62,11 +63,16 @@ def project(positions: np.ndarray,  # [N, 3] world metres
     m = rot * scales.astype(np.float64)[:, None, :]  # R S
     cov_world = m @ m.transpose(0, 2, 1)
     cov_cam = world_to_cam @ cov_world @ world_to_cam.T
+    # the Jacobian is taken at the centre clamped to 1.3x the frustum (as 3DGS does): a Gaussian far
+    # outside the view at a grazing angle would otherwise project to an unbounded ellipse
+    lim_x, lim_y = 1.3 * (width / 2) / focal, 1.3 * (height / 2) / focal
+    tx = np.clip(pc[:, 0] / zs, -lim_x, lim_x) * zs
+    ty = np.clip(pc[:, 1] / zs, -lim_y, lim_y) * zs
     j = np.zeros((len(positions), 2, 3))
     j[:, 0, 0] = focal / zs
-    j[:, 0, 2] = focal * pc[:, 0] / zs**2
+    j[:, 0, 2] = focal * tx / zs**2
     j[:, 1, 1] = -focal / zs
-    j[:, 1, 2] = -focal * pc[:, 1] / zs**2
+    j[:, 1, 2] = -focal * ty / zs**2
     cov2 = j @ cov_cam @ j.transpose(0, 2, 1)
     cov2[:, 0, 0] += LOW_PASS
     cov2[:, 1, 1] += LOW_PASS
@@ -89,7 +95,6 @@ def rasterize(positions: np.ndarray, scales: np.ndarray, rotations: np.ndarray,
     visible &= (mean2[:, 0] + radius > 0) & (mean2[:, 0] - radius < width) & (mean2[:, 1] + radius > 0) & (mean2[:, 1] - radius < height)
     visible &= alphas > ALPHA_MIN
     idx = np.nonzero(visible)[0]
-    radius = np.minimum(radius[idx], MAX_RADIUS).astype(np.int64)
     inv_det = 1.0 / det[idx]
     conic = np.stack([cov2[idx, 1, 1] * inv_det, -cov2[idx, 0, 1] * inv_det, cov2[idx, 0, 0] * inv_det], 1)
     cam_dir = positions[idx] - cam_position
@@ -97,27 +102,40 @@ def rasterize(positions: np.ndarray, scales: np.ndarray, rotations: np.ndarray,
     rgb = np.maximum(eval_sh(colors[idx].astype(np.float64), None if sh is None else sh[idx], cam_dir), 0.0)
     radial = np.linalg.norm(positions[idx] - cam_position, axis=1)
 
+    # 3-sigma half extents of each ellipse's bounding box, in pixels
+    ext = np.ceil(3.0 * np.sqrt(np.stack([cov2[idx, 0, 0], cov2[idx, 1, 1]], 1))).astype(np.int64)
+    ext = np.minimum(ext, MAX_RADIUS)
     pixels, pair_alpha, owners = [], [], []
-    for r in np.unique(radius):  # one footprint grid per radius
-        sel = np.nonzero(radius == r)[0]
+
+    def splat(g: np.ndarray, px: np.ndarray, py: np.ndarray) -> None:  # g [n], px / py [n, m] candidate pixels
+        ddx = px + 0.5 - mean2[idx[g], 0:1]
+        ddy = py + 0.5 - mean2[idx[g], 1:2]
+        power = -0.5 * (conic[g, 0:1] * ddx * ddx + 2 * conic[g, 1:2] * ddx * ddy + conic[g, 2:3] * ddy * ddy)
+        a = np.minimum(ALPHA_MAX, alphas[idx[g], None] * np.exp(np.minimum(power, 0.0)))
+        keep = (a >= ALPHA_MIN) & (power <= 0) & (px >= 0) & (px < width) & (py >= 0) & (py < height)
+        pixels.append((py * width + px)[keep])
+        pair_alpha.append(a[keep])
+        owners.append(np.broadcast_to(g[:, None], keep.shape)[keep])
+        if sum(len(p) for p in pixels) > max_pairs:
+            raise MemoryError(f"more than {max_pairs} pixel-Gaussian pairs; render smaller views")
+
+    base_x = np.floor(mean2[idx, 0]).astype(np.int64)
+    base_y = np.floor(mean2[idx, 1]).astype(np.int64)
+    small = np.max(ext, axis=1) <= SMALL_RADIUS
+    radius = np.max(ext, axis=1)
+    for r in np.unique(radius[small]):  # small footprints: one offset grid per radius, all Gaussians at once
+        sel = np.nonzero(small & (radius == r))[0]
         span = np.arange(-r, r + 1)
         dx, dy = np.meshgrid(span, span, indexing="xy")
-        base_x = np.floor(mean2[idx[sel], 0]).astype(np.int64)
-        base_y = np.floor(mean2[idx[sel], 1]).astype(np.int64)
-        for chunk in np.array_split(np.arange(len(sel)), max(1, len(sel) * dx.size // 4_000_000 + 1)):
-            g = sel[chunk]
-            px = base_x[chunk, None] + dx.ravel()[None, :]
-            py = base_y[chunk, None] + dy.ravel()[None, :]
-            ddx = px + 0.5 - mean2[idx[g], 0:1]
-            ddy = py + 0.5 - mean2[idx[g], 1:2]
-            power = -0.5 * (conic[g, 0:1] * ddx * ddx + 2 * conic[g, 1:2] * ddx * ddy + conic[g, 2:3] * ddy * ddy)
-            a = np.minimum(ALPHA_MAX, alphas[idx[g], None] * np.exp(power))
-            keep = (a >= ALPHA_MIN) & (power <= 0) & (px >= 0) & (px < width) & (py >= 0) & (py < height)
-            pixels.append((py * width + px)[keep])
-            pair_alpha.append(a[keep])
-            owners.append(np.broadcast_to(g[:, None], keep.shape)[keep])
-            if sum(len(p) for p in pixels) > max_pairs:
-                raise MemoryError(f"more than {max_pairs} pixel-Gaussian pairs; render smaller views")
+        for chunk in np.array_split(sel, max(1, len(sel) * dx.size // 4_000_000 + 1)):
+            splat(chunk, base_x[chunk, None] + dx.ravel()[None, :], base_y[chunk, None] + dy.ravel()[None, :])
+    for g in np.nonzero(~small)[0]:  # large footprints: their own box, clipped to the image
+        x0, x1 = max(base_x[g] - ext[g, 0], 0), min(base_x[g] + ext[g, 0], width - 1)
+        y0, y1 = max(base_y[g] - ext[g, 1], 0), min(base_y[g] + ext[g, 1], height - 1)
+        if x0 > x1 or y0 > y1:
+            continue
+        gy, gx = np.mgrid[y0:y1 + 1, x0:x1 + 1]
+        splat(np.array([g]), gx.reshape(1, -1), gy.reshape(1, -1))
     out_rgb = np.tile(np.asarray(background, np.float64), (height * width, 1))
     out_alpha = np.zeros(height * width)
     out_depth = np.full(height * width, np.nan)

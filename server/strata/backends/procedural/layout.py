@@ -18,6 +18,7 @@ from .vocabulary import SCENE_TYPES, parse_prompt
 
 CAMERA_HEIGHT = 1.6
 SKY_RADIUS = 1500.0
+DEPTH_BANDS = ((1.1, 1.8), (2.8, 9.0), (1.8, 2.8))  # metres from the camera, free-standing indoor objects
 TABLE_LIKE = {"table": 0.765, "desk": 0.78, "nightstand": 0.56, "coffee_table": 0.45, "counter": 0.925}
 
 
@@ -164,6 +165,7 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
     lighting.lamps.append((cxm, ceil_y - 0.2, cz, 2.4, 2.2, 1.9, 0.0))
     order = sorted(kinds, key=lambda k: {"wall": 0, "floor": 1, "table": 2}[_support_of(k)])
     next_id = 7
+    band = int(rng.integers(3))
     for kind in order:
         prims, radius, support = assets.KINDS[kind](rng, palette)
         pose = None
@@ -195,6 +197,7 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
                     pose = (x, floor_y, z, yaw, "wall")
                     break
         if support == "floor":
+            band += 1
             front_of = [o for k in ("sofa", "bed", "desk", "tv") for o in placed.get(k, [])]
             for attempt in range(60):
                 if kind in ("coffee_table", "rug", "chair", "armchair") and front_of and attempt < 20:
@@ -206,6 +209,9 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
                     yaw = host.yaw
                 else:
                     x, z = rng.uniform(x0 + radius + 0.2, x1 - radius - 0.2), rng.uniform(z0 + radius + 0.2, z1 - radius - 0.2)
+                    near, far = DEPTH_BANDS[band % len(DEPTH_BANDS)]
+                    if attempt < 40 and not near <= np.hypot(x, z) < far:
+                        continue  # spread free-standing objects over near, middle and far bands
                     yaw = float(np.degrees(np.arctan2(-x, -z)) + rng.uniform(-30, 30))  # roughly face the camera
                 r_eff = radius * (0.3 if kind == "rug" else 0.8)
                 if kind == "rug" or placer.free(x, z, r_eff):
