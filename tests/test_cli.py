@@ -43,3 +43,24 @@ def test_bad_file_is_a_one_line_error(tmp_path: Path) -> None:
     result = strata("bundle", "convert", str(VECTORS / "ply_sh1.ply"), str(tmp_path / "x.obj"))
     assert result.returncode == 2 and "unknown format 'obj'" in result.stderr
     assert not (tmp_path / "x.obj").exists()
+
+
+def test_generate_writes_panorama_and_ground_truth(tmp_path: Path) -> None:
+    import numpy as np
+    from PIL import Image
+
+    out = tmp_path / "scene"
+    result = strata("generate", "--prompt", "a beach with a boat and a zorblat", "--seed", "7", "--width", "128",
+                    "--supersample", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "ignored words: zorblat" in result.stdout
+    with Image.open(out / "panorama.png") as pano:
+        assert pano.size == (128, 64)
+    depth = np.load(out / "ground_truth" / "depth.npy")
+    assert depth.shape == (64, 128) and np.isfinite(depth).all()
+    with Image.open(out / "ground_truth" / "instances.png") as im:
+        ids = np.asarray(im)
+    known = {o["id"] for o in json.loads((out / "ground_truth" / "instances.json").read_text())}
+    assert set(np.unique(ids)) <= known
+    bad = strata("generate", "--prompt", "x", "--width", "99999", "--out", str(tmp_path / "bad"))
+    assert bad.returncode == 2 and "width" in bad.stderr and not (tmp_path / "bad").exists()

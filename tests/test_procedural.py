@@ -137,3 +137,14 @@ def test_panorama_config_validation() -> None:
         generate_panorama("x", 0, PanoramaConfig(backend="magic"))
     with pytest.raises(ValueError, match="seed"):
         generate_panorama("x", -1, PanoramaConfig(width=64))
+
+
+def test_semantic_labels_and_background_flags() -> None:
+    from strata.backends.procedural.render import semantic_map
+
+    desc = build_scene("a kitchen with a fridge", 2)
+    r = render_erp(desc, 128, 1)
+    names, labels, background = semantic_map(desc, r.instance)
+    assert {"floor", "wall", "ceiling", "fridge"} <= set(names[i] for i in np.unique(labels))
+    floor = names.index("floor")
+    assert background[labels == floor].all() and not background[labels == names.index("fridge")].any()

@@ -139,7 +139,8 @@ def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, c
     if marker.exists() and json.loads(marker.read_text()).get("width") == config.baseline_width and (out / MANIFEST).exists():
         return out
     w = config.baseline_width
-    pano = Image.open(folder / "panorama.png").convert("RGB").resize((w, w // 2), Image.Resampling.BOX)
+    with Image.open(folder / "panorama.png") as im:
+        pano = im.convert("RGB").resize((w, w // 2), Image.Resampling.BOX)
     depth = render(arrays, Camera(), w, w // 2, erp=True, supersample=1).depth  # exact at the pixel centres
     splats = lift_erp_pixels(np.asarray(pano), depth)
     finite = depth[np.isfinite(depth)]

@@ -197,7 +197,10 @@ def _torus_local(ox, oy, oz, dx, dy, dz, big, small, tmax):
 @njit(**JIT)
 def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax):
     """March the height field, then bisect the crossing."""
-    top = base_y + 1.2 * amp + 2.0
+    # the relief above the tilted base plane is at most 1.43 amplitude (see terrain.height): a ray
+    # above that and rising relative to the tilt never comes back down to the ground
+    top = 1.45 * amp + 0.5
+    rise = dy - sx * dx - sz * dz
     t = 0.0
     t_end = min(tmax, 1400.0)
     prev_t = 0.0
@@ -205,12 +208,12 @@ def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax
     if prev_gap < 0:
         return -1.0, 0.0, 0.0, 0.0
     for _ in range(600):
-        step = max(0.02, 0.45 * prev_gap / max(abs(dy) + 0.3, 0.3), 0.003 * t)
+        step = max(0.02, 0.45 * prev_gap / max(abs(dy) + 0.3, 0.3), 0.01 * t)
         t += step
         if t > t_end:
             return -1.0, 0.0, 0.0, 0.0
         x, y, z = ox + t * dx, oy + t * dy, oz + t * dz
-        if dy > 0 and y > top and sx == 0.0 and sz == 0.0:
+        if rise > 0 and y - base_y - sx * x - sz * z > top:
             return -1.0, 0.0, 0.0, 0.0
         gap = y - (base_y + height(x, z, amp, wavelength, flat, sx, sz))
         if gap < 0:

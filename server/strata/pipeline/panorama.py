@@ -100,5 +100,6 @@ def read_ground_truth(folder: Path) -> tuple[SceneDescription, np.ndarray, np.nd
     gt = Path(folder) / "ground_truth"
     desc = SceneDescription.from_json((gt / "scene_description.json").read_text())
     depth = np.load(gt / "depth.npy", allow_pickle=False)
-    instances = np.asarray(Image.open(gt / "instances.png"), np.int32)
+    with Image.open(gt / "instances.png") as im:
+        instances = np.asarray(im, np.int32)
     return desc, depth, instances

@@ -125,17 +125,22 @@ async function decodeGzip(data: Uint8Array, maxPoints: number): Promise<{ splats
   return { splats: unpack(blocks, header), info: header };
 }
 
-function parseV3Header(head: Uint8Array, compressedLength: number, maxPoints: number): SpzInfo {
-  const view = new DataView(head.buffer, head.byteOffset, HEADER_SIZE_V3);
-  const magic = view.getUint32(0, true);
-  if (magic !== SPZ_MAGIC) fail('header.magic', `0x${magic.toString(16).padStart(8, '0')} is not NGSP (0x${SPZ_MAGIC.toString(16)})`);
-  const info: SpzInfo = {
+/** Bytes 4..14, laid out alike in every version's header. */
+function commonHeader(view: DataView): SpzInfo {
+  return {
     version: view.getUint32(4, true),
     count: view.getUint32(8, true),
     shDegree: view.getUint8(12),
     fractionalBits: view.getUint8(13),
     flags: view.getUint8(14),
   };
+}
+
+function parseV3Header(head: Uint8Array, compressedLength: number, maxPoints: number): SpzInfo {
+  const view = new DataView(head.buffer, head.byteOffset, HEADER_SIZE_V3);
+  const magic = view.getUint32(0, true);
+  if (magic !== SPZ_MAGIC) fail('header.magic', `0x${magic.toString(16).padStart(8, '0')} is not NGSP (0x${SPZ_MAGIC.toString(16)})`);
+  const info = commonHeader(view);
   if (info.version === 4) fail('header.version', 'version 4 is not gzip-wrapped; this file is malformed');
   checkCommon(info.version, info.count, info.shDegree, info.fractionalBits, maxPoints);
   const need = HEADER_SIZE_V3 + streamSizes(info.count, info.shDegree, info.version).reduce((a, b) => a + b, 0);
@@ -148,13 +153,7 @@ function parseV3Header(head: Uint8Array, compressedLength: number, maxPoints: nu
 function decodeV4(data: Uint8Array, maxPoints: number): { splats: SplatData; info: SpzInfo } {
   if (data.length < HEADER_SIZE_V4) fail('header', `file ends after ${data.length} of 32 header bytes`);
   const view = new DataView(data.buffer, data.byteOffset, data.byteLength);
-  const info: SpzInfo = {
-    version: view.getUint32(4, true),
-    count: view.getUint32(8, true),
-    shDegree: view.getUint8(12),
-    fractionalBits: view.getUint8(13),
-    flags: view.getUint8(14),
-  };
+  const info = commonHeader(view);
   const numStreams = view.getUint8(15);
   const tocOffset = view.getUint32(16, true);
   checkCommon(info.version, info.count, info.shDegree, info.fractionalBits, maxPoints);

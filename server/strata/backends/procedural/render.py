@@ -143,3 +143,15 @@ def render(desc: SceneDescription | SceneArrays, camera: Camera, width: int, hei
 
 def render_erp(desc, width: int, supersample: int = 2, exclude=(), position=(0.0, 0.0, 0.0)) -> Render:
     return render(desc, Camera(position=tuple(position)), width, width // 2, erp=True, supersample=supersample, exclude=exclude)
+
+
+def semantic_map(desc: SceneDescription, instance: np.ndarray,  # [H, W] int instance ids
+                 ) -> tuple[list[str], np.ndarray, np.ndarray]:  # label names, [H, W] label index, [H, W] background flag
+    """Per-pixel semantic label (index into the returned names; 0 = "nothing") and background flag."""
+    names = ["nothing"] + sorted({o.label for o in desc.objects})
+    label_of = np.zeros(max(o.id for o in desc.objects) + 1, np.int32)
+    background_of = np.zeros(len(label_of), np.bool_)
+    for o in desc.objects:
+        label_of[o.id] = names.index(o.label)
+        background_of[o.id] = o.background
+    return names, label_of[instance], background_of[instance]
