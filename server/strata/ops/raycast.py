@@ -218,7 +218,7 @@ def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax
         gap = y - (base_y + height(x, z, amp, wavelength, flat, sx, sz))
         if gap < 0:
             lo, hi = prev_t, t
-            for _ in range(40):
+            for _ in range(26):  # the bracket is < 0.03 t wide: 2^-26 of it is far below 1e-4 m
                 mid = 0.5 * (lo + hi)
                 xm, ym, zm = ox + mid * dx, oy + mid * dy, oz + mid * dz
                 if ym - (base_y + height(xm, zm, amp, wavelength, flat, sx, sz)) < 0:
@@ -391,7 +391,7 @@ def _albedo(tex, c1, c2, scale, x, y, z, nx, ny, nz):
 
 
 @njit(**JIT)
-def _shade(ox, oy, oz, dx, dy, dz, t, i, nx, ny, nz, scene, light, lamps, excluded, sample_key, ao_range):
+def _shade(ox, oy, oz, dx, dy, dz, t, i, nx, ny, nz, scene, light, lamps, excluded, ao_range):
     shape, rot, center, size, bound, params, inst, mat, tex, c1, c2, scale, emit = scene
     if i < 0:
         return _sky(dx, dy, dz, light)
@@ -410,9 +410,13 @@ def _shade(ox, oy, oz, dx, dy, dz, t, i, nx, ny, nz, scene, light, lamps, exclud
     qx, qy, qz = px + nx * eps, py + ny * eps, pz + nz * eps
     m = mat[i]
     ar, ag, ab = _albedo(tex[m], c1[m], c2[m], scale[m], px, py, pz, nx, ny, nz)
-    r1 = _hash(sample_key, 11, 3)
-    r2 = _hash(sample_key, 12, 5)
-    r3 = _hash(sample_key, 13, 7)
+    # the light / occlusion samples are keyed by the surface point (2 mm cells), not by the pixel: the
+    # residual noise then belongs to the surface like a texture, identical from every camera, so two
+    # renders of one scene from different viewpoints agree (the ground truth must be view-consistent)
+    kx, ky, kz = int(np.floor(px * 500.0)), int(np.floor(py * 500.0)), int(np.floor(pz * 500.0))
+    r1 = _hash(kx, ky, kz * 3 + 1)
+    r2 = _hash(ky, kz, kx * 3 + 2)
+    r3 = _hash(kz, kx, ky * 3 + 5)
     lr, lg, lb = 0.0, 0.0, 0.0
     # key light: the sun (directional) with a soft shadow from a jittered direction
     if light[9] + light[10] + light[11] > 0:
@@ -538,7 +542,7 @@ def render_kernel(cam_type, cam, width, height, ss, scene, light, lamps, exclude
                         jv = (sy + _hash(key, 2, 2)) / ss - 0.5
                         ex, ey, ez = pixel_ray(cam_type, cam, width, height, col + ju, row + jv)
                         ts, si, nx, ny, nz = intersect(ox, oy, oz, ex, ey, ez, shape, rot, center, size, bound, params, excluded, inst, T_MAX, False, False)
-                        r, g, b = _shade(ox, oy, oz, ex, ey, ez, ts, si, nx, ny, nz, scene, light, lamps, excluded, key, ao_range)
+                        r, g, b = _shade(ox, oy, oz, ex, ey, ez, ts, si, nx, ny, nz, scene, light, lamps, excluded, ao_range)
                         if fog > 0 and si >= 0:
                             f = 1.0 - np.exp(-fog * min(ts, 2000.0))
                             r = r * (1 - f) + light[16] * f
