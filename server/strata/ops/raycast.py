@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..backends.procedural.terrain import height, value_noise2
+from ..backends.procedural.terrain import RELIEF_END, height, value_noise2
 
 SHAPE_BOX, SHAPE_SPHERE, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_TORUS, SHAPE_PLANE, SHAPE_TERRAIN, SHAPE_DOME = range(8)
 (TEX_PLAIN, TEX_WOOD, TEX_BRICK, TEX_GRASS, TEX_WATER, TEX_FABRIC, TEX_MARBLE, TEX_TILES, TEX_SAND, TEX_SNOW,
@@ -201,17 +201,28 @@ def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax
     # above that and rising relative to the tilt never comes back down to the ground
     top = 1.45 * amp + 0.5
     rise = dy - sx * dx - sz * dz
+    # beyond RELIEF_END from the origin the ground is its base plane: analytic there, marched inside
+    a = dx * dx + dz * dz
+    b = ox * dx + oz * dz
+    c = ox * ox + oz * oz - RELIEF_END * RELIEF_END
+    disc = b * b - a * c
+    t_disc = (-b + np.sqrt(disc)) / a if a > 1e-12 and disc > 0 else T_MAX
+    t_plane = T_MAX
+    if rise < -1e-12:
+        tp = (base_y + sx * ox + sz * oz - oy) / rise
+        if tp > t_disc:
+            t_plane = tp
     t = 0.0
-    t_end = min(tmax, 1400.0)
+    t_end = min(tmax, t_disc)
     prev_t = 0.0
     prev_gap = oy - (base_y + height(ox, oz, amp, wavelength, flat, sx, sz))
     if prev_gap < 0:
         return -1.0, 0.0, 0.0, 0.0
-    for _ in range(600):
-        step = max(0.02, 0.45 * prev_gap / max(abs(dy) + 0.3, 0.3), 0.01 * t)
+    for _ in range(2000):
+        step = max(0.02, 0.45 * prev_gap / max(abs(dy) + 0.3, 0.3), 0.012 * t)
         t += step
         if t > t_end:
-            return -1.0, 0.0, 0.0, 0.0
+            break
         x, y, z = ox + t * dx, oy + t * dy, oz + t * dz
         if rise > 0 and y - base_y - sx * x - sz * z > top:
             return -1.0, 0.0, 0.0, 0.0
@@ -232,6 +243,8 @@ def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax
             hz = height(x, z + e, amp, wavelength, flat, sx, sz) - height(x, z - e, amp, wavelength, flat, sx, sz)
             return t, -hx, 2 * e, -hz
         prev_t, prev_gap = t, gap
+    if t_plane < tmax:
+        return t_plane, -sx, 1.0, -sz
     return -1.0, 0.0, 0.0, 0.0
 
 

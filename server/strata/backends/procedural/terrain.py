@@ -8,6 +8,10 @@ import numpy as np
 from numba import njit
 
 
+RELIEF_FADE = 400.0  # metres: the relief starts fading out here ...
+RELIEF_END = 500.0  # ... and is gone here
+
+
 class TerrainParams(NamedTuple):
     amplitude: float  # metres of relief far from the camera
     wavelength: float  # metres per noise cycle
@@ -47,7 +51,10 @@ def height(x: float, z: float, amplitude: float, wavelength: float, flat_radius:
         n += a * (value_noise2(x * f, z * f, 17 + octave) - 0.5)
         f *= 2.0
         a *= 0.5
-    return h + amplitude * (0.35 * ramp + ramp * n + 0.15 * n)
+    # past RELIEF_END metres from the world origin the ground is exactly its tilted base plane (far
+    # relief comes from the mountain primitives), so the ray caster marches a bounded disc only
+    f = min(max((r - RELIEF_FADE) / (RELIEF_END - RELIEF_FADE), 0.0), 1.0)
+    return h + amplitude * (0.35 * ramp + ramp * n + 0.15 * n) * (1.0 - f * f * (3 - 2 * f))
 
 
 def terrain_height(x: float, z: float, p: TerrainParams) -> float:
