@@ -85,30 +85,3 @@ describe('sniffing', () => {
     await expect(decodeSplatFile(new TextEncoder().encode('hello'), 'a.txt')).rejects.toThrow(FormatError);
   });
 });
-
-describe('PLY float32 fast path', () => {
-  it('matches the generic reference reader on every PLY vector and on bad input', async () => {
-    const { loadVector, vectorStems } = await import('./test-support');
-    const inputs: Uint8Array[] = vectorStems().filter((s) => s.startsWith('ply')).map((s) => loadVector(s).data);
-    const rng = (() => {
-      let x = 7;
-      return () => ((x = (Math.imul(x, 1103515245) + 12345) >>> 0) / 2 ** 32);
-    })();
-    const rows = Array.from({ length: 200 }, () => PROPS.map((p) => (p.startsWith('rot') ? rng() - 0.5 : (rng() - 0.5) * 8)));
-    inputs.push(minimal(200, rows));
-    const bad = rows.map((r) => r.slice());
-    bad[57][8] = NaN; // scale_1
-    bad[57][1] = Infinity; // y: reported first by both readers
-    inputs.push(minimal(200, bad));
-    // vertex blocks at every byte offset mod 4 (comments of 0..3 characters) exercise the aligned copy
-    for (let pad = 0; pad < 4; pad++) {
-      const lines = ['format binary_little_endian 1.0', `comment ${'x'.repeat(pad)}`, 'element vertex 200', ...PROPS.map((p) => `property float ${p}`)];
-      inputs.push(ply(lines, new Uint8Array(new Float32Array(rows.flat()).buffer)));
-    }
-    for (const data of inputs) {
-      const fast = (() => { try { return decodePly(data); } catch (e) { return (e as FormatError).field; } })();
-      const slow = (() => { try { return decodePly(data, { reference: true }); } catch (e) { return (e as FormatError).field; } })();
-      expect(fast).toEqual(slow);
-    }
-  });
-});

@@ -90,14 +90,7 @@ function parseHeader(data: Uint8Array): { elements: Element[]; body: number } {
 
 const sigmoid = (x: number): number => 1 / (1 + Math.exp(-Math.max(-80, Math.min(80, x))));
 
-export interface PlyOptions {
-  maxPoints?: number;
-  /** force the generic per-property reader (the reference the float32 fast path is tested against) */
-  reference?: boolean;
-}
-
-export function decodePly(data: Uint8Array, options: PlyOptions = {}): SplatData {
-  const maxPoints = options.maxPoints ?? DEFAULT_MAX_POINTS;
+export function decodePly(data: Uint8Array, maxPoints = DEFAULT_MAX_POINTS): SplatData {
   const { elements, body } = parseHeader(data);
   let offset = body;
   let vertex: Element | null = null;
@@ -124,13 +117,8 @@ export function decodePly(data: Uint8Array, options: PlyOptions = {}): SplatData
   const degree = [0, 1, 2, 3].find((d) => shRestCount(d) === k);
   if (degree === undefined || rest.some((n, i) => n !== `f_rest_${i}`)) fail('property.f_rest', `${rest.length} f_rest properties is no SH degree 0-3`);
 
-  const s = allocSplats(count, degree);
-  const names = { rest, k };
-  if (!options.reference && vertex.props.every((p) => p.read === TYPES.float[1])) {
-    decodeFloat32(data.slice(offset, offset + count * stride), vertex, props, names, s);
-    return flipYZ(s);
-  }
   const view = new DataView(data.buffer, data.byteOffset, data.byteLength);
+  const s = allocSplats(count, degree);
   const get = (name: string) => props.get(name)!;
   const col = (names: string[]) => names.map(get);
   const pos = col(['x', 'y', 'z']);
@@ -162,53 +150,4 @@ export function decodePly(data: Uint8Array, options: PlyOptions = {}): SplatData
     }
   }
   return flipYZ(s);
-}
-
-/**
- * Fast path for the common all-float32 layout: one aligned Float32Array over the vertex block
- * (a copy, so any byte offset works) and plain indexing; same checks and results as the generic path.
- */
-function decodeFloat32(block: Uint8Array, vertex: Element, props: Map<string, Property>, names: { rest: string[]; k: number }, s: SplatData): void {
-  const f = new Float32Array(block.buffer, block.byteOffset, block.byteLength / 4);
-  const w = vertex.stride / 4;
-  const col = (name: string) => props.get(name)!.offset / 4;
-  const [px, py, pz] = ['x', 'y', 'z'].map(col);
-  const dc = ['f_dc_0', 'f_dc_1', 'f_dc_2'].map(col);
-  const sc = ['scale_0', 'scale_1', 'scale_2'].map(col);
-  const [rx, ry, rz, rw] = ['rot_1', 'rot_2', 'rot_3', 'rot_0'].map(col);
-  const op = col('opacity');
-  const rest = names.rest.map(col);
-  const k = names.k;
-  // checked in the generic reader's order, so both report the same first bad value
-  const checkCols = [px, dc[0], sc[0], py, dc[1], sc[1], pz, dc[2], sc[2], rx, ry, rz, rw, op];
-  for (let ch = 0; ch < 3; ch++) for (let j = 0; j < k; j++) checkCols.push(rest[ch * k + j]);
-  const colName = new Map(vertex.props.map((p) => [p.offset / 4, p.name]));
-  for (let i = 0; i < s.count; i++) {
-    const o = i * w;
-    for (const c of checkCols) {
-      const v = f[o + c];
-      if (!Number.isFinite(v) && !(c === op && !Number.isNaN(v))) fail(`property.${colName.get(c)}[${i}]`, 'value is NaN or infinite');
-    }
-    s.positions[i * 3] = f[o + px];
-    s.positions[i * 3 + 1] = f[o + py];
-    s.positions[i * 3 + 2] = f[o + pz];
-    for (let c = 0; c < 3; c++) {
-      s.colors[i * 3 + c] = 0.5 + SH_C0 * f[o + dc[c]];
-      s.scales[i * 3 + c] = Math.exp(Math.max(-80, Math.min(80, f[o + sc[c]])));
-    }
-    const qx = f[o + rx];
-    const qy = f[o + ry];
-    const qz = f[o + rz];
-    const qw = f[o + rw];
-    const norm = Math.hypot(qx, qy, qz, qw);
-    if (norm < 1e-12) fail(`property.rot[${i}]`, 'quaternion is zero');
-    s.rotations[i * 4] = qx / norm;
-    s.rotations[i * 4 + 1] = qy / norm;
-    s.rotations[i * 4 + 2] = qz / norm;
-    s.rotations[i * 4 + 3] = qw / norm;
-    s.alphas[i] = sigmoid(f[o + op]);
-    for (let ch = 0; ch < 3; ch++) {
-      for (let j = 0; j < k; j++) s.sh[(i * k + j) * 3 + ch] = f[o + rest[ch * k + j]];
-    }
-  }
 }
