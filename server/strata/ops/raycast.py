@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..backends.procedural.terrain import RELIEF_END, height, value_noise2
+from ..backends.procedural.terrain import RELIEF_END, height
 
 SHAPE_BOX, SHAPE_SPHERE, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_TORUS, SHAPE_PLANE, SHAPE_TERRAIN, SHAPE_DOME = range(8)
 (TEX_PLAIN, TEX_WOOD, TEX_BRICK, TEX_GRASS, TEX_WATER, TEX_FABRIC, TEX_MARBLE, TEX_TILES, TEX_SAND, TEX_SNOW,
@@ -195,8 +195,31 @@ def _torus_local(ox, oy, oz, dx, dy, dz, big, small, tmax):
 
 
 @njit(**JIT)
-def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax):
-    """March the height field, then bisect the crossing."""
+def _refine_crossing(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, lo, g_lo, hi, g_hi):
+    """The root of gap(t) in [lo, hi] (gap(lo) > 0 > gap(hi)) by the Illinois variant of regula falsi:
+    it keeps the bracket like bisection but converges superlinearly on the smooth height field."""
+    side = 0
+    for _ in range(60):
+        t = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+        g = oy + t * dy - (base_y + height(ox + t * dx, oz + t * dz, amp, wavelength, flat, sx, sz))
+        if g < 0:
+            hi, g_hi = t, g
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+        else:
+            lo, g_lo = t, g
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+        if hi - lo < 1e-9 * (1.0 + hi) or abs(g) < 1e-10:
+            break
+    return t
+
+
+@njit(**JIT)
+def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax, any_hit):
+    """March the height field, then refine the crossing (occlusion queries only need to know there is one)."""
     # the relief above the tilted base plane is at most 1.43 amplitude (see terrain.height): a ray
     # above that and rising relative to the tilt never comes back down to the ground
     top = 1.45 * amp + 0.5
@@ -214,12 +237,13 @@ def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax
             t_plane = tp
     t = 0.0
     t_end = min(tmax, t_disc)
+    min_step = max(0.02, t_end / 50.0) if t_end < 50.0 else 0.02  # short occlusion rays: at most ~50 steps
     prev_t = 0.0
     prev_gap = oy - (base_y + height(ox, oz, amp, wavelength, flat, sx, sz))
     if prev_gap < 0:
         return -1.0, 0.0, 0.0, 0.0
     for _ in range(2000):
-        step = max(0.02, 0.45 * prev_gap / max(abs(dy) + 0.3, 0.3), 0.012 * t)
+        step = max(min_step, 0.45 * prev_gap / max(abs(dy) + 0.3, 0.3), 0.012 * t)
         t += step
         if t > t_end:
             break
@@ -228,15 +252,9 @@ def _terrain(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, tmax
             return -1.0, 0.0, 0.0, 0.0
         gap = y - (base_y + height(x, z, amp, wavelength, flat, sx, sz))
         if gap < 0:
-            lo, hi = prev_t, t
-            for _ in range(26):  # the bracket is < 0.03 t wide: 2^-26 of it is far below 1e-4 m
-                mid = 0.5 * (lo + hi)
-                xm, ym, zm = ox + mid * dx, oy + mid * dy, oz + mid * dz
-                if ym - (base_y + height(xm, zm, amp, wavelength, flat, sx, sz)) < 0:
-                    hi = mid
-                else:
-                    lo = mid
-            t = 0.5 * (lo + hi)
+            if any_hit:
+                return t, 0.0, 1.0, 0.0
+            t = _refine_crossing(ox, oy, oz, dx, dy, dz, base_y, amp, wavelength, flat, sx, sz, prev_t, prev_gap, t, gap)
             x, z = ox + t * dx, oz + t * dz
             e = 0.05
             hx = height(x + e, z, amp, wavelength, flat, sx, sz) - height(x - e, z, amp, wavelength, flat, sx, sz)
@@ -296,7 +314,7 @@ def intersect(ox, oy, oz, dx, dy, dz, shape, rot, center, size, bound, params, e
                     t, nx, ny, nz = tp, 0.0, 1.0, 0.0
         elif s == SHAPE_TERRAIN:
             t, nx, ny, nz = _terrain(ox, oy, oz, dx, dy, dz, center[i, 1], size[i, 1], size[i, 0], size[i, 2],
-                                     params[i, 0], params[i, 1], best_t)
+                                     params[i, 0], params[i, 1], best_t, any_hit)
             if t > 0:
                 best_t, best_i = t, i
                 n = np.sqrt(nx * nx + ny * ny + nz * nz)
@@ -570,4 +588,4 @@ def render_kernel(cam_type, cam, width, height, ss, scene, light, lamps, exclude
                 rgb[row, col, 2] = np.uint8(min(255.0, _srgb(acc_b * inv) * 255.0 + 0.5))
 
 
-__all__ = ["render_kernel", "intersect", "pixel_ray", "value_noise2"]
+__all__ = ["render_kernel", "intersect", "pixel_ray"]

@@ -20,11 +20,9 @@ class TerrainParams(NamedTuple):
     slope_z: float
 
 
-@njit(cache=True, error_model="numpy")
-def _hash2(ix: int, iz: int, seed: int) -> float:
-    h = (ix * 374761393 + iz * 668265263 + seed * 2147483647) & 0xFFFFFFFF
-    h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
-    return ((h ^ (h >> 16)) & 0xFFFFFF) / 16777215.0
+# lattice values of the value noise: a fixed 256 x 256 table (period 256 cells, kilometres for
+# any wavelength used here), looked up instead of hashed in the ray caster's inner loop
+_LATTICE = np.random.default_rng(20261213).random((256, 256))
 
 
 @njit(cache=True, error_model="numpy")
@@ -32,8 +30,10 @@ def value_noise2(x: float, z: float, seed: int) -> float:
     ix, iz = int(np.floor(x)), int(np.floor(z))
     fx, fz = x - ix, z - iz
     ux, uz = fx * fx * (3 - 2 * fx), fz * fz * (3 - 2 * fz)
-    a, b = _hash2(ix, iz, seed), _hash2(ix + 1, iz, seed)
-    c, d = _hash2(ix, iz + 1, seed), _hash2(ix + 1, iz + 1, seed)
+    ix0, iz0 = (ix + 37 * seed) & 255, (iz + 91 * seed) & 255
+    ix1, iz1 = (ix0 + 1) & 255, (iz0 + 1) & 255
+    a, b = _LATTICE[iz0, ix0], _LATTICE[iz0, ix1]
+    c, d = _LATTICE[iz1, ix0], _LATTICE[iz1, ix1]
     return (a + (b - a) * ux) * (1 - uz) + (c + (d - c) * ux) * uz
 
 
