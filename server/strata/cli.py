@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 from pathlib import Path
 
@@ -22,11 +23,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from .api.config import ServerConfig
 
     web_dist = None if args.no_viewer else Path(args.web_dist)
-    config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist)
+    config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist,
+                          workers=args.workers, max_queue=args.max_queue, job_time_limit_s=args.job_time_limit)
     app = create_app(config)
     # run_app calls `print` once the socket is bound, so this line never claims more than is true
     ready = f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})"
-    web.run_app(app, host=config.host, port=config.port, print=lambda _msg: print(ready, flush=True))
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    web.run_app(app, host=config.host, port=config.port, print=lambda _msg: print(ready, flush=True), access_log=None)
     return 0
 
 
@@ -104,6 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--web-dist", default=str(_repo_root() / "web" / "dist"),
                        help="built viewer folder (default: web/dist of this checkout)")
     serve.add_argument("--no-viewer", action="store_true", help="serve the API and scene files only")
+    serve.add_argument("--workers", type=int, default=1, help="generation jobs run at once, one process each (default 1)")
+    serve.add_argument("--max-queue", type=int, default=8, help="queued jobs before new ones get 503 (default 8)")
+    serve.add_argument("--job-time-limit", type=float, default=1800.0, help="seconds before a running job is stopped (default 1800)")
     serve.set_defaults(func=cmd_serve)
 
     gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")

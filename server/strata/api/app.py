@@ -1,30 +1,31 @@
 """``create_app(config)``: the aiohttp application.
 
-What exists so far: the built viewer at ``/``, scene bundle files at
-``/scenes/{scene_id}/{file}`` and ``/api/health``. Jobs, SQLite and edits come
-with the server issue.
+The built viewer at ``/``; scene files at ``/scenes/{scene_id}/{file}``; the JSON API under
+``/api/`` (scenes, jobs with Server-Sent Events, health). The SQLite store and the job runner
+are owned by ``cleanup_ctx``; every error leaves as {"error": {code, message, field}}.
+Editing, undo and export arrive with their stages.
 """
 
 from __future__ import annotations
 
-import json
+import logging
 import re
 from pathlib import Path
 
 from aiohttp import web
 
 from .. import __version__
+from . import handlers
 from .config import ServerConfig
-from .keys import CONFIG
+from .errors import ApiError, error_middleware
+from .jobs import JobRunner
+from .keys import CONFIG, RUNNER, STORE
+from .store import Store
 
+log = logging.getLogger("strata.api")
 _SCENE_ID = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 _FILE = re.compile(r"^([a-z0-9][a-z0-9_-]{0,63}/){0,2}[a-z0-9][a-z0-9_.-]{0,95}\.(spz|ply|splat|json|png)$")
 _CONTENT_TYPES = {".json": "application/json", ".png": "image/png"}
-
-
-def _error(status: type[web.HTTPException], code: str, message: str, field: str | None = None) -> web.HTTPException:
-    return status(text=json.dumps({"error": {"code": code, "message": message, "field": field}}),
-                  content_type="application/json")
 
 
 async def health(request: web.Request) -> web.Response:
@@ -35,21 +36,43 @@ async def scene_file(request: web.Request) -> web.FileResponse:
     config = request.app[CONFIG]
     scene_id, name = request.match_info["scene_id"], request.match_info["file"]
     if not _SCENE_ID.match(scene_id):
-        raise _error(web.HTTPBadRequest, "bad_id", "scene id has invalid characters", "scene_id")
+        raise ApiError(400, "bad_id", "scene id has invalid characters", "scene_id")
     if not _FILE.match(name) or ".." in name:
-        raise _error(web.HTTPBadRequest, "bad_file", "file name is not a bundle file", "file")
+        raise ApiError(400, "bad_file", "file name is not a bundle file", "file")
     root = (config.data_dir / "scenes" / scene_id).resolve()
     path = (root / name).resolve()
     if root not in path.parents or not path.is_file():
-        raise _error(web.HTTPNotFound, "not_found", f"no file '{name}' in scene '{scene_id}'", "file")
+        raise ApiError(404, "not_found", f"no file '{name}' in scene '{scene_id}'", "file")
     headers = {"Content-Type": _CONTENT_TYPES.get(path.suffix, "application/octet-stream")}
     return web.FileResponse(path, headers=headers)
 
 
+async def _store_and_runner(app: web.Application):
+    config = app[CONFIG]
+    store = Store(config.data_dir / "strata.sqlite3")
+    interrupted = store.fail_interrupted_jobs("the server stopped while this job was queued or running; create the scene again")
+    if interrupted:
+        log.warning("marked %d interrupted job(s) failed", len(interrupted))
+    runner = JobRunner(store, config.data_dir, config.workers, config.max_queue, config.job_time_limit_s)
+    app[STORE], app[RUNNER] = store, runner
+    runner.start()
+    yield
+    await runner.stop()
+    store.close()
+
+
 def create_app(config: ServerConfig) -> web.Application:
-    app = web.Application(client_max_size=1024**2)
+    app = web.Application(client_max_size=1024**2, middlewares=[error_middleware])
     app[CONFIG] = config
+    app.cleanup_ctx.append(_store_and_runner)
     app.router.add_get("/api/health", health)
+    app.router.add_post("/api/scenes", handlers.create_scene)
+    app.router.add_get("/api/scenes", handlers.list_scenes)
+    app.router.add_get("/api/scenes/{scene_id}", handlers.get_scene)
+    app.router.add_delete("/api/scenes/{scene_id}", handlers.delete_scene)
+    app.router.add_get("/api/jobs/{job_id}", handlers.get_job)
+    app.router.add_delete("/api/jobs/{job_id}", handlers.cancel_job)
+    app.router.add_get("/api/jobs/{job_id}/events", handlers.job_events)
     app.router.add_get("/scenes/{scene_id}/{file:.+}", scene_file)
     if config.web_dist is not None:
         dist = Path(config.web_dist)

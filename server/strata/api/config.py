@@ -10,5 +10,9 @@ from pathlib import Path
 class ServerConfig:
     host: str = "127.0.0.1"  # loopback by default; anything else is an explicit choice
     port: int = 8000
-    data_dir: Path = Path("data")  # scenes live in data_dir/scenes/<scene_id>/
+    data_dir: Path = Path("data")  # scenes live in data_dir/scenes/<scene_id>/, the index in data_dir/strata.sqlite3
     web_dist: Path | None = None  # the built viewer (web/dist); None serves the API only
+    workers: int = 1  # generation jobs run at once (each in its own process)
+    max_queue: int = 8  # queued jobs beyond which POST /api/scenes answers 503
+    job_time_limit_s: float = 1800.0  # a job running longer is stopped and failed
+    max_width: int = 4096  # largest panorama width a client may ask for

@@ -5,5 +5,9 @@ from __future__ import annotations
 from aiohttp import web
 
 from .config import ServerConfig
+from .jobs import JobRunner
+from .store import Store
 
 CONFIG = web.AppKey("config", ServerConfig)
+STORE = web.AppKey("store", Store)
+RUNNER = web.AppKey("runner", JobRunner)

@@ -1,0 +1,167 @@
+"""Thin handlers: validate the request, call the store / runner, shape the JSON."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import re
+import shutil
+
+from aiohttp import web
+
+from ..pipeline.panorama import BACKENDS, MAX_PROMPT
+from .errors import ApiError
+from .jobs import GenerateSpec, QueueFull
+from .keys import CONFIG, RUNNER, STORE
+from .store import FINAL_STATES
+
+ID = re.compile(r"^[a-z]-[0-9a-f]{12}$")
+CREATE_FIELDS = {"prompt", "seed", "width", "backend"}
+HEARTBEAT_S = 15.0
+
+
+def _id(request: web.Request, name: str) -> str:
+    value = request.match_info[name]
+    if not ID.match(value):
+        raise ApiError(400, "bad_id", f"'{value[:40]}' is not a {name.replace('_', ' ')}", name)
+    return value
+
+
+async def _json_body(request: web.Request) -> dict:
+    if request.content_type != "application/json":
+        raise ApiError(415, "unsupported_media_type", "send the body as application/json", "body")
+    try:
+        body = await request.json(loads=lambda s: json.loads(s, parse_constant=_no_constant))
+    except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as exc:
+        raise ApiError(400, "bad_json", f"the body is not valid JSON ({exc})", "body") from None
+    if not isinstance(body, dict):
+        raise ApiError(400, "bad_json", "the body must be a JSON object", "body")
+    return body
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _int(body: dict, name: str, default: int, lo: int, hi: int) -> int:
+    value = body.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ApiError(400, "bad_field", f"{name} must be an integer", name)
+    if not lo <= value <= hi:
+        raise ApiError(400, "bad_field", f"{name} must be within {lo}..{hi}", name)
+    return value
+
+
+async def create_scene(request: web.Request) -> web.Response:
+    body = await _json_body(request)
+    unknown = sorted(set(body) - CREATE_FIELDS)
+    if unknown:
+        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}' (known: {', '.join(sorted(CREATE_FIELDS))})", unknown[0])
+    prompt = body.get("prompt", "")
+    if not isinstance(prompt, str):
+        raise ApiError(400, "bad_field", "prompt must be a string", "prompt")
+    if len(prompt) > MAX_PROMPT:
+        raise ApiError(400, "bad_field", f"prompt is {len(prompt)} characters; at most {MAX_PROMPT}", "prompt")
+    seed = _int(body, "seed", 0, 0, 2**32 - 1)
+    width = _int(body, "width", 2048, 64, request.app[CONFIG].max_width)
+    if width % 2:
+        raise ApiError(400, "bad_field", "width must be even (the panorama is 2:1)", "width")
+    backend = body.get("backend", "procedural")
+    if backend not in BACKENDS:
+        raise ApiError(400, "bad_field", f"unknown backend '{backend}' (available: {', '.join(BACKENDS)})", "backend")
+    store, runner = request.app[STORE], request.app[RUNNER]
+    if runner.queue.full():
+        raise ApiError(503, "queue_full", "too many scenes are being generated; try again in a minute")
+    settings = {"backend": backend, "seed": seed, "width": width}
+    scene_id, job_id = store.create_scene_and_job(prompt, seed, settings)
+    folder = request.app[CONFIG].data_dir / "scenes" / scene_id
+    try:
+        runner.submit(GenerateSpec(job_id, scene_id, prompt, seed, width, backend, str(folder)))
+    except QueueFull:
+        store.delete_scene(scene_id)
+        raise ApiError(503, "queue_full", "too many scenes are being generated; try again in a minute") from None
+    return web.json_response({"job_id": job_id, "scene_id": scene_id}, status=202,
+                             headers={"Location": f"/api/jobs/{job_id}"})
+
+
+async def list_scenes(request: web.Request) -> web.Response:
+    try:
+        limit = int(request.query.get("limit", "20"))
+        offset = int(request.query.get("offset", "0"))
+    except ValueError:
+        raise ApiError(400, "bad_query", "limit and offset must be integers", "limit") from None
+    if not 1 <= limit <= 100 or offset < 0:
+        raise ApiError(400, "bad_query", "limit must be 1..100 and offset >= 0", "limit" if not 1 <= limit <= 100 else "offset")
+    scenes, total = request.app[STORE].scenes(limit, offset)
+    return web.json_response({"scenes": [_with_files(request, s) for s in scenes], "total": total, "limit": limit, "offset": offset})
+
+
+def _with_files(request: web.Request, scene: dict) -> dict:
+    folder = request.app[CONFIG].data_dir / "scenes" / scene["scene_id"]
+    if scene["status"] == "ready" and (folder / "panorama.png").exists():
+        scene["panorama"] = f"/scenes/{scene['scene_id']}/panorama.png"
+    return scene
+
+
+async def get_scene(request: web.Request) -> web.Response:
+    scene_id = _id(request, "scene_id")
+    scene = request.app[STORE].scene(scene_id)
+    if scene is None:
+        raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
+    return web.json_response(_with_files(request, scene))
+
+
+async def delete_scene(request: web.Request) -> web.Response:
+    scene_id = _id(request, "scene_id")
+    store = request.app[STORE]
+    if store.scene(scene_id) is None:
+        raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
+    for row in store.db.execute("SELECT id FROM jobs WHERE scene_id = ?", (scene_id,)).fetchall():
+        request.app[RUNNER].cancel(row["id"])
+    store.delete_scene(scene_id)
+    await asyncio.to_thread(shutil.rmtree, request.app[CONFIG].data_dir / "scenes" / scene_id, True)
+    return web.Response(status=204)
+
+
+def _job(request: web.Request):
+    job_id = _id(request, "job_id")
+    job = request.app[STORE].job(job_id)
+    if job is None:
+        raise ApiError(404, "not_found", f"no job '{job_id}'", "job_id")
+    return job
+
+
+async def get_job(request: web.Request) -> web.Response:
+    return web.json_response(_job(request).public())
+
+
+async def cancel_job(request: web.Request) -> web.Response:
+    job = _job(request)
+    if not request.app[RUNNER].cancel(job.id):
+        raise ApiError(409, "finished", f"job '{job.id}' already ended as {job.status}", "job_id")
+    return web.json_response(request.app[STORE].job(job.id).public(), status=202)
+
+
+async def job_events(request: web.Request) -> web.StreamResponse:
+    """Server-Sent Events: every event after Last-Event-ID (or all), live ones as they come, until the job ends."""
+    job = _job(request)
+    try:
+        last = int(request.headers.get("Last-Event-ID", request.query.get("last_event_id", "0")))
+    except ValueError:
+        raise ApiError(400, "bad_header", "Last-Event-ID must be an integer", "Last-Event-ID") from None
+    store, runner = request.app[STORE], request.app[RUNNER]
+    response = web.StreamResponse(headers={"Content-Type": "text/event-stream", "Cache-Control": "no-cache",
+                                           "X-Accel-Buffering": "no"})
+    await response.prepare(request)
+    while True:
+        waiter = runner.waiter(job.id)
+        for seq, payload in store.events_after(job.id, last):
+            await response.write(f"id: {seq}\nevent: {payload['type']}\ndata: {json.dumps(payload)}\n\n".encode())
+            last = seq
+            if payload["type"] in FINAL_STATES:
+                await response.write_eof()
+                return response
+        try:
+            await asyncio.wait_for(waiter.wait(), HEARTBEAT_S)
+        except asyncio.TimeoutError:
+            await response.write(b": keep-alive\n\n")

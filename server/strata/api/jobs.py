@@ -1,0 +1,171 @@
+"""Generation jobs off the event loop: one spawned process per running job (so a CPU-heavy stage
+never blocks HTTP, and cancel / time limit can stop it), a bounded queue, progress as events.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import multiprocessing as mp
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+
+from .store import FINAL_STATES, Store
+
+
+class QueueFull(Exception):
+    pass
+
+
+@dataclass(frozen=True)
+class GenerateSpec:
+    job_id: str
+    scene_id: str
+    prompt: str
+    seed: int
+    width: int
+    backend: str
+    folder: str
+
+
+def run_generate(spec: GenerateSpec, conn) -> None:
+    """Child-process entry: run the pipeline stages, report (stage, fraction) and the result on ``conn``."""
+    try:
+        from ..pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
+
+        conn.send(("progress", "panorama", 0.05))
+        config = PanoramaConfig(backend=spec.backend, width=spec.width)
+        result = generate_panorama(spec.prompt, spec.seed, config)
+        conn.send(("progress", "write", 0.9))
+        write_panorama(Path(spec.folder), result, config)
+        conn.send(("done", {"scene_type": result.description.scene_type, "notes": result.description.notes,
+                            "seconds": round(result.seconds, 3)}))
+    except Exception as exc:  # reported to the client as the job's error
+        conn.send(("error", f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)))
+    finally:
+        conn.close()
+
+
+class JobRunner:
+    """Owns the queue, the worker tasks and the child processes; started and stopped by cleanup_ctx."""
+
+    def __init__(self, store: Store, data_dir: Path, workers: int, max_queue: int, time_limit_s: float) -> None:
+        self.store = store
+        self.data_dir = data_dir
+        self.queue: asyncio.Queue[GenerateSpec] = asyncio.Queue(maxsize=max_queue)
+        self.workers = workers
+        self.time_limit_s = time_limit_s
+        self.tasks: list[asyncio.Task] = []
+        self.processes: dict[str, mp.process.BaseProcess] = {}
+        self.cancelled: set[str] = set()
+        self.changed: dict[str, asyncio.Event] = {}
+        self.ctx = mp.get_context("spawn")
+
+    def start(self) -> None:
+        self.tasks = [asyncio.create_task(self._work(), name=f"job-worker-{i}") for i in range(self.workers)]
+
+    async def stop(self) -> None:
+        for task in self.tasks:
+            task.cancel()
+        for task in self.tasks:
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+        for proc in list(self.processes.values()):
+            proc.terminate()
+            proc.join(5)
+
+    def submit(self, spec: GenerateSpec) -> None:
+        try:
+            self.queue.put_nowait(spec)
+        except asyncio.QueueFull:
+            raise QueueFull from None
+        self._event(spec.job_id, {"type": "queued", "status": "queued", "stage": "", "progress": 0.0})
+
+    def cancel(self, job_id: str) -> bool:
+        """True when the job was queued or running (it ends as cancelled)."""
+        job = self.store.job(job_id)
+        if job is None or job.status in FINAL_STATES:
+            return False
+        self.cancelled.add(job_id)
+        proc = self.processes.get(job_id)
+        if proc is not None:
+            proc.terminate()
+        else:
+            self._finish(job_id, job.scene_id, "cancelled", None)
+        return True
+
+    def waiter(self, job_id: str) -> asyncio.Event:
+        return self.changed.setdefault(job_id, asyncio.Event())
+
+    def _event(self, job_id: str, payload: dict) -> None:
+        self.store.add_event(job_id, payload)
+        event = self.changed.pop(job_id, None)
+        if event is not None:
+            event.set()
+
+    def _finish(self, job_id: str, scene_id: str, status: str, error: str | None, result: dict | None = None) -> None:
+        job = self.store.update_job(job_id, status=status, error=error, progress=1.0 if status == "done" else self.store.job(job_id).progress)
+        self.store.set_scene_status(scene_id, {"done": "ready", "failed": "failed", "cancelled": "failed"}[status])
+        self._event(job_id, {"type": status, **job.public(), "result": result})
+
+    async def _work(self) -> None:
+        while True:
+            spec = await self.queue.get()
+            try:
+                if spec.job_id in self.cancelled:
+                    continue
+                await self._run(spec)
+            finally:
+                self.queue.task_done()
+
+    async def _run(self, spec: GenerateSpec) -> None:
+        parent, child = self.ctx.Pipe(duplex=False)
+        proc = self.ctx.Process(target=run_generate, args=(spec, child), name=f"strata-{spec.job_id}", daemon=True)
+        job = self.store.update_job(spec.job_id, status="running", stage="starting")
+        self._event(spec.job_id, {"type": "running", **job.public()})
+        proc.start()
+        child.close()
+        self.processes[spec.job_id] = proc
+        start = time.monotonic()
+        outcome: tuple | None = None
+        try:
+            while outcome is None:
+                while parent.poll():
+                    try:
+                        message = parent.recv()
+                    except EOFError:
+                        break
+                    if message[0] == "progress":
+                        job = self.store.update_job(spec.job_id, stage=message[1], progress=message[2])
+                        self._event(spec.job_id, {"type": "progress", **job.public()})
+                    else:
+                        outcome = message
+                        break
+                if outcome is None and not proc.is_alive():
+                    if spec.job_id in self.cancelled:
+                        outcome = ("cancelled",)
+                    else:
+                        outcome = ("error", f"the worker process exited with code {proc.exitcode}")
+                if outcome is None and time.monotonic() - start > self.time_limit_s:
+                    proc.terminate()
+                    outcome = ("error", f"time limit of {self.time_limit_s:.0f} s exceeded")
+                if outcome is None:
+                    await asyncio.sleep(0.05)
+        finally:  # also on shutdown (CancelledError): the child never outlives its runner
+            self.processes.pop(spec.job_id, None)
+            if proc.is_alive():
+                proc.terminate()
+            proc.join(5)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+            proc.close()
+            parent.close()
+        if outcome[0] == "done":
+            self._finish(spec.job_id, spec.scene_id, "done", None, outcome[1])
+        elif outcome[0] == "cancelled" or spec.job_id in self.cancelled:
+            self._finish(spec.job_id, spec.scene_id, "cancelled", None)
+        else:
+            self._finish(spec.job_id, spec.scene_id, "failed", outcome[1])

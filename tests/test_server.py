@@ -1,0 +1,131 @@
+"""The API against the real app factory, a real temporary SQLite database and real worker processes."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from strata.api.app import create_app
+from strata.api.config import ServerConfig
+from strata.api.store import Store
+
+
+def app_for(tmp_path: Path, **kw):
+    return create_app(ServerConfig(data_dir=tmp_path, **kw))
+
+
+async def read_events(response) -> list[tuple[int, str, dict]]:
+    events, current = [], {}
+    async for raw in response.content:
+        line = raw.decode().rstrip("\n")
+        if not line:
+            if "data" in current:
+                events.append((int(current["id"]), current["event"], json.loads(current["data"])))
+            current = {}
+        elif not line.startswith(":"):
+            key, _, value = line.partition(": ")
+            current[key] = value
+    return events
+
+
+async def test_generate_streams_progress_to_a_ready_scene(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(app_for(tmp_path))
+    created = await client.post("/api/scenes", json={"prompt": "a beach at sunset", "seed": 3, "width": 64})
+    assert created.status == 202
+    ids = await created.json()
+    assert set(ids) == {"job_id", "scene_id"}
+    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    kinds = [e[1] for e in events]
+    assert kinds[0] == "queued" and kinds[-1] == "done" and "running" in kinds and "progress" in kinds
+    assert [e[0] for e in events] == list(range(1, len(events) + 1))
+    assert events[-1][2]["result"]["scene_type"] == "beach"
+    job = await (await client.get(f"/api/jobs/{ids['job_id']}")).json()
+    assert (job["status"], job["progress"], job["error"]) == ("done", 1.0, None)
+    scene = await (await client.get(f"/api/scenes/{ids['scene_id']}")).json()
+    assert scene["status"] == "ready" and scene["panorama"].endswith("/panorama.png")
+    png = await client.get(scene["panorama"])
+    assert png.status == 200 and (await png.read())[:4] == b"\x89PNG"
+    listing = await (await client.get("/api/scenes?limit=5")).json()
+    assert listing["total"] == 1 and listing["scenes"][0]["scene_id"] == ids["scene_id"]
+    # reconnecting with Last-Event-ID replays only what came after it
+    again = await client.get(f"/api/jobs/{ids['job_id']}/events", headers={"Last-Event-ID": str(len(events) - 1)})
+    assert [e[1] for e in await read_events(again)] == ["done"]
+    deleted = await client.delete(f"/api/scenes/{ids['scene_id']}")
+    assert deleted.status == 204 and not (tmp_path / "scenes" / ids["scene_id"]).exists()
+    assert (await client.get(f"/api/scenes/{ids['scene_id']}")).status == 404
+
+
+@pytest.mark.parametrize("body,field,status", [
+    ("not json", "body", 400),
+    ([1, 2], "body", 400),
+    ({"prompt": 5}, "prompt", 400),
+    ({"prompt": "x" * 2001}, "prompt", 400),
+    ({"seed": -1}, "seed", 400),
+    ({"seed": 1.5}, "seed", 400),
+    ({"seed": True}, "seed", 400),
+    ({"width": 65}, "width", 400),
+    ({"width": 100000}, "width", 400),
+    ({"backend": "diffusion"}, "backend", 400),
+    ({"prompt": "x", "colour": "red"}, "colour", 400),
+])
+async def test_bad_requests_name_the_field(aiohttp_client, tmp_path: Path, body, field, status) -> None:
+    client = await aiohttp_client(app_for(tmp_path))
+    data = body if isinstance(body, str) else json.dumps(body)
+    response = await client.post("/api/scenes", data=data, headers={"Content-Type": "application/json"})
+    assert response.status == status
+    error = (await response.json())["error"]
+    assert error["field"] == field and error["message"]
+    assert (await (await client.get("/api/scenes")).json())["total"] == 0, "a rejected request stores nothing"
+
+
+async def test_wrong_content_type_ids_and_routes(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(app_for(tmp_path))
+    assert (await client.post("/api/scenes", data="prompt=x")).status == 415
+    bad = await client.get("/api/jobs/../../etc")
+    assert bad.status in (400, 404)
+    r = await client.get("/api/jobs/j-zzzz")
+    assert r.status == 400 and (await r.json())["error"]["field"] == "job_id"
+    r = await client.get("/api/jobs/j-0123456789ab")
+    assert r.status == 404 and (await r.json())["error"]["code"] == "not_found"
+    r = await client.get("/api/nothing-here")
+    assert r.status == 404 and (await r.json())["error"]["code"] == "not_found"
+    r = await client.get("/api/scenes?limit=1000")
+    assert r.status == 400 and (await r.json())["error"]["field"] == "limit"
+
+
+async def test_cancel_a_running_job(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(app_for(tmp_path))
+    ids = await (await client.post("/api/scenes", json={"prompt": "a forest", "width": 4096})).json()
+    deadline = time.monotonic() + 60
+    while (await (await client.get(f"/api/jobs/{ids['job_id']}")).json())["status"] != "running":
+        assert time.monotonic() < deadline
+        await asyncio.sleep(0.05)
+    cancel = await client.delete(f"/api/jobs/{ids['job_id']}")
+    assert cancel.status == 202
+    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    assert events[-1][1] == "cancelled"
+    assert (await (await client.get(f"/api/scenes/{ids['scene_id']}")).json())["status"] == "failed"
+    again = await client.delete(f"/api/jobs/{ids['job_id']}")
+    assert again.status == 409
+
+
+async def test_full_queue_answers_503(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(app_for(tmp_path, max_queue=1))
+    statuses = [(await client.post("/api/scenes", json={"width": 2048})).status for _ in range(4)]
+    assert statuses[0] == 202 and 503 in statuses
+
+
+async def test_interrupted_jobs_are_failed_on_restart(aiohttp_client, tmp_path: Path) -> None:
+    store = Store(tmp_path / "strata.sqlite3")
+    scene_id, job_id = store.create_scene_and_job("a kitchen", 1, {"backend": "procedural", "seed": 1, "width": 64})
+    store.update_job(job_id, status="running", stage="panorama", progress=0.3)
+    store.close()
+    client = await aiohttp_client(app_for(tmp_path))
+    job = await (await client.get(f"/api/jobs/{job_id}")).json()
+    assert job["status"] == "failed" and "server stopped" in job["error"]
+    events = await read_events(await client.get(f"/api/jobs/{job_id}/events"))
+    assert events[-1][1] == "failed"
