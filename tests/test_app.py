@@ -61,3 +61,14 @@ async def test_bad_paths_get_json_errors(aiohttp_client, data_dir: Path, url: st
 def test_missing_viewer_build_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="viewer not built"):
         create_app(ServerConfig(data_dir=tmp_path, web_dist=tmp_path / "nothing"))
+
+
+async def test_scene_files_support_etag_and_ranges(aiohttp_client, data_dir: Path) -> None:
+    client = await aiohttp_client(create_app(ServerConfig(data_dir=data_dir)))
+    first = await client.get("/scenes/s1/layers/layer-0.spz")
+    etag = first.headers["ETag"]
+    assert first.headers["Cache-Control"] == "no-cache" and "Content-Encoding" not in first.headers
+    again = await client.get("/scenes/s1/layers/layer-0.spz", headers={"If-None-Match": etag})
+    assert again.status == 304
+    part = await client.get("/scenes/s1/layers/layer-0.spz", headers={"Range": "bytes=1-3"})
+    assert part.status == 206 and await part.read() == b"\x8bsp"

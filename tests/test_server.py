@@ -129,3 +129,66 @@ async def test_interrupted_jobs_are_failed_on_restart(aiohttp_client, tmp_path: 
     assert job["status"] == "failed" and "server stopped" in job["error"]
     events = await read_events(await client.get(f"/api/jobs/{job_id}/events"))
     assert events[-1][1] == "failed"
+
+
+def png_bytes(width: int, height: int) -> bytes:
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.random.default_rng(0).integers(0, 255, (height, width, 3), dtype=np.uint8)).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+async def test_upload_a_panorama(aiohttp_client, tmp_path: Path) -> None:
+    from aiohttp import FormData
+
+    client = await aiohttp_client(app_for(tmp_path))
+    form = FormData()
+    form.add_field("image", png_bytes(512, 256), filename="pano.png", content_type="image/png")
+    form.add_field("prompt", "my garden")
+    created = await client.post("/api/scenes", data=form)
+    assert created.status == 202, await created.text()
+    ids = await created.json()
+    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    assert events[-1][1] == "done" and events[-1][2]["kind"] == "import"
+    scene = await (await client.get(f"/api/scenes/{ids['scene_id']}")).json()
+    assert scene["status"] == "ready" and scene["prompt"] == "my garden" and scene["settings"]["backend"] == "upload"
+    assert (await client.get(scene["panorama"])).status == 200
+
+
+@pytest.mark.parametrize("payload,filename,field,status", [
+    (png_bytes(300, 200), "a.png", "image", 400),  # not 2:1
+    (png_bytes(128, 64), "a.png", "image", 400),  # too small
+    (b"GIF89a" + b"\0" * 100, "a.gif", "image", 415),
+    (b"\x89PNG\r\n\x1a\n" + b"\0" * 100, "a.png", "image", 400),  # truncated / corrupt
+])
+async def test_bad_uploads_name_the_field(aiohttp_client, tmp_path: Path, payload, filename, field, status) -> None:
+    from aiohttp import FormData
+
+    client = await aiohttp_client(app_for(tmp_path))
+    form = FormData()
+    form.add_field("image", payload, filename=filename, content_type="application/octet-stream")
+    response = await client.post("/api/scenes", data=form)
+    assert response.status == status, await response.text()
+    assert (await response.json())["error"]["field"] == field
+    form = FormData()
+    form.add_field("colour", "red")
+    form.add_field("image", png_bytes(512, 256), filename="a.png", content_type="image/png")  # makes it multipart
+    response = await client.post("/api/scenes", data=form)
+    assert response.status == 400 and (await response.json())["error"]["field"] == "colour"
+    assert (await (await client.get("/api/scenes")).json())["total"] == 0
+
+
+async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(app_for(tmp_path, edit_token="s3cret"))
+    ids = await (await client.post("/api/scenes", json={"width": 64})).json()
+    for headers in ({}, {"Authorization": "Bearer wrong"}):
+        r = await client.delete(f"/api/scenes/{ids['scene_id']}", headers=headers)
+        assert r.status == 401 and (await r.json())["error"]["field"] == "Authorization"
+    assert (await client.get(f"/api/scenes/{ids['scene_id']}")).status == 200
+    await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    r = await client.delete(f"/api/scenes/{ids['scene_id']}", headers={"Authorization": "Bearer s3cret"})
+    assert r.status == 204

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import secrets
 import sys
 from pathlib import Path
 
@@ -23,8 +24,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from .api.config import ServerConfig
 
     web_dist = None if args.no_viewer else Path(args.web_dist)
+    token = args.token
+    if token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
+        token = secrets.token_urlsafe(18)  # reachable from other machines: editing needs a token by default
+        print(f"strata: editing and deleting need the header 'Authorization: Bearer {token}'", flush=True)
     config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist,
-                          workers=args.workers, max_queue=args.max_queue, job_time_limit_s=args.job_time_limit)
+                          workers=args.workers, max_queue=args.max_queue, job_time_limit_s=args.job_time_limit,
+                          edit_token=token)
     app = create_app(config)
     # run_app calls `print` once the socket is bound, so this line never claims more than is true
     ready = f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})"
@@ -107,6 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--web-dist", default=str(_repo_root() / "web" / "dist"),
                        help="built viewer folder (default: web/dist of this checkout)")
     serve.add_argument("--no-viewer", action="store_true", help="serve the API and scene files only")
+    serve.add_argument("--token", default=None, help="require 'Authorization: Bearer TOKEN' to edit / delete "
+                       "(default: none on loopback, a random one printed at start otherwise)")
     serve.add_argument("--workers", type=int, default=1, help="generation jobs run at once, one process each (default 1)")
     serve.add_argument("--max-queue", type=int, default=8, help="queued jobs before new ones get 503 (default 8)")
     serve.add_argument("--job-time-limit", type=float, default=1800.0, help="seconds before a running job is stopped (default 1800)")

@@ -43,7 +43,9 @@ async def scene_file(request: web.Request) -> web.FileResponse:
     path = (root / name).resolve()
     if root not in path.parents or not path.is_file():
         raise ApiError(404, "not_found", f"no file '{name}' in scene '{scene_id}'", "file")
-    headers = {"Content-Type": _CONTENT_TYPES.get(path.suffix, "application/octet-stream")}
+    # SPZ payloads are gzip streams sent as they are (no Content-Encoding: the viewer inflates them);
+    # revisions rewrite files in place, so caches revalidate (ETag / If-None-Match, answered by FileResponse)
+    headers = {"Content-Type": _CONTENT_TYPES.get(path.suffix, "application/octet-stream"), "Cache-Control": "no-cache"}
     return web.FileResponse(path, headers=headers)
 
 
@@ -62,7 +64,7 @@ async def _store_and_runner(app: web.Application):
 
 
 def create_app(config: ServerConfig) -> web.Application:
-    app = web.Application(client_max_size=1024**2, middlewares=[error_middleware])
+    app = web.Application(client_max_size=handlers.MAX_UPLOAD_BYTES + 1024**2, middlewares=[error_middleware])
     app[CONFIG] = config
     app.cleanup_ctx.append(_store_and_runner)
     app.router.add_get("/api/health", health)

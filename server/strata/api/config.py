@@ -16,3 +16,4 @@ class ServerConfig:
     max_queue: int = 8  # queued jobs beyond which POST /api/scenes answers 503
     job_time_limit_s: float = 1800.0  # a job running longer is stopped and failed
     max_width: int = 4096  # largest panorama width a client may ask for
+    edit_token: str | None = None  # when set, editing and deleting need "Authorization: Bearer <token>"

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import hmac
+import io
 import json
 import re
 import shutil
@@ -17,7 +19,19 @@ from .store import FINAL_STATES
 
 ID = re.compile(r"^[a-z]-[0-9a-f]{12}$")
 CREATE_FIELDS = {"prompt", "seed", "width", "backend"}
+MAX_JSON_BYTES = 64 * 1024
+MAX_UPLOAD_BYTES = 64 * 1024 * 1024
+UPLOAD_WIDTHS = (256, 8192)
 HEARTBEAT_S = 15.0
+
+
+def _require_token(request: web.Request) -> None:
+    token = request.app[CONFIG].edit_token
+    if token is None:
+        return
+    given = request.headers.get("Authorization", "")
+    if not hmac.compare_digest(given.encode(), f"Bearer {token}".encode()):
+        raise ApiError(401, "unauthorized", "editing and deleting need 'Authorization: Bearer <token>'", "Authorization")
 
 
 def _id(request: web.Request, name: str) -> str:
@@ -53,6 +67,10 @@ def _int(body: dict, name: str, default: int, lo: int, hi: int) -> int:
 
 
 async def create_scene(request: web.Request) -> web.Response:
+    if request.content_type == "multipart/form-data":
+        return await upload_panorama(request)
+    if (request.content_length or 0) > MAX_JSON_BYTES:
+        raise ApiError(413, "too_large", f"a JSON body is at most {MAX_JSON_BYTES} bytes", "body")
     body = await _json_body(request)
     unknown = sorted(set(body) - CREATE_FIELDS)
     if unknown:
@@ -112,6 +130,7 @@ async def get_scene(request: web.Request) -> web.Response:
 
 
 async def delete_scene(request: web.Request) -> web.Response:
+    _require_token(request)
     scene_id = _id(request, "scene_id")
     store = request.app[STORE]
     if store.scene(scene_id) is None:
@@ -136,6 +155,7 @@ async def get_job(request: web.Request) -> web.Response:
 
 
 async def cancel_job(request: web.Request) -> web.Response:
+    _require_token(request)
     job = _job(request)
     if not request.app[RUNNER].cancel(job.id):
         raise ApiError(409, "finished", f"job '{job.id}' already ended as {job.status}", "job_id")
@@ -165,3 +185,64 @@ async def job_events(request: web.Request) -> web.StreamResponse:
             await asyncio.wait_for(waiter.wait(), HEARTBEAT_S)
         except asyncio.TimeoutError:
             await response.write(b": keep-alive\n\n")
+
+
+async def upload_panorama(request: web.Request) -> web.Response:
+    """multipart/form-data with an ``image`` part (PNG or JPEG, 2:1) and an optional ``prompt`` part."""
+    reader = await request.multipart()
+    image: bytes | None = None
+    prompt = ""
+    while (part := await reader.next()) is not None:
+        if part.name == "image":
+            chunks, size = [], 0
+            while chunk := await part.read_chunk(1 << 20):
+                size += len(chunk)
+                if size > MAX_UPLOAD_BYTES:
+                    raise ApiError(413, "too_large", f"the image is larger than {MAX_UPLOAD_BYTES // 2**20} MiB", "image")
+                chunks.append(chunk)
+            image = b"".join(chunks)
+        elif part.name == "prompt":
+            prompt = (await part.text())[: MAX_PROMPT + 1]
+            if len(prompt) > MAX_PROMPT:
+                raise ApiError(400, "bad_field", f"prompt is longer than {MAX_PROMPT} characters", "prompt")
+        else:
+            raise ApiError(400, "unknown_field", f"unknown form field '{str(part.name)[:40]}' (known: image, prompt)", str(part.name)[:40])
+    if image is None:
+        raise ApiError(400, "missing_field", "the form needs an 'image' file", "image")
+    rgb = await asyncio.to_thread(_validated_panorama, image)
+    store, runner = request.app[STORE], request.app[RUNNER]
+    settings = {"backend": "upload", "width": int(rgb.size[0])}
+    scene_id, job_id = store.create_scene_and_job(prompt, 0, settings)
+    folder = request.app[CONFIG].data_dir / "scenes" / scene_id
+    await asyncio.to_thread(_store_upload, folder, rgb, prompt)
+    runner.complete_import(job_id, scene_id, {"width": rgb.size[0], "height": rgb.size[1]})
+    return web.json_response({"job_id": job_id, "scene_id": scene_id}, status=202, headers={"Location": f"/api/jobs/{job_id}"})
+
+
+def _validated_panorama(data: bytes):
+    from PIL import Image, UnidentifiedImageError
+
+    if not (data[:8] == b"\x89PNG\r\n\x1a\n" or data[:3] == b"\xff\xd8\xff"):
+        raise ApiError(415, "unsupported_media_type", "the image must be a PNG or JPEG file", "image")
+    try:
+        with Image.open(io.BytesIO(data)) as probe:
+            width, height = probe.size
+            if width != 2 * height:
+                raise ApiError(400, "bad_image", f"an equirectangular panorama is 2:1; this one is {width}x{height}", "image")
+            if not UPLOAD_WIDTHS[0] <= width <= UPLOAD_WIDTHS[1]:
+                raise ApiError(400, "bad_image", f"width {width} must be within {UPLOAD_WIDTHS[0]}..{UPLOAD_WIDTHS[1]}", "image")
+            probe.verify()
+        with Image.open(io.BytesIO(data)) as img:
+            return img.convert("RGB")
+    except (UnidentifiedImageError, OSError, Image.DecompressionBombError, SyntaxError) as exc:
+        raise ApiError(400, "bad_image", f"the image cannot be decoded ({exc})", "image") from None
+
+
+def _store_upload(folder, rgb, prompt: str) -> None:
+    from ..bundle.atomic import write_bytes_atomic
+
+    buf = io.BytesIO()
+    rgb.save(buf, format="PNG")
+    write_bytes_atomic(folder / "panorama.png", buf.getvalue())
+    meta = {"prompt": prompt, "source": "upload", "width": rgb.size[0], "height": rgb.size[1]}
+    write_bytes_atomic(folder / "panorama.json", (json.dumps(meta, indent=1) + "\n").encode())

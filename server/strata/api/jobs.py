@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ctypes
+import signal
 import multiprocessing as mp
 import time
 import traceback
@@ -30,8 +32,19 @@ class GenerateSpec:
     folder: str
 
 
+def _die_with_parent() -> None:
+    """Linux: have the kernel kill this worker if the server dies (even by SIGKILL), so no orphan
+    keeps writing into a scene the restarted server has already marked failed."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the runner still terminates its children on a clean shutdown
+
+
 def run_generate(spec: GenerateSpec, conn) -> None:
     """Child-process entry: run the pipeline stages, report (stage, fraction) and the result on ``conn``."""
+    _die_with_parent()
     try:
         from ..pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
@@ -95,6 +108,12 @@ class JobRunner:
         else:
             self._finish(job_id, job.scene_id, "cancelled", None)
         return True
+
+    def complete_import(self, job_id: str, scene_id: str, result: dict) -> None:
+        """An uploaded panorama is stored by the request itself; its job is done at once."""
+        self._event(job_id, {"type": "queued", "status": "queued", "stage": "", "progress": 0.0})
+        self.store.update_job(job_id, kind="import", stage="import")
+        self._finish(job_id, scene_id, "done", None, result)
 
     def waiter(self, job_id: str) -> asyncio.Event:
         return self.changed.setdefault(job_id, asyncio.Event())

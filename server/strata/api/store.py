@@ -26,7 +26,7 @@ CREATE TABLE IF NOT EXISTS scenes (
 CREATE TABLE IF NOT EXISTS jobs (
     id TEXT PRIMARY KEY,
     scene_id TEXT NOT NULL REFERENCES scenes(id) ON DELETE CASCADE,
-    kind TEXT NOT NULL,              -- generate
+    kind TEXT NOT NULL,              -- generate | import
     status TEXT NOT NULL,            -- queued | running | done | failed | cancelled
     stage TEXT NOT NULL DEFAULT '',
     progress REAL NOT NULL DEFAULT 0,

@@ -1,0 +1,47 @@
+"""The OpenAPI document and the app agree: same routes and methods, and real responses fit its schemas."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import jsonschema
+
+from strata.api.app import create_app
+from strata.api.config import ServerConfig
+
+SPEC = json.loads((Path(__file__).resolve().parent.parent / "server" / "strata" / "api" / "openapi.json").read_text())
+
+
+def schema(name: str) -> dict:
+    return {"$ref": f"#/components/schemas/{name}", "components": SPEC["components"]}
+
+
+def check(instance, name: str) -> None:
+    jsonschema.Draft202012Validator(schema(name)).validate(instance)
+
+
+def test_routes_match_the_document(tmp_path: Path) -> None:
+    app = create_app(ServerConfig(data_dir=tmp_path))
+    routes = set()
+    for route in app.router.routes():
+        path = re.sub(r"\{(\w+)(:[^}]*)?\}", r"{\1}", route.resource.canonical)
+        if route.method != "HEAD" and (path.startswith("/api/") or path.startswith("/scenes/")):
+            routes.add((path, route.method.lower()))
+    documented = {(p, m) for p, ops in SPEC["paths"].items() for m in ops if m != "parameters"}
+    assert routes == documented
+
+
+async def test_responses_fit_their_schemas(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path)))
+    check(await (await client.get("/api/health")).json(), "Health")
+    created = await (await client.post("/api/scenes", json={"prompt": "a desert", "width": 64})).json()
+    check(created, "Created")
+    check(await (await client.get(f"/api/jobs/{created['job_id']}")).json(), "Job")
+    async for _ in (await client.get(f"/api/jobs/{created['job_id']}/events")).content:
+        pass
+    check(await (await client.get(f"/api/scenes/{created['scene_id']}")).json(), "Scene")
+    check(await (await client.get("/api/scenes")).json(), "ScenePage")
+    check(await (await client.post("/api/scenes", json={"seed": -5})).json(), "Error")
+    jsonschema.Draft202012Validator(schema("CreateScene")).validate({"prompt": "x", "seed": 1, "width": 64, "backend": "procedural"})
