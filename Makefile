@@ -81,6 +81,7 @@ vectors: $(STAMPS)/venv $(STAMPS)/npm
 bench: $(STAMPS)/venv
 	$(VENV)/bin/python bench/bundle_sizes.py
 	$(VENV)/bin/python bench/panorama_baseline.py
+	$(VENV)/bin/python bench/server_load.py
 
 clean:
 	rm -rf $(VENV) $(STAMPS) node_modules web/node_modules e2e/node_modules web/dist .cache

@@ -192,3 +192,22 @@ async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path
     await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
     r = await client.delete(f"/api/scenes/{ids['scene_id']}", headers={"Authorization": "Bearer s3cret"})
     assert r.status == 204
+
+
+async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path) -> None:
+    from strata.bundle import decode_splats, random_splats
+    from strata.bundle.scene_bundle import write_layer_bundle
+
+    client = await aiohttp_client(app_for(tmp_path))
+    ids = await (await client.post("/api/scenes", json={"width": 64})).json()
+    await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    r = await client.get(f"/api/scenes/{ids['scene_id']}/export")
+    assert r.status == 409 and (await r.json())["error"]["code"] == "no_bundle"
+    layers = [("background", random_splats(300, 0, seed=1), (5.0, 50.0)), ("near", random_splats(200, 0, seed=2), (1.0, 5.0))]
+    write_layer_bundle(tmp_path / "scenes" / ids["scene_id"], ids["scene_id"], "x", {}, layers)
+    for fmt in ("ply", "splat", "spz"):
+        r = await client.get(f"/api/scenes/{ids['scene_id']}/export?format={fmt}")
+        assert r.status == 200 and f".{fmt}" in r.headers["Content-Disposition"]
+        assert decode_splats(await r.read(), f"x.{fmt}").count == 500
+    r = await client.get(f"/api/scenes/{ids['scene_id']}/export?format=obj")
+    assert r.status == 400 and (await r.json())["error"]["field"] == "format"

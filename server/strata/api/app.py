@@ -72,6 +72,7 @@ def create_app(config: ServerConfig) -> web.Application:
     app.router.add_get("/api/scenes", handlers.list_scenes)
     app.router.add_get("/api/scenes/{scene_id}", handlers.get_scene)
     app.router.add_delete("/api/scenes/{scene_id}", handlers.delete_scene)
+    app.router.add_get("/api/scenes/{scene_id}/export", handlers.export_scene)
     app.router.add_get("/api/jobs/{job_id}", handlers.get_job)
     app.router.add_delete("/api/jobs/{job_id}", handlers.cancel_job)
     app.router.add_get("/api/jobs/{job_id}/events", handlers.job_events)

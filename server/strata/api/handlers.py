@@ -246,3 +246,33 @@ def _store_upload(folder, rgb, prompt: str) -> None:
     write_bytes_atomic(folder / "panorama.png", buf.getvalue())
     meta = {"prompt": prompt, "source": "upload", "width": rgb.size[0], "height": rgb.size[1]}
     write_bytes_atomic(folder / "panorama.json", (json.dumps(meta, indent=1) + "\n").encode())
+
+
+EXPORT_TYPES = {"ply": "application/octet-stream", "splat": "application/octet-stream", "spz": "application/octet-stream"}
+
+
+async def export_scene(request: web.Request) -> web.Response:
+    """One merged splat file of every visible layer and object, for other tools (SuperSplat opens the PLY)."""
+    from ..bundle.errors import BundleFormatError
+    from ..bundle.io import encode_splats
+    from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
+
+    scene_id = _id(request, "scene_id")
+    fmt = request.query.get("format", "ply")
+    if fmt not in EXPORT_TYPES:
+        raise ApiError(400, "bad_query", f"format must be one of {', '.join(EXPORT_TYPES)}", "format")
+    if request.app[STORE].scene(scene_id) is None:
+        raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
+    folder = request.app[CONFIG].data_dir / "scenes" / scene_id
+    if not (folder / MANIFEST).exists():
+        raise ApiError(409, "no_bundle", "this scene has no 3D bundle yet (only its panorama)", "scene_id")
+
+    def build() -> bytes:
+        return encode_splats(load_bundle_splats(folder)[1], fmt)
+
+    try:
+        data = await asyncio.to_thread(build)
+    except BundleFormatError as exc:
+        raise ApiError(500, "bad_bundle", f"the stored bundle is unreadable: {exc}", exc.field) from None
+    return web.Response(body=data, content_type=EXPORT_TYPES[fmt],
+                        headers={"Content-Disposition": f'attachment; filename="{scene_id}.{fmt}"'})
