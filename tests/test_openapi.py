@@ -45,3 +45,15 @@ async def test_responses_fit_their_schemas(aiohttp_client, tmp_path: Path) -> No
     check(await (await client.get("/api/scenes")).json(), "ScenePage")
     check(await (await client.post("/api/scenes", json={"seed": -5})).json(), "Error")
     jsonschema.Draft202012Validator(schema("CreateScene")).validate({"prompt": "x", "seed": 1, "width": 64, "backend": "procedural"})
+
+
+async def test_edit_responses_fit_their_schemas(aiohttp_client, tmp_path: Path) -> None:
+    from test_editing import make_scene
+
+    scene_id = make_scene(tmp_path)
+    client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path)))
+    body = {"base_revision": 1, "transform": {"translation": [0, -1.6, -2.5], "scale": 1.5}}
+    jsonschema.Draft202012Validator(schema("ObjectEdit")).validate(body)
+    check(await (await client.patch(f"/api/scenes/{scene_id}/objects/obj-sofa", json=body)).json(), "Edited")
+    check(await (await client.post(f"/api/scenes/{scene_id}/undo", json={"base_revision": 2})).json(), "Edited")
+    check(await (await client.patch(f"/api/scenes/{scene_id}/objects/obj-sofa", json=body)).json(), "Error")

@@ -17,6 +17,7 @@ from aiohttp import web
 from .. import __version__
 from . import handlers
 from .config import ServerConfig
+from .editing import reconcile
 from .errors import ApiError, error_middleware
 from .jobs import JobRunner
 from .keys import CONFIG, RUNNER, STORE
@@ -55,6 +56,9 @@ async def _store_and_runner(app: web.Application):
     interrupted = store.fail_interrupted_jobs("the server stopped while this job was queued or running; create the scene again")
     if interrupted:
         log.warning("marked %d interrupted job(s) failed", len(interrupted))
+    repaired = reconcile(store, config.data_dir)
+    if repaired:
+        log.warning("rebuilt scene.json of %d scene(s) from the edit log", len(repaired))
     runner = JobRunner(store, config.data_dir, config.workers, config.max_queue, config.job_time_limit_s)
     app[STORE], app[RUNNER] = store, runner
     runner.start()
@@ -73,6 +77,9 @@ def create_app(config: ServerConfig) -> web.Application:
     app.router.add_get("/api/scenes/{scene_id}", handlers.get_scene)
     app.router.add_delete("/api/scenes/{scene_id}", handlers.delete_scene)
     app.router.add_get("/api/scenes/{scene_id}/export", handlers.export_scene)
+    app.router.add_patch("/api/scenes/{scene_id}/objects/{object_id}", handlers.patch_object)
+    app.router.add_post("/api/scenes/{scene_id}/edits", handlers.post_edits)
+    app.router.add_post("/api/scenes/{scene_id}/undo", handlers.post_undo)
     app.router.add_get("/api/jobs/{job_id}", handlers.get_job)
     app.router.add_delete("/api/jobs/{job_id}", handlers.cancel_job)
     app.router.add_get("/api/jobs/{job_id}/events", handlers.job_events)

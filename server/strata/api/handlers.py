@@ -276,3 +276,52 @@ async def export_scene(request: web.Request) -> web.Response:
         raise ApiError(500, "bad_bundle", f"the stored bundle is unreadable: {exc}", exc.field) from None
     return web.Response(body=data, content_type=EXPORT_TYPES[fmt],
                         headers={"Content-Disposition": f'attachment; filename="{scene_id}.{fmt}"'})
+
+
+OBJECT_ID = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
+
+
+async def _edit_body(request: web.Request) -> dict:
+    if (request.content_length or 0) > MAX_JSON_BYTES:
+        raise ApiError(413, "too_large", f"a JSON body is at most {MAX_JSON_BYTES} bytes", "body")
+    return await _json_body(request)
+
+
+async def patch_object(request: web.Request) -> web.Response:
+    """{"base_revision", "transform": {"translation", "rotation", "scale"}, "visible"} (any subset)."""
+    from . import editing
+
+    _require_token(request)
+    scene_id = _id(request, "scene_id")
+    oid = request.match_info["object_id"]
+    if not OBJECT_ID.match(oid):
+        raise ApiError(400, "bad_id", "object id has invalid characters", "object_id")
+    body = await _edit_body(request)
+    unknown = sorted(set(body) - {"base_revision", "transform", "visible"})
+    if unknown:
+        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}'", unknown[0])
+    edit = {"object": oid, **{k: body[k] for k in ("transform", "visible") if k in body}}
+    return editing.apply_edits(request, scene_id, body, [edit])
+
+
+async def post_edits(request: web.Request) -> web.Response:
+    """{"base_revision", "edits": [{"object" | "layer", "transform"?, "visible"?}, ...]} as one revision."""
+    from . import editing
+
+    _require_token(request)
+    scene_id = _id(request, "scene_id")
+    body = await _edit_body(request)
+    unknown = sorted(set(body) - {"base_revision", "edits"})
+    if unknown:
+        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}'", unknown[0])
+    edits = body.get("edits")
+    if not isinstance(edits, list) or not 1 <= len(edits) <= 256:
+        raise ApiError(400, "bad_field", "edits must be a list of 1..256 edits", "edits")
+    return editing.apply_edits(request, scene_id, body, edits)
+
+
+async def post_undo(request: web.Request) -> web.Response:
+    from . import editing
+
+    _require_token(request)
+    return editing.undo(request, _id(request, "scene_id"), await _edit_body(request))

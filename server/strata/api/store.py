@@ -40,6 +40,15 @@ CREATE TABLE IF NOT EXISTS job_events (
     payload TEXT NOT NULL,
     PRIMARY KEY (job_id, seq)
 );
+CREATE TABLE IF NOT EXISTS edits (
+    scene_id TEXT NOT NULL REFERENCES scenes(id) ON DELETE CASCADE,
+    revision INTEGER NOT NULL,       -- the revision this batch produced
+    seq INTEGER NOT NULL,            -- order inside the batch
+    body TEXT NOT NULL,              -- JSON, validated
+    undone_at INTEGER,               -- the revision that undid this batch, or NULL
+    created_at REAL NOT NULL,
+    PRIMARY KEY (scene_id, revision, seq)
+);
 CREATE INDEX IF NOT EXISTS scenes_by_time ON scenes(created_at DESC);
 """
 
@@ -108,6 +117,46 @@ class Store:
 
     def set_scene_status(self, scene_id: str, status: str) -> None:
         self.db.execute("UPDATE scenes SET status = ? WHERE id = ?", (status, scene_id))
+
+    def set_revision(self, scene_id: str, revision: int) -> None:
+        self.db.execute("UPDATE scenes SET revision = ? WHERE id = ?", (revision, scene_id))
+
+    def active_edits(self, scene_id: str) -> list[dict]:
+        rows = self.db.execute("SELECT body FROM edits WHERE scene_id = ? AND undone_at IS NULL ORDER BY revision, seq",
+                               (scene_id,)).fetchall()
+        return [json.loads(r["body"]) for r in rows]
+
+    def commit_edits(self, scene_id: str, expected: int, bodies: list[dict]) -> int:
+        """Append one batch as revision expected + 1, atomically; -1 if the revision moved meanwhile."""
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            current = self.db.execute("SELECT revision FROM scenes WHERE id = ?", (scene_id,)).fetchone()["revision"]
+            if current != expected:
+                return -1
+            now = time.time()
+            for seq, body in enumerate(bodies):
+                self.db.execute("INSERT INTO edits (scene_id, revision, seq, body, created_at) VALUES (?, ?, ?, ?, ?)",
+                                (scene_id, expected + 1, seq, json.dumps(body), now))
+            self.db.execute("UPDATE scenes SET revision = ? WHERE id = ?", (expected + 1, scene_id))
+        return expected + 1
+
+    def undo_last(self, scene_id: str, expected: int) -> int | None:
+        """Mark the newest active batch undone as revision expected + 1; None if there is none, -1 on a race."""
+        with self.db:
+            self.db.execute("BEGIN IMMEDIATE")
+            current = self.db.execute("SELECT revision FROM scenes WHERE id = ?", (scene_id,)).fetchone()["revision"]
+            if current != expected:
+                return -1
+            row = self.db.execute("SELECT MAX(revision) FROM edits WHERE scene_id = ? AND undone_at IS NULL", (scene_id,)).fetchone()
+            if row[0] is None:
+                return None
+            self.db.execute("UPDATE edits SET undone_at = ? WHERE scene_id = ? AND revision = ?", (expected + 1, scene_id, row[0]))
+            self.db.execute("UPDATE scenes SET revision = ? WHERE id = ?", (expected + 1, scene_id))
+        return expected + 1
+
+    def edited_scenes(self) -> list[tuple[str, int]]:
+        return [(r["id"], r["revision"]) for r in self.db.execute(
+            "SELECT id, revision FROM scenes WHERE id IN (SELECT DISTINCT scene_id FROM edits)").fetchall()]
 
     def delete_scene(self, scene_id: str) -> bool:
         return self.db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,)).rowcount > 0

@@ -22,8 +22,10 @@ def _aabb(s: Splats) -> dict:
 
 def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings: dict,
                        layers: list[tuple[str, Splats, tuple[float, float]]], metrics: dict | None = None,
-                       revision: int = 1) -> dict:
-    """Write layers (name, splats, depth range) as layers/layer-<order>.spz and then scene.json."""
+                       revision: int = 1, objects: list[dict] | None = None) -> dict:
+    """Write layers (name, splats, depth range) as layers/layer-<order>.spz, objects as
+    objects/<id>.spz (each dict: id, label, layer, splats in the object frame, transform,
+    support_plane), and then scene.json."""
     folder = Path(folder)
     entries = []
     for order, (name, splats, depth_range) in enumerate(layers):
@@ -31,10 +33,17 @@ def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings:
         write_splats(folder / file, splats)
         entries.append({"id": f"layer-{order}", "name": name, "order": order, "depth_range": [float(depth_range[0]), float(depth_range[1])],
                         "file": file, "splat_count": splats.count, "aabb": _aabb(splats), "visible": True})
+    object_entries = []
+    for obj in objects or []:
+        file = f"objects/{obj['id']}.spz"
+        write_splats(folder / file, obj["splats"])
+        object_entries.append({"id": obj["id"], "label": obj["label"], "layer": obj["layer"], "file": file,
+                               "splat_count": obj["splats"].count, "local_aabb": _aabb(obj["splats"]),
+                               "transform": obj["transform"], "support_plane": obj.get("support_plane"), "visible": True})
     manifest = {
         "format": "strata-scene", "format_version": FORMAT_VERSION, "scene_id": scene_id, "revision": revision,
         "created_at": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "prompt": prompt,
-        "settings": settings, "layers": entries, "objects": [], "metrics": metrics or {},
+        "settings": settings, "layers": entries, "objects": object_entries, "metrics": metrics or {},
     }
     write_manifest(folder / MANIFEST, manifest)
     return manifest
