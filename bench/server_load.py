@@ -1,6 +1,7 @@
-"""Load on loopback (run: make bench): 50 clients fetching a scene's files and 10 clients reading the
-API, for a bounded time, against a real `strata serve` process. Reports throughput and latency
-percentiles and fails on any error. (Concurrent editors join once editing exists.)
+"""Load on loopback (run: make bench): 50 clients fetching a scene's files, 10 clients reading the
+API and 10 concurrent editors (each moving its own object, retrying on 409 with the current
+revision) for a bounded time, against a real `strata serve` process. Reports throughput and
+latency percentiles; fails on any error and on any lost or reordered edit.
 Writes bench/results/server_load.json.
 """
 
@@ -27,6 +28,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 DURATION_S = 10.0
 FETCHERS = 50
 READERS = 10
+EDITORS = 10
 
 
 def free_port() -> int:
@@ -64,24 +66,59 @@ async def client(session: aiohttp.ClientSession, urls: list[str], stop: float, l
         latencies.append(time.perf_counter() - t0)
 
 
+async def editor(session: aiohttp.ClientSession, base: str, scene_id: str, k: int, stop: float,
+                 latencies: list[float], accepted: list[tuple[int, int, int]], errors: list[str]) -> None:
+    """Move obj-k to z = -n for n = 1, 2, ...; on 409 retry the same n on the revision the server reports."""
+    revision, n, conflicts = 1, 1, 0
+    url = f"{base}/api/scenes/{scene_id}/objects/obj-{k}"
+    while time.perf_counter() < stop:
+        t0 = time.perf_counter()
+        async with session.patch(url, json={"base_revision": revision, "transform": {"translation": [float(k), -1.6, -float(n)]}}) as r:
+            body = await r.json()
+        latencies.append(time.perf_counter() - t0)
+        if r.status == 200:
+            accepted.append((body["revision"], k, n))
+            revision, n = body["revision"], n + 1
+        elif r.status == 409:
+            revision = body["revision"]
+            conflicts += 1
+        else:
+            errors.append(f"edit {k}: {r.status} {body}")
+            return
+
+
 async def run(base: str, scene_id: str, job_id: str) -> dict:
     files = [f"{base}/scenes/{scene_id}/{name}" for name in ("panorama.png", "scene.json", "layers/layer-0.spz")]
     api = [f"{base}/api/scenes", f"{base}/api/scenes/{scene_id}", f"{base}/api/jobs/{job_id}", f"{base}/api/health"]
     fetch_lat: list[float] = []
     api_lat: list[float] = []
     errors: list[str] = []
-    connector = aiohttp.TCPConnector(limit=FETCHERS + READERS)
-    async with aiohttp.ClientSession(connector=connector) as session:
+    edit_lat: list[float] = []
+    accepted: list[tuple[int, int, int]] = []
+    async with aiohttp.ClientSession(connector=aiohttp.TCPConnector(limit=FETCHERS + READERS + EDITORS)) as session:
         stop = time.perf_counter() + DURATION_S
         await asyncio.gather(*[client(session, files, stop, fetch_lat, errors) for _ in range(FETCHERS)],
-                             *[client(session, api, stop, api_lat, errors) for _ in range(READERS)])
+                             *[client(session, api, stop, api_lat, errors) for _ in range(READERS)],
+                             *[editor(session, base, scene_id, k, stop, edit_lat, accepted, errors) for k in range(EDITORS)])
+        async with session.get(f"{base}/scenes/{scene_id}/scene.json") as r:
+            final = await r.json()
+    # no lost or reordered edits: revisions 2..N each accepted once, and each object holds its editor's last move
+    revisions = sorted(rev for rev, _, _ in accepted)
+    lost = revisions != list(range(2, 2 + len(accepted))) or final["revision"] != 1 + len(accepted)
+    last = {k: n for _, k, n in sorted(accepted)}
+    for obj in final["objects"]:
+        k = int(obj["id"].split("-")[1])
+        if k in last and obj["transform"]["translation"][2] != -float(last[k]):
+            lost = True
 
     def stats(lat: list[float]) -> dict:
         a = np.asarray(lat) * 1000
         return {"requests": len(a), "per_s": round(len(a) / DURATION_S, 1), "p50_ms": round(float(np.percentile(a, 50)), 2),
                 "p95_ms": round(float(np.percentile(a, 95)), 2), "max_ms": round(float(a.max()), 2)}
 
-    return {"fetchers": stats(fetch_lat), "api_readers": stats(api_lat), "errors": len(errors), "error_samples": errors[:5]}
+    return {"fetchers": stats(fetch_lat), "api_readers": stats(api_lat), "editors": stats(edit_lat),
+            "edits_accepted": len(accepted), "lost_or_reordered_edits": bool(lost),
+            "errors": len(errors), "error_samples": errors[:5]}
 
 
 def main() -> None:
@@ -104,7 +141,10 @@ def main() -> None:
 
             scene_id, job_id = asyncio.run(create())
             splats = random_splats(100_000, 0, seed=1)
-            write_layer_bundle(Path(tmp) / "scenes" / scene_id, scene_id, "load", {}, [("layer", splats, (1.0, 50.0))])
+            objects = [{"id": f"obj-{k}", "label": "crate", "layer": "layer-0", "splats": random_splats(500, 0, seed=k, extent=0.3),
+                        "transform": {"translation": [float(k), -1.6, 0.0], "rotation": [0.0, 0.0, 0.0, 1.0], "scale": 1.0}}
+                       for k in range(EDITORS)]
+            write_layer_bundle(Path(tmp) / "scenes" / scene_id, scene_id, "load", {}, [("layer", splats, (1.0, 50.0))], objects=objects)
             report = asyncio.run(run(base, scene_id, job_id))
         finally:
             server.terminate()
@@ -113,8 +153,8 @@ def main() -> None:
     report["duration_s"] = DURATION_S
     (RESULTS / "server_load.json").write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report, indent=1))
-    if report["errors"]:
-        sys.exit("errors under load")
+    if report["errors"] or report["lost_or_reordered_edits"]:
+        sys.exit("errors or lost edits under load")
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from .config import ServerConfig
 from .editing import reconcile
 from .errors import ApiError, error_middleware
 from .jobs import JobRunner
-from .keys import CONFIG, RUNNER, STORE
+from .keys import CONFIG, EDIT_LOCKS, RUNNER, STORE
 from .store import Store
 
 log = logging.getLogger("strata.api")
@@ -70,6 +70,7 @@ async def _store_and_runner(app: web.Application):
 def create_app(config: ServerConfig) -> web.Application:
     app = web.Application(client_max_size=handlers.MAX_UPLOAD_BYTES + 1024**2, middlewares=[error_middleware])
     app[CONFIG] = config
+    app[EDIT_LOCKS] = {}
     app.cleanup_ctx.append(_store_and_runner)
     app.router.add_get("/api/health", health)
     app.router.add_post("/api/scenes", handlers.create_scene)

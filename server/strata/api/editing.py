@@ -7,6 +7,7 @@ so a crash between the commit and the file write is repaired at start-up (``reco
 
 from __future__ import annotations
 
+import asyncio
 import json
 from pathlib import Path
 
@@ -17,7 +18,7 @@ from ..bundle.manifest import read_manifest, write_manifest
 from ..bundle.atomic import write_bytes_atomic
 from ..pipeline.compose import EditError, compose, edit_from_json, parse_edit
 from .errors import ApiError
-from .keys import CONFIG, STORE
+from .keys import CONFIG, EDIT_LOCKS, STORE
 from .store import Store
 
 BASE = "scene.base.json"
@@ -56,6 +57,11 @@ def rebuild(folder: Path, store: Store, scene_id: str, revision: int) -> dict:
     return manifest
 
 
+def scene_lock(request: web.Request, scene_id: str) -> asyncio.Lock:
+    """Edits of one scene are serialised (commit, then the file write); other requests go on meanwhile."""
+    return request.app[EDIT_LOCKS].setdefault(scene_id, asyncio.Lock())
+
+
 def reconcile(store: Store, data_dir: Path) -> list[str]:
     """At start-up: every edited scene's scene.json matches the revision the database reports saved."""
     fixed = []
@@ -77,8 +83,13 @@ def _conflict(current: int) -> web.Response:
                               "revision": current}, status=409)
 
 
-def apply_edits(request: web.Request, scene_id: str, body: dict, raw_edits: list) -> web.Response:
-    """The synchronous critical section (no await inside): check, commit, rewrite scene.json."""
+async def apply_edits(request: web.Request, scene_id: str, body: dict, raw_edits: list) -> web.Response:
+    async with scene_lock(request, scene_id):
+        return await _apply_edits(request, scene_id, body, raw_edits)
+
+
+async def _apply_edits(request: web.Request, scene_id: str, body: dict, raw_edits: list) -> web.Response:
+    """Check and commit on the loop (SQLite), then validate + write scene.json off the loop (fsync)."""
     store = request.app[STORE]
     if store.scene(scene_id) is None:
         raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
@@ -101,11 +112,17 @@ def apply_edits(request: web.Request, scene_id: str, body: dict, raw_edits: list
     revision = store.commit_edits(scene_id, current, [e.to_json() for e in parsed])
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
-    manifest = rebuild(folder, store, scene_id, revision)
+    manifest = compose(manifest_now, parsed, revision)
+    await asyncio.to_thread(write_manifest, folder / MANIFEST, manifest)
     return web.json_response({"scene_id": scene_id, "revision": revision, "scene": manifest})
 
 
-def undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
+async def undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
+    async with scene_lock(request, scene_id):
+        return await _undo(request, scene_id, body)
+
+
+async def _undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
     store = request.app[STORE]
     if store.scene(scene_id) is None:
         raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
@@ -121,5 +138,7 @@ def undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
         raise ApiError(409, "nothing_to_undo", "there is no edit to undo", "base_revision")
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
-    manifest = rebuild(folder, store, scene_id, revision)
+    base = base_manifest(folder)
+    manifest = compose(base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision)
+    await asyncio.to_thread(write_manifest, folder / MANIFEST, manifest)
     return web.json_response({"scene_id": scene_id, "revision": revision, "scene": manifest})

@@ -301,7 +301,7 @@ async def patch_object(request: web.Request) -> web.Response:
     if unknown:
         raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}'", unknown[0])
     edit = {"object": oid, **{k: body[k] for k in ("transform", "visible") if k in body}}
-    return editing.apply_edits(request, scene_id, body, [edit])
+    return await editing.apply_edits(request, scene_id, body, [edit])
 
 
 async def post_edits(request: web.Request) -> web.Response:
@@ -317,11 +317,11 @@ async def post_edits(request: web.Request) -> web.Response:
     edits = body.get("edits")
     if not isinstance(edits, list) or not 1 <= len(edits) <= 256:
         raise ApiError(400, "bad_field", "edits must be a list of 1..256 edits", "edits")
-    return editing.apply_edits(request, scene_id, body, edits)
+    return await editing.apply_edits(request, scene_id, body, edits)
 
 
 async def post_undo(request: web.Request) -> web.Response:
     from . import editing
 
     _require_token(request)
-    return editing.undo(request, _id(request, "scene_id"), await _edit_body(request))
+    return await editing.undo(request, _id(request, "scene_id"), await _edit_body(request))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from aiohttp import web
 
 from .config import ServerConfig
@@ -11,3 +13,4 @@ from .store import Store
 CONFIG = web.AppKey("config", ServerConfig)
 STORE = web.AppKey("store", Store)
 RUNNER = web.AppKey("runner", JobRunner)
+EDIT_LOCKS = web.AppKey("edit_locks", dict[str, asyncio.Lock])
