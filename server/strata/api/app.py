@@ -94,5 +94,6 @@ def create_app(config: ServerConfig) -> web.Application:
             return web.FileResponse(dist / "index.html")
 
         app.router.add_get("/", index)
+        app.router.add_get("/scenes/{scene_id}", index)  # a scene is a URL: the viewer reads the id from it
         app.router.add_static("/assets", dist / "assets")
     return app

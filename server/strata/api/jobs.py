@@ -7,6 +7,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ctypes
+import dataclasses
+import os
 import signal
 import multiprocessing as mp
 import time
@@ -30,9 +32,10 @@ class GenerateSpec:
     width: int
     backend: str
     folder: str
+    parent_pid: int = 0  # the server's pid (set by the runner)
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(parent_pid: int) -> None:
     """Linux: have the kernel kill this worker if the server dies (even by SIGKILL), so no orphan
     keeps writing into a scene the restarted server has already marked failed."""
     try:
@@ -40,11 +43,13 @@ def _die_with_parent() -> None:
         libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass  # not Linux: the runner still terminates its children on a clean shutdown
+    if os.getppid() != parent_pid:  # the server died before the line above took effect
+        os._exit(1)
 
 
 def run_generate(spec: GenerateSpec, conn) -> None:
     """Child-process entry: run the pipeline stages, report (stage, fraction) and the result on ``conn``."""
-    _die_with_parent()
+    _die_with_parent(spec.parent_pid)
     try:
         from ..pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
@@ -141,6 +146,7 @@ class JobRunner:
 
     async def _run(self, spec: GenerateSpec) -> None:
         parent, child = self.ctx.Pipe(duplex=False)
+        spec = dataclasses.replace(spec, parent_pid=os.getpid())
         proc = self.ctx.Process(target=run_generate, args=(spec, child), name=f"strata-{spec.job_id}", daemon=True)
         job = self.store.update_job(spec.job_id, status="running", stage="starting")
         self._event(spec.job_id, {"type": "running", **job.public()})
