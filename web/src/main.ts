@@ -1,6 +1,10 @@
-/** The inspector page: open a splat file by URL (?url=…) or from disk, decode it in the worker, show what it holds. */
+/**
+ * The page: "/" is the home (new scene, scenes) plus the splat-file inspector (?url=… or a local
+ * file, decoded in the worker); "/scenes/<id>" shows one scene.
+ */
 import { LoadError, SplatLoader, type LoadProgress } from './format/splat-loader';
 import type { SplatData } from './format/splats';
+import { mountHome, mountScene } from './ui/home';
 
 const loader = new SplatLoader();
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -91,6 +95,14 @@ $<HTMLInputElement>('file').addEventListener('change', async (event) => {
     showError(err);
   }
 });
+
+const sceneMatch = /^\/scenes\/([a-z0-9][a-z0-9_-]{0,63})\/?$/.exec(location.pathname);
+if (sceneMatch) {
+  $('inspector').hidden = true;
+  void mountScene($('home'), sceneMatch[1]);
+} else {
+  mountHome($('home'));
+}
 
 const initial = new URLSearchParams(location.search).get('url');
 if (initial) {

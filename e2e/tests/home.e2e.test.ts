@@ -1,0 +1,45 @@
+/** The home page against the real server: create a scene from a prompt, watch its progress, land on it. */
+import type { Browser, Page } from 'playwright-core';
+import { afterAll, beforeAll, describe, expect, inject, it } from 'vitest';
+import { launchChromium } from '../src/browser';
+
+let browser: Browser;
+let page: Page;
+const base = inject('baseUrl');
+
+beforeAll(async () => {
+  browser = await launchChromium();
+  page = await browser.newPage();
+});
+afterAll(async () => browser?.close());
+
+describe('home page', () => {
+  it('creates a scene from a prompt, shows progress and opens the scene', async () => {
+    await page.goto(`${base}/`);
+    await page.fill('#prompt', 'a beach at sunset with boats');
+    await page.selectOption('#quality', 'draft');
+    const stages: string[] = [];
+    page.on('console', () => undefined);
+    await page.click('#create button[type=submit]');
+    await page.waitForSelector('#job:not([hidden])');
+    stages.push((await page.textContent('#job-stage')) ?? '');
+    await page.waitForURL(/\/scenes\/s-[0-9a-f]{12}$/, { timeout: 90_000 });
+    await page.waitForSelector('#panorama');
+    const size = await page.$eval('#panorama', (img) => new Promise<[number, number]>((resolve) => {
+      const i = img as HTMLImageElement;
+      if (i.complete) resolve([i.naturalWidth, i.naturalHeight]);
+      else i.onload = () => resolve([i.naturalWidth, i.naturalHeight]);
+    }));
+    expect(size).toEqual([512, 256]);
+    expect(await page.textContent('#home h2')).toContain('beach');
+    await page.goto(`${base}/`);
+    await page.waitForSelector('.scenes li[data-status=ready] img');
+    expect(await page.textContent('.scenes')).toContain('a beach at sunset with boats');
+  });
+
+  it('says in words when a scene does not exist', async () => {
+    await page.goto(`${base}/scenes/s-000000000000`);
+    await page.waitForSelector('#scene-error');
+    expect(await page.textContent('#scene-error')).toContain('no such scene');
+  });
+});
