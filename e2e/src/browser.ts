@@ -1,5 +1,6 @@
 /** Debian's Chromium driven by playwright-core, with software WebGPU (SwiftShader) enabled. */
-import { chromium, type Browser } from 'playwright-core';
+import { chromium, type Browser, type Page } from 'playwright-core';
+import { afterAll, beforeAll } from 'vitest';
 
 export const CHROMIUM_FLAGS = [
   '--headless=new',
@@ -18,4 +19,16 @@ export const CHROMIUM_FLAGS = [
 export async function launchChromium(): Promise<Browser> {
   const executablePath = process.env.STRATA_CHROMIUM ?? '/usr/bin/chromium';
   return chromium.launch({ executablePath, args: CHROMIUM_FLAGS, headless: true });
+}
+
+/** One browser and page per test file, opened before its tests and closed after them. */
+export function usePage(): () => Page {
+  let browser: Browser | undefined;
+  let page: Page | undefined;
+  beforeAll(async () => {
+    browser = await launchChromium();
+    page = await browser.newPage();
+  });
+  afterAll(async () => browser?.close());
+  return () => page!;
 }

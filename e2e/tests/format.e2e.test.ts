@@ -5,24 +5,22 @@
  */
 import { readFileSync, readdirSync } from 'node:fs';
 import { join } from 'node:path';
-import type { Browser, Page } from 'playwright-core';
-import { afterAll, beforeAll, describe, expect, inject, it } from 'vitest';
-import { launchChromium } from '../src/browser';
+import type { Page } from 'playwright-core';
+import { beforeAll, describe, expect, inject, it } from 'vitest';
+import { usePage } from '../src/browser';
 import { REPO } from '../src/paths';
 
 const VECTORS = join(REPO, 'shared-formats', 'vectors');
 const stems = readdirSync(VECTORS).filter((f) => f.endsWith('.json')).map((f) => f.slice(0, -5)).sort();
 
-let browser: Browser;
-let page: Page;
 const base = inject('baseUrl');
+const current = usePage();
+let page: Page;
 
 beforeAll(async () => {
-  browser = await launchChromium();
-  page = await browser.newPage();
+  page = current();
   await page.goto(`${base}/`);
 });
-afterAll(async () => browser?.close());
 
 interface Meta {
   file: string;

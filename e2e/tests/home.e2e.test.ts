@@ -1,28 +1,24 @@
 /** The home page against the real server: create a scene from a prompt, watch its progress, land on it. */
-import type { Browser, Page } from 'playwright-core';
-import { afterAll, beforeAll, describe, expect, inject, it } from 'vitest';
-import { launchChromium } from '../src/browser';
+import type { Page } from 'playwright-core';
+import { beforeAll, describe, expect, inject, it } from 'vitest';
+import { usePage } from '../src/browser';
 
-let browser: Browser;
-let page: Page;
 const base = inject('baseUrl');
+const current = usePage();
+let page: Page;
 
 beforeAll(async () => {
-  browser = await launchChromium();
-  page = await browser.newPage();
+  page = current();
 });
-afterAll(async () => browser?.close());
 
 describe('home page', () => {
   it('creates a scene from a prompt, shows progress and opens the scene', async () => {
     await page.goto(`${base}/`);
     await page.fill('#prompt', 'a beach at sunset with boats');
     await page.selectOption('#quality', 'draft');
-    const stages: string[] = [];
-    page.on('console', () => undefined);
     await page.click('#create button[type=submit]');
-    await page.waitForSelector('#job:not([hidden])');
-    stages.push((await page.textContent('#job-stage')) ?? '');
+    await page.waitForSelector('#job:not([hidden]) #job-stage:not(:empty)');
+    expect(await page.textContent('#job-stage')).toMatch(/queued|running/);
     await page.waitForURL(/\/scenes\/s-[0-9a-f]{12}$/, { timeout: 90_000 });
     await page.waitForSelector('#panorama');
     const size = await page.$eval('#panorama', (img) => new Promise<[number, number]>((resolve) => {

@@ -77,6 +77,19 @@ def reconcile(store: Store, data_dir: Path) -> list[str]:
     return fixed
 
 
+def _check_revision(request: web.Request, scene_id: str, body: dict) -> tuple[dict, int, bool]:
+    """-> (base manifest, current revision, whether the client's base_revision is stale)."""
+    store = request.app[STORE]
+    if store.scene(scene_id) is None:
+        raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
+    base_revision = body.get("base_revision")
+    if isinstance(base_revision, bool) or not isinstance(base_revision, int):
+        raise ApiError(400, "bad_field", "base_revision (the revision the edit was made on) must be an integer", "base_revision")
+    base = base_manifest(_folder(request, scene_id))
+    current = current_revision(store, scene_id, base)
+    return base, current, base_revision != current
+
+
 def _conflict(current: int) -> web.Response:
     return web.json_response({"error": {"code": "stale_revision", "field": "base_revision",
                                         "message": f"the scene is at revision {current}; reload it and edit again"},
@@ -91,15 +104,9 @@ async def apply_edits(request: web.Request, scene_id: str, body: dict, raw_edits
 async def _apply_edits(request: web.Request, scene_id: str, body: dict, raw_edits: list) -> web.Response:
     """Check and commit on the loop (SQLite), then validate + write scene.json off the loop (fsync)."""
     store = request.app[STORE]
-    if store.scene(scene_id) is None:
-        raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
-    base_revision = body.get("base_revision")
-    if isinstance(base_revision, bool) or not isinstance(base_revision, int):
-        raise ApiError(400, "bad_field", "base_revision (the revision the edit was made on) must be an integer", "base_revision")
     folder = _folder(request, scene_id)
-    base = base_manifest(folder)
-    current = current_revision(store, scene_id, base)
-    if base_revision != current:
+    base, current, stale = _check_revision(request, scene_id, body)
+    if stale:
         return _conflict(current)
     manifest_now = compose(base, [edit_from_json(e) for e in store.active_edits(scene_id)], current)
     parsed = []
@@ -124,21 +131,15 @@ async def undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
 
 async def _undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
     store = request.app[STORE]
-    if store.scene(scene_id) is None:
-        raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
-    base_revision = body.get("base_revision")
-    if isinstance(base_revision, bool) or not isinstance(base_revision, int):
-        raise ApiError(400, "bad_field", "base_revision must be an integer", "base_revision")
     folder = _folder(request, scene_id)
-    current = current_revision(store, scene_id, base_manifest(folder))
-    if base_revision != current:
+    base, current, stale = _check_revision(request, scene_id, body)
+    if stale:
         return _conflict(current)
     revision = store.undo_last(scene_id, current)
     if revision is None:
         raise ApiError(409, "nothing_to_undo", "there is no edit to undo", "base_revision")
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
-    base = base_manifest(folder)
     manifest = compose(base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision)
     await asyncio.to_thread(write_manifest, folder / MANIFEST, manifest)
     return web.json_response({"scene_id": scene_id, "revision": revision, "scene": manifest})
