@@ -271,10 +271,9 @@ def _decode_v4(data: bytes, max_points: int) -> tuple[Splats, SpzInfo]:
     if len(data) < HEADER_SIZE_V4:
         raise BundleFormatError("spz", "header", f"file ends after {len(data)} of 32 header bytes")
     magic, version, count, sh_degree, bits, flags, num_streams, toc_offset = _header_v4.unpack_from(data)
-    if version != 4:
-        _check_common(version, count, sh_degree, bits, max_points)
-        raise BundleFormatError("spz", "header.version", f"version {version} must be gzip-wrapped")
     _check_common(version, count, sh_degree, bits, max_points)
+    if version != 4:
+        raise BundleFormatError("spz", "header.version", f"version {version} must be gzip-wrapped")
     sizes = stream_sizes(count, sh_degree, version)
     if num_streams != len(sizes):
         raise BundleFormatError("spz", "header.numStreams", f"{num_streams} streams, expected {len(sizes)}")

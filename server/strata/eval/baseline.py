@@ -21,15 +21,15 @@ def lift_erp_pixels(rgb: np.ndarray,  # [H, W, 3] uint8 sRGB
     east = np.stack([np.cos(np.linspace(-np.pi, np.pi, w, endpoint=False) + np.pi / w), np.zeros(w),
                      np.sin(np.linspace(-np.pi, np.pi, w, endpoint=False) + np.pi / w)], -1)  # d(theta) direction
     east = np.broadcast_to(east[None], (h, w, 3))
-    north = np.cross(d, east)
-    north /= np.linalg.norm(north, axis=-1, keepdims=True)
-    east = np.cross(north, d)
+    down = np.cross(d, east)  # along increasing v (image rows)
+    down /= np.linalg.norm(down, axis=-1, keepdims=True)
+    east = np.cross(down, d)
     keep = np.isfinite(depth) & (depth > 0)
     r = depth[keep].astype(np.float64)
     pix = np.pi / h  # angular pixel height
     sig_v = r * pix * FOOTPRINT
     sig_h = np.maximum(r * pix * np.cos(np.broadcast_to(lat[:, None], (h, w))[keep]), r * pix * 0.05) * FOOTPRINT
-    rot = np.stack([east[keep], north[keep], d[keep]], axis=-1)  # columns: local x, y, z
+    rot = np.stack([east[keep], down[keep], d[keep]], axis=-1)  # columns: local x, y, z (a proper rotation)
     return Splats(
         positions=d[keep] * r[:, None],
         scales=np.stack([sig_h, sig_v, np.minimum(sig_h, sig_v) * THICKNESS], 1),

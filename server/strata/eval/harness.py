@@ -77,7 +77,7 @@ def point_is_free(arrays: SceneArrays, p: np.ndarray, clearance: float = 0.2) ->
     return len(fg) > 1
 
 
-def make_views(desc: SceneDescription, arrays: SceneArrays, config: EvalConfig) -> list[View]:
+def make_views(arrays: SceneArrays, config: EvalConfig) -> list[View]:
     rng = np.random.default_rng(config.seed)
     views = [View("centre", Camera((0.0, 0.0, 0.0), yaw, pitch, config.fov)) for yaw, pitch in CUBE_FACES]
     for offset in OFFSETS:
@@ -106,8 +106,7 @@ def score(gt_rgb: np.ndarray, gt_depth: np.ndarray, out_rgb: np.ndarray, alpha: 
     return ViewScore(psnr, ssim, float(1.0 - covered.mean()), absrel)
 
 
-def evaluate_splats(splats: Splats, desc: SceneDescription, views: list[View], config: EvalConfig, arrays: SceneArrays,
-                    gt_cache: dict) -> tuple[dict[str, list[ViewScore]], list[tuple[np.ndarray, np.ndarray]]]:
+def evaluate_splats(splats: Splats, views: list[View], config: EvalConfig, arrays: SceneArrays, gt_cache: dict) -> tuple[dict[str, list[ViewScore]], list[tuple[np.ndarray, np.ndarray]]]:
     groups: dict[str, list[ViewScore]] = {}
     images = []
     for k, view in enumerate(views):
@@ -155,7 +154,7 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
     start = time.perf_counter()
     desc, _, _ = read_ground_truth(folder)
     arrays = pack_scene(desc)
-    views = make_views(desc, arrays, config)
+    views = make_views(arrays, config)
     gt_cache: dict = {}
     report: dict = {"folder": str(folder), "prompt": desc.prompt, "scene_type": desc.scene_type, "config": config.__dict__}
     subjects = []
@@ -165,7 +164,7 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
     sheets = {}
     for name, path in subjects:
         manifest, splats = load_bundle_splats(path)
-        groups, images = evaluate_splats(splats, desc, views, config, arrays, gt_cache)
+        groups, images = evaluate_splats(splats, views, config, arrays, gt_cache)
         report[name] = {**summarise(groups), "splats": splats.count}
         sheets[name] = images
     if "bundle" not in report:
