@@ -8,7 +8,8 @@ PYTHON ?= python3
 PORT ?= 8000
 VENV := .venv
 STAMPS := .stamps
-SYSTEM_PACKAGES := chromium libusb-1.0-0
+RUN_PACKAGES := libusb-1.0-0
+TEST_PACKAGES := $(RUN_PACKAGES) chromium
 export npm_config_cache := $(CURDIR)/.cache/npm
 export npm_config_update_notifier := false
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
@@ -16,9 +17,9 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 WEB_SOURCES := $(shell find web/src -type f 2>/dev/null) web/index.html web/vite.config.ts web/tsconfig.json \
 	shared-formats/scene.schema.json
 
-.PHONY: run test test-python test-web test-e2e setup build lock vectors bench clean
+.PHONY: run test test-python test-web test-e2e setup build lock vectors bench clean debian-packages
 
-run: $(STAMPS)/system $(STAMPS)/venv web/dist/index.html
+run: $(STAMPS)/system-run $(STAMPS)/venv web/dist/index.html
 	$(VENV)/bin/strata serve --port $(PORT)
 
 test: setup web/dist/index.html
@@ -33,23 +34,30 @@ test-web: $(STAMPS)/npm $(STAMPS)/venv
 	npm run --silent typecheck
 	npm run --silent test:unit
 
-test-e2e: $(STAMPS)/system $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
+test-e2e: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
 	npm run --silent test:e2e
 
-setup: $(STAMPS)/system $(STAMPS)/venv $(STAMPS)/npm
+setup: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm
 
 build: web/dist/index.html
 
-# Debian packages: Chromium for the browser tests, libusb for open3d's import.
-$(STAMPS)/system: Makefile
+# Debian packages: libusb for open3d's import (run and test), Chromium for the browser tests only.
+$(STAMPS)/system-run: Makefile
+	@$(MAKE) --no-print-directory debian-packages PACKAGES="$(RUN_PACKAGES)"
+	@touch $@
+
+$(STAMPS)/system-test: Makefile
+	@$(MAKE) --no-print-directory debian-packages PACKAGES="$(TEST_PACKAGES)"
+	@touch $@
+
+debian-packages:
 	@mkdir -p $(STAMPS)
-	@missing=$$(for p in $(SYSTEM_PACKAGES); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
+	@missing=$$(for p in $(PACKAGES); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
 	  sudo=$$([ "$$(id -u)" = 0 ] || echo sudo); \
 	  echo "installing Debian packages: $$missing"; \
 	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing >/dev/null; \
 	fi
-	@touch $@
 
 $(STAMPS)/venv: server/requirements.lock server/pyproject.toml
 	@mkdir -p $(STAMPS)
