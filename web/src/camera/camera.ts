@@ -1,0 +1,73 @@
+/**
+ * The viewer's camera in Strata's world frame (RUB, metres): position, yaw (degrees, 0 looks down
+ * -Z, positive turns towards +X), pitch (degrees, positive looks up), vertical FOV. The same
+ * convention as the Python ground-truth camera (strata.backends.procedural.render.Camera).
+ */
+export interface CameraPose {
+  position: [number, number, number];
+  yaw: number;
+  pitch: number;
+  fovY: number;
+}
+
+export type Mat3 = [number, number, number, number, number, number, number, number, number];
+export type Mat4 = Float32Array; // column-major, 16
+
+const rad = (d: number) => (d * Math.PI) / 180;
+
+/** Camera -> world rotation, row-major; columns are the camera's right, up and back axes. */
+export function cameraRotation(pose: CameraPose): Mat3 {
+  const y = rad(pose.yaw);
+  const p = rad(pose.pitch);
+  const cy = Math.cos(y), sy = Math.sin(y), cp = Math.cos(p), sp = Math.sin(p);
+  // R = Ry(yaw towards +X) * Rx(pitch up)
+  return [cy, -sy * sp, -sy * cp, 0, cp, -sp, sy, cy * sp, cy * cp];
+}
+
+/** World -> camera view matrix (column-major 4x4). */
+export function viewMatrix(pose: CameraPose): Mat4 {
+  const r = cameraRotation(pose);
+  const [px, py, pz] = pose.position;
+  const m = new Float32Array(16);
+  // rows of the view rotation are the columns of R (R^T)
+  for (let row = 0; row < 3; row++) {
+    for (let col = 0; col < 3; col++) m[col * 4 + row] = r[col * 3 + row];
+    m[12 + row] = -(r[0 * 3 + row] * px + r[1 * 3 + row] * py + r[2 * 3 + row] * pz);
+  }
+  m[15] = 1;
+  return m;
+}
+
+/** Perspective projection for WebGPU clip space (z in [0, 1]), column-major. */
+export function projectionMatrix(fovYDeg: number, aspect: number, near: number, far: number): Mat4 {
+  const f = 1 / Math.tan(rad(fovYDeg) / 2);
+  const m = new Float32Array(16);
+  m[0] = f / aspect;
+  m[5] = f;
+  m[10] = far / (near - far);
+  m[11] = -1;
+  m[14] = (near * far) / (near - far);
+  return m;
+}
+
+/** Focal length in pixels for an image of the given height (the rasterisers' convention). */
+export function focalPixels(fovYDeg: number, heightPx: number): number {
+  return heightPx / 2 / Math.tan(rad(fovYDeg) / 2);
+}
+
+/** `#cam=x,y,z,yaw,pitch,fov` (metres, degrees), the shareable-view fragment. */
+export function formatCameraFragment(pose: CameraPose): string {
+  const n = (v: number, d: number) => Number(v.toFixed(d)).toString();
+  return `cam=${pose.position.map((v) => n(v, 3)).join(',')},${n(pose.yaw, 2)},${n(pose.pitch, 2)},${n(pose.fovY, 2)}`;
+}
+
+export function parseCameraFragment(hash: string): CameraPose | null {
+  const params = new URLSearchParams(hash.replace(/^#/, ''));
+  const raw = params.get('cam');
+  if (raw === null) return null;
+  const v = raw.split(',').map(Number);
+  if (v.length !== 6 || v.some((x) => !Number.isFinite(x))) return null;
+  const [x, y, z, yaw, pitch, fovY] = v;
+  if (Math.abs(pitch) > 90 || fovY <= 1 || fovY >= 179 || [x, y, z].some((c) => Math.abs(c) > 1e5)) return null;
+  return { position: [x, y, z], yaw, pitch, fovY };
+}
