@@ -42,6 +42,9 @@ def _id(request: web.Request, name: str) -> str:
 
 
 async def _json_body(request: web.Request) -> dict:
+    """A JSON object of at most MAX_JSON_BYTES, or a 4xx naming the body."""
+    if (request.content_length or 0) > MAX_JSON_BYTES:
+        raise ApiError(413, "too_large", f"a JSON body is at most {MAX_JSON_BYTES} bytes", "body")
     if request.content_type != "application/json":
         raise ApiError(415, "unsupported_media_type", "send the body as application/json", "body")
     try:
@@ -69,8 +72,6 @@ def _int(body: dict, name: str, default: int, lo: int, hi: int) -> int:
 async def create_scene(request: web.Request) -> web.Response:
     if request.content_type == "multipart/form-data":
         return await upload_panorama(request)
-    if (request.content_length or 0) > MAX_JSON_BYTES:
-        raise ApiError(413, "too_large", f"a JSON body is at most {MAX_JSON_BYTES} bytes", "body")
     body = await _json_body(request)
     unknown = sorted(set(body) - CREATE_FIELDS)
     if unknown:
@@ -135,8 +136,8 @@ async def delete_scene(request: web.Request) -> web.Response:
     store = request.app[STORE]
     if store.scene(scene_id) is None:
         raise ApiError(404, "not_found", f"no scene '{scene_id}'", "scene_id")
-    for row in store.db.execute("SELECT id FROM jobs WHERE scene_id = ?", (scene_id,)).fetchall():
-        request.app[RUNNER].cancel(row["id"])
+    for job_id in store.job_ids_of(scene_id):
+        request.app[RUNNER].cancel(job_id)
     store.delete_scene(scene_id)
     await asyncio.to_thread(shutil.rmtree, request.app[CONFIG].data_dir / "scenes" / scene_id, True)
     return web.Response(status=204)
@@ -281,12 +282,6 @@ async def export_scene(request: web.Request) -> web.Response:
 OBJECT_ID = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
 
-async def _edit_body(request: web.Request) -> dict:
-    if (request.content_length or 0) > MAX_JSON_BYTES:
-        raise ApiError(413, "too_large", f"a JSON body is at most {MAX_JSON_BYTES} bytes", "body")
-    return await _json_body(request)
-
-
 async def patch_object(request: web.Request) -> web.Response:
     """{"base_revision", "transform": {"translation", "rotation", "scale"}, "visible"} (any subset)."""
     from . import editing
@@ -296,7 +291,7 @@ async def patch_object(request: web.Request) -> web.Response:
     oid = request.match_info["object_id"]
     if not OBJECT_ID.match(oid):
         raise ApiError(400, "bad_id", "object id has invalid characters", "object_id")
-    body = await _edit_body(request)
+    body = await _json_body(request)
     unknown = sorted(set(body) - {"base_revision", "transform", "visible"})
     if unknown:
         raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}'", unknown[0])
@@ -310,7 +305,7 @@ async def post_edits(request: web.Request) -> web.Response:
 
     _require_token(request)
     scene_id = _id(request, "scene_id")
-    body = await _edit_body(request)
+    body = await _json_body(request)
     unknown = sorted(set(body) - {"base_revision", "edits"})
     if unknown:
         raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}'", unknown[0])
@@ -324,4 +319,4 @@ async def post_undo(request: web.Request) -> web.Response:
     from . import editing
 
     _require_token(request)
-    return await editing.undo(request, _id(request, "scene_id"), await _edit_body(request))
+    return await editing.undo(request, _id(request, "scene_id"), await _json_body(request))

@@ -130,7 +130,8 @@ class JobRunner:
             event.set()
 
     def _finish(self, job_id: str, scene_id: str, status: str, error: str | None, result: dict | None = None) -> None:
-        job = self.store.update_job(job_id, status=status, error=error, progress=1.0 if status == "done" else self.store.job(job_id).progress)
+        fields = {"progress": 1.0} if status == "done" else {}
+        job = self.store.update_job(job_id, status=status, error=error, **fields)
         self.store.set_scene_status(scene_id, {"done": "ready", "failed": "failed", "cancelled": "failed"}[status])
         self._event(job_id, {"type": status, **job.public(), "result": result})
 

@@ -158,6 +158,9 @@ class Store:
         return [(r["id"], r["revision"]) for r in self.db.execute(
             "SELECT id, revision FROM scenes WHERE id IN (SELECT DISTINCT scene_id FROM edits)").fetchall()]
 
+    def job_ids_of(self, scene_id: str) -> list[str]:
+        return [r["id"] for r in self.db.execute("SELECT id FROM jobs WHERE scene_id = ?", (scene_id,)).fetchall()]
+
     def delete_scene(self, scene_id: str) -> bool:
         return self.db.execute("DELETE FROM scenes WHERE id = ?", (scene_id,)).rowcount > 0
 

@@ -11,16 +11,13 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import BundleFormatError
-from .splats import Splats, flip_yz
+from .splats import Splats, flip_yz, to_u8
 
 RECORD_BYTES = 32
 DEFAULT_MAX_POINTS = 1 << 26
 _record = np.dtype([("position", "<f4", 3), ("scale", "<f4", 3), ("rgba", "u1", 4), ("rot", "u1", 4)])
 assert _record.itemsize == RECORD_BYTES
 
-
-def _to_u8(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.floor(x + 0.5), 0, 255).astype(np.uint8)
 
 
 def encode_splat(splats: Splats) -> bytes:
@@ -30,11 +27,11 @@ def encode_splat(splats: Splats) -> bytes:
     out = np.zeros(rdf.count, _record)
     out["position"] = rdf.positions
     out["scale"] = rdf.scales
-    out["rgba"][:, :3] = _to_u8(rdf.colors.astype(np.float64) * 255.0)
-    out["rgba"][:, 3] = _to_u8(np.clip(rdf.alphas.astype(np.float64), 0, 1) * 255.0)
+    out["rgba"][:, :3] = to_u8(rdf.colors.astype(np.float64) * 255.0)
+    out["rgba"][:, 3] = to_u8(np.clip(rdf.alphas.astype(np.float64), 0, 1) * 255.0)
     q = rdf.rotations[:, [3, 0, 1, 2]].astype(np.float64)
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    out["rot"] = _to_u8(q * 128.0 + 128.0)
+    out["rot"] = to_u8(q * 128.0 + 128.0)
     return out.tobytes()
 
 

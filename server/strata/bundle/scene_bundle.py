@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..ops.rasterize_reference import quaternion_to_matrix
 from .io import read_splats, write_splats
 from .manifest import FORMAT_VERSION, read_manifest, write_manifest
 from .splats import Splats
@@ -49,13 +50,6 @@ def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings:
     return manifest
 
 
-def _quat_matrix(q) -> np.ndarray:
-    x, y, z, w = np.asarray(q, np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # xyzw, a [4] times b [N, 4]
     ax, ay, az, aw = a
     bx, by, bz, bw = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
@@ -76,7 +70,7 @@ def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tupl
             continue
         s = read_splats(folder / obj["file"])
         t = obj["transform"]
-        rot = _quat_matrix(t["rotation"])
+        rot = quaternion_to_matrix(np.asarray([t["rotation"]], np.float64))[0]
         s.positions = (s.positions.astype(np.float64) @ rot.T * t["scale"] + np.asarray(t["translation"])).astype(np.float32)
         s.scales = (s.scales * t["scale"]).astype(np.float32)
         s.rotations = _quat_mul(np.asarray(t["rotation"], np.float64), s.rotations.astype(np.float64)).astype(np.float32)

@@ -82,6 +82,11 @@ class Splats:
         )
 
 
+def to_u8(x: np.ndarray) -> np.ndarray:
+    """round(x) = floor(x + 0.5), clamped to 0..255 (SPEC.md 3.3 "clamp8")."""
+    return np.clip(np.floor(x + 0.5), 0, 255).astype(np.uint8)
+
+
 def normalized_quaternions(q: np.ndarray) -> np.ndarray:  # [N, 4] -> [N, 4] unit, float32
     q = np.asarray(q, np.float64)
     return (q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32)

@@ -17,7 +17,7 @@ import numpy as np
 import zstandard
 
 from .errors import BundleFormatError
-from .splats import SH_C0, Splats, sh_rest_count
+from .splats import SH_C0, Splats, sh_rest_count, to_u8
 
 MAGIC = 0x5053474E  # "NGSP" little-endian
 HEADER_SIZE_V3 = 16
@@ -80,9 +80,6 @@ def stream_sizes(count: int, sh_degree: int, version: int) -> list[int]:
 # ----------------------------------------------------------------------------- encoding
 
 
-def _to_u8(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.floor(x + 0.5), 0, 255).astype(np.uint8)
-
 
 def _fits(positions: np.ndarray, bits: int) -> bool:
     if not positions.size:
@@ -137,7 +134,7 @@ def pack_rotations_xyz(q: np.ndarray) -> bytes:  # [N, 4] xyzw -> N*3 bytes (v2)
     q = q.astype(np.float64)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     q = np.where((q[:, 3] < 0)[:, None], -q, q)
-    return _to_u8(q[:, :3] * 127.5 + 127.5).tobytes()
+    return to_u8(q[:, :3] * 127.5 + 127.5).tobytes()
 
 
 def quantize_sh(sh: np.ndarray, sh1_bits: int, sh_rest_bits: int) -> bytes:  # [N, K, 3] -> N*K*3 bytes
@@ -159,9 +156,9 @@ def encode_blocks(splats: Splats, version: int, options: SpzWriteOptions) -> tup
     dc = (splats.colors.astype(np.float64) - 0.5) / SH_C0
     blocks = [
         pack_positions(splats.positions, bits),
-        _to_u8(np.clip(splats.alphas.astype(np.float64), 0.0, 1.0) * 255.0).tobytes(),
-        _to_u8(dc * (COLOR_SCALE * 255.0) + 127.5).tobytes(),
-        _to_u8((np.log(splats.scales.astype(np.float64)) + 10.0) * 16.0).tobytes(),
+        to_u8(np.clip(splats.alphas.astype(np.float64), 0.0, 1.0) * 255.0).tobytes(),
+        to_u8(dc * (COLOR_SCALE * 255.0) + 127.5).tobytes(),
+        to_u8((np.log(splats.scales.astype(np.float64)) + 10.0) * 16.0).tobytes(),
         pack_rotations_xyz(splats.rotations) if version == 2 else pack_rotations_smallest_three(splats.rotations),
     ]
     if splats.sh_degree > 0:
