@@ -1,10 +1,14 @@
 /**
- * The page: "/" is the home (new scene, scenes) plus the splat-file inspector (?url=… or a local
- * file, decoded in the worker); "/scenes/<id>" shows one scene.
+ * The page: "/" is the home (new scene, scenes) plus the splat-file inspector (a local file, decoded in
+ * the worker); "/?url=<file>" and "/scenes/<id>" open the 3D viewer.
  */
 import { LoadError, SplatLoader, type LoadProgress } from './format/splat-loader';
 import type { SplatData } from './format/splats';
-import { mountHome, mountScene } from './ui/home';
+import { checkGpuSort } from './render/sort/radix-sort-check';
+import { explain } from './ui/explain';
+import { factList, summaryFacts } from './ui/file-summary';
+import { mountHome } from './ui/home';
+import { mountViewer, type ViewerHandle } from './ui/viewer-page';
 
 const loader = new SplatLoader();
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
@@ -19,14 +23,6 @@ function showProgress(p: LoadProgress | null): void {
   text.textContent = `${(p.loaded / 1024).toFixed(1)} KiB${p.total ? ` of ${(p.total / 1024).toFixed(1)} KiB` : ''}`;
 }
 
-function explain(err: unknown): { title: string; detail: string } {
-  if (err instanceof LoadError && err.kind === 'network') return { title: 'The file could not be downloaded', detail: err.message };
-  if (err instanceof LoadError && err.kind === 'format') {
-    return { title: 'This is not a splat file Strata can read', detail: `${err.message}. Supported: SPZ (versions 2–4), 3DGS PLY (binary), .splat.` };
-  }
-  return { title: 'Something went wrong', detail: String((err as Error)?.message ?? err) };
-}
-
 function showError(err: unknown): void {
   const box = $('error');
   const { title, detail } = explain(err);
@@ -35,80 +31,59 @@ function showError(err: unknown): void {
   $('summary').hidden = true;
 }
 
-function bounds(s: SplatData): string {
-  if (s.count === 0) return '—';
-  const lo = [Infinity, Infinity, Infinity];
-  const hi = [-Infinity, -Infinity, -Infinity];
-  for (let i = 0; i < s.count * 3; i++) {
-    lo[i % 3] = Math.min(lo[i % 3], s.positions[i]);
-    hi[i % 3] = Math.max(hi[i % 3], s.positions[i]);
-  }
-  const f = (v: number[]) => `(${v.map((x) => x.toFixed(2)).join(', ')})`;
-  return `${f(lo)} → ${f(hi)} m`;
-}
-
 function showSummary(name: string, s: SplatData, bytes: number): void {
   $('error').hidden = true;
   $('summary-name').textContent = name;
-  const facts: [string, string][] = [
-    ['Splats', s.count.toLocaleString('en')],
-    ['SH degree', String(s.shDegree)],
-    ['Antialiased', s.antialiased ? 'yes' : 'no'],
-    ['File size', `${(bytes / 1024).toFixed(1)} KiB (${s.count ? (bytes / s.count).toFixed(1) : '—'} bytes / splat)`],
-    ['Bounds (RUB)', bounds(s)],
-  ];
-  $('summary-facts').replaceChildren(
-    ...facts.flatMap(([k, v]) => [Object.assign(document.createElement('dt'), { textContent: k }), Object.assign(document.createElement('dd'), { textContent: v })]),
-  );
+  factList(summaryFacts(s, bytes), $('summary-facts'));
   const summary = $('summary');
   summary.dataset.count = String(s.count);
   summary.hidden = false;
 }
 
-async function openUrl(url: string): Promise<void> {
-  showProgress({ loaded: 0, total: 0 });
-  try {
-    const { splats, bytes } = await loader.loadUrl(url, showProgress);
-    showSummary(url, splats, bytes);
-  } catch (err) {
-    showError(err);
-  } finally {
-    showProgress(null);
-  }
-}
-
 $('open-url').addEventListener('submit', (event) => {
   event.preventDefault();
   const url = $<HTMLInputElement>('url').value.trim();
-  if (!url) return;
-  history.replaceState(null, '', `?url=${encodeURIComponent(url)}`);
-  void openUrl(url);
+  if (url) location.assign(`/?url=${encodeURIComponent(url)}`);
 });
 
 $<HTMLInputElement>('file').addEventListener('change', async (event) => {
   const file = (event.target as HTMLInputElement).files?.[0];
   if (!file) return;
+  showProgress({ loaded: 0, total: file.size });
   try {
     const { splats, bytes } = await loader.loadBytes(file.name, await file.arrayBuffer());
     showSummary(file.name, splats, bytes);
   } catch (err) {
-    showError(err);
+    showError(err instanceof LoadError || err instanceof Error ? err : new Error(String(err)));
+  } finally {
+    showProgress(null);
   }
 });
 
+// For the browser tests and the console: the decode worker, the viewer, and the GPU sort check.
+const strata: { loader: SplatLoader; viewer: ViewerHandle | null; viewerReady: Promise<ViewerHandle | null>; sortCheck: (n: number, seed?: number) => ReturnType<typeof checkGpuSort> } = {
+  loader,
+  viewer: null,
+  viewerReady: Promise.resolve(null),
+  sortCheck: async (n, seed = 1) => {
+    const adapter = await navigator.gpu?.requestAdapter();
+    if (!adapter) throw new Error('no WebGPU adapter');
+    const device = await adapter.requestDevice({ label: 'sort-check' });
+    try {
+      return await checkGpuSort(device, n, seed);
+    } finally {
+      device.destroy();
+    }
+  },
+};
+Object.assign(window, { strata });
+
 const sceneMatch = /^\/scenes\/([a-z0-9][a-z0-9_-]{0,63})\/?$/.exec(location.pathname);
-if (sceneMatch) {
-  $('inspector').hidden = true;
-  void mountScene($('home'), sceneMatch[1]);
+const fileUrl = new URLSearchParams(location.search).get('url');
+if (sceneMatch || fileUrl) {
+  document.querySelector('header')?.remove();
+  $('inspector').remove();
+  strata.viewerReady = mountViewer($('home'), sceneMatch ? { kind: 'scene', id: sceneMatch[1] } : { kind: 'url', url: fileUrl! }, loader).then((v) => (strata.viewer = v));
 } else {
   mountHome($('home'));
 }
-
-const initial = new URLSearchParams(location.search).get('url');
-if (initial) {
-  $<HTMLInputElement>('url').value = initial;
-  void openUrl(initial);
-}
-
-// For the browser tests and the console: decode through the same worker the page uses.
-Object.assign(window, { strata: { loader } });

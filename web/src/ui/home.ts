@@ -99,21 +99,3 @@ function sceneCard(scene: SceneSummary): HTMLLIElement {
   li.dataset.status = scene.status;
   return li;
 }
-
-/** /scenes/<id>: the scene's panorama and facts until the 3D viewer renders it. */
-export async function mountScene(root: HTMLElement, sceneId: string): Promise<void> {
-  try {
-    const scene = await api.scene(sceneId);
-    root.innerHTML = '';
-    const title = Object.assign(document.createElement('h2'), { textContent: scene.prompt || '(no prompt)' });
-    const facts = Object.assign(document.createElement('p'), {
-      textContent: `${scene.status} · revision ${scene.revision} · seed ${scene.seed} · ${String(scene.settings.backend ?? '')}`,
-    });
-    root.append(title, facts);
-    if (scene.panorama) root.append(Object.assign(document.createElement('img'), { id: 'panorama', src: scene.panorama, alt: scene.prompt, className: 'panorama' }));
-    root.dataset.sceneStatus = scene.status;
-  } catch (err) {
-    root.innerHTML = '';
-    root.append(Object.assign(document.createElement('p'), { id: 'scene-error', textContent: err instanceof ServerError && err.status === 404 ? 'There is no such scene.' : `The scene could not be loaded: ${(err as Error).message}` }));
-  }
-}

@@ -26,3 +26,40 @@ export async function sortOnGpu(device: GPUDevice, keys: Uint32Array<ArrayBuffer
   sort.destroy();
   return result;
 }
+
+export interface SortCheck {
+  n: number;
+  mismatches: number;
+  firstMismatch: number;
+  sortedAscending: boolean;
+  gpuMs: number;
+  cpuMs: number;
+}
+
+/**
+ * GPU sort against the CPU reference on `n` pseudo-random keys (many duplicates, so stability shows):
+ * both the keys and the carried values must agree element for element.
+ */
+export async function checkGpuSort(device: GPUDevice, n: number, seed: number): Promise<SortCheck> {
+  const { radixSortReference } = await import('./radix-sort-reference');
+  let s = seed >>> 0;
+  const rand = () => (s = (Math.imul(s, 1664525) + 1013904223) >>> 0);
+  const keys = new Uint32Array(n);
+  for (let i = 0; i < n; i++) keys[i] = i % 4 === 0 ? rand() : rand() & 0x00ff0f03;
+  const t0 = performance.now();
+  const gpu = await sortOnGpu(device, keys);
+  const t1 = performance.now();
+  const cpu = radixSortReference(keys, Uint32Array.from({ length: n }, (_, i) => i));
+  const t2 = performance.now();
+  let mismatches = 0;
+  let firstMismatch = -1;
+  let sortedAscending = true;
+  for (let i = 0; i < n; i++) {
+    if (gpu.keys[i] !== cpu.keys[i] || gpu.values[i] !== cpu.values[i]) {
+      mismatches++;
+      if (firstMismatch < 0) firstMismatch = i;
+    }
+    if (i > 0 && gpu.keys[i - 1] > gpu.keys[i]) sortedAscending = false;
+  }
+  return { n, mismatches, firstMismatch, sortedAscending, gpuMs: t1 - t0, cpuMs: t2 - t1 };
+}

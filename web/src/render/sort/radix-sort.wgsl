@@ -26,7 +26,7 @@ struct SortParams {
 @group(0) @binding(7) var<storage, read_write> digit_total: array<atomic<u32>>;
 @group(0) @binding(8) var<storage, read_write> dispatch_args: array<u32>;
 
-var<workgroup> local_hist: array<atomic<u32>>;
+var<workgroup> local_hist: array<atomic<u32>, RADIX>;
 var<workgroup> masks: array<atomic<u32>, RADIX * MASK_WORDS>;
 var<workgroup> next_slot: array<u32, RADIX>;
 var<workgroup> digit_start: array<u32, RADIX>;

@@ -1,0 +1,156 @@
+/**
+ * Free-fly navigation: WASD / arrows move along the view, Q / E down / up, shift goes faster, the
+ * wheel changes speed; mouse drag looks (or pointer lock after a double-click, Esc to leave); touch:
+ * one finger looks, two fingers move (pinch forward / back, drag sideways / up). Movement is in metres
+ * per second times the frame time, so it does not depend on the frame rate. Call destroy().
+ */
+import { cameraRotation, type CameraPose } from './camera';
+
+export interface FlyInput {
+  /** -1..1 along the view (forward +), the camera's right, and world up */
+  forward: number;
+  right: number;
+  up: number;
+  fast: boolean;
+  /** look deltas in pixels since the last step (right, down) */
+  lookX: number;
+  lookY: number;
+}
+
+export interface FlySettings {
+  /** metres per second */
+  speed: number;
+  /** multiplier while shift is held */
+  fastFactor: number;
+  /** degrees per pixel of look */
+  lookDegreesPerPixel: number;
+}
+
+export const DEFAULT_FLY: FlySettings = { speed: 1.5, fastFactor: 4, lookDegreesPerPixel: 0.2 };
+export const MIN_SPEED = 0.05;
+export const MAX_SPEED = 200;
+
+/** One step of free flight: pure, so tests can drive it. */
+export function stepPose(pose: CameraPose, input: FlyInput, dt: number, settings: FlySettings = DEFAULT_FLY): CameraPose {
+  const yaw = pose.yaw + input.lookX * settings.lookDegreesPerPixel;
+  const pitch = Math.max(-89, Math.min(89, pose.pitch - input.lookY * settings.lookDegreesPerPixel));
+  const r = cameraRotation({ ...pose, yaw, pitch });
+  const col = (j: number) => [r[j], r[3 + j], r[6 + j]];
+  const right = col(0);
+  const back = col(2);
+  const step = settings.speed * (input.fast ? settings.fastFactor : 1) * dt;
+  const position = pose.position.map((p, i) => p + step * (input.forward * -back[i] + input.right * right[i] + (i === 1 ? input.up : 0))) as [number, number, number];
+  return { position, yaw: ((((yaw + 180) % 360) + 360) % 360) - 180, pitch, fovY: pose.fovY };
+}
+
+const KEYS: Record<string, [keyof Pick<FlyInput, 'forward' | 'right' | 'up'>, number]> = {
+  KeyW: ['forward', 1], ArrowUp: ['forward', 1], KeyS: ['forward', -1], ArrowDown: ['forward', -1],
+  KeyD: ['right', 1], ArrowRight: ['right', 1], KeyA: ['right', -1], ArrowLeft: ['right', -1],
+  KeyE: ['up', 1], KeyQ: ['up', -1],
+};
+
+export class FlyControls {
+  readonly settings: FlySettings = { ...DEFAULT_FLY };
+  private readonly held = new Set<string>();
+  private lookX = 0;
+  private lookY = 0;
+  private fast = false;
+  private dragging: number | null = null;
+  private readonly touches = new Map<number, { x: number; y: number }>();
+  private touchMove = { forward: 0, right: 0, up: 0 };
+  private readonly cleanup: (() => void)[] = [];
+
+  constructor(
+    private readonly element: HTMLElement,
+    private readonly getPose: () => CameraPose,
+    private readonly setPose: (pose: CameraPose) => void,
+  ) {
+    const on = <K extends keyof HTMLElementEventMap>(target: HTMLElement | Window, type: K, fn: (e: HTMLElementEventMap[K]) => void, opts?: AddEventListenerOptions) => {
+      target.addEventListener(type, fn as EventListener, opts);
+      this.cleanup.push(() => target.removeEventListener(type, fn as EventListener, opts));
+    };
+    on(window, 'keydown', (e) => {
+      if (e.target instanceof HTMLInputElement || e.target instanceof HTMLTextAreaElement || e.target instanceof HTMLSelectElement) return;
+      this.fast = e.shiftKey;
+      if (KEYS[e.code]) {
+        this.held.add(e.code);
+        e.preventDefault();
+      }
+    });
+    on(window, 'keyup', (e) => {
+      this.fast = e.shiftKey;
+      this.held.delete(e.code);
+    });
+    on(window, 'blur', () => this.held.clear());
+    on(element, 'pointerdown', (e) => {
+      if (e.pointerType === 'touch') {
+        this.touches.set(e.pointerId, { x: e.clientX, y: e.clientY });
+      } else if (e.button === 0) {
+        this.dragging = e.pointerId;
+      }
+      element.setPointerCapture?.(e.pointerId);
+      element.focus?.();
+    });
+    on(element, 'pointermove', (e) => {
+      if (e.pointerType === 'touch') return this.touchMoved(e);
+      if (document.pointerLockElement === element || this.dragging === e.pointerId) {
+        this.lookX += e.movementX;
+        this.lookY += e.movementY;
+      }
+    });
+    const release = (e: PointerEvent) => {
+      this.touches.delete(e.pointerId);
+      if (this.dragging === e.pointerId) this.dragging = null;
+    };
+    on(element, 'pointerup', release);
+    on(element, 'pointercancel', release);
+    on(element, 'dblclick', () => void element.requestPointerLock?.()?.catch?.(() => undefined));
+    on(element, 'wheel', (e) => {
+      e.preventDefault();
+      this.settings.speed = Math.max(MIN_SPEED, Math.min(MAX_SPEED, this.settings.speed * Math.pow(1.1, -e.deltaY / 100)));
+    }, { passive: false });
+    element.style.touchAction = 'none';
+  }
+
+  /** Apply the input since the last call; true when the pose changed. */
+  update(dt: number): boolean {
+    const input: FlyInput = { forward: this.touchMove.forward, right: this.touchMove.right, up: this.touchMove.up, fast: this.fast, lookX: this.lookX, lookY: this.lookY };
+    for (const code of this.held) {
+      const [axis, sign] = KEYS[code];
+      input[axis] = Math.max(-1, Math.min(1, input[axis] + sign));
+    }
+    this.lookX = this.lookY = 0;
+    // touch moves are distances already: one step of 1 s at unit speed per 100 px
+    const touchDt = this.touchMove.forward || this.touchMove.right || this.touchMove.up ? 1 : 0;
+    this.touchMove = { forward: 0, right: 0, up: 0 };
+    const moving = input.forward !== 0 || input.right !== 0 || input.up !== 0;
+    if (!moving && input.lookX === 0 && input.lookY === 0) return false;
+    const stepDt = touchDt && this.held.size === 0 ? touchDt : dt;
+    this.setPose(stepPose(this.getPose(), input, stepDt, this.settings));
+    return true;
+  }
+
+  destroy(): void {
+    for (const c of this.cleanup.splice(0)) c();
+    if (document.pointerLockElement === this.element) document.exitPointerLock();
+  }
+
+  private touchMoved(e: PointerEvent): void {
+    const prev = this.touches.get(e.pointerId);
+    if (!prev) return;
+    const points = [...this.touches.values()];
+    if (this.touches.size === 1) {
+      this.lookX -= e.clientX - prev.x; // drag the view (the world follows the finger)
+      this.lookY -= e.clientY - prev.y;
+    } else if (this.touches.size === 2) {
+      const other = points.find((p) => p !== prev)!;
+      const before = Math.hypot(prev.x - other.x, prev.y - other.y);
+      const after = Math.hypot(e.clientX - other.x, e.clientY - other.y);
+      // half the midpoint motion, since only one finger of the two moved
+      this.touchMove.forward += (after - before) / 100;
+      this.touchMove.right -= (e.clientX - prev.x) / 200;
+      this.touchMove.up += (e.clientY - prev.y) / 200;
+    }
+    this.touches.set(e.pointerId, { x: e.clientX, y: e.clientY });
+  }
+}

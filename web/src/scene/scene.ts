@@ -1,0 +1,196 @@
+/**
+ * A scene as the viewer holds it: layers and objects (from a scene.json bundle, or one loose splat file),
+ * each one model (a matrix and a visibility flag) of the renderer. Files load in parallel through the
+ * decode worker and go to the GPU as each one arrives, so the scene fills in progressively. Hiding a
+ * layer or moving an object rewrites one model, never the splats.
+ */
+import type { CameraPose } from '../camera/camera';
+import type { SceneManifest } from '../format/manifest';
+import type { LoadProgress } from '../format/splat-loader';
+import type { SplatData } from '../format/splats';
+
+export type Vec3 = [number, number, number];
+export type Quat = [number, number, number, number];
+
+export interface Transform {
+  translation: Vec3;
+  /** unit quaternion xyzw */
+  rotation: Quat;
+  scale: number;
+}
+
+export interface SceneEntry {
+  kind: 'layer' | 'object';
+  id: string;
+  name: string;
+  url: string;
+  /** the renderer's model index */
+  model: number;
+  visible: boolean;
+  transform: Transform;
+  /** from the manifest (0 when unknown, for a loose file) */
+  expectedSplats: number;
+  depthRange: [number, number] | null;
+  /** the layer an object stands in */
+  layer: string | null;
+  status: 'waiting' | 'loading' | 'ready' | 'failed';
+  bytesLoaded: number;
+  bytesTotal: number;
+  splatsLoaded: number;
+  error: Error | null;
+}
+
+/** What the scene needs of the renderer (SplatRenderer implements it). */
+export interface SplatSink {
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void;
+  upload(splats: SplatData, model: number): unknown;
+}
+
+/** What the scene needs of the loader (SplatLoader implements it). */
+export interface SplatSource {
+  loadUrl(url: string, onProgress?: (p: LoadProgress) => void): Promise<{ splats: SplatData; bytes: number }>;
+}
+
+export interface SceneProgress {
+  bytesLoaded: number;
+  /** sum of the sizes known so far */
+  bytesTotal: number;
+  splatsLoaded: number;
+  /** from the manifest; 0 for a loose file until it arrives */
+  splatsExpected: number;
+  filesDone: number;
+  files: number;
+}
+
+export const IDENTITY: Transform = { translation: [0, 0, 0], rotation: [0, 0, 0, 1], scale: 1 };
+const CONCURRENT_FILES = 3;
+
+/** Model -> world matrix (column-major 4x4) of x' = s R x + t, as strata/bundle/scene_bundle.py applies it. */
+export function transformMatrix(t: Transform): Float32Array {
+  const [x, y, z, w] = t.rotation;
+  const n = Math.hypot(x, y, z, w) || 1;
+  const [qx, qy, qz, qw] = [x / n, y / n, z / n, w / n];
+  const r = [
+    1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
+    2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
+    2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy),
+  ];
+  const m = new Float32Array(16);
+  for (let col = 0; col < 3; col++) for (let row = 0; row < 3; row++) m[col * 4 + row] = r[row * 3 + col] * t.scale;
+  m[12] = t.translation[0];
+  m[13] = t.translation[1];
+  m[14] = t.translation[2];
+  m[15] = 1;
+  return m;
+}
+
+function entry(kind: SceneEntry['kind'], id: string, name: string, url: string, model: number, partial: Partial<SceneEntry> = {}): SceneEntry {
+  return {
+    kind, id, name, url, model, visible: true, transform: IDENTITY, expectedSplats: 0, depthRange: null, layer: null,
+    status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, ...partial,
+  };
+}
+
+export class Scene {
+  readonly entries: SceneEntry[];
+  onChange: ((scene: Scene) => void) | null = null;
+  /** each file's decoded splats, after they went to the GPU (the page's file summary) */
+  onFileLoaded: ((entry: SceneEntry, splats: SplatData, bytes: number) => void) | null = null;
+  /** where the capture camera stood: the origin, looking down -Z (SPEC.md section 1) */
+  readonly capturePose: CameraPose = { position: [0, 0, 0], yaw: 0, pitch: 0, fovY: 60 };
+
+  private constructor(
+    readonly title: string,
+    entries: SceneEntry[],
+    private readonly sink: SplatSink,
+  ) {
+    this.entries = entries;
+    for (const e of entries) sink.setModel(e.model, transformMatrix(e.transform), e.visible);
+  }
+
+  /** A bundle: `base` is the URL of the folder holding scene.json (files are relative to it). */
+  static fromManifest(manifest: SceneManifest, base: string, sink: SplatSink): Scene {
+    const folder = base.endsWith('/') ? base : `${base}/`;
+    const layers = [...manifest.layers].sort((a, b) => a.order - b.order);
+    const entries = [
+      ...layers.map((l, i) => entry('layer', l.id, l.name, folder + l.file, i, { visible: l.visible ?? true, expectedSplats: l.splat_count, depthRange: l.depth_range })),
+      ...manifest.objects.map((o, i) => entry('object', o.id, o.label, folder + o.file, layers.length + i, {
+        visible: o.visible ?? true, expectedSplats: o.splat_count, layer: o.layer,
+        transform: { translation: [...o.transform.translation], rotation: [...o.transform.rotation], scale: o.transform.scale },
+      })),
+    ];
+    return new Scene(manifest.prompt || manifest.scene_id, entries, sink);
+  }
+
+  /** One loose .spz / .ply / .splat file. */
+  static fromFile(url: string, sink: SplatSink): Scene {
+    const name = decodeURIComponent(new URL(url, 'http://x/').pathname.split('/').pop() || url);
+    return new Scene(name, [entry('layer', 'file', name, url, 0)], sink);
+  }
+
+  get progress(): SceneProgress {
+    const sum = (f: (e: SceneEntry) => number) => this.entries.reduce((s, e) => s + f(e), 0);
+    return {
+      bytesLoaded: sum((e) => e.bytesLoaded),
+      bytesTotal: sum((e) => e.bytesTotal),
+      splatsLoaded: sum((e) => e.splatsLoaded),
+      splatsExpected: sum((e) => Math.max(e.expectedSplats, e.splatsLoaded)),
+      filesDone: this.entries.filter((e) => e.status === 'ready' || e.status === 'failed').length,
+      files: this.entries.length,
+    };
+  }
+
+  get failures(): SceneEntry[] {
+    return this.entries.filter((e) => e.status === 'failed');
+  }
+
+  find(id: string): SceneEntry {
+    const e = this.entries.find((x) => x.id === id);
+    if (!e) throw new Error(`no layer or object '${id}'`);
+    return e;
+  }
+
+  /** Load every file (a few at a time), uploading each as it arrives. Resolves when all are done or failed. */
+  async load(loader: SplatSource): Promise<void> {
+    const queue = [...this.entries];
+    const worker = async () => {
+      for (let e = queue.shift(); e; e = queue.shift()) await this.loadEntry(loader, e);
+    };
+    await Promise.all(Array.from({ length: Math.min(CONCURRENT_FILES, queue.length) }, worker));
+  }
+
+  setVisible(id: string, visible: boolean): void {
+    const e = this.find(id);
+    e.visible = visible;
+    this.sink.setModel(e.model, transformMatrix(e.transform), visible);
+    this.onChange?.(this);
+  }
+
+  setTransform(id: string, transform: Transform): void {
+    const e = this.find(id);
+    e.transform = transform;
+    this.sink.setModel(e.model, transformMatrix(transform), e.visible);
+    this.onChange?.(this);
+  }
+
+  private async loadEntry(loader: SplatSource, e: SceneEntry): Promise<void> {
+    e.status = 'loading';
+    this.onChange?.(this);
+    try {
+      const { splats, bytes } = await loader.loadUrl(e.url, (p) => {
+        e.bytesLoaded = p.loaded;
+        e.bytesTotal = Math.max(p.total, p.loaded);
+        this.onChange?.(this);
+      });
+      this.sink.upload(splats, e.model);
+      e.bytesLoaded = e.bytesTotal = bytes;
+      e.splatsLoaded = splats.count;
+      e.status = 'ready';
+      this.onFileLoaded?.(e, splats, bytes);
+    } catch (err) {
+      e.status = 'failed';
+      e.error = err as Error;
+    }
+    this.onChange?.(this);
+  }
+}

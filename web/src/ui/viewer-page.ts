@@ -1,0 +1,253 @@
+/**
+ * The 3D viewer page: a full-window canvas, a progress bar (bytes and splats), the layer and object
+ * panel, a stats overlay, and an error panel in plain words. Opens a bundle (/scenes/<id>) or one
+ * loose file (?url=…). `#cam=…` sets the start view and follows the camera; `ui=0` hides every overlay.
+ * Exposes window.strata.viewer for the browser tests.
+ */
+import type { CameraPose } from '../camera/camera';
+import { FlyControls } from '../camera/fly-controls';
+import { FragmentWriter, readViewFragment } from '../camera/view-fragment';
+import { parseManifest } from '../format/manifest';
+import { LoadError, SplatLoader } from '../format/splat-loader';
+import type { SplatData } from '../format/splats';
+import { SplatRenderer } from '../render/renderer';
+import { Scene, type SceneEntry } from '../scene/scene';
+import { api, ServerError } from './api';
+import { explain } from './explain';
+import { factList, summaryFacts } from './file-summary';
+
+export type ViewerSource = { kind: 'scene'; id: string } | { kind: 'url'; url: string };
+
+export interface ViewerHandle {
+  state(): { status: string; pose: CameraPose; splatsDrawn: number; splatsLoaded: number; fps: number; error: string | null };
+  setPose(pose: CameraPose): Promise<{ splatsDrawn: number }>;
+  frame(): Promise<{ splatsDrawn: number }>;
+  readPixels(): Promise<{ width: number; height: number; base64: string; splatsDrawn: number }>;
+  setVisible(id: string, visible: boolean): Promise<{ splatsDrawn: number }>;
+  setBackground(rgb: [number, number, number]): void;
+  loaded: Promise<void>;
+}
+
+const $ = <T extends HTMLElement>(root: ParentNode, sel: string) => root.querySelector(sel) as T;
+const fmtBytes = (b: number) => (b >= 2 ** 20 ? `${(b / 2 ** 20).toFixed(1)} MiB` : `${(b / 1024).toFixed(1)} KiB`);
+
+export async function mountViewer(root: HTMLElement, source: ViewerSource, loader: SplatLoader): Promise<ViewerHandle | null> {
+  const fragment = readViewFragment(location.hash);
+  document.body.classList.add('viewing');
+  root.innerHTML = `
+    <div class="viewer" data-state="starting">
+      <canvas id="view" tabindex="0" aria-label="3D view: drag to look, WASD to move, Q / E down / up, wheel for speed"></canvas>
+      <div class="overlay" ${fragment.showUi ? '' : 'hidden'}>
+        <div class="panel load" id="load"><progress id="load-progress" max="1" value="0"></progress><span id="load-text">Starting…</span></div>
+        <aside class="panel side">
+          <h2 id="viewer-title"></h2>
+          <p class="hint"><a href="/">Strata</a> · drag to look · WASD move · Q/E down/up · shift faster · wheel speed</p>
+          <section id="layer-panel" hidden><h3>Layers</h3><ul id="layers" class="toggles"></ul></section>
+          <section id="object-panel" hidden><h3>Objects</h3><ul id="objects" class="toggles"></ul></section>
+          <section id="summary" hidden><h3>File</h3><dl id="summary-facts"></dl></section>
+          <button id="reset-view" type="button">Reset to capture point</button>
+        </aside>
+        <div class="panel stats" id="stats"></div>
+      </div>
+      <section id="viewer-error" class="panel error" role="alert" hidden></section>
+    </div>`;
+  const viewer = $<HTMLElement>(root, '.viewer');
+  const canvas = $<HTMLCanvasElement>(root, '#view');
+  const errorBox = $<HTMLElement>(root, '#viewer-error');
+  const title = $<HTMLElement>(root, '#viewer-title');
+  const showError = (heading: string, detail: string, kind: string) => {
+    errorBox.replaceChildren(Object.assign(document.createElement('h2'), { textContent: heading }), Object.assign(document.createElement('p'), { textContent: detail }));
+    errorBox.dataset.kind = kind;
+    errorBox.hidden = false;
+    viewer.dataset.state = 'error';
+  };
+  const fail = (err: unknown) => {
+    const e = explain(err);
+    showError(e.title, e.detail, e.kind);
+  };
+
+  title.textContent = source.kind === 'url' ? decodeURIComponent(source.url.split('/').pop() || source.url) : source.id;
+  let renderer: SplatRenderer;
+  try {
+    renderer = await SplatRenderer.create(canvas);
+  } catch (err) {
+    fail(err);
+    $<HTMLElement>(root, '#load').hidden = true;
+    if (source.kind === 'scene') void showPanorama(root, source.id);
+    return null;
+  }
+  renderer.device.lost.then((info) => {
+    if (info.reason !== 'destroyed') showError('The graphics device was lost', `${info.message || 'the GPU stopped responding'}. Reload the page to start again.`, 'webgpu');
+  });
+
+  // the bundle (scene.json) or the loose file
+  let scene: Scene;
+  try {
+    scene = source.kind === 'scene' ? await openBundle(source.id, renderer, title) : Scene.fromFile(source.url, renderer);
+  } catch (err) {
+    fail(err);
+    $<HTMLElement>(root, '#load').hidden = true;
+    if (source.kind === 'scene' && err instanceof MissingBundle) void showPanorama(root, source.id);
+    return null;
+  }
+  if (source.kind === 'scene') title.textContent = scene.title;
+
+  const start = fragment.pose ?? scene.capturePose;
+  renderer.setPose(start);
+  const writer = new FragmentWriter();
+  const controls = new FlyControls(canvas, () => renderer.cameraPose, (pose) => {
+    renderer.setPose(pose);
+    writer.write(pose);
+  });
+  renderer.onTick = (dt) => controls.update(dt);
+  $<HTMLButtonElement>(root, '#reset-view').onclick = () => {
+    renderer.setPose(scene.capturePose);
+    writer.write(scene.capturePose);
+  };
+
+  buildToggles(root, scene, renderer);
+  const progress = () => {
+    const p = scene.progress;
+    const bar = $<HTMLProgressElement>(root, '#load-progress');
+    bar.max = Math.max(1, p.splatsExpected || p.bytesTotal);
+    bar.value = p.splatsExpected ? p.splatsLoaded : p.bytesLoaded;
+    const bytes = p.bytesTotal ? `${fmtBytes(p.bytesLoaded)} of ${fmtBytes(p.bytesTotal)}` : fmtBytes(p.bytesLoaded);
+    const splats = p.splatsExpected ? `${p.splatsLoaded.toLocaleString('en')} of ${p.splatsExpected.toLocaleString('en')} splats` : `${p.splatsLoaded.toLocaleString('en')} splats`;
+    $<HTMLElement>(root, '#load-text').textContent = `${bytes} · ${splats} · ${p.filesDone} / ${p.files} files`;
+    for (const e of scene.entries) {
+      const li = root.querySelector<HTMLElement>(`li[data-id="${CSS.escape(e.id)}"]`);
+      if (li) li.dataset.status = e.status;
+    }
+  };
+  scene.onChange = progress;
+  if (source.kind === 'url') scene.onFileLoaded = (_e, splats, bytes) => fillSummary(root, splats, bytes);
+  viewer.dataset.state = 'loading';
+  const loaded = scene.load(loader).then(() => {
+    progress();
+    const failed = scene.failures;
+    if (failed.length > 0) {
+      const first = explain(failed[0].error);
+      const names = failed.map((e) => `${e.kind} '${e.name}'`).join(', ');
+      showError(
+        failed.length === scene.entries.length ? first.title : `${failed.length} of ${scene.entries.length} files could not be loaded`,
+        `${names}: ${first.detail}`,
+        first.kind,
+      );
+    } else {
+      viewer.dataset.state = 'ready';
+      $<HTMLElement>(root, '#load').hidden = true;
+    }
+  });
+
+  const stats = $<HTMLElement>(root, '#stats');
+  const statsTimer = setInterval(() => {
+    const s = renderer.stats;
+    const sort = s.sortMs !== null ? ` · sort ${s.sortMs.toFixed(1)} ms` : '';
+    stats.textContent = `${s.fps} fps · ${s.splatsDrawn.toLocaleString('en')} of ${s.splatsLoaded.toLocaleString('en')} splats drawn${sort}`;
+  }, 500);
+  window.addEventListener('pagehide', () => {
+    clearInterval(statsTimer);
+    writer.flush();
+    controls.destroy();
+    renderer.destroy();
+  }, { once: true });
+
+  const frame = async () => ({ splatsDrawn: (await renderer.nextFrame()).splatsDrawn });
+  return {
+    state: () => ({
+      status: viewer.dataset.state ?? '',
+      pose: renderer.cameraPose,
+      splatsDrawn: renderer.stats.splatsDrawn,
+      splatsLoaded: renderer.stats.splatsLoaded,
+      fps: renderer.stats.fps,
+      error: errorBox.hidden ? null : errorBox.textContent,
+    }),
+    setPose: (pose) => {
+      renderer.setPose(pose);
+      return frame();
+    },
+    frame,
+    readPixels: async () => {
+      const { width, height, rgba, splatsDrawn } = await renderer.readPixels();
+      let binary = '';
+      for (let i = 0; i < rgba.length; i += 0x8000) binary += String.fromCharCode(...rgba.subarray(i, i + 0x8000));
+      return { width, height, base64: btoa(binary), splatsDrawn };
+    },
+    setVisible: (id, visible) => {
+      scene.setVisible(id, visible);
+      const box = root.querySelector<HTMLInputElement>(`li[data-id="${CSS.escape(id)}"] input`);
+      if (box) box.checked = visible;
+      return frame();
+    },
+    setBackground: (rgb) => renderer.setBackground(rgb),
+    loaded,
+  };
+}
+
+class MissingBundle extends Error {}
+
+async function openBundle(id: string, renderer: SplatRenderer, title: HTMLElement): Promise<Scene> {
+  const base = `/scenes/${encodeURIComponent(id)}/`;
+  let response: Response;
+  try {
+    response = await fetch(`${base}scene.json`);
+  } catch (err) {
+    throw new LoadError('network', `the server could not be reached (${(err as Error).message})`);
+  }
+  if (response.status === 404) {
+    // no bundle: does the scene exist at all?
+    const summary = await api.scene(id).catch((err: unknown) => {
+      if (err instanceof ServerError && err.status === 404) throw new MissingBundle(`There is no such scene '${id}'.`);
+      throw err;
+    });
+    title.textContent = summary.prompt || id;
+    const why = summary.status === 'pending' ? 'it is still being made' : summary.status === 'failed' ? 'making it failed' : 'it has no 3D layers yet';
+    throw new MissingBundle(`This scene cannot be shown in 3D: ${why}. Its panorama is shown instead.`);
+  }
+  if (!response.ok) throw new LoadError('network', `${base}scene.json: HTTP ${response.status} ${response.statusText}`);
+  const manifest = parseManifest(new Uint8Array(await response.arrayBuffer()));
+  return Scene.fromManifest(manifest, base, renderer);
+}
+
+async function showPanorama(root: HTMLElement, id: string): Promise<void> {
+  const summary = await api.scene(id).catch(() => null);
+  if (!summary?.panorama) return;
+  const side = $<HTMLElement>(root, '#viewer-error');
+  side.append(Object.assign(document.createElement('img'), { id: 'panorama', src: summary.panorama, alt: summary.prompt, className: 'panorama' }));
+  if (summary.prompt) $<HTMLElement>(root, '#viewer-title').textContent = summary.prompt;
+}
+
+function describe(e: SceneEntry): string {
+  const range = e.depthRange ? ` · ${e.depthRange[0].toFixed(1)}–${e.depthRange[1].toFixed(1)} m` : '';
+  const count = e.expectedSplats || e.splatsLoaded;
+  return `${e.name}${range}${count ? ` · ${count.toLocaleString('en')} splats` : ''}`;
+}
+
+function buildToggles(root: HTMLElement, scene: Scene, renderer: SplatRenderer): void {
+  for (const kind of ['layer', 'object'] as const) {
+    const entries = scene.entries.filter((e) => e.kind === kind);
+    const list = $<HTMLUListElement>(root, kind === 'layer' ? '#layers' : '#objects');
+    $<HTMLElement>(root, kind === 'layer' ? '#layer-panel' : '#object-panel').hidden = entries.length === 0;
+    list.replaceChildren(...entries.map((e) => {
+      const li = document.createElement('li');
+      li.dataset.id = e.id;
+      li.dataset.status = e.status;
+      const label = document.createElement('label');
+      const box = Object.assign(document.createElement('input'), { type: 'checkbox', checked: e.visible });
+      box.addEventListener('change', () => {
+        scene.setVisible(e.id, box.checked);
+        renderer.requestFrame();
+      });
+      label.append(box, ` ${describe(e)}`);
+      li.append(label);
+      return li;
+    }));
+  }
+}
+
+function fillSummary(root: HTMLElement, s: SplatData, bytes: number): void {
+  factList(summaryFacts(s, bytes), $<HTMLElement>(root, '#summary-facts'));
+  const summary = $<HTMLElement>(root, '#summary');
+  summary.dataset.count = String(s.count);
+  summary.hidden = false;
+}
