@@ -1,5 +1,5 @@
 /** Debian's Chromium driven by playwright-core, with software WebGPU (SwiftShader) enabled. */
-import { chromium, type Browser, type Page } from 'playwright-core';
+import { chromium, type Browser, type BrowserContextOptions, type Page } from 'playwright-core';
 import { afterAll, beforeAll } from 'vitest';
 
 export const CHROMIUM_FLAGS = [
@@ -22,13 +22,20 @@ export async function launchChromium(): Promise<Browser> {
 }
 
 /** One browser and page per test file, opened before its tests and closed after them. */
-export function usePage(): () => Page {
+export function usePage(options?: BrowserContextOptions): () => Page {
   let browser: Browser | undefined;
   let page: Page | undefined;
   beforeAll(async () => {
     browser = await launchChromium();
-    page = await browser.newPage();
+    page = await browser.newPage(options);
   });
   afterAll(async () => browser?.close());
   return () => page!;
+}
+
+/** The browser of the current test file (after usePage's beforeAll), for extra pages with other options. */
+export async function newPage(options?: BrowserContextOptions): Promise<{ page: Page; close: () => Promise<void> }> {
+  const browser = await launchChromium();
+  const page = await browser.newPage(options);
+  return { page, close: () => browser.close() };
 }

@@ -2,8 +2,8 @@
  * Starts the real Strata server (the README's run path, on a free port and a
  * temporary data folder holding the golden vectors as a scene) for all e2e tests.
  */
-import { spawn, type ChildProcess } from 'node:child_process';
-import { cpSync, existsSync, mkdirSync, mkdtempSync, rmSync } from 'node:fs';
+import { execFileSync, spawn, type ChildProcess } from 'node:child_process';
+import { cpSync, existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -36,6 +36,22 @@ async function waitForHealth(base: string, child: ChildProcess, log: () => strin
   throw new Error(`strata serve did not answer /api/health within 60 s:\n${log()}`);
 }
 
+/**
+ * The viewer's test scenes: the reference bundle and its Python reference image (fixtures/reference_scene.py),
+ * a copy missing one layer file, and a bundle whose scene.json breaks the schema.
+ */
+function writeViewerScenes(dir: string): void {
+  const python = join(REPO, '.venv', 'bin', 'python');
+  execFileSync(python, [join(REPO, 'e2e', 'fixtures', 'reference_scene.py'), dir, 'viewer-ref'], { stdio: ['ignore', 'ignore', 'inherit'] });
+  const missing = join(dir, 'scenes', 'viewer-missing');
+  cpSync(join(dir, 'scenes', 'viewer-ref'), missing, { recursive: true });
+  rmSync(join(missing, 'layers', 'layer-1.spz'));
+  const bad = join(dir, 'scenes', 'viewer-bad');
+  mkdirSync(bad, { recursive: true });
+  const manifest = JSON.parse(readFileSync(join(dir, 'scenes', 'viewer-ref', 'scene.json'), 'utf8'));
+  writeFileSync(join(bad, 'scene.json'), JSON.stringify({ ...manifest, scene_id: 'viewer-bad', layers: 'none' }));
+}
+
 let child: ChildProcess | null = null;
 let dataDir = '';
 
@@ -47,6 +63,7 @@ export async function setup(project: TestProject): Promise<void> {
   const scene = join(dataDir, 'scenes', 'vectors');
   mkdirSync(scene, { recursive: true });
   cpSync(join(REPO, 'shared-formats', 'vectors'), scene, { recursive: true });
+  writeViewerScenes(dataDir);
   const port = await freePort();
   let output = '';
   child = spawn(strata, ['serve', '--port', String(port), '--data-dir', dataDir], { stdio: ['ignore', 'pipe', 'pipe'] });

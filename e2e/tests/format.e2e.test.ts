@@ -59,7 +59,7 @@ describe('decoding in Chromium', () => {
 });
 
 describe('the inspector page', () => {
-  it('opens ?url= and shows what the file holds', async () => {
+  it('opens ?url= in the viewer and shows what the file holds', async () => {
     await page.goto(`${base}/?url=${encodeURIComponent('/scenes/vectors/spz_v3_sh3.spz')}`);
     await page.waitForSelector('#summary:not([hidden])');
     expect(await page.getAttribute('#summary', 'data-count')).toBe('5');
@@ -68,11 +68,11 @@ describe('the inspector page', () => {
 
   it('says in words when a file is missing or not a splat file', async () => {
     await page.goto(`${base}/?url=${encodeURIComponent('/scenes/vectors/nope.spz')}`);
-    await page.waitForSelector('#error:not([hidden])');
-    expect(await page.textContent('#error')).toContain('could not be downloaded');
+    await page.waitForSelector('#viewer-error:not([hidden])');
+    expect(await page.textContent('#viewer-error')).toContain('could not be downloaded');
     await page.goto(`${base}/?url=${encodeURIComponent('/scenes/vectors/spz_v3_sh0.json')}`);
-    await page.waitForSelector('#error:not([hidden])');
-    const text = await page.textContent('#error');
+    await page.waitForSelector('#viewer-error:not([hidden])');
+    const text = await page.textContent('#viewer-error');
     expect(text).toContain('not a splat file');
     expect(text).toContain('file: format');
   });

@@ -20,14 +20,21 @@ describe('home page', () => {
     await page.waitForSelector('#job:not([hidden]) #job-stage:not(:empty)');
     expect(await page.textContent('#job-stage')).toMatch(/queued|running/);
     await page.waitForURL(/\/scenes\/s-[0-9a-f]{12}$/, { timeout: 90_000 });
-    await page.waitForSelector('#panorama');
-    const size = await page.$eval('#panorama', (img) => new Promise<[number, number]>((resolve) => {
-      const i = img as HTMLImageElement;
-      if (i.complete) resolve([i.naturalWidth, i.naturalHeight]);
-      else i.onload = () => resolve([i.naturalWidth, i.naturalHeight]);
-    }));
-    expect(size).toEqual([512, 256]);
-    expect(await page.textContent('#home h2')).toContain('beach');
+    // the 3D view once the pipeline writes a bundle; until then the panorama, with the reason in words
+    await page.waitForSelector('#panorama, .viewer[data-state=ready]', { timeout: 60_000 });
+    if (await page.$('#panorama')) {
+      const size = await page.$eval('#panorama', (img) => new Promise<[number, number]>((resolve) => {
+        const i = img as HTMLImageElement;
+        if (i.complete) resolve([i.naturalWidth, i.naturalHeight]);
+        else i.onload = () => resolve([i.naturalWidth, i.naturalHeight]);
+      }));
+      expect(size).toEqual([512, 256]);
+      expect(await page.textContent('#viewer-error')).toContain('cannot be shown in 3D');
+    } else {
+      const state = await page.evaluate(() => (window as unknown as { strata: { viewer: { state(): { splatsLoaded: number } } } }).strata.viewer.state());
+      expect(state.splatsLoaded).toBeGreaterThan(0);
+    }
+    expect(await page.textContent('#viewer-title')).toContain('beach');
     await page.goto(`${base}/`);
     await page.waitForSelector('.scenes li[data-status=ready] img');
     expect(await page.textContent('.scenes')).toContain('a beach at sunset with boats');
@@ -35,7 +42,7 @@ describe('home page', () => {
 
   it('says in words when a scene does not exist', async () => {
     await page.goto(`${base}/scenes/s-000000000000`);
-    await page.waitForSelector('#scene-error');
-    expect(await page.textContent('#scene-error')).toContain('no such scene');
+    await page.waitForSelector('#viewer-error:not([hidden])');
+    expect(await page.textContent('#viewer-error')).toContain('no such scene');
   });
 });

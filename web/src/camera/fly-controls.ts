@@ -56,6 +56,7 @@ export class FlyControls {
   private lookY = 0;
   private fast = false;
   private dragging: number | null = null;
+  private last: { x: number; y: number } | null = null;
   private readonly touches = new Map<number, { x: number; y: number }>();
   private touchMove = { forward: 0, right: 0, up: 0 };
   private readonly cleanup: (() => void)[] = [];
@@ -87,16 +88,22 @@ export class FlyControls {
         this.touches.set(e.pointerId, { x: e.clientX, y: e.clientY });
       } else if (e.button === 0) {
         this.dragging = e.pointerId;
+        this.last = { x: e.clientX, y: e.clientY };
       }
       element.setPointerCapture?.(e.pointerId);
       element.focus?.();
     });
     on(element, 'pointermove', (e) => {
       if (e.pointerType === 'touch') return this.touchMoved(e);
-      if (document.pointerLockElement === element || this.dragging === e.pointerId) {
+      // under pointer lock only movementX/Y move; otherwise client positions (movementX is unreliable across browsers)
+      if (document.pointerLockElement === element) {
         this.lookX += e.movementX;
         this.lookY += e.movementY;
+      } else if (this.dragging === e.pointerId && this.last) {
+        this.lookX += e.clientX - this.last.x;
+        this.lookY += e.clientY - this.last.y;
       }
+      this.last = { x: e.clientX, y: e.clientY };
     });
     const release = (e: PointerEvent) => {
       this.touches.delete(e.pointerId);

@@ -100,6 +100,13 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     writer.write(pose);
   });
   renderer.onTick = (dt) => controls.update(dt);
+  // a pasted / edited #cam=… or ui= applies at once (our own replaceState writes fire no hashchange)
+  const onHash = () => {
+    const next = readViewFragment(location.hash);
+    if (next.pose) renderer.setPose(next.pose);
+    $<HTMLElement>(root, '.overlay').hidden = !next.showUi;
+  };
+  window.addEventListener('hashchange', onHash);
   $<HTMLButtonElement>(root, '#reset-view').onclick = () => {
     renderer.setPose(scene.capturePose);
     writer.write(scene.capturePose);
@@ -130,7 +137,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       const names = failed.map((e) => `${e.kind} '${e.name}'`).join(', ');
       showError(
         failed.length === scene.entries.length ? first.title : `${failed.length} of ${scene.entries.length} files could not be loaded`,
-        `${names}: ${first.detail}`,
+        failed.length === scene.entries.length ? `${names}: ${first.detail}` : `${names}: ${first.title.toLowerCase()}. ${first.detail}`,
         first.kind,
       );
     } else {
@@ -147,6 +154,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   }, 500);
   window.addEventListener('pagehide', () => {
     clearInterval(statsTimer);
+    window.removeEventListener('hashchange', onHash);
     writer.flush();
     controls.destroy();
     renderer.destroy();

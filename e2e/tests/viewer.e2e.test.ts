@@ -1,0 +1,263 @@
+/**
+ * The 3D viewer in Chromium with software WebGPU: the renderer against the Python reference rasteriser
+ * (PSNR), layer toggles, input, ?url= files, the error panel, and the GPU sort against its CPU reference.
+ */
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import type { Page } from 'playwright-core';
+import { beforeAll, describe, expect, inject, it } from 'vitest';
+import { newPage, usePage } from '../src/browser';
+import { REPO } from '../src/paths';
+import { camFragment, openViewer, pixelDiff, psnr, readCanvas, setPose, setVisible, viewerState, type Pose } from '../src/viewer';
+
+const base = inject('baseUrl');
+const dataDir = inject('dataDir');
+const WIDTH = 256;
+const HEIGHT = 192;
+const current = usePage({ viewport: { width: WIDTH, height: HEIGHT }, deviceScaleFactor: 1 });
+let page: Page;
+
+interface ReferenceMeta {
+  width: number;
+  height: number;
+  pose: Pose;
+  splats: number;
+  layers: Record<string, number>;
+}
+let meta: ReferenceMeta;
+let reference: Float32Array;
+
+beforeAll(() => {
+  page = current();
+  meta = JSON.parse(readFileSync(join(dataDir, 'viewer-ref.reference.json'), 'utf8'));
+  const raw = readFileSync(join(dataDir, 'viewer-ref.reference.f32'));
+  reference = new Float32Array(raw.buffer.slice(raw.byteOffset, raw.byteOffset + raw.byteLength));
+});
+
+describe('rendering against the Python reference rasteriser', () => {
+  it('renders the reference bundle at the reference pose within 30 dB PSNR', async () => {
+    const state = await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+    expect(state.status).toBe('ready');
+    expect(state.splatsLoaded).toBe(meta.splats);
+    const pixels = await readCanvas(page);
+    expect([pixels.width, pixels.height]).toEqual([meta.width, meta.height]);
+    expect(pixels.splatsDrawn).toBeGreaterThan(meta.splats * 0.5);
+    const db = psnr(pixels, reference);
+    console.log(`viewer vs reference rasteriser: PSNR ${db.toFixed(2)} dB (${pixels.splatsDrawn} of ${meta.splats} Gaussians drawn, ${WIDTH}x${HEIGHT})`);
+    expect(db).toBeGreaterThanOrEqual(30);
+    // the same test fails for a wrong view: a 2 degree yaw error must lose the match
+    await setPose(page, { ...meta.pose, yaw: meta.pose.yaw + 2 });
+    expect(psnr(await readCanvas(page), reference)).toBeLessThan(25);
+  });
+
+  it('handles devicePixelRatio: a 128x96 CSS canvas at ratio 2 renders 256x192 device pixels, same image', async () => {
+    const hi = await newPage({ viewport: { width: WIDTH / 2, height: HEIGHT / 2 }, deviceScaleFactor: 2 });
+    try {
+      await openViewer(hi.page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+      const pixels = await readCanvas(hi.page);
+      expect([pixels.width, pixels.height]).toEqual([WIDTH, HEIGHT]);
+      expect(psnr(pixels, reference)).toBeGreaterThanOrEqual(30);
+    } finally {
+      await hi.close();
+    }
+  });
+
+  it('follows a resize of the window', async () => {
+    await page.setViewportSize({ width: 200, height: 150 });
+    await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+    const pixels = await readCanvas(page);
+    expect([pixels.width, pixels.height]).toEqual([200, 150]);
+    await page.setViewportSize({ width: WIDTH, height: HEIGHT });
+  });
+});
+
+describe('layers', () => {
+  it('hiding a layer changes exactly the pixels it covered; showing it again restores the image', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+    const all = await readCanvas(page);
+    // what the far layer covers: it alone on the background
+    await setVisible(page, 'layer-1', false);
+    await setVisible(page, 'obj-thing', false);
+    const farOnly = await readCanvas(page);
+    await setVisible(page, 'layer-1', true);
+    await setVisible(page, 'obj-thing', true);
+    expect(pixelDiff(await readCanvas(page), all).every((d) => d <= 1)).toBe(true);
+
+    const hidden = await setVisible(page, 'layer-0', false);
+    expect(hidden.splatsDrawn).toBe(all.splatsDrawn - meta.layers['layer-0']);
+    const withoutFar = await readCanvas(page);
+    const changed = pixelDiff(all, withoutFar);
+    const black = new Uint8Array(WIDTH * HEIGHT * 4);
+    const covered = pixelDiff(farOnly, { ...farOnly, rgba: black });
+    let outside = 0;
+    let changedInside = 0;
+    let coveredCount = 0;
+    for (let i = 0; i < changed.length; i++) {
+      if (covered[i] === 0 && changed[i] > 1) outside++;
+      if (covered[i] > 2) {
+        coveredCount++;
+        if (changed[i] > 1) changedInside++;
+      }
+    }
+    console.log(`layer-0 covers ${coveredCount} pixels; hiding it changed ${changedInside} of them and ${outside} outside it`);
+    expect(outside).toBe(0);
+    expect(changedInside).toBeGreaterThan(coveredCount * 0.3); // the rest is hidden behind the near layer
+    // the layer's checkbox follows
+    expect(await page.isChecked('li[data-id="layer-0"] input')).toBe(false);
+
+    await setVisible(page, 'layer-0', true);
+    const restored = await readCanvas(page);
+    expect(restored.splatsDrawn).toBe(all.splatsDrawn);
+    expect(pixelDiff(restored, all).filter((d) => d > 1).length).toBe(0);
+  });
+
+  it('a layer checkbox hides the layer from the next frame', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}`);
+    expect(await page.textContent('#layers')).toContain('far');
+    expect(await page.textContent('#objects')).toContain('thing');
+    const before = (await readCanvas(page)).splatsDrawn;
+    await page.uncheck('li[data-id="layer-1"] input');
+    const after = (await readCanvas(page)).splatsDrawn;
+    expect(before - after).toBe(meta.layers['layer-1']);
+  });
+});
+
+describe('navigation', () => {
+  const origin: Pose = { position: [0, 0, 0], yaw: 0, pitch: 0, fovY: 60 };
+
+  it('W moves forward (-Z at yaw 0), D to the right, E up; the pose is read back from the page', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(origin)}&ui=0`);
+    await page.click('#view');
+    await page.keyboard.down('KeyW');
+    await page.waitForTimeout(600);
+    await page.keyboard.up('KeyW');
+    let pose = (await viewerState(page)).pose;
+    expect(pose.position[2]).toBeLessThan(-0.2);
+    expect(Math.abs(pose.position[0])).toBeLessThan(1e-6);
+    expect(pose.yaw).toBe(0);
+    const z = pose.position[2];
+    await page.keyboard.down('KeyD');
+    await page.waitForTimeout(400);
+    await page.keyboard.up('KeyD');
+    await page.keyboard.down('KeyE');
+    await page.waitForTimeout(400);
+    await page.keyboard.up('KeyE');
+    pose = (await viewerState(page)).pose;
+    expect(pose.position[0]).toBeGreaterThan(0.1);
+    expect(pose.position[1]).toBeGreaterThan(0.1);
+    expect(pose.position[2]).toBeCloseTo(z, 6);
+  });
+
+  it('dragging the mouse looks around: right turns towards +X, down looks down', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(origin)}&ui=0`);
+    const box = (await page.locator('#view').boundingBox())!;
+    await page.mouse.move(box.x + 100, box.y + 100);
+    await page.mouse.down();
+    await page.mouse.move(box.x + 150, box.y + 130, { steps: 5 });
+    await page.mouse.up();
+    await page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+    const pose = (await viewerState(page)).pose;
+    expect(pose.yaw).toBeCloseTo(10, 3); // 50 px at 0.2 degrees per pixel
+    expect(pose.pitch).toBeCloseTo(-6, 3);
+    expect(pose.position).toEqual([0, 0, 0]);
+  });
+
+  it('keeps #cam= up to date while flying, and a URL with #cam= opens at that camera; ui=0 hides the overlays', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(origin)}&ui=0`);
+    expect(await page.isHidden('.overlay')).toBe(true);
+    await page.click('#view');
+    await page.keyboard.down('KeyS');
+    await page.waitForTimeout(500);
+    await page.keyboard.up('KeyS');
+    await page.waitForTimeout(400); // the throttled trailing write
+    const pose = (await viewerState(page)).pose;
+    const hash = new URL(page.url()).hash;
+    expect(hash).toMatch(/^#cam=[-0-9.,]+&ui=0$/);
+    const values = hash.slice(5).split('&')[0].split(',').map(Number);
+    expect(values[2]).toBeCloseTo(pose.position[2], 2);
+    expect(values[2]).toBeGreaterThan(0.1);
+    const reopened = await openViewer(page, `${base}/scenes/viewer-ref${hash}`);
+    expect(reopened.pose.position[2]).toBeCloseTo(values[2], 6);
+    // editing the fragment applies without a reload
+    await page.evaluate(() => (location.hash = '#cam=1,2,3,45,10,50'));
+    await page.waitForSelector('.overlay:not([hidden]) #stats');
+    expect((await viewerState(page)).pose).toEqual({ position: [1, 2, 3], yaw: 45, pitch: 10, fovY: 50 });
+  });
+});
+
+describe('?url= files', () => {
+  it.each(['ply_sh1', 'splat_basic', 'spz_v3_sh3'])('%s loads and renders', async (stem) => {
+    const vector = JSON.parse(readFileSync(join(REPO, 'shared-formats', 'vectors', `${stem}.json`), 'utf8'));
+    const p: number[] = vector.expected.positions;
+    const centre = [0, 1, 2].map((a) => p.filter((_, i) => i % 3 === a).reduce((s, v) => s + v, 0) / vector.count);
+    const extent = Math.max(...p.map((v, i) => Math.abs(v - centre[i % 3])));
+    const pose: Pose = { position: [centre[0], centre[1], centre[2] + 3 * extent + 1], yaw: 0, pitch: 0, fovY: 70 };
+    const state = await openViewer(page, `${base}/?url=${encodeURIComponent(`/scenes/vectors/${vector.file}`)}#${camFragment(pose)}`);
+    expect(state.status).toBe('ready');
+    expect(state.splatsLoaded).toBe(vector.count);
+    const pixels = await readCanvas(page);
+    expect(pixels.splatsDrawn).toBeGreaterThan(0);
+    let lit = 0;
+    for (let i = 0; i < pixels.width * pixels.height; i++) if (pixels.rgba[i * 4] + pixels.rgba[i * 4 + 1] + pixels.rgba[i * 4 + 2] > 30) lit++;
+    expect(lit).toBeGreaterThan(20);
+    expect(await page.getAttribute('#summary', 'data-count')).toBe(String(vector.count));
+  });
+});
+
+describe('the error panel', () => {
+  const errorText = async (url: string) => {
+    await page.goto(url);
+    await page.waitForSelector('#viewer-error:not([hidden])');
+    return page.textContent('#viewer-error');
+  };
+
+  it('a damaged scene.json', async () => {
+    const text = await errorText(`${base}/scenes/viewer-bad`);
+    expect(text).toContain('scene description (scene.json) is damaged');
+    expect(text).toContain('layers: must be array');
+  });
+
+  it('a missing layer file: says which, and still shows the rest', async () => {
+    const text = await errorText(`${base}/scenes/viewer-missing`);
+    expect(text).toContain('1 of 3 files could not be loaded');
+    expect(text).toContain("layer 'near'");
+    expect(text).toContain('could not be downloaded');
+    const state = await viewerState(page);
+    expect(state.splatsLoaded).toBe(meta.splats - meta.layers['layer-1']);
+  });
+
+  it('a missing ?url= file and a file that is not splats', async () => {
+    expect(await errorText(`${base}/?url=${encodeURIComponent('/scenes/vectors/nope.spz')}`)).toContain('could not be downloaded');
+    expect(await errorText(`${base}/?url=${encodeURIComponent('/scenes/vectors/spz_v3_sh0.json')}`)).toContain('not a splat file');
+  });
+
+  it('no such scene', async () => {
+    expect(await errorText(`${base}/scenes/s-000000000000`)).toContain('no such scene');
+  });
+
+  it('no WebGPU in the browser', async () => {
+    const plain = await newPage({ viewport: { width: WIDTH, height: HEIGHT } });
+    try {
+      await plain.page.addInitScript(() => {
+        delete (Navigator.prototype as { gpu?: unknown }).gpu;
+      });
+      await plain.page.goto(`${base}/scenes/viewer-ref`);
+      await plain.page.waitForSelector('#viewer-error:not([hidden])');
+      const text = await plain.page.textContent('#viewer-error');
+      expect(text).toContain('WebGPU is not available');
+      expect(await plain.page.getAttribute('#viewer-error', 'data-kind')).toBe('webgpu');
+    } finally {
+      await plain.close();
+    }
+  });
+});
+
+describe('GPU radix sort against the CPU reference', () => {
+  it.each([1, 255, 2047, 2049, 4097, 100_003])('%i keys', async (n) => {
+    await page.goto(`${base}/`);
+    const check = await page.evaluate((size) => (window as unknown as { strata: { sortCheck(n: number, seed: number): Promise<{ mismatches: number; sortedAscending: boolean; n: number; gpuMs: number }> } }).strata.sortCheck(size, size), n);
+    expect(check.n).toBe(n);
+    expect(check.sortedAscending).toBe(true);
+    expect(check.mismatches).toBe(0);
+  });
+});
