@@ -50,6 +50,34 @@ describe('rendering against the Python reference rasteriser', () => {
     expect(psnr(await readCanvas(page), reference)).toBeLessThan(25);
   });
 
+  it('projects every Gaussian as the reference does: same culling, means, 2D covariances, SH colours, pixel boxes', async () => {
+    const ref = JSON.parse(readFileSync(join(dataDir, 'viewer-ref.projection.json'), 'utf8')) as {
+      index: number[]; mean: number[][]; cov: number[][]; rgb: number[][]; extent: number[][];
+    };
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+    type Item = { index: number; mean: number[]; conic: number[]; extent: number[]; color: number[] };
+    const got = await page.evaluate(() => (window as unknown as { strata: { viewer: { projected(): Promise<Item[]> } } }).strata.viewer.projected());
+    expect(got.map((g) => g.index)).toEqual(ref.index);
+    let worstMean = 0;
+    let worstCov = 0;
+    let worstColor = 0;
+    let boxMismatches = 0;
+    got.forEach((g, k) => {
+      const [a, b, c] = g.conic; // inverse of the 2D covariance
+      const det = a * c - b * b;
+      const cov = [c / det, -b / det, a / det];
+      worstMean = Math.max(worstMean, ...g.mean.map((m, i) => Math.abs(m - ref.mean[k][i])));
+      worstCov = Math.max(worstCov, ...cov.map((v, i) => Math.abs(v - ref.cov[k][i]) / (Math.abs(ref.cov[k][0]) + Math.abs(ref.cov[k][2]))));
+      worstColor = Math.max(worstColor, ...g.color.map((v, i) => Math.abs(v - ref.rgb[k][i])));
+      if (g.extent[0] !== ref.extent[k][0] || g.extent[1] !== ref.extent[k][1]) boxMismatches++;
+    });
+    console.log(`GPU projection vs reference over ${got.length} Gaussians: mean ${worstMean.toExponential(2)} px, covariance ${worstCov.toExponential(2)} (relative), colour ${worstColor.toExponential(2)}, ${boxMismatches} pixel boxes differ`);
+    expect(worstMean).toBeLessThan(2e-3);
+    expect(worstCov).toBeLessThan(1e-3);
+    expect(worstColor).toBeLessThan(1e-4);
+    expect(boxMismatches).toBeLessThanOrEqual(got.length * 0.002); // a ceil() on the boundary in float32
+  });
+
   it('handles devicePixelRatio: a 128x96 CSS canvas at ratio 2 renders 256x192 device pixels, same image', async () => {
     const hi = await newPage({ viewport: { width: WIDTH / 2, height: HEIGHT / 2 }, deviceScaleFactor: 2 });
     try {

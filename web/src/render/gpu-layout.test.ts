@@ -19,7 +19,7 @@ describe('GPU struct layouts (WGSL alignment rules)', () => {
     expect(MODEL.size).toBe(80);
   });
   it('Projected', () => {
-    expect(table(PROJECTED)).toEqual([['mean', 0], ['extent', 8], ['conic', 16], ['opacity', 28], ['color', 32]]);
+    expect(table(PROJECTED)).toEqual([['mean', 0], ['extent', 8], ['conic', 16], ['opacity', 28], ['color', 32], ['splat', 44]]);
     expect(PROJECTED.size).toBe(48);
   });
   it('aligns a vec3 after a scalar to 16 and rounds the size up to the largest alignment', () => {

@@ -25,7 +25,8 @@
  *     8  extent    vec2f   half box in whole pixels around floor(mean) (the reference's 3-sigma box)
  *    16  conic     vec3f   inverse 2D covariance (a, b, c)
  *    28  opacity   f32
- *    32  color     vec4f   rgb (>= 0), a unused
+ *    32  color     vec3f   rgb (>= 0)
+ *    44  splat     u32     index of the Gaussian in Splat[] (picking, tests)
  *    48  (size)
  */
 
@@ -85,7 +86,7 @@ export const SPLAT = structLayout('Splat', [
 ]);
 export const MODEL = structLayout('Model', [['matrix', 'mat4x4f'], ['visible', 'u32']]);
 export const PROJECTED = structLayout('Projected', [
-  ['mean', 'vec2f'], ['extent', 'vec2f'], ['conic', 'vec3f'], ['opacity', 'f32'], ['color', 'vec4f'],
+  ['mean', 'vec2f'], ['extent', 'vec2f'], ['conic', 'vec3f'], ['opacity', 'f32'], ['color', 'vec3f'], ['splat', 'u32'],
 ]);
 
 /** Every struct the shaders share, in WGSL. */

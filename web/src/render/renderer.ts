@@ -8,7 +8,7 @@
  */
 import { focalPixels, viewMatrix, type CameraPose } from '../camera/camera';
 import { SplatDrawPass } from './draw/splat-draw';
-import { CAMERA, packCamera } from './gpu-layout';
+import { CAMERA, PROJECTED, packCamera } from './gpu-layout';
 import { PreprocessPass } from './preprocess/preprocess';
 import { GpuRadixSort } from './sort/radix-sort';
 import { SplatStore, type SplatRange, type SplatUpload } from './splat-store';
@@ -49,6 +49,9 @@ export class SplatRenderer {
   /** called before each animation frame with the seconds since the last; return true to draw a frame */
   onTick: ((dt: number) => boolean) | null = null;
   onFrame: ((stats: RenderStats) => void) | null = null;
+  /** the first GPU validation / out-of-memory error (a bug or an exhausted GPU: the page should say so) */
+  onError: ((message: string) => void) | null = null;
+  private reportedError = false;
   private pose: CameraPose = { position: [0, 0, 0], yaw: 0, pitch: 0, fovY: 60 };
   private readonly context: GPUCanvasContext;
   private readonly format: GPUTextureFormat;
@@ -96,6 +99,12 @@ export class SplatRenderer {
     readonly canvas: HTMLCanvasElement,
     readonly device: GPUDevice,
   ) {
+    device.addEventListener('uncapturederror', (event) => {
+      const message = (event as GPUUncapturedErrorEvent).error.message;
+      console.error(`WebGPU: ${message}`);
+      if (!this.reportedError) this.onError?.(message);
+      this.reportedError = true;
+    });
     this.context = canvas.getContext('webgpu') as GPUCanvasContext;
     if (!this.context) throw new WebGpuUnavailableError('The page could not get a WebGPU drawing surface for its canvas.');
     this.format = navigator.gpu.getPreferredCanvasFormat();
@@ -186,6 +195,18 @@ export class SplatRenderer {
     }
     buffer.destroy();
     return { width, height, rgba, splatsDrawn: (await info).splatsDrawn };
+  }
+
+  /** Draw a frame and read back its Projected structs (tests: the GPU projection against the CPU reference). */
+  async readProjected(): Promise<{ count: number; bytes: ArrayBuffer }> {
+    const projected = () => this.preprocess.projected!;
+    const size = Math.max(16, this.store.count * PROJECTED.size);
+    const buffer = this.device.createBuffer({ label: 'projected readback', size, usage: GPUBufferUsage.MAP_READ | GPUBufferUsage.COPY_DST });
+    const info = await this.render((encoder) => encoder.copyBufferToBuffer(projected(), 0, buffer, 0, size), true);
+    await buffer.mapAsync(GPUMapMode.READ);
+    const bytes = buffer.getMappedRange().slice(0, info.splatsDrawn * PROJECTED.size);
+    buffer.destroy();
+    return { count: info.splatsDrawn, bytes };
   }
 
   destroy(): void {

@@ -38,12 +38,15 @@ export interface SceneEntry {
   bytesTotal: number;
   splatsLoaded: number;
   error: Error | null;
+  /** where its Gaussians are in the renderer's buffer, once uploaded */
+  range: { start: number; count: number } | null;
 }
 
 /** What the scene needs of the renderer (SplatRenderer implements it). */
 export interface SplatSink {
   setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void;
-  upload(splats: SplatData, model: number): unknown;
+  /** returns where the splats went in the renderer's one buffer of Gaussians */
+  upload(splats: SplatData, model: number): { start: number; count: number };
 }
 
 /** What the scene needs of the loader (SplatLoader implements it). */
@@ -87,7 +90,7 @@ export function transformMatrix(t: Transform): Float32Array {
 function entry(kind: SceneEntry['kind'], id: string, name: string, url: string, model: number, partial: Partial<SceneEntry> = {}): SceneEntry {
   return {
     kind, id, name, url, model, visible: true, transform: IDENTITY, expectedSplats: 0, depthRange: null, layer: null,
-    status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, ...partial,
+    status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, range: null, ...partial,
   };
 }
 
@@ -182,7 +185,7 @@ export class Scene {
         e.bytesTotal = Math.max(p.total, p.loaded);
         this.onChange?.(this);
       });
-      this.sink.upload(splats, e.model);
+      e.range = this.sink.upload(splats, e.model);
       e.bytesLoaded = e.bytesTotal = bytes;
       e.splatsLoaded = splats.count;
       e.status = 'ready';

@@ -10,6 +10,7 @@ import { FragmentWriter, readViewFragment } from '../camera/view-fragment';
 import { parseManifest } from '../format/manifest';
 import { LoadError, SplatLoader } from '../format/splat-loader';
 import type { SplatData } from '../format/splats';
+import { PROJECTED } from '../render/gpu-layout';
 import { SplatRenderer } from '../render/renderer';
 import { Scene, type SceneEntry } from '../scene/scene';
 import { api, ServerError } from './api';
@@ -25,7 +26,18 @@ export interface ViewerHandle {
   readPixels(): Promise<{ width: number; height: number; base64: string; splatsDrawn: number }>;
   setVisible(id: string, visible: boolean): Promise<{ splatsDrawn: number }>;
   setBackground(rgb: [number, number, number]): void;
+  /** this frame's projected Gaussians, `index` counted over the files in scene order (layers, then objects) */
+  projected(): Promise<ProjectedGaussian[]>;
   loaded: Promise<void>;
+}
+
+export interface ProjectedGaussian {
+  index: number;
+  mean: [number, number];
+  conic: [number, number, number];
+  extent: [number, number];
+  opacity: number;
+  color: [number, number, number];
 }
 
 const $ = <T extends HTMLElement>(root: ParentNode, sel: string) => root.querySelector(sel) as T;
@@ -76,6 +88,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     if (source.kind === 'scene') void showPanorama(root, source.id);
     return null;
   }
+  renderer.onError = (message) => showError('The 3D renderer failed', `${message.split('\n')[0]}. This is a bug in Strata or the GPU ran out of memory; reload to try again.`, 'internal');
   renderer.device.lost.then((info) => {
     if (info.reason !== 'destroyed') showError('The graphics device was lost', `${info.message || 'the GPU stopped responding'}. Reload the page to start again.`, 'webgpu');
   });
@@ -188,6 +201,36 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       return frame();
     },
     setBackground: (rgb) => renderer.setBackground(rgb),
+    projected: async () => {
+      const { count, bytes } = await renderer.readProjected();
+      const f = new Float32Array(bytes);
+      const u = new Uint32Array(bytes);
+      const stride = PROJECTED.size / 4;
+      const o = Object.fromEntries(Object.entries(PROJECTED.offsets).map(([k, v]) => [k, v / 4]));
+      // renderer index -> position in scene order
+      const ranges = scene.entries.filter((e) => e.range).map((e) => ({ start: e.range!.start, count: e.range!.count, before: 0, e }));
+      let before = 0;
+      for (const e of scene.entries) {
+        const r = ranges.find((x) => x.e === e);
+        if (r) r.before = before;
+        before += e.splatsLoaded;
+      }
+      const out: ProjectedGaussian[] = [];
+      for (let i = 0; i < count; i++) {
+        const b = i * stride;
+        const splat = u[b + o.splat];
+        const r = ranges.find((x) => splat >= x.start && splat < x.start + x.count)!;
+        out.push({
+          index: r.before + splat - r.start,
+          mean: [f[b + o.mean], f[b + o.mean + 1]],
+          conic: [f[b + o.conic], f[b + o.conic + 1], f[b + o.conic + 2]],
+          extent: [f[b + o.extent], f[b + o.extent + 1]],
+          opacity: f[b + o.opacity],
+          color: [f[b + o.color], f[b + o.color + 1], f[b + o.color + 2]],
+        });
+      }
+      return out.sort((a, b) => a.index - b.index);
+    },
     loaded,
   };
 }

@@ -29,7 +29,7 @@ fn vs(@builtin(vertex_index) vertex: u32, @builtin(instance_index) instance: u32
   out.position = vec4f(ndc, 0.0, 1.0);
   out.mean = g.mean;
   out.conic = g.conic;
-  out.color = vec4f(g.color.rgb, g.opacity);
+  out.color = vec4f(g.color, g.opacity);
   return out;
 }
 

@@ -63,7 +63,7 @@ export class PreprocessPass {
   /** (Re)bind the outputs: Projected structs for `capacity` Gaussians, and the sort's key / value buffers. */
   bindOutputs(capacity: number, keys: GPUBuffer, values: GPUBuffer): void {
     this.projected?.destroy();
-    this.projected = this.device.createBuffer({ label: 'projected', size: Math.max(1, capacity) * PROJECTED.size, usage: GPUBufferUsage.STORAGE });
+    this.projected = this.device.createBuffer({ label: 'projected', size: Math.max(1, capacity) * PROJECTED.size, usage: GPUBufferUsage.STORAGE | GPUBufferUsage.COPY_SRC });
     this.outputGroup = this.device.createBindGroup({
       label: 'preprocess output',
       layout: this.layouts.output,

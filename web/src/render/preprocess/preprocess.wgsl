@@ -133,7 +133,7 @@ fn preprocess(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups
   let rgb = max(sh_color(s.color, s.shBase, s.model >> 24u, dir), vec3f(0.0));
 
   let slot = atomicAdd(&visible_count[0], 1u);
-  projected[slot] = Projected(mean, extent, vec3f(cyy, -cxy, cxx) / det, s.opacity, vec4f(rgb, 1.0));
+  projected[slot] = Projected(mean, extent, vec3f(cyy, -cxy, cxx) / det, s.opacity, rgb, i);
   keys[slot] = depth_key(z);
   values[slot] = slot;
 }
