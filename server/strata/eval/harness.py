@@ -95,15 +95,20 @@ def make_views(arrays: SceneArrays, config: EvalConfig) -> list[View]:
     return views
 
 
+def psnr(gt: np.ndarray, out: np.ndarray) -> float:
+    """PSNR in dB of two uint8 arrays of one shape (inf when identical)."""
+    mse = float(np.mean((out.astype(np.float64) - gt.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else float(10 * np.log10(255.0**2 / mse))
+
+
 def score(gt_rgb: np.ndarray, gt_depth: np.ndarray, out_rgb: np.ndarray, alpha: np.ndarray, depth: np.ndarray) -> ViewScore:
     rgb = np.clip(out_rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    mse = float(np.mean((rgb.astype(np.float64) - gt_rgb.astype(np.float64)) ** 2))
-    psnr = float("inf") if mse == 0 else 10 * np.log10(255.0**2 / mse)
+    psnr_db = psnr(gt_rgb, rgb)
     ssim = float(structural_similarity(gt_rgb, rgb, channel_axis=2, data_range=255))
     covered = alpha >= 0.5
     valid = covered & np.isfinite(gt_depth) & np.isfinite(depth) & (gt_depth > 0)
     absrel = float(np.mean(np.abs(depth[valid] - gt_depth[valid]) / gt_depth[valid])) if valid.any() else None
-    return ViewScore(psnr, ssim, float(1.0 - covered.mean()), absrel)
+    return ViewScore(psnr_db, ssim, float(1.0 - covered.mean()), absrel)
 
 
 def evaluate_splats(splats: Splats, views: list[View], config: EvalConfig, arrays: SceneArrays, gt_cache: dict) -> tuple[dict[str, list[ViewScore]], list[tuple[np.ndarray, np.ndarray]]]:

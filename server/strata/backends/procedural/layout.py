@@ -276,8 +276,10 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[S
             dist = rng.uniform(450, 900)
             height = rng.uniform(120, 320) * (0.5 if scene_type == "desert" else 1.0)
             mat = Material("rock", (0.32, 0.3, 0.32), (0.9, 0.92, 0.95) if scene_type != "desert" else (0.6, 0.42, 0.3), 0.01)
+            # base radii below the distance, so the camera never stands inside a mountain
+            rx, rz = (min(height * rng.uniform(1.2, 2.0), 0.7 * dist) for _ in range(2))
             prim = Primitive("cone", (float(np.sin(a) * dist), float(height - CAMERA_HEIGHT - 20), float(-np.cos(a) * dist)),
-                             (float(height * rng.uniform(1.2, 2.0)), float(height), float(height * rng.uniform(1.2, 2.0))), mat)
+                             (float(rx), float(height), float(rz)), mat)
             objects.append(_background(next_id, "mountain", "mountain", [prim]))
             next_id += 1
     if scene_type == "street":  # sidewalks either side of the road, houses beyond

@@ -1,0 +1,39 @@
+"""Loading an ONNX graph from a local file with ONNX Runtime (CPU unless providers say otherwise)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+class ModelError(ValueError):
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+
+
+def load_session(path: str | Path, field: str, providers: tuple[str, ...] = ("CPUExecutionProvider",)):
+    import onnxruntime as ort
+
+    p = Path(path) if path else None
+    if p is None or not p.is_file():
+        raise ModelError(field, f"model file not found: '{path}' (set it to a local .onnx file; nothing is downloaded)")
+    options = ort.SessionOptions()
+    options.log_severity_level = 3
+    try:
+        return ort.InferenceSession(str(p), sess_options=options, providers=list(providers))
+    except Exception as exc:  # onnxruntime raises its own exception types for malformed graphs
+        raise ModelError(field, f"'{p.name}' is not a usable ONNX model: {exc}") from exc
+
+
+def image_batch(views: np.ndarray,  # [V, S, S, 3] uint8
+                size: int, mean: tuple[float, float, float], std: tuple[float, float, float]) -> np.ndarray:  # [V, 3, size, size]
+    import cv2
+
+    out = np.empty((len(views), 3, size, size), np.float32)
+    for i, v in enumerate(views):
+        im = cv2.resize(v, (size, size), interpolation=cv2.INTER_AREA if v.shape[0] > size else cv2.INTER_LINEAR)
+        im = (im.astype(np.float32) / 255.0 - np.asarray(mean, np.float32)) / np.asarray(std, np.float32)
+        out[i] = im.transpose(2, 0, 1)
+    return out

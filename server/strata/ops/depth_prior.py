@@ -1,0 +1,340 @@
+"""Geometric depth priors for an equirectangular image (no learned model, no ground truth).
+
+The scene is read as the classic "geometric context" of a panorama:
+- the *upper* region (grown from the zenith over smooth, similar superpixels) is sky outdoors or the
+  ceiling indoors; the *lower* region (grown from the nadir) is the floor / ground plane, whose depth
+  follows from the camera height: d = h / sin(-latitude);
+- indoors the visible floor-wall contact points, seen from above, are fitted with a Manhattan box
+  (rotation by histogram concentration, walls at the outermost well-supported positions), and the
+  ceiling height from where the ceiling meets those walls, giving the room's *layout* depth;
+- everything else is vertical structure standing on the ground: a group of regions takes the
+  horizontal distance of its contact with the floor (d = r / cos(latitude)), or, with no contact,
+  that of the group it stands on; indoors, regions coloured like the walls and touching the
+  ceiling are the walls themselves.
+
+Scale is metric under the stated camera height; everything is returned with the per-pixel class,
+so later stages (segmentation, layer completion) can use the layout as the background envelope.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .superpixels import RegionStats, UnionFind, adjacency, region_stats, slic_labels
+
+SKY, GROUND, CEILING, WALL, VERTICAL = 0, 1, 2, 3, 4
+CLASS_NAMES = ("sky", "ground", "ceiling", "wall", "vertical")
+
+
+@dataclass(frozen=True)
+class PriorParams:
+    camera_height: float = 1.6  # metres above the floor / ground
+    sky_distance: float = 1500.0  # metres given to sky pixels (the viewer's sky dome radius)
+    max_distance: float = 500.0  # metres; nothing but sky is placed farther
+    scene: str = "auto"  # "auto" | "indoor" | "outdoor"
+    region_size: int = 0  # SLIC region size in pixels; 0: width / 96
+    grow_delta_e: float = 7.0  # CIELAB distance between neighbouring regions that keeps a grown surface together
+    grow_texture: float = 14.0  # regions rougher than this (RMS Lab) do not join the sky / ceiling
+    outdoor_horizon_deg: float = 12.0  # outdoors if the upper region reaches below this latitude in most columns
+    default_room_height: float = 2.7  # metres, when no ceiling-wall boundary is found
+    max_room_size: float = 30.0  # metres; floor contacts farther than this are not walls of a room
+
+
+@dataclass
+class PriorResult:
+    depth: np.ndarray  # [H, W] float32 radial metres
+    layout: np.ndarray  # [H, W] float32 depth of the enclosing surfaces (floor, walls, ceiling, ground, sky)
+    surfaces: np.ndarray  # [H, W] uint8 which enclosing surface each ray meets (indoor: floor, ceiling, 4 walls; outdoor: ground, sky)
+    classes: np.ndarray  # [H, W] uint8, one of SKY..VERTICAL
+    labels: np.ndarray  # [H, W] int32 superpixels used
+    indoor: bool
+    room: tuple[float, float, float, float, float, float] | None  # x0, x1, z0, z1 in the rotated frame, angle, ceiling y
+
+
+def latitudes(height: int) -> np.ndarray:
+    return np.pi / 2 - np.pi * (np.arange(height) + 0.5) / height
+
+
+def longitudes(width: int) -> np.ndarray:
+    return 2 * np.pi * (np.arange(width) + 0.5) / width - np.pi
+
+
+def _grow(seeds: np.ndarray, pairs: np.ndarray, stats: RegionStats, allowed: np.ndarray, delta_e: float,
+          texture: float | None) -> np.ndarray:
+    """Regions reachable from the seeds through neighbours of similar colour (and low texture)."""
+    n = len(stats.count)
+    neighbours: list[list[int]] = [[] for _ in range(n)]
+    for a, b in pairs:
+        neighbours[a].append(b)
+        neighbours[b].append(a)
+    member = np.zeros(n, bool)
+    queue = deque(int(i) for i in np.flatnonzero(seeds & allowed))
+    member[list(queue)] = True
+    while queue:
+        i = queue.popleft()
+        for j in neighbours[i]:
+            if member[j] or not allowed[j]:
+                continue
+            if texture is not None and stats.lab_std[j] > texture:
+                continue
+            if np.linalg.norm(stats.lab[i] - stats.lab[j]) < delta_e:
+                member[j] = True
+                queue.append(j)
+    return member
+
+
+def _run_from_bottom(mask: np.ndarray) -> np.ndarray:  # [W] first row (from the top) of the run of True touching the bottom
+    h = mask.shape[0]
+    flipped = ~mask[::-1]
+    first_false = np.where(flipped.any(axis=0), flipped.argmax(axis=0), h)
+    return h - first_false
+
+
+def _run_from_top(mask: np.ndarray) -> np.ndarray:  # [W] one past the last row of the run of True touching the top
+    blocked = ~mask
+    return np.where(blocked.any(axis=0), blocked.argmax(axis=0), mask.shape[0])
+
+
+def fit_room(x: np.ndarray, z: np.ndarray, min_support: float = 0.015) -> tuple[float, float, float, float, float] | None:
+    """Manhattan box around the camera from floor-contact points seen from above.
+    -> (x0, x1, z0, z1, angle) in the frame rotated by ``angle`` (radians), or None if too few points."""
+    if len(x) < 16:
+        return None
+    best = (-1.0, 0.0)
+    bin_size = 0.05
+    for angle in np.radians(np.arange(0.0, 90.0, 0.5)):
+        c, s = np.cos(angle), np.sin(angle)
+        xr, zr = c * x + s * z, -s * x + c * z
+        score = 0.0
+        for coord in (xr, zr):
+            hist = np.bincount(((coord - coord.min()) / bin_size).astype(np.int64))
+            score += float((hist.astype(np.float64) ** 2).sum())
+        if score > best[0]:
+            best = (score, angle)
+    angle = best[1]
+    c, s = np.cos(angle), np.sin(angle)
+    xr, zr = c * x + s * z, -s * x + c * z
+    need = max(3, int(min_support * len(x)))
+
+    def extreme(coord: np.ndarray, sign: float) -> float | None:
+        side = coord[coord * sign > 0] * sign
+        if len(side) < need:
+            return None
+        hist = np.bincount((side / bin_size).astype(np.int64))
+        supported = np.flatnonzero(hist >= need)
+        if len(supported) == 0:
+            return None
+        return sign * (supported.max() + 0.5) * bin_size
+
+    walls = [extreme(xr, -1.0), extreme(xr, 1.0), extreme(zr, -1.0), extreme(zr, 1.0)]
+    if any(w is None for w in walls):
+        return None
+    return (*walls, angle)  # type: ignore[return-value]
+
+
+def box_depth(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
+    """Exit distance of rays from the origin through the room box (origin inside)."""
+    x0, x1, z0, z1, angle = room
+    c, s = np.cos(angle), np.sin(angle)
+    dx = c * directions[..., 0] + s * directions[..., 2]
+    dz = -s * directions[..., 0] + c * directions[..., 2]
+    dy = directions[..., 1]
+    big = np.float64(1e9)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(dx > 0, x1 / dx, np.where(dx < 0, x0 / dx, big))
+        tz = np.where(dz > 0, z1 / dz, np.where(dz < 0, z0 / dz, big))
+        ty = np.where(dy > 0, ceiling_y / dy, np.where(dy < 0, floor_y / dy, big))
+    return np.minimum(np.minimum(tx, tz), ty)
+
+
+def box_surface(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
+    """Which face of the room box each ray leaves through: 0 floor, 1 ceiling, 2..5 walls x0, x1, z0, z1."""
+    x0, x1, z0, z1, angle = room
+    c, s = np.cos(angle), np.sin(angle)
+    dx = c * directions[..., 0] + s * directions[..., 2]
+    dz = -s * directions[..., 0] + c * directions[..., 2]
+    dy = directions[..., 1]
+    big = np.float64(1e9)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.stack([np.where(dy < 0, floor_y / dy, big), np.where(dy > 0, ceiling_y / dy, big),
+                      np.where(dx < 0, x0 / dx, big), np.where(dx > 0, x1 / dx, big),
+                      np.where(dz < 0, z0 / dz, big), np.where(dz > 0, z1 / dz, big)])
+    return np.argmin(t, axis=0).astype(np.uint8)
+
+
+def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,
+                       row_max: np.ndarray, contact_share: float = 0.3) -> np.ndarray:
+    """Horizontal distance of each standing region: the median floor contact of the columns where it
+    meets the floor, or else (or when it meets the floor along less than ``contact_share`` of its
+    bottom edge) the weighted median of the regions it stands on. NaN: stands on nothing known."""
+    h, w = labels.shape
+    n = len(other)
+    cols = np.flatnonzero((floor_top > 0) & (floor_top < h) & np.isfinite(contact_r))
+    above = labels[floor_top[cols] - 1, cols]
+    keep = other[above]
+    contacts: dict[int, list[float]] = {}
+    for reg, r in zip(above[keep], contact_r[cols[keep]]):
+        contacts.setdefault(int(reg), []).append(float(r))
+    a, b = labels[:-1].ravel(), labels[1:].ravel()
+    edge = (a != b) & other[a]
+    keys, counts = np.unique(a[edge].astype(np.int64) * n + b[edge], return_counts=True)
+    below: dict[int, list[tuple[int, int]]] = {}
+    for key, cnt in zip(keys, counts):
+        below.setdefault(int(key // n), []).append((int(key % n), int(cnt)))
+    region_r = np.full(n, np.nan)
+    order = [int(i) for i in np.argsort(-row_max) if other[i]]
+    for _ in range(3):
+        for reg in order:
+            edges = below.get(reg, [])
+            total = sum(c for _, c in edges) or 1
+            if reg in contacts and len(contacts[reg]) >= contact_share * total:
+                region_r[reg] = float(np.median(contacts[reg]))
+                continue
+            vals = [(region_r[j], c) for j, c in edges if other[j] and np.isfinite(region_r[j])]
+            vals += [(r, 1) for r in contacts.get(reg, [])]
+            if not vals:
+                continue
+            v = np.array([x for x, _ in vals])
+            wts = np.array([c for _, c in vals], np.float64)
+            srt = np.argsort(v)
+            cum = np.cumsum(wts[srt])
+            region_r[reg] = float(v[srt][np.searchsorted(cum, 0.5 * cum[-1])])
+    return region_r
+
+
+def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
+    h, w = rgb.shape[:2]
+    lat = latitudes(h)
+    lon = longitudes(w)
+    cam_h = params.camera_height
+    region = params.region_size or max(6, w // 96)
+    labels = slic_labels(rgb, region)
+    stats = region_stats(labels, rgb)
+    pairs, _ = adjacency(labels)
+    n = len(stats.count)
+    row_centre = np.bincount(labels.ravel(), weights=np.repeat(np.arange(h), w), minlength=n) / np.maximum(stats.count, 1)
+    centre_lat = np.pi / 2 - np.pi * (row_centre + 0.5) / h
+
+    top_seeds = np.zeros(n, bool)
+    top_seeds[np.unique(labels[0])] = True
+    bottom_seeds = np.zeros(n, bool)
+    bottom_seeds[np.unique(labels[-1])] = True
+    upper = _grow(top_seeds, pairs, stats, centre_lat > np.radians(1.0), params.grow_delta_e, params.grow_texture)
+    lower = _grow(bottom_seeds, pairs, stats, centre_lat < np.radians(-1.0), params.grow_delta_e, None)
+
+    upper_px = upper[labels]
+    lower_px = lower[labels]
+    upper_end = _run_from_top(upper_px)  # [W] rows 0..upper_end-1 are the upper region
+    floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
+    upper_lat = np.pi / 2 - np.pi * upper_end / h  # latitude of the boundary
+    floor_lat = np.pi / 2 - np.pi * floor_top / h
+    with np.errstate(divide="ignore"):
+        contact_r = np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
+    contact_r = np.minimum(contact_r, params.max_distance)
+    ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
+    box = fit_room(contact_r[ok] * np.sin(lon[ok]), -contact_r[ok] * np.cos(lon[ok])) if ok.mean() > 0.5 else None
+    if params.scene == "auto":
+        # a room: the upper region ends high above the horizon all round, and the floor meets walls near by
+        indoor = bool(np.median(upper_lat) > np.radians(params.outdoor_horizon_deg)) and box is not None
+    else:
+        indoor = params.scene == "indoor"
+
+    from .erp import erp_pixel_directions
+    dirs = erp_pixel_directions(w, h)
+    sin_lat = np.sin(lat)[:, None]
+    cos_lat = np.maximum(np.cos(lat), 1e-6)[:, None]
+    with np.errstate(divide="ignore"):
+        ground_plane = np.where(sin_lat < -1e-6, cam_h / -sin_lat, np.inf) * np.ones((1, w))
+    ground_plane = np.minimum(ground_plane, params.max_distance)
+
+    classes = np.full((h, w), VERTICAL, np.uint8)
+    room = None
+    if indoor:
+        if box is not None:
+            # ceiling height: where the upper region meets the walls, the wall's horizontal distance times tan(latitude)
+            col_dirs = np.stack([np.sin(lon), np.zeros(w), -np.cos(lon)], axis=1)
+            wall_r = box_depth(col_dirs, box, -1e9, 1e9)
+            heights = wall_r * np.tan(upper_lat)
+            good = (upper_lat > np.radians(5)) & (upper_lat < np.radians(80)) & np.isfinite(heights)
+            ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 else params.default_room_height - cam_h
+            layout = box_depth(dirs, box, -cam_h, max(ceiling_y, 0.3))
+            surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, 0.3))
+            room = (*box, ceiling_y)
+        else:
+            layout = np.minimum(ground_plane, np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf))
+            layout = np.where(np.isfinite(layout), layout, 10.0)
+            surfaces = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
+        layout = np.minimum(layout, params.max_distance)
+        classes[upper_px] = CEILING
+    else:
+        layout = np.where(sin_lat < -1e-6, ground_plane, params.sky_distance) * np.ones((1, w))
+        surfaces = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
+        classes[upper_px] = SKY
+    classes[lower_px] = GROUND
+    depth = np.where(lower_px, ground_plane, 0.0)
+    if indoor:
+        depth = np.where(upper_px, layout, depth)
+    else:
+        depth = np.where(upper_px, params.sky_distance, depth)
+
+    # vertical structure: groups of the remaining regions
+    other = ~(upper | lower)
+    if indoor:
+        wall_seed = np.zeros(n, bool)
+        edge_rows = np.clip(upper_end, 0, h - 1)
+        wall_seed[np.unique(labels[edge_rows, np.arange(w)])] = True
+        walls = _grow(wall_seed & other, pairs, stats, other, params.grow_delta_e, params.grow_texture)
+        classes[walls[labels]] = WALL
+        depth = np.where(walls[labels], layout, depth)
+        other &= ~walls
+    region_r = _standing_distance(labels, other, floor_top, contact_r, stats.row_max)
+    # flat, wide surfaces below the horizon (water, paths, sidewalks) are ground, not standing structure
+    if not indoor:
+        low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(0.2))
+        uf = UnionFind(n)
+        for a, b in pairs:
+            if low[a] and low[b] and np.linalg.norm(stats.lab[a] - stats.lab[b]) < params.grow_delta_e:
+                uf.union(int(a), int(b))
+        comp = uf.labels()
+        for g in np.unique(comp[low]):
+            regs = np.flatnonzero(low & (comp == g))
+            mask = np.isin(labels, regs)
+            cols_covered = mask.any(axis=0).sum() / w * 2 * np.pi
+            rows = np.flatnonzero(mask.any(axis=1))
+            rows_covered = (rows.max() - rows.min() + 1) / h * np.pi
+            if cols_covered > np.radians(20) and cols_covered > 4 * rows_covered:
+                region_r[regs] = np.inf  # marker: ground
+    r_px = region_r[labels]
+    vertical = other[labels]
+    ground_like = vertical & np.isinf(r_px)
+    standing = vertical & np.isfinite(r_px)
+    unknown = vertical & np.isnan(r_px)
+    depth = np.where(ground_like, ground_plane, depth)
+    classes[ground_like] = GROUND
+    depth = np.where(standing, np.minimum(np.nan_to_num(r_px, nan=1.0, posinf=1.0) / cos_lat, layout), depth)
+    if indoor:
+        depth = np.where(unknown, 0.97 * layout, depth)  # on the wall (paintings, shelves above the floor line)
+    else:
+        depth = np.where(unknown, params.max_distance, depth)
+    depth = np.clip(depth, 0.05, max(params.sky_distance, params.max_distance))
+    return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room)
+
+
+def refine_edge_aware(depth: np.ndarray, rgb: np.ndarray, keep: np.ndarray | None = None,
+                      lam: float = 30.0, sigma_color: float = 8.0) -> np.ndarray:
+    """Edge-aware smoothing of log depth guided by the image (ximgproc fast global smoother),
+    wrap-padded so the seam stays continuous; pixels in ``keep`` keep their value."""
+    h, w = depth.shape
+    pad = min(w // 4, 64)
+    log_d = np.log(np.maximum(depth, 1e-3)).astype(np.float32)
+    guide = np.ascontiguousarray(np.concatenate([rgb[:, w - pad:], rgb, rgb[:, :pad]], axis=1))
+    src = np.concatenate([log_d[:, w - pad:], log_d, log_d[:, :pad]], axis=1)
+    out = cv2.ximgproc.fastGlobalSmootherFilter(guide, src, lam, sigma_color)[:, pad:pad + w]
+    result = np.exp(out).astype(np.float32)
+    if keep is not None:
+        result = np.where(keep, depth, result)
+    return result

@@ -1,0 +1,64 @@
+"""Stage "complete": per-layer RGB with what each layer's assets hid filled in (LayerPano3D's layer completion).
+
+From the nearest layer down: P_N is the reference panorama; P_{l-1} is P_l with layer l's assets
+removed (its dilated mask, so the asset's anti-aliased rim is removed too and its colours do not
+bleed in) and the hole filled by ``strata.ops.inpaint`` (wrap-padded, tangent views at the poles),
+each enclosing surface of the depth stage's layout (floor, each wall, ceiling; ground, sky) from
+its own pixels only, so the floor behind a sofa is made of floor and the wall above it of wall.
+``method="oracle"`` takes the generator's render with those assets removed (ablations only).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..ops.inpaint import METHODS, extend_to_shadows, inpaint_erp
+from .layers import LayerPlan
+
+
+@dataclass(frozen=True)
+class CompleteConfig:
+    method: str = "membrane"  # "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "oracle"
+    pad_fraction: float = 0.125  # share of the width wrapped onto each side before inpainting
+    pole_latitude: float = 60.0  # degrees: holes beyond it are filled again in the polar cube face
+    radius: int = 5  # Telea neighbourhood, pixels
+    shadow_band: int = 0  # pixels around a removed asset searched for its cast shadow (removed with it); 0: width / 64, -1: off
+    guide: str = "layout"  # "layout": fill each enclosing surface (floor, a wall, sky...) only from itself | "none"
+
+    def validate(self) -> None:
+        if self.method not in (*METHODS, "oracle"):
+            raise ValueError(f"complete.method: unknown '{self.method}' (available: {', '.join((*METHODS, 'oracle'))})")
+        if not 30.0 <= self.pole_latitude <= 89.0:
+            raise ValueError(f"complete.pole_latitude: {self.pole_latitude} must be within 30..89 degrees")
+        if self.guide not in ("layout", "none"):
+            raise ValueError(f"complete.guide: '{self.guide}' must be 'layout' or 'none'")
+
+
+def complete_layers(rgb: np.ndarray, plan: LayerPlan, config: CompleteConfig = CompleteConfig(),
+                    oracle: Callable[[int], np.ndarray] | None = None,
+                    surfaces: np.ndarray | None = None) -> tuple[list[np.ndarray], list[float]]:
+    """-> P_0..P_N ([H, W, 3] uint8 each) and the seconds each fill took (index l: making P_{l-1})."""
+    config.validate()
+    n = plan.count - 1
+    panoramas: list[np.ndarray] = [np.empty(0, np.uint8)] * (n + 1)
+    panoramas[n] = rgb
+    seconds = [0.0] * (n + 1)
+    for layer in range(n, 0, -1):
+        start = time.perf_counter()
+        if config.method == "oracle":
+            if oracle is None:
+                raise ValueError("complete.method: 'oracle' needs the generator's renders (ablations only)")
+            panoramas[layer - 1] = oracle(layer - 1)
+        else:
+            band = rgb.shape[1] // 64 if config.shadow_band == 0 else max(0, config.shadow_band)
+            guide = surfaces if config.guide == "layout" else None
+            hole = extend_to_shadows(panoramas[layer], plan.masks[layer], guide, band)
+            panoramas[layer - 1] = inpaint_erp(panoramas[layer], hole, config.method, config.pad_fraction,
+                                               config.pole_latitude, config.radius,
+                                               guide)
+        seconds[layer] = time.perf_counter() - start
+    return panoramas, seconds

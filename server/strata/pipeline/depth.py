@@ -1,0 +1,136 @@
+"""Stage "depth": ERP RGB -> radial depth in metres, with the scene's layout (enclosing surfaces).
+
+Backends:
+- ``geometric`` (default, offline): geometric priors (sky, floor plane from the camera height,
+  ceiling, Manhattan walls, vertical structure standing on the ground; ``strata.ops.depth_prior``)
+  refined edge-aware with ximgproc's fast global smoother;
+- ``onnx``: a monocular depth network on overlapping cube faces, per-view scale / shift solved
+  jointly (overlaps + the geometric prior as the metric anchor) and blended (``strata.ops.depth_fusion``);
+- ``oracle``: the generator's exact depth, for ablations only (needs ``ground_truth``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..backends.onnx.depth import OnnxDepthConfig, OnnxDepthModel
+from ..ops import depth_prior
+from ..ops.depth_fusion import blend_views, solve_view_alignment
+from ..ops.tangent import blend_weight, cube_views, erp_footprint, erp_to_view, view_to_erp
+
+BACKENDS = ("geometric", "onnx", "oracle")
+
+
+class DepthError(ValueError):
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field
+
+
+@dataclass(frozen=True)
+class DepthConfig:
+    backend: str = "geometric"  # "geometric" | "onnx" | "oracle" (ground truth; ablations only)
+    prior: depth_prior.PriorParams = field(default_factory=depth_prior.PriorParams)  # geometric priors (also the onnx anchor)
+    smoothing: str = "fgs"  # "fgs" (edge-aware fast global smoother on log depth) | "none"
+    smoothing_lambda: float = 30.0  # fgs strength
+    smoothing_sigma: float = 8.0  # fgs colour sigma (0..255 scale)
+    onnx: OnnxDepthConfig = field(default_factory=OnnxDepthConfig)
+    view_fov: float = 100.0  # degrees; cube faces wider than 90 overlap, which the alignment needs
+    view_size: int = 0  # pixels per tangent view; 0: width / 4
+    anchor: str = "prior"  # onnx: "prior" aligns views to the geometric prior (metric) | "none" (relative, up to scale)
+
+    def validate(self) -> None:
+        if self.backend not in BACKENDS:
+            raise DepthError("depth.backend", f"unknown '{self.backend}' (available: {', '.join(BACKENDS)})")
+        if self.smoothing not in ("fgs", "none"):
+            raise DepthError("depth.smoothing", f"'{self.smoothing}' must be 'fgs' or 'none'")
+        if self.prior.scene not in ("auto", "indoor", "outdoor"):
+            raise DepthError("depth.prior.scene", f"'{self.prior.scene}' must be auto, indoor or outdoor")
+        if not 0.1 <= self.prior.camera_height <= 100:
+            raise DepthError("depth.prior.camera_height", f"{self.prior.camera_height} m is outside 0.1..100")
+        if not 90.0 < self.view_fov < 150.0:
+            raise DepthError("depth.view_fov", f"{self.view_fov} must be within (90, 150) degrees so cube faces overlap")
+        if self.anchor not in ("prior", "none"):
+            raise DepthError("depth.anchor", f"'{self.anchor}' must be 'prior' or 'none'")
+
+
+@dataclass
+class DepthResult:
+    depth: np.ndarray  # [H, W] float32 radial metres, finite, > 0
+    layout: np.ndarray  # [H, W] float32 depth of the enclosing surfaces (the background envelope)
+    surfaces: np.ndarray  # [H, W] uint8 which enclosing surface (floor, ceiling, a wall; ground, sky) each pixel looks at
+    classes: np.ndarray  # [H, W] uint8 strata.ops.depth_prior class per pixel
+    indoor: bool
+    backend: str
+    seconds: float
+
+
+def check_depth(depth: np.ndarray, name: str = "depth", max_distance: float = 1e4) -> np.ndarray:
+    """Validate a depth map: NaN is an error (no silent repair); +inf (nothing hit, e.g. sky) is
+    clamped to ``max_distance``; zero or negative depth is an error."""
+    d = np.asarray(depth, np.float64)
+    if d.ndim != 2:
+        raise DepthError(name, f"must be a 2-D map, got shape {d.shape}")
+    if np.isnan(d).any():
+        raise DepthError(name, f"{int(np.isnan(d).sum())} NaN values (expected metres > 0 everywhere)")
+    if (d <= 0).any() or np.isneginf(d).any():
+        raise DepthError(name, f"{int((d <= 0).sum())} values <= 0 (expected metres > 0 everywhere)")
+    return np.minimum(d, max_distance).astype(np.float32)
+
+
+def check_rgb(rgb: np.ndarray) -> np.ndarray:
+    a = np.asarray(rgb)
+    if a.ndim != 3 or a.shape[2] != 3 or a.dtype != np.uint8:
+        raise DepthError("image", f"expected an [H, W, 3] uint8 RGB image, got {a.dtype} {a.shape}")
+    h, w = a.shape[:2]
+    if w != 2 * h or h < 32:
+        raise DepthError("image", f"an equirectangular panorama is 2:1 and at least 64x32; got {w}x{h}")
+    return a
+
+
+def _onnx_depth(rgb: np.ndarray, prior: depth_prior.PriorResult, config: DepthConfig) -> np.ndarray:
+    h, w = rgb.shape[:2]
+    model = OnnxDepthModel(config.onnx)
+    size = config.view_size or max(64, w // 4)
+    views = cube_views(config.view_fov)
+    images = np.stack([erp_to_view(rgb, v, size) for v in views])
+    disp = model.predict_disparity(images)
+    preds, weights = [], []
+    for v, d in zip(views, disp):
+        fp = erp_footprint(v, size, w, h)
+        preds.append(view_to_erp(d, fp))
+        weights.append(blend_weight(fp))
+    reference = None
+    if config.anchor == "prior":
+        reference = 1.0 / prior.depth.astype(np.float64)
+    stride = max(1, h // 128)
+    scales, shifts = solve_view_alignment(preds, weights, reference, stride=stride)
+    fused = blend_views(preds, weights, scales, shifts)
+    max_d = max(config.prior.sky_distance, config.prior.max_distance)
+    return np.clip(1.0 / np.maximum(fused, 1.0 / max_d), 0.05, max_d).astype(np.float32)
+
+
+def estimate_depth(rgb: np.ndarray, config: DepthConfig = DepthConfig(), ground_truth: np.ndarray | None = None) -> DepthResult:
+    config.validate()
+    rgb = check_rgb(rgb)
+    start = time.perf_counter()
+    prior = depth_prior.estimate_prior_depth(rgb, config.prior)
+    if config.backend == "oracle":
+        if ground_truth is None:
+            raise DepthError("depth.backend", "'oracle' needs the generator's ground truth depth (ablations only)")
+        depth = check_depth(ground_truth, "ground_truth.depth", max(config.prior.sky_distance, config.prior.max_distance))
+        if depth.shape != rgb.shape[:2]:
+            raise DepthError("ground_truth.depth", f"shape {depth.shape} does not match the image {rgb.shape[:2]}")
+    elif config.backend == "onnx":
+        depth = _onnx_depth(rgb, prior, config)
+    else:
+        depth = prior.depth
+        if config.smoothing == "fgs":
+            analytic = np.isin(prior.classes, (depth_prior.SKY, depth_prior.GROUND, depth_prior.CEILING))
+            depth = depth_prior.refine_edge_aware(depth, rgb, keep=analytic, lam=config.smoothing_lambda,
+                                                  sigma_color=config.smoothing_sigma)
+    depth = check_depth(depth, "depth", max(config.prior.sky_distance, config.prior.max_distance))
+    return DepthResult(depth, prior.layout, prior.surfaces, prior.classes, prior.indoor, config.backend, time.perf_counter() - start)
