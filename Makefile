@@ -17,7 +17,7 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 WEB_SOURCES := $(shell find web/src -type f 2>/dev/null) web/index.html web/vite.config.ts web/tsconfig.json \
 	shared-formats/scene.schema.json
 
-.PHONY: run test test-python test-web test-e2e setup build lock vectors bench clean debian-packages
+.PHONY: run test test-python test-web test-e2e setup build lock vectors bench bench-viewer clean debian-packages
 
 run: $(STAMPS)/system-run $(STAMPS)/venv web/dist/index.html
 	$(VENV)/bin/strata serve --port $(PORT)
@@ -90,6 +90,10 @@ bench: $(STAMPS)/venv
 	$(VENV)/bin/python bench/bundle_sizes.py
 	$(VENV)/bin/python bench/panorama_baseline.py
 	$(VENV)/bin/python bench/server_load.py
+
+# Viewer frame time vs splat count in headless Chromium (SwiftShader; minutes, needs the browser)
+bench-viewer: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
+	$(VENV)/bin/python bench/viewer_render.py
 
 clean:
 	rm -rf $(VENV) $(STAMPS) node_modules web/node_modules e2e/node_modules web/dist .cache

@@ -30,8 +30,10 @@ export interface RenderStats {
   fps: number;
   splatsDrawn: number;
   splatsLoaded: number;
-  /** GPU time of the sort, ms, when timestamp queries exist */
+  /** GPU times of the passes, ms, when timestamp queries exist */
+  preprocessMs: number | null;
   sortMs: number | null;
+  drawMs: number | null;
   /** GPU time of preprocess + sort + draw, ms, when timestamp queries exist */
   frameMs: number | null;
 }
@@ -45,7 +47,7 @@ interface Timing {
 
 export class SplatRenderer {
   readonly store: SplatStore;
-  readonly stats: RenderStats = { fps: 0, splatsDrawn: 0, splatsLoaded: 0, sortMs: null, frameMs: null };
+  readonly stats: RenderStats = { fps: 0, splatsDrawn: 0, splatsLoaded: 0, preprocessMs: null, sortMs: null, drawMs: null, frameMs: null };
   /** called before each animation frame with the seconds since the last; return true to draw a frame */
   onTick: ((dt: number) => boolean) | null = null;
   onFrame: ((stats: RenderStats) => void) | null = null;
@@ -337,7 +339,9 @@ export class SplatRenderer {
     timing.staging.unmap();
     timing.busy = false;
     const ms = (a: number, b: number) => Number(t[b] - t[a]) / 1e6;
+    this.stats.preprocessMs = ms(0, 1);
     this.stats.sortMs = ms(2, 3);
+    this.stats.drawMs = ms(4, 5);
     this.stats.frameMs = ms(0, 5);
   }
 }

@@ -20,7 +20,7 @@ import { factList, summaryFacts } from './file-summary';
 export type ViewerSource = { kind: 'scene'; id: string } | { kind: 'url'; url: string };
 
 export interface ViewerHandle {
-  state(): { status: string; pose: CameraPose; splatsDrawn: number; splatsLoaded: number; fps: number; error: string | null };
+  state(): { status: string; pose: CameraPose; splatsDrawn: number; splatsLoaded: number; fps: number; gpuPreprocessMs: number | null; gpuSortMs: number | null; gpuDrawMs: number | null; gpuFrameMs: number | null; error: string | null };
   setPose(pose: CameraPose): Promise<{ splatsDrawn: number }>;
   frame(): Promise<{ splatsDrawn: number }>;
   readPixels(): Promise<{ width: number; height: number; base64: string; splatsDrawn: number }>;
@@ -181,6 +181,10 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       splatsDrawn: renderer.stats.splatsDrawn,
       splatsLoaded: renderer.stats.splatsLoaded,
       fps: renderer.stats.fps,
+      gpuPreprocessMs: renderer.stats.preprocessMs,
+      gpuSortMs: renderer.stats.sortMs,
+      gpuDrawMs: renderer.stats.drawMs,
+      gpuFrameMs: renderer.stats.frameMs,
       error: errorBox.hidden ? null : errorBox.textContent,
     }),
     setPose: (pose) => {

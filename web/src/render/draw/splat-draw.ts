@@ -39,7 +39,7 @@ export class SplatDrawPass {
     this.pipeline = device.createRenderPipeline({
       label: 'splat-draw',
       layout: device.createPipelineLayout({ label: 'splat-draw', bindGroupLayouts: [this.layouts.camera, this.layouts.splats] }),
-      vertex: { module, entryPoint: 'vs' },
+      vertex: { module, entryPoint: 'vs', constants: { ALPHA_MIN: REFERENCE.ALPHA_MIN } },
       fragment: {
         module,
         entryPoint: 'fs',
