@@ -1,10 +1,10 @@
 """Viewer frame time vs splat count (run: make bench-viewer): sort + render per frame in the same
 headless Chromium the browser tests use (SwiftShader: software WebGPU on the CPU, so the numbers are
-relative only; a real GPU is orders of magnitude faster). For each size a bundle of random Gaussians on a
-shell around the camera is served by a real `strata serve`; bench/viewer_render.mjs turns the camera by
-half a degree per frame (every frame re-projects and re-sorts everything) and reports the wall time per
-frame (submit to GPU done) and, where the adapter has timestamp queries, the GPU time of the sort and of
-the whole frame. No anchor viewer: none installs from npm offline here (see the report).
+relative only; a real GPU is orders of magnitude faster). For each size one .splat file of random
+Gaussians on a shell around the camera, served by a real `strata serve`, is opened in Strata's viewer
+(?url=) and, side by side in the same browser, in the anchor gsplat.js (npm, WebGL2);
+bench/viewer_render.mjs turns the camera by half a degree per frame and reports the wall time per frame
+and, where the adapter has timestamp queries, Strata's GPU time per pass.
 Writes bench/results/viewer_render.json.
 """
 
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from strata.bundle.scene_bundle import write_layer_bundle
+from strata.bundle.io import write_splats
 from strata.bundle.splats import Splats
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,36 +53,43 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="strata-bench-viewer-") as tmp:
         scenes = []
         for n in SIZES:
-            sid = f"bench-{n}"
-            write_layer_bundle(Path(tmp) / "scenes" / sid, sid, f"{n} random Gaussians", {}, [("shell", shell_splats(n, n), (3.0, 10.0))])
-            scenes.append({"id": sid, "splats": n})
+            folder = Path(tmp) / "scenes" / f"bench-{n}"
+            folder.mkdir(parents=True)
+            write_splats(folder / "shell.splat", shell_splats(n, n))  # one file both viewers read
+            scenes.append({"url": f"/scenes/bench-{n}/shell.splat", "splats": n})
         port = free_port()
         server = subprocess.Popen([str(ROOT / ".venv" / "bin" / "strata"), "serve", "--port", str(port), "--data-dir", tmp],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             time.sleep(2.0)
-            out = subprocess.run(["node", str(ROOT / "bench" / "viewer_render.mjs"), f"http://127.0.0.1:{port}", json.dumps(scenes),
+            out = subprocess.run(["node", str(ROOT / "bench" / "viewer_render.mjs"), f"http://127.0.0.1:{port}", tmp, json.dumps(scenes),
                                   str(WIDTH), str(HEIGHT), str(FRAMES)], cwd=ROOT, capture_output=True, text=True, timeout=3600)
         finally:
             server.terminate()
             server.wait()
     if out.returncode != 0:
         sys.exit(f"viewer benchmark failed:\n{out.stderr}")
+    runs = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+    med = lambda v: float(np.median(v)) if v else None  # noqa: E731
     rows = []
-    for line in out.stdout.splitlines():
-        r = json.loads(line)
-        med = lambda v: float(np.median(v)) if v else None  # noqa: E731
-        rows.append({"splats": r["splats"], "drawn": r["drawn"], "frame_ms_wall_median": med(r["wall"]), "frame_ms_wall_min": min(r["wall"]),
-                     "gpu_preprocess_ms_median": med(r["pre"]), "gpu_sort_ms_median": med(r["sort"]),
-                     "gpu_draw_ms_median": med(r["draw"]), "gpu_frame_ms_median": med(r["gpu"]), "page_load_s": r["pageLoadS"]})
-        print(f"{r['splats']:>9} splats ({r['drawn']:>8} drawn): {rows[-1]['frame_ms_wall_median']:8.1f} ms/frame wall"
-              + (f", GPU preprocess {rows[-1]['gpu_preprocess_ms_median']:.1f} / sort {rows[-1]['gpu_sort_ms_median']:.1f} / draw {rows[-1]['gpu_draw_ms_median']:.1f}"
-                 f" / frame {rows[-1]['gpu_frame_ms_median']:.1f} ms" if r["sort"] else "")
-              + f", page + load {r['pageLoadS']:.1f} s")
+    for n in SIZES:
+        s = next(r for r in runs if r["viewer"] == "strata" and r["splats"] == n)
+        a = next((r for r in runs if r["viewer"] == "gsplat" and r["splats"] == n), None)
+        row = {"splats": n, "strata_drawn": s["drawn"], "strata_frame_ms": med(s["wall"]), "strata_gpu_preprocess_ms": med(s["pre"]),
+               "strata_gpu_sort_ms": med(s["sort"]), "strata_gpu_draw_ms": med(s["draw"]), "strata_gpu_frame_ms": med(s["gpu"]),
+               "strata_load_s": s["loadS"], "gsplat_frame_ms": med(a["wall"]) if a else None, "gsplat_load_s": a["loadS"] if a else None,
+               "gsplat_frames_without_sort_answer": a["unanswered"] if a else None, "gsplat_lit_pixels": a["lit"] if a else None}
+        row["ratio_strata_over_gsplat"] = row["strata_frame_ms"] / row["gsplat_frame_ms"] if a else None
+        rows.append(row)
+        print(f"{n:>9} splats ({s['drawn']:>8} drawn): Strata {row['strata_frame_ms']:8.1f} ms/frame (GPU preprocess {row['strata_gpu_preprocess_ms'] or 0:.1f}"
+              f" / sort {row['strata_gpu_sort_ms'] or 0:.1f} / draw {row['strata_gpu_draw_ms'] or 0:.1f}), gsplat.js {row['gsplat_frame_ms'] or 0:8.1f} ms/frame,"
+              f" ratio {row['ratio_strata_over_gsplat'] or 0:.2f}; load {s['loadS']:.1f} s / {row['gsplat_load_s'] or 0:.1f} s")
     RESULTS.mkdir(parents=True, exist_ok=True)
-    report = {"benchmark": "viewer_render", "canvas": [WIDTH, HEIGHT], "frames": FRAMES, "device": "SwiftShader (software WebGPU) in headless Chromium",
-              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}, "anchor": None,
-              "note": "SwiftShader numbers are relative only; frame = preprocess + 4-pass radix sort + draw + composite, camera turned 0.5 deg per frame",
+    report = {"benchmark": "viewer_render", "canvas": [WIDTH, HEIGHT], "frames": FRAMES, "fov_y": 60,
+              "device": "SwiftShader (software WebGPU / WebGL2) in headless Chromium " + subprocess.run(["/usr/bin/chromium", "--version"], capture_output=True, text=True).stdout.strip(),
+              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+              "anchor": "gsplat.js 1.2.9 (npm), WebGL2, sort in a WASM worker; its frame is timed from the camera change to the worker's sorted order drawn and read back (sort + render, as Strata's frame)",
+              "note": "SwiftShader numbers are relative only. Frame = wall time from camera change to the frame finished on the (software) GPU; camera turned 0.5 deg per frame; median of the frames.",
               "rows": rows}
     (RESULTS / "viewer_render.json").write_text(json.dumps(report, indent=1) + "\n")
 
