@@ -41,6 +41,7 @@ class SegmentConfig:
     merge_delta_e: float = 10.0  # CIELAB distance below which neighbouring superpixels may merge
     depth_jump: float = 0.06  # |log depth| step across a boundary that splits (about 6 %)
     far_background: float = 150.0  # metres: segments farther than this are background (mountains, skyline)
+    asset_join: float = 1.0  # foreground segments join when their shared edge is this share of the smaller's side
     min_asset_fraction: float = 2e-4  # assets smaller than this share of the sphere are left in the background
     onnx: OnnxPanopticConfig = field(default_factory=OnnxPanopticConfig)
     background_classes: tuple[str, ...] = ADE20K_BACKGROUND  # onnx: labels that are background
@@ -109,6 +110,9 @@ def segment_superpixels(rgb: np.ndarray, depth: DepthResult, config: SegmentConf
     mean_log_d = np.bincount(flat, weights=log_d.ravel(), minlength=n) / count
     enclosing_class = np.isin(depth.classes, (depth_prior.SKY, depth_prior.GROUND, depth_prior.CEILING, depth_prior.WALL)).ravel()
     enclosing = np.bincount(flat, weights=enclosing_class.astype(np.float64), minlength=n) / count
+    n_classes = len(depth_prior.CLASS_NAMES)
+    class_votes = np.bincount(flat * n_classes + depth.classes.ravel(), minlength=n * n_classes).reshape(n, n_classes)
+    region_class = class_votes.argmax(axis=1)  # the depth stage's reading of each superpixel
     pairs, _ = adjacency(labels)
     jumps = _boundary_jumps(labels, log_d, n)
 
@@ -118,7 +122,8 @@ def segment_superpixels(rgb: np.ndarray, depth: DepthResult, config: SegmentConf
     jump = np.array([jumps.get(int(a) * n + int(b), abs(mean_log_d[a] - mean_log_d[b])) for a, b in pairs])
     order = np.argsort(delta_e / config.merge_delta_e + jump / config.depth_jump)
     for k in order:
-        if delta_e[k] < config.merge_delta_e and jump[k] < config.depth_jump:
+        same_kind = region_class[pairs[k, 0]] == region_class[pairs[k, 1]]  # an armchair never merges into the floor
+        if same_kind and delta_e[k] < config.merge_delta_e and jump[k] < config.depth_jump:
             uf.union(int(pairs[k, 0]), int(pairs[k, 1]))
     seg = uf.labels()
 
@@ -136,12 +141,20 @@ def segment_superpixels(rgb: np.ndarray, depth: DepthResult, config: SegmentConf
     background = (seg_enclosing > 0.5) | (seg_log_d > np.log(config.far_background))
     background |= seg_solid < config.min_asset_fraction * sphere
 
-    # 3. touching foreground segments at one depth are one asset
+    # 3. touching foreground segments are one asset where their shared boundary is long and smooth in
+    #    depth (a sofa's cushions and frame), not where they merely meet (a table before a sofa)
     uf2 = UnionFind(m)
+    shared: dict[tuple[int, int], list[float]] = {}
     for k in range(len(pairs)):
-        sa, sb = seg_of_region[pairs[k, 0]], seg_of_region[pairs[k, 1]]
-        if sa != sb and not background[sa] and not background[sb] and jump[k] < config.depth_jump:
-            uf2.union(int(sa), int(sb))
+        sa, sb = int(seg_of_region[pairs[k, 0]]), int(seg_of_region[pairs[k, 1]])
+        if sa != sb and not background[sa] and not background[sb]:
+            key = (min(sa, sb), max(sa, sb))
+            shared.setdefault(key, []).append(jump[k])
+    perimeter = np.sqrt(np.maximum(seg_solid, 1e-12) / sphere) * w  # ~ side of a square of that area, pixels
+    for (sa, sb), jumps_ab in shared.items():
+        long_enough = len(jumps_ab) * region >= config.asset_join * min(perimeter[sa], perimeter[sb])
+        if long_enough and float(np.median(jumps_ab)) < 0.5 * config.depth_jump:
+            uf2.union(sa, sb)
     # background segments of one kind stay separate surfaces (floor, each wall), merged only by step 1
     asset_of = uf2.labels()
     final_of_region = asset_of[seg_of_region]
