@@ -93,9 +93,10 @@ try {
     let t0 = Date.now();
     await page.goto(`${strataBase}/?url=${encodeURIComponent(scene.url)}#cam=0,0,0,0,0,${FOV}&ui=0`);
     await page.waitForFunction(() => window.strata?.viewerReady);
+    await page.evaluate(async () => (await window.strata.viewerReady).loaded);
+    const strataLoadS = (Date.now() - t0) / 1000;
     const strata = await page.evaluate(async (n) => {
       const v = await window.strata.viewerReady;
-      await v.loaded;
       const wall = [], sort = [], gpu = [], pre = [], draw = [];
       let drawn = 0;
       for (let i = -3; i < n; i++) { // 3 warm-up frames
@@ -113,7 +114,7 @@ try {
       }
       return { wall, sort, gpu, pre, draw, drawn, loaded: v.state().splatsLoaded };
     }, N);
-    console.log(JSON.stringify({ viewer: 'strata', splats: scene.splats, loadS: (Date.now() - t0) / 1000, ...strata, median: median(strata.wall) }));
+    console.log(JSON.stringify({ viewer: 'strata', splats: scene.splats, loadS: strataLoadS, ...strata, median: median(strata.wall) }));
     await page.close();
 
     // anchor: gsplat.js

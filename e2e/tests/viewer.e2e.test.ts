@@ -213,6 +213,41 @@ describe('navigation', () => {
   });
 });
 
+describe('touch and the reset button', () => {
+  it('one finger looks (the view follows the finger), two fingers pinching apart fly forward', async () => {
+    const touch = await newPage({ viewport: { width: WIDTH, height: HEIGHT }, hasTouch: true });
+    try {
+      await openViewer(touch.page, `${base}/scenes/viewer-ref#cam=0,0,0,0,0,60&ui=0`);
+      const cdp = await touch.page.context().newCDPSession(touch.page);
+      const send = (type: string, points: { x: number; y: number; id: number }[]) => cdp.send('Input.dispatchTouchEvent', { type, touchPoints: points } as never);
+      const settle = () => touch.page.evaluate(() => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r))));
+      await send('touchStart', [{ x: 100, y: 100, id: 1 }]);
+      for (let x = 110; x <= 150; x += 10) await send('touchMove', [{ x, y: 100, id: 1 }]);
+      await send('touchEnd', []);
+      await settle();
+      let pose = (await viewerState(touch.page)).pose;
+      expect(pose.yaw).toBeCloseTo(-10, 3); // 50 px at 0.2 degrees per pixel, dragging the world right turns left
+      expect(pose.position).toEqual([0, 0, 0]);
+      await send('touchStart', [{ x: 80, y: 100, id: 1 }, { x: 176, y: 100, id: 2 }]);
+      for (let x = 186; x <= 216; x += 10) await send('touchMove', [{ x: 80, y: 100, id: 1 }, { x, y: 100, id: 2 }]);
+      await send('touchEnd', []);
+      await settle();
+      pose = (await viewerState(touch.page)).pose;
+      const forward = [Math.sin((pose.yaw * Math.PI) / 180), 0, -Math.cos((pose.yaw * Math.PI) / 180)];
+      const along = pose.position.reduce((s, v, i) => s + v * forward[i], 0);
+      expect(along).toBeGreaterThan(0.2);
+    } finally {
+      await touch.close();
+    }
+  });
+
+  it('"Reset to capture point" returns to the origin looking down -Z', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#cam=1,2,3,45,10,50`);
+    await page.click('#reset-view');
+    expect((await viewerState(page)).pose).toEqual({ position: [0, 0, 0], yaw: 0, pitch: 0, fovY: 60 });
+  });
+});
+
 describe('?url= files', () => {
   it.each(['ply_sh1', 'splat_basic', 'spz_v3_sh3'])('%s loads and renders', async (stem) => {
     const vector = JSON.parse(readFileSync(join(REPO, 'shared-formats', 'vectors', `${stem}.json`), 'utf8'));

@@ -245,6 +245,7 @@ export class SplatRenderer {
     this.lastTick = now;
     this.resize();
     if (this.onTick?.(dt)) this.dirty = true;
+    this.countFps(now);
     if (!this.dirty) return;
     this.dirty = false;
     const waiters = this.frameWaiters.splice(0);
@@ -310,8 +311,7 @@ export class SplatRenderer {
     }
     this.device.queue.submit([encoder.finish()]);
     this.frameTimes.push(now);
-    while (this.frameTimes.length && this.frameTimes[0] < now - 1000) this.frameTimes.shift();
-    this.stats.fps = this.frameTimes.length;
+    this.countFps(now);
     if (timing) void this.readTimings(timing);
     const info = { splatsDrawn: this.stats.splatsDrawn, width, height };
     if (!wantCount) {
@@ -330,6 +330,12 @@ export class SplatRenderer {
       this.onFrame?.(this.stats);
       return info;
     });
+  }
+
+  /** frames drawn in the last second (0 while the view stands still: frames are drawn on demand) */
+  private countFps(now: number): void {
+    while (this.frameTimes.length && this.frameTimes[0] < now - 1000) this.frameTimes.shift();
+    this.stats.fps = this.frameTimes.length;
   }
 
   private async readTimings(timing: Timing): Promise<void> {

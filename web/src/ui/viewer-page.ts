@@ -104,6 +104,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     return null;
   }
   if (source.kind === 'scene') title.textContent = scene.title;
+  renderer.store.reserve(scene.progress.splatsExpected, 0); // one allocation instead of a copy per arriving file
 
   const start = fragment.pose ?? scene.capturePose;
   renderer.setPose(start);
