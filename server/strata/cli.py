@@ -87,6 +87,57 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_layers(args: argparse.Namespace) -> int:
+    """Scene folder with panorama.png -> layers/ (RGB-D per layer, masks, layers.json, contact sheet)."""
+    import json as _json
+
+    import numpy as np
+    from PIL import Image
+
+    from .pipeline.complete import CompleteConfig
+    from .pipeline.depth import DepthConfig, DepthError
+    from .pipeline.layered import LayeredConfig, Oracle, build_layered_panorama, write_layered
+    from .pipeline.layers import LayerConfig
+    from .pipeline.segment import SegmentConfig
+
+    folder = Path(args.folder)
+    image = folder / "panorama.png"
+    if not image.is_file():
+        print(f"error: {image} not found (make one with `strata generate`, or put a 2:1 panorama there)", file=sys.stderr)
+        return 2
+    with Image.open(image) as im:
+        rgb = np.asarray(im.convert("RGB"))
+    oracle_parts = {p for p in args.oracle.split(",") if p}
+    unknown = oracle_parts - {"depth", "segment", "complete"}
+    if unknown:
+        print(f"error: --oracle: unknown stage(s) {', '.join(sorted(unknown))} (depth, segment, complete)", file=sys.stderr)
+        return 2
+    oracle = Oracle()
+    if oracle_parts:
+        from .eval.layered import oracle_for
+        oracle = oracle_for(folder, oracle_parts)
+    config = LayeredConfig(
+        depth=DepthConfig(backend="oracle" if "depth" in oracle_parts else "geometric"),
+        segment=SegmentConfig(backend="oracle" if "segment" in oracle_parts else "superpixel"),
+        layers=LayerConfig(max_layers=args.max_layers),
+        complete=CompleteConfig(method="oracle" if "complete" in oracle_parts else args.method))
+    try:
+        layered = build_layered_panorama(rgb, config, oracle)
+    except (DepthError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = write_layered(folder, layered, config)
+    manifest = _json.loads((out / "layers.json").read_text())
+    if args.json:
+        print(_json.dumps({k: manifest[k] for k in ("count", "indoor", "choice", "seconds")}, indent=1))
+    else:
+        print(f"{layered.count} layers ({len(layered.segmentation.assets())} assets, "
+              f"{'indoor' if layered.depth_result.indoor else 'outdoor'}) in {sum(layered.seconds.values()):.1f} s -> {out}")
+        for layer in manifest["layers"]:
+            print(f"  layer {layer['index']}: {len(layer['assets'])} assets, depth {layer['depth_range_m'][0]}..{layer['depth_range_m'][1]} m")
+    return 0
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from .eval import EvalConfig, evaluate_folder
     from .eval.report import format_table
@@ -130,6 +181,13 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", required=True, help="scene folder to write (created if missing)")
     gen.set_defaults(func=cmd_generate)
 
+    lay = sub.add_parser("layers", help="panorama -> layered RGB-D panorama (depth, segmentation, layers, completion)")
+    lay.add_argument("folder", help="scene folder holding panorama.png")
+    lay.add_argument("--method", default="membrane", choices=["membrane", "fsr", "telea"], help="hole filling (default membrane)")
+    lay.add_argument("--max-layers", type=int, default=4, help="at most this many asset layers (N is chosen from the data)")
+    lay.add_argument("--oracle", default="", help="ablation: comma list of stages fed the generator's ground truth (depth,segment,complete)")
+    lay.add_argument("--json", action="store_true", help="print the layer choice and timings as JSON")
+    lay.set_defaults(func=cmd_layers)
     ev = sub.add_parser("eval", help="score a scene folder against its procedural ground truth")
     ev.add_argument("dir", help="folder written by `strata generate` (a scene.json there is scored too)")
     ev.add_argument("--json", action="store_true", help="print one JSON object instead of a table")

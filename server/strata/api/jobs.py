@@ -56,10 +56,18 @@ def run_generate(spec: GenerateSpec, conn) -> None:
         conn.send(("progress", "panorama", 0.05))
         config = PanoramaConfig(backend=spec.backend, width=spec.width)
         result = generate_panorama(spec.prompt, spec.seed, config)
-        conn.send(("progress", "write", 0.9))
+        conn.send(("progress", "write", 0.5))
         write_panorama(Path(spec.folder), result, config)
+        # the layered RGB-D panorama, from the image alone (ground truth stays for evaluation)
+        from ..pipeline.layered import LayeredConfig, build_layered_panorama, write_layered
+
+        def progress(stage: str, fraction: float) -> None:
+            conn.send(("progress", f"layers: {stage}", 0.55 + 0.4 * fraction))
+        layered_config = LayeredConfig()
+        layered = build_layered_panorama(result.rgb, layered_config, progress=progress)
+        write_layered(Path(spec.folder), layered, layered_config)
         conn.send(("done", {"scene_type": result.description.scene_type, "notes": result.description.notes,
-                            "seconds": round(result.seconds, 3)}))
+                            "layers": layered.count, "seconds": round(result.seconds + sum(layered.seconds.values()), 3)}))
     except Exception as exc:  # reported to the client as the job's error
         conn.send(("error", f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)))
     finally:

@@ -92,3 +92,28 @@ def completion_metrics(layered, desc: SceneDescription, gt_ids: np.ndarray, gt_r
             entry["depth_absrel"] = float(np.mean(np.abs(filled[finite] - g[finite]) / g[finite])) if finite.any() else None
         rows.append(entry)
     return rows
+
+
+def oracle_for(folder, parts: set[str]):
+    """An ``Oracle`` fed from a procedural scene folder's ground truth, for the named stages only."""
+    import json
+    from pathlib import Path
+
+    from ..pipeline.layered import Oracle
+    from ..pipeline.panorama import read_ground_truth
+
+    folder = Path(folder)
+    if not (folder / "ground_truth" / "scene_description.json").is_file():
+        raise ValueError(f"oracle: {folder} has no ground_truth/ (only procedural scenes carry one)")
+    desc, depth, ids = read_ground_truth(folder)
+    rows = json.loads((folder / "ground_truth" / "instances.json").read_text())
+    width = ids.shape[1]
+
+    def completion(plan, layer: int) -> np.ndarray:
+        removed = np.zeros(ids.shape, bool)
+        for k in range(layer + 1, plan.count):
+            removed |= plan.raw_masks[k]
+        return render_erp(desc, width, 2, exclude=tuple(removed_gt_ids(ids, rows, removed))).rgb
+
+    return Oracle(depth=depth if "depth" in parts else None, instances=(ids, rows) if "segment" in parts else None,
+                  completion=completion if "complete" in parts else None)

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-MAX_DIRECT = 60_000  # unknowns solved by sparse LU; above this, coarse-to-fine
+MAX_DIRECT = 250_000  # unknowns solved by sparse LU (about 1.5 s at 216k on 2 cores); above this, coarse-to-fine
 
 
 def _neighbours(h: int, w: int, idx: np.ndarray, wrap: bool) -> list[np.ndarray]:
@@ -68,7 +68,7 @@ def _system(values: np.ndarray, mask: np.ndarray, wrap: bool, ignore: np.ndarray
 
 def laplace_fill(values: np.ndarray,  # [H, W] or [H, W, C] float
                  mask: np.ndarray,  # [H, W] bool, True = unknown
-                 cg_iterations: int = 400, wrap: bool = True,
+                 cg_iterations: int = 100, wrap: bool = True,
                  ignore: np.ndarray | None = None,  # [H, W] bool: neither unknown nor boundary (a barrier)
                  ) -> np.ndarray:
     mask = np.asarray(mask, bool)
@@ -80,23 +80,29 @@ def laplace_fill(values: np.ndarray,  # [H, W] or [H, W, C] float
     h, w = mask.shape
     a, rhs, idx = _system(out, mask, wrap, ignore)
     flat = out.reshape(h * w, -1)
-    if len(idx) <= MAX_DIRECT or h < 8 or w < 16 or ignore is not None:
+    if len(idx) <= MAX_DIRECT or h < 8 or w < 16:
         solution = spla.splu(a.tocsc()).solve(rhs)
         flat[idx] = solution
         return flat.reshape(out.shape)
-    # coarse-to-fine: a pixel of the half-size grid is unknown only if all four of its children are
+    # coarse-to-fine: a half-size pixel is known if any child is (their mean), else unknown if any
+    # child is, else a barrier
     h2, w2 = h // 2, w // 2
     channels = flat.shape[1]
-    m4 = mask[:h2 * 2, :w2 * 2].reshape(h2, 2, w2, 2)
-    v = np.where(mask[..., None], 0.0, flat.reshape(h, w, channels))[:h2 * 2, :w2 * 2].reshape(h2, 2, w2, 2, channels)
-    known = (~m4).sum(axis=(1, 3))
-    coarse_mask = known == 0
-    coarse_vals = np.where(coarse_mask[..., None], 0.0, v.sum(axis=(1, 3)) / np.maximum(known, 1)[..., None])
-    if coarse_mask.all():
+    crop = (slice(0, h2 * 2), slice(0, w2 * 2))
+    m4 = mask[crop].reshape(h2, 2, w2, 2)
+    ig = np.zeros((h, w), bool) if ignore is None else (ignore & ~mask)
+    known4 = ~m4 & ~ig[crop].reshape(h2, 2, w2, 2)
+    v = np.where(known4.reshape(h2 * 2, w2 * 2)[..., None], flat.reshape(h, w, channels)[crop], 0.0).reshape(h2, 2, w2, 2, channels)
+    known = known4.sum(axis=(1, 3))
+    coarse_mask = (known == 0) & m4.any(axis=(1, 3))
+    coarse_ignore = (known == 0) & ~coarse_mask
+    coarse_vals = np.where((known > 0)[..., None], v.sum(axis=(1, 3)) / np.maximum(known, 1)[..., None], 0.0)
+    if not (known > 0).any():
         coarse_mask = coarse_mask.copy()
         coarse_mask[0, 0] = False
         coarse_vals[0, 0] = flat[~mask.ravel()].mean(axis=0)
-    coarse = laplace_fill(coarse_vals, coarse_mask, cg_iterations, wrap).reshape(h2, w2, channels)
+    coarse = laplace_fill(coarse_vals, coarse_mask, cg_iterations, wrap,
+                          coarse_ignore if coarse_ignore.any() else None).reshape(h2, w2, channels)
     m_inv = sp.diags(1.0 / a.diagonal())
     for c in range(channels):
         guess = cv2.resize(coarse[..., c].astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float64)

@@ -40,15 +40,41 @@ def _inpaint_plain(image: np.ndarray, mask: np.ndarray, method: str, radius: int
     if not valid.any():
         return out
     if method == "membrane":
-        hole = mask[y0:y1, x0:x1]
-        barrier = (valid == 0) & ~hole  # other surfaces: neither filled here nor used as boundary
-        filled = np.clip(laplace_fill(crop.astype(np.float64), hole, wrap=False, ignore=barrier if barrier.any() else None) + 0.5,
-                         0, 255).astype(np.uint8)
+        filled = _membrane(crop, mask[y0:y1, x0:x1], valid == 0)
     else:
         filled = crop.copy()
         cv2.xphoto.inpaint(crop, valid, filled, cv2.xphoto.INPAINT_FSR_FAST)
     out[y0:y1, x0:x1] = np.where(mask[y0:y1, x0:x1, None], filled, crop)
     return out
+
+
+def _membrane(crop: np.ndarray, hole: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """Harmonic fill of ``hole`` from the unblocked pixels; pixels blocked but not in the hole are a
+    barrier. A membrane is smooth, so a large hole is solved on a grid coarse enough for a direct
+    solve (at most MAX_DIRECT unknowns) and upsampled."""
+    from .fill import MAX_DIRECT
+
+    barrier = blocked & ~hole
+    factor = int(np.ceil(np.sqrt(hole.sum() / MAX_DIRECT)))
+    if factor <= 1:
+        out = laplace_fill(crop.astype(np.float64), hole, wrap=False, ignore=barrier if barrier.any() else None)
+        return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    h, w = hole.shape
+    hs, ws = -(-h // factor), -(-w // factor)
+    pad = ((0, hs * factor - h), (0, ws * factor - w))
+    known = np.pad(~blocked, pad)
+    img = np.pad(crop.astype(np.float64), pad + ((0, 0),))
+    k4 = known.reshape(hs, factor, ws, factor)
+    counts = k4.sum(axis=(1, 3))
+    sums = (img * known[..., None]).reshape(hs, factor, ws, factor, 3).sum(axis=(1, 3))
+    small = sums / np.maximum(counts, 1)[..., None]
+    small_hole = (counts == 0) & np.pad(hole, pad).reshape(hs, factor, ws, factor).any(axis=(1, 3))
+    small_barrier = (counts == 0) & ~small_hole
+    if small_hole.all():
+        return crop.copy()
+    solved = laplace_fill(small, small_hole, wrap=False, ignore=small_barrier if small_barrier.any() else None)
+    up = cv2.resize(solved.astype(np.float32), (ws * factor, hs * factor), interpolation=cv2.INTER_LINEAR)[:h, :w]
+    return np.where(hole[..., None], np.clip(up + 0.5, 0, 255), crop).astype(np.uint8)
 
 
 def _seam_shift(mask: np.ndarray) -> int:
@@ -138,16 +164,14 @@ def extend_to_shadows(rgb: np.ndarray, hole: np.ndarray, surfaces: np.ndarray | 
     (The object's shadow goes with it; composition re-bakes contact shadows where it stands.)"""
     if band <= 0 or not hole.any():
         return hole
-    from .tangent import _wrap_pad  # noqa: PLC0415  (same padding rule as the samplers)
-
     h, w = hole.shape
     lum = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY).astype(np.float32)
-    k_in = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * band + 1, 2 * band + 1))
-    k_out = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (4 * band + 1, 4 * band + 1))
-    pad = 2 * band + 1
-    wrap_m = _wrap_pad(hole.astype(np.uint8), pad)
-    near = cv2.dilate(wrap_m, k_in)[pad:pad + h, pad:pad + w].astype(bool) & ~hole
-    ring = cv2.dilate(wrap_m, k_out)[pad:pad + h, pad:pad + w].astype(bool) & ~hole & ~near
+    pad = min(w, 2 * band + 1)
+    wrapped = np.concatenate([hole[:, w - pad:], hole, hole[:, :pad]], axis=1)
+    dist = cv2.distanceTransform(np.where(wrapped, 0, 255).astype(np.uint8), cv2.DIST_L2, 5)
+    near_p = (dist > 0) & (dist <= band)
+    near = near_p[:, pad:pad + w]
+    ring = ((dist > band) & (dist <= 2 * band))[:, pad:pad + w]
     surf = np.zeros((h, w), np.int64) if surfaces is None else surfaces.astype(np.int64)
     dark = np.zeros((h, w), bool)
     for k in np.unique(surf[near]):
@@ -155,15 +179,14 @@ def extend_to_shadows(rgb: np.ndarray, hole: np.ndarray, surfaces: np.ndarray | 
         if len(ref) < 16:
             continue
         dark |= near & (surf == k) & (lum < darkness * float(np.median(ref)))
-    # keep the dark pixels connected to the hole (geodesic growth inside the band)
-    grown = hole.copy()
-    kernel = np.ones((3, 3), np.uint8)
-    for _ in range(band):
-        step = cv2.dilate(grown.astype(np.uint8), kernel).astype(bool) & (dark | hole)
-        if (step == grown).all():
-            break
-        grown = step
-    return grown
+    # keep the dark pixels connected to the hole (across the seam too)
+    both = np.concatenate([(dark | hole)[:, w - pad:], dark | hole, (dark | hole)[:, :pad]], axis=1)
+    count, comp = cv2.connectedComponents(both.astype(np.uint8), connectivity=8)
+    touching = np.zeros(count, bool)
+    touching[np.unique(comp[wrapped])] = True
+    touching[0] = False
+    grown = touching[comp][:, pad:pad + w]
+    return grown | hole
 
 
 def mean_fill(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
