@@ -121,19 +121,22 @@ export class FlyControls {
 
   /** Apply the input since the last call; true when the pose changed. */
   update(dt: number): boolean {
-    const input: FlyInput = { forward: this.touchMove.forward, right: this.touchMove.right, up: this.touchMove.up, fast: this.fast, lookX: this.lookX, lookY: this.lookY };
+    const keys: FlyInput = { forward: 0, right: 0, up: 0, fast: this.fast, lookX: this.lookX, lookY: this.lookY };
     for (const code of this.held) {
       const [axis, sign] = KEYS[code];
-      input[axis] = Math.max(-1, Math.min(1, input[axis] + sign));
+      keys[axis] = Math.max(-1, Math.min(1, keys[axis] + sign));
     }
+    // two-finger moves are distances already (speed x 1 s per 100 px of pinch), not velocities
+    const touch: FlyInput = { ...this.touchMove, fast: false, lookX: 0, lookY: 0 };
     this.lookX = this.lookY = 0;
-    // touch moves are distances already: one step of 1 s at unit speed per 100 px
-    const touchDt = this.touchMove.forward || this.touchMove.right || this.touchMove.up ? 1 : 0;
     this.touchMove = { forward: 0, right: 0, up: 0 };
-    const moving = input.forward !== 0 || input.right !== 0 || input.up !== 0;
-    if (!moving && input.lookX === 0 && input.lookY === 0) return false;
-    const stepDt = touchDt && this.held.size === 0 ? touchDt : dt;
-    this.setPose(stepPose(this.getPose(), input, stepDt, this.settings));
+    const keysMove = keys.forward !== 0 || keys.right !== 0 || keys.up !== 0 || keys.lookX !== 0 || keys.lookY !== 0;
+    const touchMove = touch.forward !== 0 || touch.right !== 0 || touch.up !== 0;
+    if (!keysMove && !touchMove) return false;
+    let pose = this.getPose();
+    if (keysMove) pose = stepPose(pose, keys, dt, this.settings);
+    if (touchMove) pose = stepPose(pose, touch, 1, this.settings);
+    this.setPose(pose);
     return true;
   }
 

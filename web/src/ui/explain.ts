@@ -2,6 +2,7 @@
 import { FormatError } from '../format/errors';
 import { LoadError } from '../format/splat-loader';
 import { WebGpuUnavailableError } from '../render/renderer';
+import { ServerError } from './api';
 
 export interface Explanation {
   kind: 'network' | 'format' | 'webgpu' | 'internal';
@@ -14,6 +15,11 @@ export function explain(err: unknown): Explanation {
   if (err instanceof LoadError && err.kind === 'network') return { kind: 'network', title: 'The file could not be downloaded', detail: `${err.message}. Check the address, or that the server is running.` };
   if (err instanceof LoadError && err.kind === 'format') {
     return { kind: 'format', title: 'This is not a splat file Strata can read', detail: `${err.message}. Supported: SPZ (versions 2–4), 3DGS PLY (binary), .splat.` };
+  }
+  if (err instanceof ServerError) {
+    return err.status === 404
+      ? { kind: 'network', title: 'There is no such scene', detail: `${err.message}. It may have been deleted; the home page lists the scenes there are.` }
+      : { kind: 'network', title: 'The server could not give this scene', detail: `${err.message}${err.field ? ` (${err.field})` : ''}` };
   }
   if (err instanceof FormatError) return { kind: 'format', title: 'The scene description (scene.json) is damaged', detail: err.message };
   if (err instanceof TypeError && /fetch/i.test(err.message)) return { kind: 'network', title: 'The server could not be reached', detail: err.message };

@@ -74,8 +74,10 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     viewer.dataset.state = 'error';
   };
   const fail = (err: unknown) => {
-    const e = explain(err);
+    const e = err instanceof MissingBundle ? { title: err.title, detail: err.message, kind: 'network' } : explain(err);
     showError(e.title, e.detail, e.kind);
+    // nothing to look at: only the title and the message stay
+    for (const sel of ['#load', '#stats', '#reset-view', '.hint']) $<HTMLElement>(root, sel).hidden = true;
   };
 
   title.textContent = source.kind === 'url' ? decodeURIComponent(source.url.split('/').pop() || source.url) : source.id;
@@ -84,7 +86,6 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     renderer = await SplatRenderer.create(canvas);
   } catch (err) {
     fail(err);
-    $<HTMLElement>(root, '#load').hidden = true;
     if (source.kind === 'scene') void showPanorama(root, source.id);
     return null;
   }
@@ -99,7 +100,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     scene = source.kind === 'scene' ? await openBundle(source.id, renderer, title) : Scene.fromFile(source.url, renderer);
   } catch (err) {
     fail(err);
-    $<HTMLElement>(root, '#load').hidden = true;
+    renderer.destroy();
     if (source.kind === 'scene' && err instanceof MissingBundle) void showPanorama(root, source.id);
     return null;
   }
@@ -240,7 +241,14 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   };
 }
 
-class MissingBundle extends Error {}
+class MissingBundle extends Error {
+  constructor(
+    readonly title: string,
+    message: string,
+  ) {
+    super(message);
+  }
+}
 
 async function openBundle(id: string, renderer: SplatRenderer, title: HTMLElement): Promise<Scene> {
   const base = `/scenes/${encodeURIComponent(id)}/`;
@@ -253,12 +261,12 @@ async function openBundle(id: string, renderer: SplatRenderer, title: HTMLElemen
   if (response.status === 404) {
     // no bundle: does the scene exist at all?
     const summary = await api.scene(id).catch((err: unknown) => {
-      if (err instanceof ServerError && err.status === 404) throw new MissingBundle(`There is no such scene '${id}'.`);
+      if (err instanceof ServerError && err.status === 404) throw new MissingBundle('There is no such scene', `No scene '${id}' is on this server; the home page lists the scenes there are.`);
       throw err;
     });
     title.textContent = summary.prompt || id;
     const why = summary.status === 'pending' ? 'it is still being made' : summary.status === 'failed' ? 'making it failed' : 'it has no 3D layers yet';
-    throw new MissingBundle(`This scene cannot be shown in 3D: ${why}. Its panorama is shown instead.`);
+    throw new MissingBundle('This scene cannot be shown in 3D yet', `The scene exists, but ${why}. Its panorama is shown instead.`);
   }
   if (!response.ok) throw new LoadError('network', `${base}scene.json: HTTP ${response.status} ${response.statusText}`);
   const manifest = parseManifest(new Uint8Array(await response.arrayBuffer()));
