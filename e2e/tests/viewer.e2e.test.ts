@@ -99,6 +99,35 @@ describe('rendering against the Python reference rasteriser', () => {
   });
 });
 
+describe('progressive loading', () => {
+  it('draws each file as it arrives, with the progress in bytes and splats', async () => {
+    let release = () => {};
+    const gate = new Promise<void>((r) => (release = r));
+    await page.route('**/viewer-ref/layers/layer-1.spz', async (route) => {
+      await gate;
+      await route.continue();
+    });
+    try {
+      await page.goto('about:blank');
+      await page.goto(`${base}/scenes/viewer-ref#${camFragment(meta.pose)}`);
+      const partial = meta.splats - meta.layers['layer-1'];
+      await page.waitForFunction((n) => (window as unknown as { strata: { viewer: { state(): { splatsLoaded: number } } | null } }).strata.viewer?.state().splatsLoaded === n, partial);
+      expect((await readCanvas(page)).splatsDrawn).toBe(partial);
+      const text = await page.textContent('#load-text');
+      expect(text).toMatch(/KiB · 3,100 of 4,600 splats · 2 \/ 3 files/);
+      expect(Number(await page.getAttribute('#load-progress', 'value'))).toBeLessThan(1);
+      expect(await page.getAttribute('li[data-id="layer-1"]', 'data-status')).toBe('loading');
+      release();
+      await page.waitForSelector('.viewer[data-state=ready]');
+      expect((await readCanvas(page)).splatsDrawn).toBe(meta.splats);
+      expect(await page.isHidden('#load')).toBe(true);
+    } finally {
+      release();
+      await page.unroute('**/viewer-ref/layers/layer-1.spz');
+    }
+  });
+});
+
 describe('layers', () => {
   it('hiding a layer changes exactly the pixels it covered; showing it again restores the image', async () => {
     await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);

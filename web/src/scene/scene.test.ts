@@ -80,6 +80,8 @@ describe('Scene', () => {
     const p = scene.progress;
     expect([p.splatsLoaded, p.filesDone, p.files, p.bytesLoaded]).toEqual([128, 3, 3, 128 * 16 + 10]);
     expect(changes.at(-1)).toBe(3);
+    expect(p.fraction).toBe(1);
+    expect(Scene.fromManifest(manifest, '/s/', new FakeSink()).progress.fraction).toBe(0);
   });
 
   it('toggling or moving touches only the model, never re-uploads splats', async () => {

@@ -63,6 +63,8 @@ export interface SceneProgress {
   splatsExpected: number;
   filesDone: number;
   files: number;
+  /** 0..1: each file's downloaded fraction (1 once decoded or failed), weighted by its expected splats */
+  fraction: number;
 }
 
 export const IDENTITY: Transform = { translation: [0, 0, 0], rotation: [0, 0, 0, 1], scale: 1 };
@@ -92,6 +94,12 @@ function entry(kind: SceneEntry['kind'], id: string, name: string, url: string, 
     kind, id, name, url, model, visible: true, transform: IDENTITY, expectedSplats: 0, depthRange: null, layer: null,
     status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, range: null, ...partial,
   };
+}
+
+function fileFraction(e: SceneEntry): number {
+  if (e.status === 'ready' || e.status === 'failed') return 1;
+  // the last few per cent wait for the decode
+  return e.bytesTotal > 0 ? 0.95 * Math.min(1, e.bytesLoaded / e.bytesTotal) : 0;
 }
 
 export class Scene {
@@ -140,6 +148,7 @@ export class Scene {
       splatsExpected: sum((e) => Math.max(e.expectedSplats, e.splatsLoaded)),
       filesDone: this.entries.filter((e) => e.status === 'ready' || e.status === 'failed').length,
       files: this.entries.length,
+      fraction: this.entries.length === 0 ? 1 : sum((e) => (e.expectedSplats || 1) * fileFraction(e)) / sum((e) => e.expectedSplats || 1),
     };
   }
 

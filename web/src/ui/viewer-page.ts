@@ -131,8 +131,8 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   const progress = () => {
     const p = scene.progress;
     const bar = $<HTMLProgressElement>(root, '#load-progress');
-    bar.max = Math.max(1, p.splatsExpected || p.bytesTotal);
-    bar.value = p.splatsExpected ? p.splatsLoaded : p.bytesLoaded;
+    bar.max = 1;
+    bar.value = p.fraction;
     const bytes = p.bytesTotal ? `${fmtBytes(p.bytesLoaded)} of ${fmtBytes(p.bytesTotal)}` : fmtBytes(p.bytesLoaded);
     const splats = p.splatsExpected ? `${p.splatsLoaded.toLocaleString('en')} of ${p.splatsExpected.toLocaleString('en')} splats` : `${p.splatsLoaded.toLocaleString('en')} splats`;
     $<HTMLElement>(root, '#load-text').textContent = `${bytes} · ${splats} · ${p.filesDone} / ${p.files} files`;
