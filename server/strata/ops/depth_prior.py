@@ -225,6 +225,10 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     bottom_seeds[np.unique(labels[-1])] = True
     upper = _grow(top_seeds, pairs, stats, centre_lat > np.radians(1.0), params.grow_delta_e, params.grow_texture)
     lower = _grow(bottom_seeds, pairs, stats, centre_lat < np.radians(-1.0), params.grow_delta_e, None)
+    # the regions on the horizon itself join whichever surface continues into them
+    band = np.abs(centre_lat) <= np.radians(3.0)
+    upper = _grow(upper, pairs, stats, upper | (band & ~lower & (centre_lat >= 0)), params.grow_delta_e, params.grow_texture)
+    lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
 
     upper_px = upper[labels]
     lower_px = lower[labels]

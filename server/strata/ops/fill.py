@@ -55,7 +55,7 @@ def _system(values: np.ndarray, mask: np.ndarray, wrap: bool, ignore: np.ndarray
         data.append(-np.ones(unknown.sum()))
         rhs[known] += flat_v[nbc[known]]
     # a weak pull to the mean boundary value keeps pieces with no boundary (or no neighbour) well posed
-    eps = 1e-6
+    eps = 1e-8
     known_mean = flat_v[~flat_mask & (True if flat_ignore is None else ~flat_ignore)].mean(axis=0) if (~flat_mask).any() else 0.0
     diag = diag + eps
     rhs += eps * known_mean
