@@ -6,6 +6,7 @@
  */
 import type { CameraPose } from '../camera/camera';
 import { FlyControls } from '../camera/fly-controls';
+import { framingPose } from '../camera/framing';
 import { FragmentWriter, readViewFragment } from '../camera/view-fragment';
 import { parseManifest } from '../format/manifest';
 import { LoadError, SplatLoader } from '../format/splat-loader';
@@ -107,10 +108,12 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   if (source.kind === 'scene') title.textContent = scene.title;
   renderer.store.reserve(scene.progress.splatsExpected, 0); // one allocation instead of a copy per arriving file
 
-  const start = fragment.pose ?? scene.capturePose;
-  renderer.setPose(start);
+  let home = scene.capturePose; // the reset button's view
+  renderer.setPose(fragment.pose ?? home);
+  let moved = fragment.pose !== null;
   const writer = new FragmentWriter();
   const controls = new FlyControls(canvas, () => renderer.cameraPose, (pose) => {
+    moved = true;
     renderer.setPose(pose);
     writer.write(pose);
   });
@@ -118,13 +121,16 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   // a pasted / edited #cam=… or ui= applies at once (our own replaceState writes fire no hashchange)
   const onHash = () => {
     const next = readViewFragment(location.hash);
-    if (next.pose) renderer.setPose(next.pose);
+    if (next.pose) {
+      moved = true;
+      renderer.setPose(next.pose);
+    }
     $<HTMLElement>(root, '.overlay').hidden = !next.showUi;
   };
   window.addEventListener('hashchange', onHash);
   $<HTMLButtonElement>(root, '#reset-view').onclick = () => {
-    renderer.setPose(scene.capturePose);
-    writer.write(scene.capturePose);
+    renderer.setPose(home);
+    writer.write(home);
   };
 
   buildToggles(root, scene, renderer);
@@ -142,7 +148,13 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     }
   };
   scene.onChange = progress;
-  if (source.kind === 'url') scene.onFileLoaded = (_e, splats, bytes) => fillSummary(root, splats, bytes);
+  if (source.kind === 'url') {
+    scene.onFileLoaded = (_e, splats, bytes) => {
+      fillSummary(root, splats, bytes);
+      home = framingPose(splats.positions, splats.count);
+      if (!moved) renderer.setPose(home);
+    };
+  }
   viewer.dataset.state = 'loading';
   const loaded = scene.load(loader).then(() => {
     progress();
