@@ -216,7 +216,12 @@ async def upload_panorama(request: web.Request) -> web.Response:
     scene_id, job_id = store.create_scene_and_job(prompt, 0, settings)
     folder = request.app[CONFIG].data_dir / "scenes" / scene_id
     await asyncio.to_thread(_store_upload, folder, rgb, prompt)
-    runner.complete_import(job_id, scene_id, {"width": rgb.size[0], "height": rgb.size[1]})
+    try:
+        runner.submit_import(GenerateSpec(job_id, scene_id, prompt, 0, int(rgb.size[0]), "upload", str(folder)))
+    except QueueFull:
+        store.delete_scene(scene_id)
+        await asyncio.to_thread(shutil.rmtree, folder, True)
+        raise ApiError(503, "queue_full", "too many scenes are being processed; try again in a minute") from None
     return web.json_response({"job_id": job_id, "scene_id": scene_id}, status=202, headers={"Location": f"/api/jobs/{job_id}"})
 
 

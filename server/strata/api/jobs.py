@@ -51,23 +51,34 @@ def run_generate(spec: GenerateSpec, conn) -> None:
     """Child-process entry: run the pipeline stages, report (stage, fraction) and the result on ``conn``."""
     _die_with_parent(spec.parent_pid)
     try:
+        import numpy as np
+        from PIL import Image
+
+        from ..pipeline.layered import LayeredConfig, build_layered_panorama, write_layered
         from ..pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
-        conn.send(("progress", "panorama", 0.05))
-        config = PanoramaConfig(backend=spec.backend, width=spec.width)
-        result = generate_panorama(spec.prompt, spec.seed, config)
-        conn.send(("progress", "write", 0.5))
-        write_panorama(Path(spec.folder), result, config)
-        # the layered RGB-D panorama, from the image alone (ground truth stays for evaluation)
-        from ..pipeline.layered import LayeredConfig, build_layered_panorama, write_layered
+        folder = Path(spec.folder)
+        if spec.backend == "upload":  # the request stored the image; start from it
+            with Image.open(folder / "panorama.png") as im:
+                rgb = np.asarray(im.convert("RGB"))
+            result_info: dict = {"width": int(rgb.shape[1]), "height": int(rgb.shape[0])}
+            seconds = 0.0
+        else:
+            conn.send(("progress", "panorama", 0.05))
+            config = PanoramaConfig(backend=spec.backend, width=spec.width)
+            result = generate_panorama(spec.prompt, spec.seed, config)
+            conn.send(("progress", "write", 0.5))
+            write_panorama(folder, result, config)
+            rgb, seconds = result.rgb, result.seconds
+            result_info = {"scene_type": result.description.scene_type, "notes": result.description.notes}
 
+        # the layered RGB-D panorama, from the image alone (ground truth stays for evaluation)
         def progress(stage: str, fraction: float) -> None:
             conn.send(("progress", f"layers: {stage}", 0.55 + 0.4 * fraction))
         layered_config = LayeredConfig()
-        layered = build_layered_panorama(result.rgb, layered_config, progress=progress)
-        write_layered(Path(spec.folder), layered, layered_config)
-        conn.send(("done", {"scene_type": result.description.scene_type, "notes": result.description.notes,
-                            "layers": layered.count, "seconds": round(result.seconds + sum(layered.seconds.values()), 3)}))
+        layered = build_layered_panorama(rgb, layered_config, progress=progress)
+        write_layered(folder, layered, layered_config)
+        conn.send(("done", {**result_info, "layers": layered.count, "seconds": round(seconds + sum(layered.seconds.values()), 3)}))
     except Exception as exc:  # reported to the client as the job's error
         conn.send(("error", f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)))
     finally:
@@ -122,11 +133,10 @@ class JobRunner:
             self._finish(job_id, job.scene_id, "cancelled", None)
         return True
 
-    def complete_import(self, job_id: str, scene_id: str, result: dict) -> None:
-        """An uploaded panorama is stored by the request itself; its job is done at once."""
-        self._event(job_id, {"type": "queued", "status": "queued", "stage": "", "progress": 0.0})
-        self.store.update_job(job_id, kind="import", stage="import")
-        self._finish(job_id, scene_id, "done", None, result)
+    def submit_import(self, spec: GenerateSpec) -> None:
+        """An uploaded panorama is stored by the request itself; its job builds the layered panorama."""
+        self.store.update_job(spec.job_id, kind="import", stage="import")
+        self.submit(spec)
 
     def waiter(self, job_id: str) -> asyncio.Event:
         return self.changed.setdefault(job_id, asyncio.Event())
