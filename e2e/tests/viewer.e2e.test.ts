@@ -296,6 +296,29 @@ describe('?url= files', () => {
   });
 });
 
+describe('antialiased (mip-splatting) files', () => {
+  it.each([['spz_v4_sh0', true], ['spz_v3_sh0', false]])('%s: opacity compensated for the low-pass: %s', async (stem, antialiased) => {
+    const vector = JSON.parse(readFileSync(join(REPO, 'shared-formats', 'vectors', `${stem}.json`), 'utf8'));
+    expect(vector.antialiased).toBe(antialiased);
+    const p: number[] = vector.expected.positions;
+    const centre = [0, 1, 2].map((a) => p.filter((_, i) => i % 3 === a).reduce((s, v) => s + v, 0) / vector.count);
+    const extent = Math.max(...p.map((v, i) => Math.abs(v - centre[i % 3])));
+    const pose: Pose = { position: [centre[0], centre[1], centre[2] + 3 * extent + 1], yaw: 0, pitch: 0, fovY: 70 };
+    await openViewer(page, `${base}/?url=${encodeURIComponent(`/scenes/vectors/${vector.file}`)}#${camFragment(pose)}&ui=0`);
+    type Item = { index: number; conic: number[]; opacity: number };
+    const got = await page.evaluate(() => (window as unknown as { strata: { viewer: { projected(): Promise<Item[]> } } }).strata.viewer.projected());
+    expect(got.length).toBeGreaterThan(0);
+    for (const g of got) {
+      const [a, b, c] = g.conic;
+      const det = a * c - b * b; // of the inverse: 1 / det(cov)
+      const [cxx, cxy, cyy] = [c / det, -b / det, a / det];
+      const factor = antialiased ? Math.sqrt(((cxx - 0.3) * (cyy - 0.3) - cxy * cxy) / (cxx * cyy - cxy * cxy)) : 1;
+      expect(g.opacity).toBeCloseTo(vector.expected.alphas[g.index] * factor, 5);
+      if (antialiased) expect(factor).toBeLessThan(1);
+    }
+  });
+});
+
 describe('the error panel', () => {
   const errorText = async (url: string) => {
     await page.goto(url);

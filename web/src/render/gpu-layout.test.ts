@@ -1,6 +1,6 @@
 import { describe, expect, it } from 'vitest';
 import drawSource from './draw/splat-draw.wgsl?raw';
-import { CAMERA, MODEL, MODEL_INDEX_BITS, NO_SH, PROJECTED, SPLAT, WGSL_STRUCTS, packCamera, packModel, packSplats, structLayout } from './gpu-layout';
+import { ANTIALIASED_BIT, CAMERA, MODEL, MODEL_INDEX_BITS, NO_SH, PROJECTED, SPLAT, WGSL_STRUCTS, packCamera, packModel, packSplats, structLayout } from './gpu-layout';
 import preprocessSource from './preprocess/preprocess.wgsl?raw';
 
 const table = (l: typeof CAMERA) => l.fields.map((f) => [f.name, f.offset]);
@@ -79,7 +79,8 @@ describe('packers', () => {
     expect(f[at(1, 'color')]).toBeCloseTo(0.1);
     expect(u[at(0, 'shBase')]).toBe(100);
     expect(u[at(1, 'shBase')]).toBe(109); // 3 coefficients x 3 channels per Gaussian
-    const none = new Uint32Array(packSplats({ ...s, shDegree: 0 }, 0, 0));
+    const none = new Uint32Array(packSplats({ ...s, shDegree: 0, antialiased: true }, 0, 0));
     expect(none[at(1, 'shBase')]).toBe(NO_SH);
+    expect(none[at(1, 'model')]).toBe((1 << ANTIALIASED_BIT) >>> 0);
   });
 });

@@ -93,8 +93,11 @@ export const PROJECTED = structLayout('Projected', [
 export const WGSL_STRUCTS = [CAMERA, SPLAT, MODEL, PROJECTED].map(wgslStruct).join('\n');
 
 export const NO_SH = 0xffffffff;
+/** Splat.model bit fields (the shaders get them as overrides) */
 export const MODEL_INDEX_BITS = 24;
 export const MAX_MODELS = 1 << MODEL_INDEX_BITS;
+export const SH_DEGREE_SHIFT = MODEL_INDEX_BITS;
+export const ANTIALIASED_BIT = SH_DEGREE_SHIFT + 2;
 
 // --- packers: write values through the offsets (f32 and u32 share one buffer through two views) ---
 
@@ -157,6 +160,8 @@ export interface SplatArrays {
   rotations: Float32Array;
   colors: Float32Array;
   alphas: Float32Array;
+  /** mip-splatting style: opacity is compensated for the 0.3 px^2 low-pass (SPZ flag 0x1) */
+  antialiased?: boolean;
 }
 
 /**
@@ -172,7 +177,7 @@ export function packSplats(s: SplatArrays, model: number, shBase: number, out = 
   const o = SPLAT.offsets;
   const [pos, mdl, scl, opa, rot, col, shb] = [o.position, o.model, o.scale, o.opacity, o.rotation, o.color, o.shBase].map((x) => x / 4);
   const shStride = 3 * ((s.shDegree + 1) * (s.shDegree + 1) - 1);
-  const tag = (model | (s.shDegree << MODEL_INDEX_BITS)) >>> 0;
+  const tag = (model | (s.shDegree << SH_DEGREE_SHIFT) | (s.antialiased ? 1 << ANTIALIASED_BIT : 0)) >>> 0;
   for (let i = 0; i < s.count; i++) {
     const b = i * stride;
     f32[b + pos] = s.positions[i * 3];

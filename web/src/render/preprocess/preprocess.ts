@@ -3,7 +3,7 @@
  * Projected structs, depth keys and indices (compacted by an atomic counter), then the draw's
  * indirect arguments. Owns its output buffers (sized to the store's capacity): call destroy().
  */
-import { PROJECTED, WGSL_STRUCTS } from '../gpu-layout';
+import { ANTIALIASED_BIT, MODEL_INDEX_BITS, PROJECTED, SH_DEGREE_SHIFT, WGSL_STRUCTS } from '../gpu-layout';
 import source from './preprocess.wgsl?raw';
 
 export const PREPROCESS_WORKGROUP = 256;
@@ -42,7 +42,8 @@ export class PreprocessPass {
       compute: {
         module,
         entryPoint: 'preprocess',
-        constants: { WORKGROUP_SIZE: PREPROCESS_WORKGROUP, LOW_PASS: REFERENCE.LOW_PASS, ALPHA_MIN: REFERENCE.ALPHA_MIN, SMALL_RADIUS: REFERENCE.SMALL_RADIUS, MAX_RADIUS: REFERENCE.MAX_RADIUS, FRUSTUM_CLAMP: REFERENCE.FRUSTUM_CLAMP },
+        constants: { WORKGROUP_SIZE: PREPROCESS_WORKGROUP, LOW_PASS: REFERENCE.LOW_PASS, ALPHA_MIN: REFERENCE.ALPHA_MIN, SMALL_RADIUS: REFERENCE.SMALL_RADIUS, MAX_RADIUS: REFERENCE.MAX_RADIUS, FRUSTUM_CLAMP: REFERENCE.FRUSTUM_CLAMP,
+          MODEL_INDEX_BITS, SH_DEGREE_SHIFT, ANTIALIASED_BIT },
       },
     });
     const argsLayout = device.createBindGroupLayout({ label: 'draw args', entries: [storage(1, 'read-only-storage'), storage(2, 'storage')] });

@@ -11,6 +11,9 @@ override ALPHA_MIN: f32;
 override SMALL_RADIUS: f32;
 override MAX_RADIUS: f32;
 override FRUSTUM_CLAMP: f32; // 1.3
+override MODEL_INDEX_BITS: u32; // Splat.model bit fields (gpu-layout.ts)
+override SH_DEGREE_SHIFT: u32;
+override ANTIALIASED_BIT: u32;
 
 @group(0) @binding(0) var<uniform> camera: Camera;
 @group(1) @binding(0) var<storage, read> splats: array<Splat>;
@@ -78,7 +81,7 @@ fn preprocess(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups
     return;
   }
   let s = splats[i];
-  let model = models[s.model & 0xffffffu];
+  let model = models[s.model & ((1u << MODEL_INDEX_BITS) - 1u)];
   if (model.visible == 0u || s.opacity <= ALPHA_MIN) {
     return;
   }
@@ -115,6 +118,14 @@ fn preprocess(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups
   if (!(det > 1e-12)) {
     return;
   }
+  // mip-splatting files were trained with the low-pass folded into opacity: compensate (the reference has no such files)
+  var opacity = s.opacity;
+  if (((s.model >> ANTIALIASED_BIT) & 1u) == 1u) {
+    opacity *= sqrt(max((cxx - LOW_PASS) * (cyy - LOW_PASS) - cxy * cxy, 0.0) / det);
+    if (opacity <= ALPHA_MIN) {
+      return;
+    }
+  }
   let half_diff = 0.5 * (cxx - cyy);
   let lambda = 0.5 * (cxx + cyy) + sqrt(max(half_diff * half_diff + cxy * cxy, 0.0));
   let radius = ceil(3.0 * sqrt(max(lambda, 0.0)));
@@ -130,10 +141,10 @@ fn preprocess(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups
 
   // view direction in the model's frame (A is a rotation times a uniform scale: A^T is A^-1 up to scale)
   let dir = normalize(transpose(a) * (world - camera.position));
-  let rgb = max(sh_color(s.color, s.shBase, s.model >> 24u, dir), vec3f(0.0));
+  let rgb = max(sh_color(s.color, s.shBase, (s.model >> SH_DEGREE_SHIFT) & 3u, dir), vec3f(0.0));
 
   let slot = atomicAdd(&visible_count[0], 1u);
-  projected[slot] = Projected(mean, extent, vec3f(cyy, -cxy, cxx) / det, s.opacity, rgb, i);
+  projected[slot] = Projected(mean, extent, vec3f(cyy, -cxy, cxx) / det, opacity, rgb, i);
   keys[slot] = depth_key(z);
   values[slot] = slot;
 }
