@@ -33,8 +33,8 @@ export function usePage(options?: BrowserContextOptions): () => Page {
   return () => page!;
 }
 
-/** The browser of the current test file (after usePage's beforeAll), for extra pages with other options. */
-export async function newPage(options?: BrowserContextOptions): Promise<{ page: Page; close: () => Promise<void> }> {
+/** A page in a browser of its own, for tests that need other context options (touch, pixel ratio, init scripts). */
+export async function launchPage(options?: BrowserContextOptions): Promise<{ page: Page; close: () => Promise<void> }> {
   const browser = await launchChromium();
   const page = await browser.newPage(options);
   return { page, close: () => browser.close() };

@@ -6,7 +6,7 @@ import { readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import type { Page } from 'playwright-core';
 import { beforeAll, describe, expect, inject, it } from 'vitest';
-import { newPage, usePage } from '../src/browser';
+import { launchPage, usePage } from '../src/browser';
 import { REPO } from '../src/paths';
 import { camFragment, openViewer, pixelDiff, psnr, readCanvas, setPose, setVisible, viewerState, type Pose } from '../src/viewer';
 
@@ -79,7 +79,7 @@ describe('rendering against the Python reference rasteriser', () => {
   });
 
   it('handles devicePixelRatio: a 128x96 CSS canvas at ratio 2 renders 256x192 device pixels, same image', async () => {
-    const hi = await newPage({ viewport: { width: WIDTH / 2, height: HEIGHT / 2 }, deviceScaleFactor: 2 });
+    const hi = await launchPage({ viewport: { width: WIDTH / 2, height: HEIGHT / 2 }, deviceScaleFactor: 2 });
     try {
       await openViewer(hi.page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
       const pixels = await readCanvas(hi.page);
@@ -244,7 +244,7 @@ describe('navigation', () => {
 
 describe('touch and the reset button', () => {
   it('one finger looks (the view follows the finger), two fingers pinching apart fly forward', async () => {
-    const touch = await newPage({ viewport: { width: WIDTH, height: HEIGHT }, hasTouch: true });
+    const touch = await launchPage({ viewport: { width: WIDTH, height: HEIGHT }, hasTouch: true });
     try {
       await openViewer(touch.page, `${base}/scenes/viewer-ref#cam=0,0,0,0,0,60&ui=0`);
       const cdp = await touch.page.context().newCDPSession(touch.page);
@@ -351,7 +351,7 @@ describe('the error panel', () => {
   });
 
   it('no WebGPU in the browser', async () => {
-    const plain = await newPage({ viewport: { width: WIDTH, height: HEIGHT } });
+    const plain = await launchPage({ viewport: { width: WIDTH, height: HEIGHT } });
     try {
       await plain.page.addInitScript(() => {
         delete (Navigator.prototype as { gpu?: unknown }).gpu;
