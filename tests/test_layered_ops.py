@@ -279,3 +279,44 @@ def test_surface_guided_fill_does_not_bleed_across_surfaces():
     out = inpaint_erp(rgb, mask, "membrane", surfaces=surfaces)
     np.testing.assert_allclose(out[45, 120], (200, 220, 255), atol=2)
     np.testing.assert_allclose(out[85, 120], (90, 80, 60), atol=2)
+
+
+def tiny_inpaint_model(path, size: int, fill_value: float = 0.25) -> None:
+    """LaMa's contract: image [1, 3, S, S] in [0, 1] and mask [1, 1, S, S] -> image; fills with a constant."""
+    import onnx
+    from onnx import TensorProto, helper
+
+    image = helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, size, size])
+    mask = helper.make_tensor_value_info("mask", TensorProto.FLOAT, [1, 1, size, size])
+    out = helper.make_tensor_value_info("inpainted", TensorProto.FLOAT, [1, 3, size, size])
+    nodes = [helper.make_node("Sub", ["one", "mask"], ["keep"]), helper.make_node("Mul", ["image", "keep"], ["kept"]),
+             helper.make_node("Mul", ["mask", "value"], ["filled"]), helper.make_node("Add", ["kept", "filled"], ["inpainted"])]
+    inits = [helper.make_tensor("one", TensorProto.FLOAT, [], [1.0]), helper.make_tensor("value", TensorProto.FLOAT, [], [fill_value])]
+    model = helper.make_model(helper.make_graph(nodes, "tiny_inpaint", [image, mask], [out], inits),
+                              opset_imports=[helper.make_opsetid("", 18)])
+    model.ir_version = 9
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+
+
+def test_onnx_inpainting_fills_each_hole_in_its_own_view(tmp_path):
+    from strata.backends.onnx.inpaint import OnnxInpaintConfig
+    from strata.pipeline.complete import CompleteConfig, complete_layers
+    from strata.pipeline.layers import LayerPlan
+
+    model = tmp_path / "lama.onnx"
+    tiny_inpaint_model(model, 64)
+    w, h = 256, 128
+    rgb = smooth_erp(w, h)
+    hole = np.zeros((h, w), bool)
+    hole[50:70, 120:140] = True  # an asset in front
+    hole[55:75, -6:] = True  # another, across the seam
+    hole[55:75, :6] = True
+    plan = LayerPlan(2, {2: 1}, {2: 3.0}, [3.0], [np.ones((h, w), bool), hole], [np.ones((h, w), bool), hole], {})
+    config = CompleteConfig(method="onnx", shadow_band=-1, onnx=OnnxInpaintConfig(model=str(model), input_size=64))
+    layers, _ = complete_layers(rgb, plan, config)
+    filled = layers[0]
+    np.testing.assert_allclose(filled[hole].astype(float), 64.0, atol=2.0)  # the network's constant, in both holes
+    np.testing.assert_array_equal(filled[~hole], rgb[~hole])
+    with pytest.raises(ModelError, match="complete.onnx.model"):
+        complete_layers(rgb, plan, CompleteConfig(method="onnx", onnx=OnnxInpaintConfig(model=str(tmp_path / "missing.onnx"))))

@@ -12,26 +12,28 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..backends.onnx.inpaint import OnnxInpaintConfig, OnnxInpaintModel
 from ..ops.inpaint import METHODS, extend_to_shadows, inpaint_erp
 from .layers import LayerPlan
 
 
 @dataclass(frozen=True)
 class CompleteConfig:
-    method: str = "membrane"  # "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "oracle"
+    method: str = "membrane"  # "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "onnx" (LaMa-style network) | "oracle"
     pad_fraction: float = 0.125  # share of the width wrapped onto each side before inpainting
     pole_latitude: float = 60.0  # degrees: holes beyond it are filled again in the polar cube face
     radius: int = 5  # Telea neighbourhood, pixels
     shadow_band: int = 0  # pixels around a removed asset searched for its cast shadow (removed with it); 0: width / 64, -1: off
+    onnx: OnnxInpaintConfig = field(default_factory=OnnxInpaintConfig)  # method "onnx"; holes it cannot hold fall back to membrane
     guide: str = "layout"  # "layout": fill each enclosing surface (floor, a wall, sky...) only from itself | "none"
 
     def validate(self) -> None:
-        if self.method not in (*METHODS, "oracle"):
-            raise ValueError(f"complete.method: unknown '{self.method}' (available: {', '.join((*METHODS, 'oracle'))})")
+        if self.method not in (*METHODS, "onnx", "oracle"):
+            raise ValueError(f"complete.method: unknown '{self.method}' (available: {', '.join((*METHODS, 'onnx', 'oracle'))})")
         if not 30.0 <= self.pole_latitude <= 89.0:
             raise ValueError(f"complete.pole_latitude: {self.pole_latitude} must be within 30..89 degrees")
         if self.guide not in ("layout", "none"):
@@ -47,6 +49,7 @@ def complete_layers(rgb: np.ndarray, plan: LayerPlan, config: CompleteConfig = C
     panoramas: list[np.ndarray] = [np.empty(0, np.uint8)] * (n + 1)
     panoramas[n] = rgb
     seconds = [0.0] * (n + 1)
+    network = None
     for layer in range(n, 0, -1):
         start = time.perf_counter()
         if config.method == "oracle":
@@ -57,8 +60,12 @@ def complete_layers(rgb: np.ndarray, plan: LayerPlan, config: CompleteConfig = C
             band = rgb.shape[1] // 64 if config.shadow_band == 0 else max(0, config.shadow_band)
             guide = surfaces if config.guide == "layout" else None
             hole = extend_to_shadows(panoramas[layer], plan.masks[layer], guide, band)
-            panoramas[layer - 1] = inpaint_erp(panoramas[layer], hole, config.method, config.pad_fraction,
-                                               config.pole_latitude, config.radius,
-                                               guide)
+            source, method = panoramas[layer], config.method
+            if method == "onnx":
+                network = network or OnnxInpaintModel(config.onnx)
+                source, done = network.inpaint_erp(source, hole)
+                hole, method = hole & ~done, "membrane"
+            panoramas[layer - 1] = inpaint_erp(source, hole, method, config.pad_fraction, config.pole_latitude,
+                                               config.radius, guide)
         seconds[layer] = time.perf_counter() - start
     return panoramas, seconds

@@ -1,0 +1,91 @@
+"""An image inpainting network (LaMa-style) in ONNX, run on tangent views of each hole.
+
+Graph contract (the common LaMa export): inputs ``image`` [1, 3, S, S] float32 in [0, 1] and
+``mask`` [1, 1, S, S] float32 (1 = fill), by position; output [1, 3, S, S] in [0, 1] or [0, 255]
+(``output_scale``). Each connected hole of the ERP (joined across the seam) is cut out as a square
+perspective view centred on it and wide enough to hold it with a margin, filled by the network and
+projected back; holes wider than ``max_fov`` are left to the fallback method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ...ops.erp import erp_pixel_directions
+from ...ops.tangent import TangentView, erp_footprint, erp_to_view, view_to_erp
+from .session import ModelError, load_session
+
+
+@dataclass(frozen=True)
+class OnnxInpaintConfig:
+    model: str = ""  # path to the .onnx file (required when complete.method == "onnx")
+    input_size: int = 512  # the network's square input
+    output_scale: float = 1.0  # 1 if the output is in [0, 1], 255 if in [0, 255]
+    margin: float = 1.6  # the view spans this many times the hole's angular size
+    max_fov: float = 120.0  # degrees; wider holes go to the fallback
+
+
+class OnnxInpaintModel:
+    def __init__(self, config: OnnxInpaintConfig):
+        self.config = config
+        self.session = load_session(config.model, "complete.onnx.model")
+        inputs = self.session.get_inputs()
+        if len(inputs) < 2:
+            raise ModelError("complete.onnx.model", f"expected image and mask inputs, the graph has {len(inputs)}")
+        self.image_input, self.mask_input = inputs[0].name, inputs[1].name
+
+    def fill_view(self, image: np.ndarray, mask: np.ndarray) -> np.ndarray:  # [S, S, 3] uint8, [S, S] bool -> uint8
+        s = self.config.input_size
+        size = image.shape[0]
+        im = cv2.resize(image, (s, s), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
+        m = cv2.resize(mask.astype(np.uint8), (s, s), interpolation=cv2.INTER_NEAREST).astype(np.float32)
+        im = im * (1.0 - m[..., None])
+        (out, *_) = self.session.run(None, {self.image_input: im.transpose(2, 0, 1)[None], self.mask_input: m[None, None]})
+        out = np.asarray(out, np.float32)
+        if out.shape != (1, 3, s, s):
+            raise ModelError("complete.onnx.model", f"output shape {out.shape}: expected (1, 3, {s}, {s})")
+        rgb = np.clip(out[0].transpose(1, 2, 0) / self.config.output_scale * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        return cv2.resize(rgb, (size, size), interpolation=cv2.INTER_LINEAR)
+
+    def inpaint_erp(self, rgb: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """-> (filled ERP, the part of the mask the network filled; the rest is left for the fallback)."""
+        h, w = mask.shape
+        out = rgb.copy()
+        done = np.zeros_like(mask)
+        wrapped = np.concatenate([mask, mask[:, :1]], axis=1).astype(np.uint8)
+        count, comp = cv2.connectedComponents(wrapped, connectivity=8)
+        parent = list(range(count))
+        for r in np.flatnonzero(wrapped[:, 0] & wrapped[:, -1]):  # the extra column is column 0 again
+            a, b = comp[r, 0], comp[r, -1]
+            parent[max(a, b)] = min(parent[a], parent[b])
+        comp = np.array(parent)[comp[:, :w]]
+        dirs = erp_pixel_directions(w, h)
+        for label in np.unique(comp[mask]):
+            hole = mask & (comp == label)
+            d = dirs[hole]
+            centre = d.mean(axis=0)
+            norm = np.linalg.norm(centre)
+            if norm < 0.2:  # a hole around the viewer: no single view holds it
+                continue
+            centre /= norm
+            spread = np.degrees(np.arccos(np.clip(d @ centre, -1, 1)).max())
+            fov = min(max(2 * spread * self.config.margin, 20.0), 170.0)
+            if fov > self.config.max_fov:
+                continue
+            yaw = float(np.degrees(np.arctan2(centre[0], -centre[2])))
+            pitch = float(np.degrees(np.arcsin(np.clip(centre[1], -1, 1))))
+            view = TangentView(yaw, pitch, fov)
+            size = self.config.input_size
+            face = erp_to_view(rgb, view, size)
+            face_mask = erp_to_view(hole.astype(np.uint8), view, size, cv2.INTER_NEAREST).astype(bool)
+            face_mask = cv2.dilate(face_mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+            filled = self.fill_view(face, face_mask)
+            fp = erp_footprint(view, size, w, h)
+            back = view_to_erp(filled, fp)
+            take = hole & fp.inside
+            out[take] = back[take]
+            done |= take
+        return out, done
