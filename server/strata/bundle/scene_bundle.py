@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..ops.rasterize_reference import quaternion_to_matrix
+from ..ops.sh import rotate_sh
 from .io import read_splats, write_splats
 from .manifest import FORMAT_VERSION, read_manifest, write_manifest
 from .splats import Splats
@@ -74,6 +75,8 @@ def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tupl
         s.positions = (s.positions.astype(np.float64) @ rot.T * t["scale"] + np.asarray(t["translation"])).astype(np.float32)
         s.scales = (s.scales * t["scale"]).astype(np.float32)
         s.rotations = _quat_mul(np.asarray(t["rotation"], np.float64), s.rotations.astype(np.float64)).astype(np.float32)
+        if s.sh is not None and s.sh.shape[1]:  # view-dependent colour turns with the object
+            s.sh = rotate_sh(s.sh, rot).astype(np.float32)
         parts.append(s)
     if not parts:
         return manifest, Splats(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)), np.zeros(0))

@@ -29,3 +29,39 @@ def eval_sh(colors: np.ndarray,  # [N, 3] base colour 0.5 + C0 f_dc
         return colors
     k = sh.shape[1]
     return colors + np.einsum("nk,nkc->nc", sh_basis(directions)[:, :k], sh)
+
+
+def rotation_matrices(rot: np.ndarray,  # [3, 3] rotation (local -> world)
+                      degree: int) -> list[np.ndarray]:
+    """Per band l = 1..degree, the (2l+1)x(2l+1) matrix M_l with f_world = M_l f_local: the
+    coefficients that give, in world directions d, what the local ones gave at R^T d. Exact for
+    band-limited functions, found by least squares over sample directions (no Wigner formulas)."""
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(64, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    world = sh_basis(d)  # Y(d)
+    local = sh_basis(d @ rot)  # Y(R^T d): rows are (R^T d_i)^T = d_i^T R
+    out = []
+    start = 0
+    for band in range(1, degree + 1):
+        size = 2 * band + 1
+        yw, yl = world[:, start:start + size], local[:, start:start + size]
+        # Y(d) . f_world = Y(R^T d) . f_local for all d, with f_world = M f_local  =>  Y(d) M = Y(R^T d)
+        m, *_ = np.linalg.lstsq(yw, yl, rcond=None)
+        out.append(m)
+        start += size
+    return out
+
+
+def rotate_sh(sh: np.ndarray,  # [N, K, 3] higher coefficients (coefficient-major), K = 3, 8 or 15
+              rot: np.ndarray) -> np.ndarray:
+    """The SH coefficients of Gaussians rotated by ``rot`` (local -> world), band by band."""
+    k = sh.shape[1]
+    degree = {0: 0, 3: 1, 8: 2, 15: 3}[k]
+    out = np.empty_like(sh)
+    start = 0
+    for band, m in enumerate(rotation_matrices(np.asarray(rot, np.float64), degree), start=1):
+        size = 2 * band + 1
+        out[:, start:start + size] = np.einsum("ij,njc->nic", m, sh[:, start:start + size].astype(np.float64))
+        start += size
+    return out
