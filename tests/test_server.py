@@ -201,6 +201,11 @@ async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path) -> None:
     client = await aiohttp_client(app_for(tmp_path))
     ids = await (await client.post("/api/scenes", json={"width": 64})).json()
     await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    folder = tmp_path / "scenes" / ids["scene_id"]
+    r = await client.get(f"/api/scenes/{ids['scene_id']}/export")  # the job wrote a layered bundle
+    manifest = json.loads((folder / "scene.json").read_text())
+    assert r.status == 200 and decode_splats(await r.read(), "x.ply").count == sum(l["splat_count"] for l in manifest["layers"])
+    (folder / "scene.json").unlink()
     r = await client.get(f"/api/scenes/{ids['scene_id']}/export")
     assert r.status == 409 and (await r.json())["error"]["code"] == "no_bundle"
     layers = [("background", random_splats(300, 0, seed=1), (5.0, 50.0)), ("near", random_splats(200, 0, seed=2), (1.0, 5.0))]

@@ -20,20 +20,10 @@ describe('home page', () => {
     await page.waitForSelector('#job:not([hidden]) #job-stage:not(:empty)');
     expect(await page.textContent('#job-stage')).toMatch(/queued|running/);
     await page.waitForURL(/\/scenes\/s-[0-9a-f]{12}$/, { timeout: 90_000 });
-    // the 3D view once the pipeline writes a bundle; until then the panorama, with the reason in words
-    await page.waitForSelector('#panorama, .viewer[data-state=ready]', { timeout: 60_000 });
-    if (await page.$('#panorama')) {
-      const size = await page.$eval('#panorama', (img) => new Promise<[number, number]>((resolve) => {
-        const i = img as HTMLImageElement;
-        if (i.complete) resolve([i.naturalWidth, i.naturalHeight]);
-        else i.onload = () => resolve([i.naturalWidth, i.naturalHeight]);
-      }));
-      expect(size).toEqual([512, 256]);
-      expect(await page.textContent('#viewer-error')).toContain('cannot be shown in 3D');
-    } else {
-      const state = await page.evaluate(() => (window as unknown as { strata: { viewer: { state(): { splatsLoaded: number } } } }).strata.viewer.state());
-      expect(state.splatsLoaded).toBeGreaterThan(0);
-    }
+    // the job wrote a layered bundle: the scene opens in 3D
+    await page.waitForSelector('.viewer[data-state=ready]', { timeout: 90_000 });
+    const state = await page.evaluate(() => (window as unknown as { strata: { viewer: { state(): { splatsLoaded: number } } } }).strata.viewer.state());
+    expect(state.splatsLoaded).toBeGreaterThan(1000);
     expect(await page.textContent('#viewer-title')).toContain('beach');
     await page.goto(`${base}/`);
     await page.waitForSelector('.scenes li[data-status=ready] img');

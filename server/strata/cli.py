@@ -66,24 +66,65 @@ def cmd_convert(args: argparse.Namespace) -> int:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
+    import json as _json
+
+    import numpy as np
+    from PIL import Image, UnidentifiedImageError
+
+    from .bundle.atomic import write_bytes_atomic
+    from .pipeline.build import BuildConfig, build_scene, scene_id_for
+    from .pipeline.lift import LiftConfig
     from .pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
-    if args.image is not None:
-        print("strata: error: --image: lifting a user's panorama arrives with the layered pipeline; "
-              "today only --prompt is supported", file=sys.stderr)
+    out = Path(args.out)
+    if (args.image is None) == (not args.prompt):
+        print("strata: error: give --prompt TEXT or --image PANORAMA.png (one of them)", file=sys.stderr)
         return 2
-    config = PanoramaConfig(backend=args.backend, width=args.width, supersample=args.supersample)
+    if args.image is not None:
+        try:
+            with Image.open(args.image) as im:
+                rgb = np.asarray(im.convert("RGB"))
+        except (OSError, UnidentifiedImageError) as exc:
+            print(f"strata: error: --image: {exc}", file=sys.stderr)
+            return 2
+        h, w = rgb.shape[:2]
+        if w != 2 * h or w < 64 or w > 8192:
+            print(f"strata: error: --image: an equirectangular panorama is 2:1 and 64..8192 wide; this one is {w}x{h}", file=sys.stderr)
+            return 2
+        import io
+
+        buf = io.BytesIO()
+        Image.fromarray(rgb).save(buf, format="PNG")
+        write_bytes_atomic(out / "panorama.png", buf.getvalue())
+        meta = {"prompt": args.prompt, "source": str(args.image), "width": w, "height": h, "backend": "image"}
+        write_bytes_atomic(out / "panorama.json", (_json.dumps(meta, indent=1) + "\n").encode())
+        print(f"strata: {w}x{h} panorama from {args.image}")
+        settings = {"backend": "image", "width": w}
+    else:
+        config = PanoramaConfig(backend=args.backend, width=args.width, supersample=args.supersample)
+        try:
+            result = generate_panorama(args.prompt, args.seed, config)
+        except ValueError as exc:
+            print(f"strata: error: {exc}", file=sys.stderr)
+            return 2
+        write_panorama(out, result, config)
+        desc = result.description
+        rgb = result.rgb
+        print(f"strata: {desc.scene_type} scene, {len(desc.objects)} objects, {rgb.shape[1]}x{rgb.shape[0]} "
+              f"panorama in {result.seconds:.1f} s -> {args.out}")
+        for note in desc.notes:
+            print(f"strata: note: {note}")
+        settings = {"backend": args.backend, "width": args.width, "seed": args.seed}
+    if args.panorama_only:
+        return 0
     try:
-        result = generate_panorama(args.prompt, args.seed, config)
+        summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings, BuildConfig(lift=LiftConfig(detail=args.detail)))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
-    write_panorama(Path(args.out), result, config)
-    desc = result.description
-    print(f"strata: {desc.scene_type} scene, {len(desc.objects)} objects, {result.rgb.shape[1]}x{result.rgb.shape[0]} "
-          f"panorama in {result.seconds:.1f} s -> {args.out}")
-    for note in desc.notes:
-        print(f"strata: note: {note}")
+    total = sum(summary["seconds"].values())
+    print(f"strata: {summary['layers']} layers, {sum(summary['gaussians']):,} Gaussians "
+          f"({', '.join(f'{g:,}' for g in summary['gaussians'])}) in {total:.1f} s -> {out / 'scene.json'}")
     return 0
 
 
@@ -143,9 +184,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from .eval.report import format_table
 
     folder = Path(args.dir)
-    if not (folder / "ground_truth" / "scene_description.json").is_file():
-        print(f"strata: error: {folder}: no ground truth (ground_truth/scene_description.json); "
-              "eval needs a folder written by `strata generate --backend procedural`", file=sys.stderr)
+    if not (folder / "ground_truth" / "scene_description.json").is_file() and not (folder / "scene.json").is_file():
+        print(f"strata: error: {folder}: neither ground truth (ground_truth/) nor a bundle (scene.json) to score; "
+              "make one with `strata generate`", file=sys.stderr)
         return 2
     config = EvalConfig(view_size=args.view_size, views_per_offset=args.views, baseline_width=args.baseline_width, seed=args.seed)
     report = evaluate_folder(folder, config, sheet=not args.no_sheet)
@@ -174,11 +215,13 @@ def build_parser() -> argparse.ArgumentParser:
     gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")
     gen.add_argument("--backend", default="procedural", help="panorama backend (default: procedural, offline)")
     gen.add_argument("--prompt", default="", help="what to build, e.g. 'a cozy living room with a sofa and a lamp'")
-    gen.add_argument("--image", default=None, help="a 2:1 equirectangular image to use instead of a prompt (coming)")
+    gen.add_argument("--image", default=None, help="your own 2:1 equirectangular PNG / JPEG instead of a prompt")
     gen.add_argument("--seed", type=int, default=0, help="layout seed, 0..2^32-1 (same prompt + seed = same scene)")
     gen.add_argument("--width", type=int, default=2048, help="panorama width in pixels, even, 64..4096 (height = width/2)")
     gen.add_argument("--supersample", type=int, default=2, help="anti-aliasing rays per pixel per axis, 1..4 (default 2)")
     gen.add_argument("--out", required=True, help="scene folder to write (created if missing)")
+    gen.add_argument("--detail", type=float, default=3.0, help="Gaussian detail: 0 = one per pixel, larger = fewer (default 3)")
+    gen.add_argument("--panorama-only", action="store_true", help="stop after the panorama (no layers, no bundle)")
     gen.set_defaults(func=cmd_generate)
 
     lay = sub.add_parser("layers", help="panorama -> layered RGB-D panorama (depth, segmentation, layers, completion)")

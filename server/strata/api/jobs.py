@@ -54,7 +54,7 @@ def run_generate(spec: GenerateSpec, conn) -> None:
         import numpy as np
         from PIL import Image
 
-        from ..pipeline.layered import LayeredConfig, build_layered_panorama, write_layered
+        from ..pipeline.build import build_scene
         from ..pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
         folder = Path(spec.folder)
@@ -72,13 +72,13 @@ def run_generate(spec: GenerateSpec, conn) -> None:
             rgb, seconds = result.rgb, result.seconds
             result_info = {"scene_type": result.description.scene_type, "notes": result.description.notes}
 
-        # the layered RGB-D panorama, from the image alone (ground truth stays for evaluation)
+        # the layered RGB-D panorama and its Gaussians, from the image alone (ground truth stays for evaluation)
         def progress(stage: str, fraction: float) -> None:
-            conn.send(("progress", f"layers: {stage}", 0.55 + 0.4 * fraction))
-        layered_config = LayeredConfig()
-        layered = build_layered_panorama(rgb, layered_config, progress=progress)
-        write_layered(folder, layered, layered_config)
-        conn.send(("done", {**result_info, "layers": layered.count, "seconds": round(seconds + sum(layered.seconds.values()), 3)}))
+            conn.send(("progress", stage, 0.55 + 0.4 * fraction))
+        summary = build_scene(folder, rgb, spec.scene_id, spec.prompt, {"backend": spec.backend, "width": int(rgb.shape[1])},
+                              progress=progress)
+        conn.send(("done", {**result_info, "layers": summary["layers"], "gaussians": int(sum(summary["gaussians"])),
+                            "seconds": round(seconds + sum(summary["seconds"].values()), 3)}))
     except Exception as exc:  # reported to the client as the job's error
         conn.send(("error", f"{type(exc).__name__}: {exc}", traceback.format_exc(limit=5)))
     finally:

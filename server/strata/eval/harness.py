@@ -154,8 +154,42 @@ def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, c
     return out
 
 
+def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> dict:
+    """No ground truth (a user's panorama): the bundle seen from the capture point against the
+    input panorama resampled to the same six cube faces -- centre-view fidelity only."""
+    from ..ops.tangent import TangentView, erp_to_view
+
+    start = time.perf_counter()
+    if not (folder / MANIFEST).exists():
+        raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
+    with Image.open(folder / "panorama.png") as im:
+        pano = np.asarray(im.convert("RGB"))
+    manifest, splats = load_bundle_splats(folder)
+    views = [View("centre", Camera((0.0, 0.0, 0.0), yaw, pitch, config.fov)) for yaw, pitch in CUBE_FACES]
+    scores, images = [], []
+    nothing = np.full((config.view_size, config.view_size), np.inf, np.float32)
+    for view in views:
+        gt = erp_to_view(pano.astype(np.float32), TangentView(view.camera.yaw, view.camera.pitch, config.fov), config.view_size)
+        gt = np.clip(gt + 0.5, 0, 255).astype(np.uint8)
+        out = rasterize(splats.positions, splats.scales, splats.rotations, splats.colors, splats.alphas, splats.sh,
+                        view.camera.rotation(), np.asarray(view.camera.position), config.fov, config.view_size, config.view_size)
+        scores.append(score(gt, nothing, out.rgb, out.alpha, out.depth))
+        images.append((gt, np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8)))
+    summary = summarise({"centre": scores})
+    report = {"folder": str(folder), "prompt": manifest.get("prompt", ""), "scene_type": "(user panorama)",
+              "config": config.__dict__, "bundle": {**summary, "splats": splats.count}, "centre": summary["centre"],
+              "offcentre": None, "note": "no ground truth: centre-view fidelity to the input panorama only",
+              "views": [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views],
+              "seconds": round(time.perf_counter() - start, 2)}
+    if sheet:
+        contact_sheet(folder / "eval_contact_sheet.png", views, {"bundle": images})
+    return report
+
+
 def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet: bool = True) -> dict:
     folder = Path(folder)
+    if not (folder / "ground_truth" / "scene_description.json").exists():
+        return evaluate_input_fidelity(folder, config, sheet)
     start = time.perf_counter()
     desc, _, _ = read_ground_truth(folder)
     arrays = pack_scene(desc)

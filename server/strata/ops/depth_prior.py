@@ -241,9 +241,21 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     contact_r = np.minimum(contact_r, params.max_distance)
     ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
     box = fit_room(contact_r[ok] * np.sin(lon[ok]), -contact_r[ok] * np.cos(lon[ok])) if ok.mean() > 0.5 else None
+    ceiling_high = bool(np.median(upper_lat) > np.radians(params.outdoor_horizon_deg))
+    box_from_ceiling = False
+    if box is None and ceiling_high:
+        # the floor line is unclear (a floor the colour of the walls, clutter): the ceiling line is rarely
+        # hidden; with an assumed room height it gives the walls' distances the same way
+        ceiling_y0 = params.default_room_height - cam_h
+        with np.errstate(divide="ignore"):
+            wall_r0 = np.where(upper_lat > np.radians(2.0), ceiling_y0 / np.tan(upper_lat), np.inf)
+        ok_c = np.isfinite(wall_r0) & (wall_r0 < params.max_room_size)
+        if ok_c.mean() > 0.5:
+            box = fit_room(wall_r0[ok_c] * np.sin(lon[ok_c]), -wall_r0[ok_c] * np.cos(lon[ok_c]))
+            box_from_ceiling = box is not None
     if params.scene == "auto":
         # a room: the upper region ends high above the horizon all round, and the floor meets walls near by
-        indoor = bool(np.median(upper_lat) > np.radians(params.outdoor_horizon_deg)) and box is not None
+        indoor = ceiling_high and box is not None
     else:
         indoor = params.scene == "indoor"
 
@@ -264,7 +276,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
             wall_r = box_depth(col_dirs, box, -1e9, 1e9)
             heights = wall_r * np.tan(upper_lat)
             good = (upper_lat > np.radians(5)) & (upper_lat < np.radians(80)) & np.isfinite(heights)
-            ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 else params.default_room_height - cam_h
+            ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 and not box_from_ceiling else params.default_room_height - cam_h
             layout = box_depth(dirs, box, -cam_h, max(ceiling_y, 0.3))
             surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, 0.3))
             room = (*box, ceiling_y)
@@ -279,7 +291,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         surfaces = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
         classes[upper_px] = SKY
     classes[lower_px] = GROUND
-    depth = np.where(lower_px, ground_plane, 0.0)
+    depth = np.where(lower_px, np.minimum(ground_plane, layout) if indoor else ground_plane, 0.0)
     if indoor:
         depth = np.where(upper_px, layout, depth)
     else:

@@ -7,7 +7,7 @@ folder with it is complete); ``read_layered`` loads it for lifting. Ground truth
 
 Files (l = 0..N; layer 0 the completed background, N the reference panorama):
 - ``layers/layer_{l}.png`` RGB, ``layers/layer_{l}_depth.npy`` float32 metres,
-  ``layers/layer_{l}_mask.png`` (255 where the layer's own content is; all of layer 0);
+  ``layers/layer_{l}_mask.png`` (255 where the layer's own content is, undilated; all of layer 0);
 - ``layers/depth.npy`` (reference depth), ``layers/layout.npy`` (enclosing-surface depth),
   ``layers/segmentation.png`` (uint16 instance ids), ``layers/contact_sheet.png``;
 - ``layers/layers.json``: layer count, how N was chosen, per layer its assets and depth range,
@@ -57,7 +57,7 @@ class Oracle:
 class LayeredPanorama:
     rgb: list[np.ndarray]  # P_0..P_N [H, W, 3] uint8
     depth: list[np.ndarray]  # D_0..D_N [H, W] float32 metres
-    masks: list[np.ndarray]  # M_0..M_N [H, W] bool (dilated; M_0 all True)
+    masks: list[np.ndarray]  # M_0..M_N [H, W] bool, dilated as completion used them (M_0 all True)
     plan: LayerPlan
     segmentation: Segmentation
     depth_result: DepthResult
@@ -66,6 +66,10 @@ class LayeredPanorama:
     @property
     def count(self) -> int:
         return self.plan.count
+
+    @property
+    def own(self) -> list[np.ndarray]:  # [N + 1] bool [H, W]: each layer's own pixels (undilated; layer 0 all)
+        return self.plan.raw_masks
 
 
 def build_layered_panorama(rgb: np.ndarray, config: LayeredConfig = LayeredConfig(), oracle: Oracle | None = None,
@@ -183,7 +187,7 @@ def write_layered(folder: Path, layered: LayeredPanorama, config: LayeredConfig)
     for layer in range(layered.count):
         write_bytes_atomic(out / f"layer_{layer}.png", _png(layered.rgb[layer]))
         write_bytes_atomic(out / f"layer_{layer}_depth.npy", _npy(layered.depth[layer].astype(np.float32)))
-        write_bytes_atomic(out / f"layer_{layer}_mask.png", _png(layered.masks[layer].astype(np.uint8) * 255))
+        write_bytes_atomic(out / f"layer_{layer}_mask.png", _png(layered.plan.raw_masks[layer].astype(np.uint8) * 255))
     write_bytes_atomic(out / "depth.npy", _npy(layered.depth_result.depth))
     write_bytes_atomic(out / "layout.npy", _npy(layered.depth_result.layout))
     write_bytes_atomic(out / "segmentation.png", _png(layered.segmentation.ids.astype(np.uint16)))

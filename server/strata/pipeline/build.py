@@ -1,0 +1,48 @@
+"""A panorama -> the layered panorama -> lifted Gaussians -> the scene bundle, in one scene folder.
+
+What `strata generate` and the server's jobs run after the panorama exists. Ground truth (when the
+procedural backend wrote one) is never read here.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .layered import LayeredConfig, build_layered_panorama, write_layered
+from .lift import LiftConfig, lift_layers, write_bundle
+
+
+@dataclass(frozen=True)
+class BuildConfig:
+    layered: LayeredConfig = field(default_factory=LayeredConfig)
+    lift: LiftConfig = field(default_factory=LiftConfig)
+
+
+def scene_id_for(folder: Path) -> str:
+    """A bundle id from a folder name (lower-case letters, digits, '-' and '_'; at most 64)."""
+    slug = re.sub(r"[^a-z0-9_-]+", "-", Path(folder).resolve().name.lower()).strip("-_")[:64]
+    return slug if slug and slug[0].isalnum() else "scene"
+
+
+def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, settings: dict,
+                config: BuildConfig = BuildConfig(), progress=None) -> dict:
+    """-> a summary: layer count, Gaussians per layer, seconds per stage."""
+    def report(stage: str, fraction: float) -> None:
+        if progress is not None:
+            progress(stage, fraction)
+
+    layered = build_layered_panorama(rgb, config.layered, progress=lambda s, f: report(s, 0.8 * f))
+    write_layered(Path(folder), layered, config.layered)
+    report("lift", 0.8)
+    start = time.perf_counter()
+    lifted = lift_layers(layered.rgb, layered.depth, layered.own, config.lift)
+    lift_s = time.perf_counter() - start
+    report("bundle", 0.95)
+    write_bundle(Path(folder), scene_id, prompt, {**settings, "lift_detail": config.lift.detail}, lifted)
+    return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
+            "seconds": {**layered.seconds, "lift": round(lift_s, 3)}}

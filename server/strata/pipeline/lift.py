@@ -1,0 +1,81 @@
+"""Stage "lift": the layered RGB-D panorama -> initial 3D Gaussians per layer -> a scene bundle.
+
+Layer 0 lifts the whole completed background, layer l > 0 only its own pixels (P_l inside M_l at
+D_l). Stretched points are removed first (``strata.ops.lift.stretched_points``; the counts are
+reported), then the adaptive quadtree builds the Gaussians: one knob, ``detail`` (the colour
+tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (large), so flat
+walls and sky become a few large Gaussians and textured or curved places many small ones.
+The bundle is scene.json + one SPZ per layer (``strata.bundle.scene_bundle``), written atomically.
+
+Fitting these Gaussians to rendered views (differentiable splatting, the Gaussian selector) is not
+done here yet: the initial Gaussians are pixel-tight, so the capture view is already close.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..bundle.scene_bundle import write_layer_bundle
+from ..bundle.splats import Splats
+from ..ops.lift import quadtree_gaussians, stretched_points
+
+
+@dataclass(frozen=True)
+class LiftConfig:
+    detail: float = 3.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel, larger = fewer, larger Gaussians
+    plane_tol: float = 0.004  # a block is flat when its points leave their plane by less than this share of the depth
+    max_level: int = 5  # largest block: 2^max_level pixels a side
+    filter: bool = True  # stretched-point removal
+    beta1: float = 4.0  # nearest neighbour farther than this many pixel footprints: removed
+    beta2: int = 2  # fewer points than this in the point's grid cell: removed
+    opacity: float = 0.99
+
+    def validate(self) -> None:
+        if self.detail < 0:
+            raise ValueError(f"lift.detail: {self.detail} must be >= 0")
+        if not 0 <= self.max_level <= 8:
+            raise ValueError(f"lift.max_level: {self.max_level} must be within 0..8")
+        if not 0 < self.opacity < 1:
+            raise ValueError(f"lift.opacity: {self.opacity} must be within (0, 1)")
+
+
+@dataclass
+class LiftedLayer:
+    name: str
+    splats: Splats
+    depth_range: tuple[float, float]
+    report: dict
+
+
+def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.ndarray],
+                config: LiftConfig = LiftConfig()) -> list[LiftedLayer]:
+    config.validate()
+    out = []
+    for layer, (image, d, mask) in enumerate(zip(rgb, depth, own)):
+        start = time.perf_counter()
+        keep = mask & np.isfinite(d) & (d > 0)
+        report: dict = {"pixels": int(keep.sum())}
+        if config.filter and keep.any():
+            keep, removed = stretched_points(d, keep, config.beta1, config.beta2)
+            report["removed_nearest_neighbour"] = removed.nearest_neighbour
+            report["removed_sparse_cell"] = removed.sparse_cell
+        g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
+        splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
+        dists = np.linalg.norm(g.positions, axis=1) if len(g.positions) else np.array([0.0, 0.0])
+        report.update({"gaussians": int(len(g.positions)), "seconds": round(time.perf_counter() - start, 3)})
+        out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
+                               (float(dists.min()), float(dists.max())), report))
+    return out
+
+
+def write_bundle(folder: Path, scene_id: str, prompt: str, settings: dict, lifted: list[LiftedLayer]) -> dict:
+    metrics = {"gaussians": int(sum(x.splats.count for x in lifted)),
+               "lift_seconds": round(sum(x.report["seconds"] for x in lifted), 3),
+               "removed_stretched": int(sum(x.report.get("removed_nearest_neighbour", 0) + x.report.get("removed_sparse_cell", 0)
+                                            for x in lifted))}
+    return write_layer_bundle(folder, scene_id, prompt, settings, [(x.name, x.splats, x.depth_range) for x in lifted
+                                                                   if x.splats.count], metrics=metrics)
