@@ -89,4 +89,4 @@ def test_eval_cli_json_shape(living_room: Path) -> None:
     for key in ("0.25", "0.5", "1.0"):
         assert set(report["baseline"]["offcentre"][key]) >= {"psnr", "ssim", "hole_fraction"}
     bad = subprocess.run([sys.executable, "-m", "strata.cli", "eval", str(living_room / "nothing")], capture_output=True, text=True)
-    assert bad.returncode == 2 and "no ground truth" in bad.stderr
+    assert bad.returncode == 2 and "neither ground truth" in bad.stderr
