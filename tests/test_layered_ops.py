@@ -320,3 +320,51 @@ def test_onnx_inpainting_fills_each_hole_in_its_own_view(tmp_path):
     np.testing.assert_array_equal(filled[~hole], rgb[~hole])
     with pytest.raises(ModelError, match="complete.onnx.model"):
         complete_layers(rgb, plan, CompleteConfig(method="onnx", onnx=OnnxInpaintConfig(model=str(tmp_path / "missing.onnx"))))
+
+
+# --- the Gaussian selector -------------------------------------------------------------------------
+
+def test_selector_finds_gaussians_in_front_of_a_new_layer_and_matches_the_reference():
+    from strata.ops.erp import erp_pixel_directions
+    from strata.ops.selector import blocking_gaussians, blocking_reference
+
+    w, h = 128, 64
+    dirs = erp_pixel_directions(w, h)
+    depth = np.full((h, w), 2.0)
+    mask = np.zeros((h, w), bool)
+    mask[28:36, 60:68] = True  # the new layer: a patch at 2 m straight ahead
+    ahead = dirs[32, 64]
+    side = dirs[32, 10]
+    positions = np.array([ahead * 5.0,  # the wall behind: not blocking
+                          ahead * 1.5,  # in front of the patch: blocking
+                          side * 1.5,  # in front, but elsewhere: not blocking
+                          ahead * 5.0,  # behind, but so large it reaches past the patch: blocking
+                          dirs[32, 70] * 1.0])  # just beside the patch, its footprint overlapping it: blocking
+    scales = np.array([[0.05] * 3, [0.05] * 3, [0.05] * 3, [3.5] * 3, [0.08] * 3])
+    fast = blocking_gaussians(positions, scales, depth, mask)
+    slow = blocking_reference(positions, scales, depth, mask)
+    assert slow.tolist() == [False, True, False, True, True]
+    assert fast.tolist() == slow.tolist()
+
+
+def test_selector_fast_path_agrees_with_brute_force_on_random_gaussians():
+    from strata.ops.selector import blocking_gaussians, blocking_reference
+
+    rng = np.random.default_rng(5)
+    w, h = 96, 48
+    depth = rng.uniform(1.5, 3.0, (h, w))
+    mask = np.zeros((h, w), bool)
+    mask[10:30, 20:50] = True
+    mask[15:25, -5:] = True  # across the seam
+    mask[15:25, :5] = True
+    d = rng.normal(size=(400, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    positions = d * rng.uniform(1.0, 6.0, (400, 1))
+    scales = rng.uniform(0.01, 0.3, (400, 3))
+    fast = blocking_gaussians(positions, scales, depth, mask)
+    slow = blocking_reference(positions, scales, depth, mask)
+    assert slow.sum() > 20
+    assert (fast | ~slow).all()  # every true blocker is found
+    coarse = blocking_gaussians(positions, scales, depth, mask, refine=False)
+    assert (coarse | ~slow).all() and coarse.sum() >= fast.sum()  # the pyramid alone: a superset
+    assert (fast & ~slow).sum() <= 0.02 * len(slow)  # refined: the reference, up to pixel rounding

@@ -32,6 +32,7 @@ class LayerConfig:
     min_gain: float = 0.3  # each extra layer must cut the within-layer log-depth variance by this share
     dilate_pixels: int = 0  # layer masks grow by this many pixels (0: width / 256, at least 2)
     seed: int = 0  # K-Means initialisation
+    fixed_layers: int = 0  # ablation only: exactly this many asset layers (as the paper's fixed 3); 0 = from the data
 
     def validate(self) -> None:
         if not 0 < self.percentile <= 100:
@@ -111,7 +112,12 @@ def plan_layers(seg: Segmentation, depth: np.ndarray, config: LayerConfig = Laye
     ids = [i for i in asset_depth if np.isfinite(asset_depth[i])]
     log_d = np.log(np.array([asset_depth[i] for i in ids]))
     weights = np.array([max(1, next(a.pixels for a in assets if a.id == i)) for i in ids], np.float64)
-    labels, centres, record = choose_layers(log_d, np.sqrt(weights), config)
+    if config.fixed_layers:
+        k = min(config.fixed_layers, len(np.unique(np.round(log_d, 6))))
+        labels, centres = _kmeans_1d(log_d, k, config.seed)
+        record = {"candidates": [], "chosen": k, "reason": f"fixed at {config.fixed_layers} (ablation)"}
+    else:
+        labels, centres, record = choose_layers(log_d, np.sqrt(weights), config)
     n = len(centres)
     asset_layer = {i: int(labels[k]) + 1 for k, i in enumerate(ids)}
     raw = [background]

@@ -7,8 +7,10 @@ tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (l
 walls and sky become a few large Gaussians and textured or curved places many small ones.
 The bundle is scene.json + one SPZ per layer (``strata.bundle.scene_bundle``), written atomically.
 
-Fitting these Gaussians to rendered views (differentiable splatting, the Gaussian selector) is not
-done here yet: the initial Gaussians are pixel-tight, so the capture view is already close.
+Before each layer l > 0 the Gaussian selector (``strata.ops.selector``) finds the earlier layers'
+Gaussians that reach in front of its points; their count is reported. Fitting (differentiable
+splatting, which would re-activate exactly those) is not done here yet: the initial Gaussians are
+pixel-tight, so the capture view is already close.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import numpy as np
 from ..bundle.scene_bundle import write_layer_bundle
 from ..bundle.splats import Splats
 from ..ops.lift import quadtree_gaussians, stretched_points
+from ..ops.selector import blocking_gaussians
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,11 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
         g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
         splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
         dists = np.linalg.norm(g.positions, axis=1) if len(g.positions) else np.array([0.0, 0.0])
+        if layer > 0 and out:
+            # the selector: earlier Gaussians that reach in front of this layer's points (to re-activate when fitting)
+            earlier_p = np.concatenate([x.splats.positions for x in out])
+            earlier_s = np.concatenate([x.splats.scales for x in out])
+            report["selector_active"] = int(blocking_gaussians(earlier_p, earlier_s, d, keep, refine=False).sum())
         report.update({"gaussians": int(len(g.positions)), "seconds": round(time.perf_counter() - start, 3)})
         out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
                                (float(dists.min()), float(dists.max())), report))
