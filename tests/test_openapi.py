@@ -36,6 +36,7 @@ def test_routes_match_the_document(tmp_path: Path) -> None:
 async def test_responses_fit_their_schemas(aiohttp_client, tmp_path: Path) -> None:
     client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path)))
     check(await (await client.get("/api/health")).json(), "Health")
+    check(await (await client.get("/api/backends")).json(), "Backends")
     created = await (await client.post("/api/scenes", json={"prompt": "a desert", "width": 64})).json()
     check(created, "Created")
     check(await (await client.get(f"/api/jobs/{created['job_id']}")).json(), "Job")

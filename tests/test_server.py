@@ -182,6 +182,26 @@ async def test_bad_uploads_name_the_field(aiohttp_client, tmp_path: Path, payloa
     assert (await (await client.get("/api/scenes")).json())["total"] == 0
 
 
+async def test_backends_lists_what_create_accepts(aiohttp_client, tmp_path: Path) -> None:
+    from strata.pipeline.panorama import BACKENDS
+
+    client = await aiohttp_client(app_for(tmp_path))
+    response = await client.get("/api/backends")
+    assert response.status == 200
+    body = await response.json()
+    assert [b["id"] for b in body["panorama"]] == list(BACKENDS)
+    assert body["default"] == BACKENDS[0]
+    procedural = body["panorama"][0]
+    assert procedural["id"] == "procedural" and procedural["offline"] is True and procedural["label"]
+    assert body["upload"]["aspect"] == 2 and body["upload"]["min_width"] <= 256 <= body["upload"]["max_width"]
+    # every listed id is accepted by POST /api/scenes
+    for backend in body["panorama"]:
+        created = await client.post("/api/scenes", json={"prompt": "a desert", "width": 64, "backend": backend["id"]})
+        assert created.status == 202
+        job = (await created.json())["job_id"]
+        await read_events(await client.get(f"/api/jobs/{job}/events"))
+
+
 async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path: Path) -> None:
     client = await aiohttp_client(app_for(tmp_path, edit_token="s3cret"))
     ids = await (await client.post("/api/scenes", json={"width": 64})).json()

@@ -1,7 +1,7 @@
 """``create_app(config)``: the aiohttp application.
 
 The built viewer at ``/``; scene files at ``/scenes/{scene_id}/{file}``; the JSON API under
-``/api/`` (scenes, jobs with Server-Sent Events, health). The SQLite store and the job runner
+``/api/`` (scenes, jobs with Server-Sent Events, backends, health). The SQLite store and the job runner
 are owned by ``cleanup_ctx``; every error leaves as {"error": {code, message, field}}.
 Editing, undo and export arrive with their stages.
 """
@@ -73,6 +73,7 @@ def create_app(config: ServerConfig) -> web.Application:
     app[EDIT_LOCKS] = {}
     app.cleanup_ctx.append(_store_and_runner)
     app.router.add_get("/api/health", health)
+    app.router.add_get("/api/backends", handlers.list_backends)
     app.router.add_post("/api/scenes", handlers.create_scene)
     app.router.add_get("/api/scenes", handlers.list_scenes)
     app.router.add_get("/api/scenes/{scene_id}", handlers.get_scene)

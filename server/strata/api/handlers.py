@@ -23,6 +23,8 @@ MAX_JSON_BYTES = 64 * 1024
 MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 UPLOAD_WIDTHS = (256, 8192)
 HEARTBEAT_S = 15.0
+# how the home page names the panorama backends (an id missing here is shown by its id)
+BACKEND_LABELS = {"procedural": ("Procedural rooms and landscapes (built in)", True)}
 
 
 def _require_token(request: web.Request) -> None:
@@ -101,6 +103,15 @@ async def create_scene(request: web.Request) -> web.Response:
         raise ApiError(503, "queue_full", "too many scenes are being generated; try again in a minute") from None
     return web.json_response({"job_id": job_id, "scene_id": scene_id}, status=202,
                              headers={"Location": f"/api/jobs/{job_id}"})
+
+
+async def list_backends(request: web.Request) -> web.Response:
+    """What a New scene form can offer: the panorama backends, and the limits an uploaded panorama must meet."""
+    panorama = [{"id": b, "label": BACKEND_LABELS.get(b, (b, False))[0], "offline": BACKEND_LABELS.get(b, (b, False))[1]}
+                for b in BACKENDS]
+    upload = {"formats": ["image/png", "image/jpeg"], "aspect": 2, "min_width": UPLOAD_WIDTHS[0],
+              "max_width": UPLOAD_WIDTHS[1], "max_bytes": MAX_UPLOAD_BYTES}
+    return web.json_response({"panorama": panorama, "default": BACKENDS[0], "upload": upload})
 
 
 async def list_scenes(request: web.Request) -> web.Response:
