@@ -177,3 +177,32 @@ def test_bad_inputs_are_clear_errors():
     assert check_depth(inf, max_distance=1500.0).max() == 1500.0
     with pytest.raises(DepthError, match="depth.backend"):
         estimate_depth(np.zeros((64, 128, 3), np.uint8), DepthConfig(backend="midas"))
+
+
+LARGE_SCRIPT = r"""
+import resource, sys, numpy as np
+from strata.pipeline.layered import build_layered_panorama
+w, h = 4096, 2048
+rgb = np.empty((h, w, 3), np.uint8)
+t = np.linspace(0, 1, h)[:, None, None]
+rgb[:] = (np.array([120, 160, 230]) * (1 - t) + np.array([210, 225, 240]) * t).astype(np.uint8)
+rgb[h // 2:] = (96, 88, 70)  # ground
+rng = np.random.default_rng(0)
+for k in range(12):  # assets standing on the ground at several distances
+    x, bw, top = int(rng.integers(0, w - 300)), int(rng.integers(60, 300)), int(h // 2 - rng.integers(40, 400))
+    rgb[top:h // 2 + int(rng.integers(20, 200)), x:x + bw] = rng.integers(0, 255, 3)
+layered = build_layered_panorama(rgb)
+assert all(np.isfinite(d).all() for d in layered.depth)
+print(layered.count, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)
+"""
+
+
+def test_a_4096_panorama_stays_within_a_memory_bound():
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", LARGE_SCRIPT], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    count, peak_mib = map(int, r.stdout.split())
+    assert count >= 2
+    assert peak_mib < 3072, f"peak RSS {peak_mib} MiB"  # 4096x2048: ~25 MB per RGB copy; the stages keep a few dozen
