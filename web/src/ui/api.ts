@@ -25,6 +25,19 @@ export interface SceneSummary {
   panorama?: string;
 }
 
+export interface Backend {
+  id: string;
+  label: string;
+  offline: boolean;
+}
+
+/** GET /api/backends: what a New scene form can offer, and what an uploaded panorama must be. */
+export interface Backends {
+  panorama: Backend[];
+  default: string;
+  upload: { formats: string[]; aspect: number; min_width: number; max_width: number; max_bytes: number };
+}
+
 export class ServerError extends Error {
   override readonly name = 'ServerError';
   constructor(
@@ -38,10 +51,12 @@ export class ServerError extends Error {
 }
 
 async function call<T>(method: string, url: string, body?: unknown): Promise<T> {
+  const form = body instanceof FormData;
   const response = await fetch(url, {
     method,
-    headers: body === undefined ? {} : { 'Content-Type': 'application/json' },
-    body: body === undefined ? undefined : JSON.stringify(body),
+    // a FormData body sets its own multipart/form-data boundary
+    headers: body === undefined || form ? {} : { 'Content-Type': 'application/json' },
+    body: body === undefined ? undefined : form ? body : JSON.stringify(body),
   });
   if (response.status === 204) return undefined as T;
   const data = await response.json().catch(() => null);
@@ -53,17 +68,31 @@ async function call<T>(method: string, url: string, body?: unknown): Promise<T> 
 }
 
 export const api = {
-  createScene: (prompt: string, seed: number, width: number) =>
-    call<{ job_id: string; scene_id: string }>('POST', '/api/scenes', { prompt, seed, width }),
+  createScene: (prompt: string, seed: number, width: number, backend?: string) =>
+    call<{ job_id: string; scene_id: string }>('POST', '/api/scenes', { prompt, seed, width, ...(backend ? { backend } : {}) }),
+  /** multipart/form-data with parts `image` and (when given) `prompt`; the job builds the layered bundle from it. */
+  uploadPanorama: (image: Blob, filename: string, prompt: string) => {
+    const form = new FormData();
+    form.append('image', image, filename);
+    if (prompt) form.append('prompt', prompt);
+    return call<{ job_id: string; scene_id: string }>('POST', '/api/scenes', form);
+  },
+  backends: () => call<Backends>('GET', '/api/backends'),
   scenes: (limit = 24) => call<{ scenes: SceneSummary[]; total: number }>('GET', `/api/scenes?limit=${limit}`),
   scene: (id: string) => call<SceneSummary>('GET', `/api/scenes/${encodeURIComponent(id)}`),
   cancel: (jobId: string) => call<Job>('DELETE', `/api/jobs/${encodeURIComponent(jobId)}`),
 };
 
-/** Follow a job's Server-Sent Events until it ends; EventSource reconnects with Last-Event-ID by itself. */
+/**
+ * Follow a job's Server-Sent Events until it ends; EventSource reconnects with Last-Event-ID by itself.
+ * Rejects only when the browser gives up on the stream (the server answered with an error, not a dropped line).
+ */
 export function followJob(jobId: string, onUpdate: (job: Job & { type: string }) => void): Promise<Job> {
-  return new Promise((resolve) => {
+  return new Promise((resolve, reject) => {
     const source = new EventSource(`/api/jobs/${encodeURIComponent(jobId)}/events`);
+    source.onerror = () => {
+      if (source.readyState === EventSource.CLOSED) reject(new Error('the connection to the server was lost while the scene was being made'));
+    };
     const handle = (event: MessageEvent) => {
       const job = JSON.parse(event.data) as Job & { type: string };
       onUpdate(job);

@@ -1,0 +1,39 @@
+import { describe, expect, it } from 'vitest';
+import { failureAdvice, formatElapsed, panoramaProblem, sniffImage, stageLabel } from './home';
+
+const png = (width: number, height: number, bytes = 1000) => ({ name: 'p.png', bytes, format: 'image/png', width, height });
+
+describe('home page helpers', () => {
+  it('accepts a 2:1 PNG or JPEG within the limits', () => {
+    expect(panoramaProblem(png(256, 128))).toBeNull();
+    expect(panoramaProblem({ ...png(8192, 4096), format: 'image/jpeg' })).toBeNull();
+  });
+
+  it('refuses what the server would refuse, saying what to change', () => {
+    expect(panoramaProblem(png(300, 200))).toMatch(/300 × 200 px.*twice as wide as it is tall.*2:1.*300 × 150/);
+    expect(panoramaProblem(png(128, 64))).toMatch(/at least 256 × 128/);
+    expect(panoramaProblem(png(16384, 8192))).toMatch(/at most 8192 × 4096/);
+    expect(panoramaProblem({ ...png(256, 128), format: null })).toMatch(/not a PNG or JPEG/);
+    expect(panoramaProblem(png(256, 128, 65 * 2 ** 20))).toMatch(/65 MiB.*at most 64 MiB/);
+    expect(panoramaProblem({ ...png(256, 128), width: null, height: null })).toMatch(/could not be read/);
+  });
+
+  it('sniffs PNG and JPEG signatures', () => {
+    expect(sniffImage(new Uint8Array([0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a]))).toBe('image/png');
+    expect(sniffImage(new Uint8Array([0xff, 0xd8, 0xff, 0xe0]))).toBe('image/jpeg');
+    expect(sniffImage(new TextEncoder().encode('GIF89a'))).toBeNull();
+  });
+
+  it('formats elapsed time and names stages', () => {
+    expect([formatElapsed(0), formatElapsed(7.9), formatElapsed(65), formatElapsed(3725)]).toEqual(['0:00', '0:07', '1:05', '1:02:05']);
+    expect(stageLabel('lift')).toBe('turning layers into Gaussians');
+    expect(stageLabel('new_stage')).toBe('new stage');
+  });
+
+  it('turns server errors into what to change', () => {
+    expect(failureAdvice('time limit of 600 s exceeded', 'generate')).toMatch(/600 s.*draft quality/);
+    expect(failureAdvice('the worker process exited with code -9', 'generate')).toMatch(/memory/);
+    expect(failureAdvice('ValueError: bad', 'import')).toMatch(/2:1/);
+    expect(failureAdvice(null, 'generate')).toMatch(/seed/);
+  });
+});
