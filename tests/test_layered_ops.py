@@ -368,3 +368,17 @@ def test_selector_fast_path_agrees_with_brute_force_on_random_gaussians():
     coarse = blocking_gaussians(positions, scales, depth, mask, refine=False)
     assert (coarse | ~slow).all() and coarse.sum() >= fast.sum()  # the pyramid alone: a superset
     assert (fast & ~slow).sum() <= 0.02 * len(slow)  # refined: the reference, up to pixel rounding
+
+
+def test_membrane_on_a_coarse_grid_is_close_to_the_full_solve(monkeypatch):
+    from strata.ops import inpaint
+
+    w, h = 256, 128
+    rgb = smooth_erp(w, h)
+    mask = np.zeros((h, w), bool)
+    mask[30:100, 60:200] = True
+    full = inpaint.inpaint_erp(rgb, mask, "membrane")
+    monkeypatch.setattr(fill, "MAX_DIRECT", 1500)  # force the coarse path (factor 3)
+    coarse = inpaint.inpaint_erp(rgb, mask, "membrane")
+    diff = np.abs(coarse[mask].astype(float) - full[mask].astype(float))
+    assert diff.mean() < 1.5 and diff.max() < 8
