@@ -151,6 +151,31 @@ describe('home page', () => {
     expect(await page.isHidden('#job')).toBe(true);
   });
 
+  it('shows a failed job in words, with what to change', async () => {
+    // the server's own failure event, replayed for a job that took too long (a real one would take minutes)
+    const ids = { job_id: 'j-0000000000f1', scene_id: 's-0000000000f1' };
+    const failed = { type: 'failed', ...ids, kind: 'generate', status: 'failed', stage: 'panorama', progress: 0.05, error: 'time limit of 600 s exceeded', result: null };
+    await page.route('**/api/scenes', (route) =>
+      route.request().method() === 'POST' ? route.fulfill({ status: 202, contentType: 'application/json', body: JSON.stringify(ids) }) : route.continue(),
+    );
+    await page.route(`**/api/jobs/${ids.job_id}/events`, (route) =>
+      route.fulfill({ status: 200, contentType: 'text/event-stream', body: `id: 1\nevent: failed\ndata: ${JSON.stringify(failed)}\n\n` }),
+    );
+    try {
+      await page.goto(`${base}/`);
+      await page.fill('#prompt', 'a castle');
+      await page.click('#create button[type=submit]');
+      await page.waitForSelector('#create-error:not([hidden])');
+      const text = (await page.textContent('#create-error')) ?? '';
+      expect(text).toContain('The scene could not be made: time limit of 600 s exceeded.');
+      expect(text).toMatch(/Choose the draft quality/);
+      expect(await page.isHidden('#job')).toBe(true);
+      expect(await page.isEnabled('#create button[type=submit]')).toBe(true);
+    } finally {
+      await page.unrouteAll();
+    }
+  });
+
   it('says in words when a scene does not exist', async () => {
     await page.goto(`${base}/scenes/s-000000000000`);
     await page.waitForSelector('#viewer-error:not([hidden])');
