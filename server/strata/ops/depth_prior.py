@@ -136,8 +136,9 @@ def fit_room(x: np.ndarray, z: np.ndarray, min_support: float = 0.015) -> tuple[
     return (*walls, angle)  # type: ignore[return-value]
 
 
-def box_depth(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
-    """Exit distance of rays from the origin through the room box (origin inside)."""
+def _box_exits(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float,
+               ceiling_y: float) -> np.ndarray:
+    """[6, ...] distance along each ray to the floor, ceiling and walls x0, x1, z0, z1 (1e9 where parallel or behind)."""
     x0, x1, z0, z1, angle = room
     c, s = np.cos(angle), np.sin(angle)
     dx = c * directions[..., 0] + s * directions[..., 2]
@@ -145,25 +146,19 @@ def box_depth(directions: np.ndarray, room: tuple[float, float, float, float, fl
     dy = directions[..., 1]
     big = np.float64(1e9)
     with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(dx > 0, x1 / dx, np.where(dx < 0, x0 / dx, big))
-        tz = np.where(dz > 0, z1 / dz, np.where(dz < 0, z0 / dz, big))
-        ty = np.where(dy > 0, ceiling_y / dy, np.where(dy < 0, floor_y / dy, big))
-    return np.minimum(np.minimum(tx, tz), ty)
+        return np.stack([np.where(dy < 0, floor_y / dy, big), np.where(dy > 0, ceiling_y / dy, big),
+                         np.where(dx < 0, x0 / dx, big), np.where(dx > 0, x1 / dx, big),
+                         np.where(dz < 0, z0 / dz, big), np.where(dz > 0, z1 / dz, big)])
+
+
+def box_depth(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
+    """Exit distance of rays from the origin through the room box (origin inside)."""
+    return _box_exits(directions, room, floor_y, ceiling_y).min(axis=0)
 
 
 def box_surface(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
     """Which face of the room box each ray leaves through: 0 floor, 1 ceiling, 2..5 walls x0, x1, z0, z1."""
-    x0, x1, z0, z1, angle = room
-    c, s = np.cos(angle), np.sin(angle)
-    dx = c * directions[..., 0] + s * directions[..., 2]
-    dz = -s * directions[..., 0] + c * directions[..., 2]
-    dy = directions[..., 1]
-    big = np.float64(1e9)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.stack([np.where(dy < 0, floor_y / dy, big), np.where(dy > 0, ceiling_y / dy, big),
-                      np.where(dx < 0, x0 / dx, big), np.where(dx > 0, x1 / dx, big),
-                      np.where(dz < 0, z0 / dz, big), np.where(dz > 0, z1 / dz, big)])
-    return np.argmin(t, axis=0).astype(np.uint8)
+    return np.argmin(_box_exits(directions, room, floor_y, ceiling_y), axis=0).astype(np.uint8)
 
 
 def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,

@@ -20,14 +20,13 @@ from ..backends.onnx.depth import OnnxDepthConfig, OnnxDepthModel
 from ..ops import depth_prior
 from ..ops.depth_fusion import blend_views, solve_view_alignment
 from ..ops.tangent import blend_weight, cube_views, erp_footprint, erp_to_view, view_to_erp
+from .errors import StageError
 
 BACKENDS = ("geometric", "onnx", "oracle")
 
 
-class DepthError(ValueError):
-    def __init__(self, field: str, message: str):
-        super().__init__(f"{field}: {message}")
-        self.field = field
+class DepthError(StageError):
+    pass
 
 
 @dataclass(frozen=True)

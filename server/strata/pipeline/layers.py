@@ -15,13 +15,12 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .errors import StageError
 from .segment import Segmentation, dilate
 
 
-class LayerError(ValueError):
-    def __init__(self, field: str, message: str):
-        super().__init__(f"{field}: {message}")
-        self.field = field
+class LayerError(StageError):
+    pass
 
 
 @dataclass(frozen=True)

@@ -24,14 +24,13 @@ from ..backends.onnx.panoptic import ADE20K_BACKGROUND, OnnxPanopticConfig, Onnx
 from ..ops import depth_prior
 from ..ops.superpixels import UnionFind, adjacency, region_stats, relabel, slic_labels
 from .depth import DepthResult
+from .errors import StageError
 
 BACKENDS = ("superpixel", "onnx", "oracle")
 
 
-class SegmentError(ValueError):
-    def __init__(self, field: str, message: str):
-        super().__init__(f"{field}: {message}")
-        self.field = field
+class SegmentError(StageError):
+    pass
 
 
 @dataclass(frozen=True)
