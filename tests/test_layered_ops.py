@@ -382,3 +382,14 @@ def test_membrane_on_a_coarse_grid_is_close_to_the_full_solve(monkeypatch):
     coarse = inpaint.inpaint_erp(rgb, mask, "membrane")
     diff = np.abs(coarse[mask].astype(float) - full[mask].astype(float))
     assert diff.mean() < 1.5 and diff.max() < 8
+
+
+def test_atomic_writes_get_the_usual_file_permissions(tmp_path):
+    import os
+
+    from strata.bundle.atomic import write_bytes_atomic
+
+    write_bytes_atomic(tmp_path / "a.bin", b"x")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (tmp_path / "a.bin").stat().st_mode & 0o777 == 0o666 & ~mask
