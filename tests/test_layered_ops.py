@@ -393,3 +393,22 @@ def test_atomic_writes_get_the_usual_file_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (tmp_path / "a.bin").stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_lifting_is_pixel_tight_adaptive_and_capped_in_width():
+    from strata.pipeline.lift import LiftConfig, lift_layers
+
+    w, h = 256, 128
+    depth = room_depth(w, h)
+    rgb = smooth_erp(w, h)
+    everything = np.ones((h, w), bool)
+    tight = lift_layers([rgb], [depth], [everything], LiftConfig(detail=0.0))[0]
+    assert tight.splats.count >= 0.95 * w * h  # one per pixel (minus stretched points)
+    # every Gaussian sits on the surface it came from
+    r = np.linalg.norm(tight.splats.positions, axis=1)
+    assert r.min() > 0.5 and r.max() < 8.0
+    coarse = lift_layers([rgb], [depth], [everything], LiftConfig(detail=12.0))[0]
+    assert coarse.splats.count < 0.3 * tight.splats.count  # smooth walls become few, large Gaussians
+    assert coarse.splats.scales.max() > 4 * tight.splats.scales.max()
+    capped = lift_layers([rgb], [depth], [everything], LiftConfig(detail=0.0, max_width=128))[0]
+    assert capped.splats.count <= 0.3 * tight.splats.count

@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from ..bundle.scene_bundle import write_layer_bundle
@@ -36,12 +37,15 @@ class LiftConfig:
     beta1: float = 4.0  # nearest neighbour farther than this many pixel footprints: removed
     beta2: int = 2  # fewer points than this in the point's grid cell: removed
     opacity: float = 0.99
+    max_width: int = 2048  # wider panoramas are lifted at this width (4096 px would be ~4x the Gaussians for detail a viewer cannot resolve)
 
     def validate(self) -> None:
         if self.detail < 0:
             raise ValueError(f"lift.detail: {self.detail} must be >= 0")
         if not 0 <= self.max_level <= 8:
             raise ValueError(f"lift.max_level: {self.max_level} must be within 0..8")
+        if self.max_width and (self.max_width < 64 or self.max_width % 2):
+            raise ValueError(f"lift.max_width: {self.max_width} must be 0 (no limit) or even and >= 64")
         if not 0 < self.opacity < 1:
             raise ValueError(f"lift.opacity: {self.opacity} must be within (0, 1)")
 
@@ -59,6 +63,11 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
     config.validate()
     out = []
     for layer, (image, d, mask) in enumerate(zip(rgb, depth, own)):
+        if config.max_width and image.shape[1] > config.max_width:
+            size = (config.max_width, config.max_width // 2)
+            image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+            d = cv2.resize(d.astype(np.float32), size, interpolation=cv2.INTER_NEAREST)  # no depths mixed across edges
+            mask = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
         start = time.perf_counter()
         keep = mask & np.isfinite(d) & (d > 0)
         report: dict = {"pixels": int(keep.sum())}
