@@ -38,7 +38,8 @@ def test_generate_writes_a_layered_bundle(generated):
         assert (generated / layer["file"]).is_file() and layer["splat_count"] > 0
     _, splats = load_bundle_splats(generated)
     assert splats.count == sum(layer["splat_count"] for layer in manifest["layers"])
-    assert splats.count < 256 * 128 * 2  # adaptive: fewer Gaussians than pixel-tight layers would need
+    layers = json.loads((generated / "layers" / "layers.json").read_text())["layers"]
+    assert splats.count <= 256 * 128 + sum(layer["pixels"] for layer in layers[1:])  # at most one per pixel of each layer
 
 
 def test_eval_scores_the_generated_bundle(generated):

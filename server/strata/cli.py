@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--width", type=int, default=2048, help="panorama width in pixels, even, 64..4096 (height = width/2)")
     gen.add_argument("--supersample", type=int, default=2, help="anti-aliasing rays per pixel per axis, 1..4 (default 2)")
     gen.add_argument("--out", required=True, help="scene folder to write (created if missing)")
-    gen.add_argument("--detail", type=float, default=3.0, help="Gaussian detail: 0 = one per pixel, larger = fewer (default 3)")
+    gen.add_argument("--detail", type=float, default=0.0, help="merge smooth pixels into fewer, larger Gaussians: 0 = one per pixel (default), 3 = about 4x fewer")
     gen.add_argument("--panorama-only", action="store_true", help="stop after the panorama (no layers, no bundle)")
     gen.set_defaults(func=cmd_generate)
 

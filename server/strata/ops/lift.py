@@ -131,7 +131,8 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             evals = np.linalg.eigvalsh(cov)
             dist = np.linalg.norm(mean_p[:, :, 0], axis=-1)
             planar = np.sqrt(np.maximum(evals[..., 0], 0)) <= plane_tol * dist
-            ok = free & (cstd <= color_tol) & planar
+            cdev = np.abs(c - c.mean(axis=2, keepdims=True)).max(axis=(2, 3))  # one odd pixel (a road marking) keeps a block apart
+            ok = free & (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar
         if not ok.any():
             continue
         bi, bj = np.nonzero(ok)

@@ -30,13 +30,14 @@ def scene_id_for(folder: Path) -> str:
 
 
 def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, settings: dict,
-                config: BuildConfig = BuildConfig(), progress=None) -> dict:
-    """-> a summary: layer count, Gaussians per layer, seconds per stage."""
+                config: BuildConfig = BuildConfig(), progress=None, oracle=None) -> dict:
+    """-> a summary: layer count, Gaussians per layer, seconds per stage. ``oracle``: ground truth for
+    ablations only (``strata.eval.layered.oracle_for``), used by the stages whose backend is "oracle"."""
     def report(stage: str, fraction: float) -> None:
         if progress is not None:
             progress(stage, fraction)
 
-    layered = build_layered_panorama(rgb, config.layered, progress=lambda s, f: report(s, 0.8 * f))
+    layered = build_layered_panorama(rgb, config.layered, oracle, progress=lambda s, f: report(s, 0.8 * f))
     write_layered(Path(folder), layered, config.layered)
     report("lift", 0.8)
     start = time.perf_counter()

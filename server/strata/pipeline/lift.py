@@ -5,7 +5,9 @@ D_l). Stretched points are removed first (``strata.ops.lift.stretched_points``; 
 reported), then the adaptive quadtree builds the Gaussians: one knob, ``detail`` (the colour
 tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (large), so flat
 walls and sky become a few large Gaussians and textured or curved places many small ones.
-The bundle is scene.json + one SPZ per layer (``strata.bundle.scene_bundle``), written atomically.
+Until fitting lands the default is one Gaussian per pixel: unfitted blocks leave their edges
+partly transparent (coverage 0.87-0.91 between blocks against 0.996 pixel-tight), which costs up
+to 5 dB on a street (bench/lift_gaussians.py charts the trade). The bundle is scene.json + one SPZ per layer (``strata.bundle.scene_bundle``), written atomically.
 
 Before each layer l > 0 the Gaussian selector (``strata.ops.selector``) finds the earlier layers'
 Gaussians that reach in front of its points; their count is reported. Fitting (differentiable
@@ -30,9 +32,9 @@ from ..ops.selector import blocking_gaussians
 
 @dataclass(frozen=True)
 class LiftConfig:
-    detail: float = 3.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel, larger = fewer, larger Gaussians
+    detail: float = 0.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel (default until fitting lands), larger = fewer, larger Gaussians
     plane_tol: float = 0.004  # a block is flat when its points leave their plane by less than this share of the depth
-    max_level: int = 5  # largest block: 2^max_level pixels a side
+    max_level: int = 4  # largest block: 2^max_level pixels a side
     filter: bool = True  # stretched-point removal
     beta1: float = 4.0  # nearest neighbour farther than this many pixel footprints: removed
     beta2: int = 2  # fewer points than this in the point's grid cell: removed
