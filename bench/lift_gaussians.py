@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from strata.eval import EvalConfig, evaluate_folder
+from strata.eval.layered import oracle_for
 from strata.pipeline.build import BuildConfig, build_scene
+from strata.pipeline.depth import DepthConfig
 from strata.pipeline.layered import LayeredConfig
 from strata.pipeline.layers import LayerConfig
 from strata.pipeline.lift import LiftConfig
@@ -40,6 +42,7 @@ SETTINGS = {
     "detail 12": BuildConfig(lift=LiftConfig(detail=12.0)),
     "no outlier removal": BuildConfig(lift=LiftConfig(detail=3.0, filter=False)),
     "fixed N = 3": BuildConfig(layered=LayeredConfig(layers=LayerConfig(fixed_layers=3)), lift=LiftConfig(detail=3.0)),
+    "true depth (oracle ablation)": BuildConfig(layered=LayeredConfig(depth=DepthConfig(backend="oracle")), lift=LiftConfig(detail=3.0)),
 }
 
 
@@ -48,8 +51,10 @@ def offcentre_psnr(report: dict) -> float | None:
     return round(float(np.mean(vals)), 3) if vals else None
 
 
-def main(width: int = 1024) -> None:
+def main(width: int = 1024, only: list[str] | None = None) -> None:
+    """``only``: run just these settings and merge them into the existing results file."""
     RESULTS.mkdir(parents=True, exist_ok=True)
+    settings = {k: v for k, v in SETTINGS.items() if not only or k in only}
     eval_config = EvalConfig(view_size=128, views_per_offset=2)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -58,9 +63,10 @@ def main(width: int = 1024) -> None:
             pano_config = PanoramaConfig(width=width, supersample=2)
             result = generate_panorama(prompt, 7, pano_config)
             write_panorama(folder, result, pano_config)
-            for setting, config in SETTINGS.items():
+            for setting, config in settings.items():
                 t0 = time.perf_counter()
-                summary = build_scene(folder, result.rgb, "bench", prompt, {}, config)
+                oracle = oracle_for(folder, {"depth"}) if config.layered.depth.backend == "oracle" else None
+                summary = build_scene(folder, result.rgb, "bench", prompt, {}, config, oracle=oracle)
                 build_s = time.perf_counter() - t0
                 report = evaluate_folder(folder, eval_config, sheet=False)
                 row = {"scene": name, "setting": setting, "layers": summary["layers"], "gaussians": int(sum(summary["gaussians"])),
@@ -75,9 +81,14 @@ def main(width: int = 1024) -> None:
                 print(f"{name:16s} {setting:24s} N={row['layers'] - 1} {row['gaussians']:>8,} G  build {build_s:5.1f} s | centre "
                       f"{row['centre']['psnr']} dB, off {row['offcentre_psnr']} dB, holes@1m {holes} | baseline "
                       f"{row['baseline']['centre']['psnr']} / {row['baseline']['offcentre_psnr']} dB, holes@1m {base_holes}", flush=True)
+    if only and (RESULTS / "lift_gaussians.json").exists():
+        previous = json.loads((RESULTS / "lift_gaussians.json").read_text())["rows"]
+        rows = [r for r in previous if r["setting"] not in settings] + rows
     summary = {}
     for setting in SETTINGS:
         sub = [r for r in rows if r["setting"] == setting]
+        if not sub:
+            continue
         def med(f):  # noqa: E306
             vals = [f(r) for r in sub if f(r) is not None]
             return round(float(np.median(vals)), 4) if vals else None
@@ -128,4 +139,4 @@ def chart(summary: dict, path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(only=sys.argv[1:] or None)
