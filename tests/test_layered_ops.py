@@ -154,9 +154,19 @@ def test_fusion_without_a_reference_is_consistent_up_to_one_affine_map():
 
 # --- ONNX adapters on tiny graphs ------------------------------------------------------------------
 
+def save_graph(path, name: str, nodes, inputs, outputs, inits) -> None:
+    """A checked ONNX model (opset 18) from helper-API pieces, written to ``path``."""
+    import onnx
+    from onnx import helper
+
+    model = helper.make_model(helper.make_graph(nodes, name, inputs, outputs, inits), opset_imports=[helper.make_opsetid("", 18)])
+    model.ir_version = 9
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+
+
 def tiny_depth_model(path, gain: float = 2.0, bias: float = 0.5) -> None:
     """input [N, 3, S, S] -> mean over channels * gain + bias, as [N, 1, S, S] "disparity"."""
-    import onnx
     from onnx import TensorProto, helper
 
     x = helper.make_tensor_value_info("image", TensorProto.FLOAT, ["N", 3, "S", "S"])
@@ -165,11 +175,7 @@ def tiny_depth_model(path, gain: float = 2.0, bias: float = 0.5) -> None:
              helper.make_node("Mul", ["m", "gain"], ["g"]), helper.make_node("Add", ["g", "bias"], ["disparity"])]
     inits = [helper.make_tensor("axes", TensorProto.INT64, [1], [1]), helper.make_tensor("gain", TensorProto.FLOAT, [], [gain]),
              helper.make_tensor("bias", TensorProto.FLOAT, [], [bias])]
-    graph = helper.make_graph(nodes, "tiny_depth", [x], [y], inits)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)])
-    model.ir_version = 9
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
+    save_graph(path, "tiny_depth", nodes, [x], [y], inits)
 
 
 def test_onnx_depth_backend_runs_tangent_views_and_fuses_them(tmp_path):
@@ -207,7 +213,6 @@ def test_a_missing_model_file_names_the_field(tmp_path):
 
 def tiny_panoptic_model(path, size: int) -> None:
     """Two queries: query 0 ("wall") claims reddish pixels, query 1 ("sofa") greenish ones."""
-    import onnx
     from onnx import TensorProto, helper
 
     x = helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, size, size])
@@ -220,11 +225,7 @@ def tiny_panoptic_model(path, size: int) -> None:
     inits = [helper.make_tensor("w", TensorProto.FLOAT, weight.shape, weight.ravel()),
              helper.make_tensor("zero", TensorProto.INT64, [1], [0]),
              helper.make_tensor("cls", TensorProto.FLOAT, [1, 2, 3], [8.0, 0.0, 0.0, 0.0, 8.0, 0.0])]
-    graph = helper.make_graph(nodes, "tiny_panoptic", [x], [logits, masks], inits)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)])
-    model.ir_version = 9
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
+    save_graph(path, "tiny_panoptic", nodes, [x], [logits, masks], inits)
 
 
 def test_onnx_panoptic_backend_joins_an_asset_across_the_seam(tmp_path):
@@ -283,7 +284,6 @@ def test_surface_guided_fill_does_not_bleed_across_surfaces():
 
 def tiny_inpaint_model(path, size: int, fill_value: float = 0.25) -> None:
     """LaMa's contract: image [1, 3, S, S] in [0, 1] and mask [1, 1, S, S] -> image; fills with a constant."""
-    import onnx
     from onnx import TensorProto, helper
 
     image = helper.make_tensor_value_info("image", TensorProto.FLOAT, [1, 3, size, size])
@@ -292,11 +292,7 @@ def tiny_inpaint_model(path, size: int, fill_value: float = 0.25) -> None:
     nodes = [helper.make_node("Sub", ["one", "mask"], ["keep"]), helper.make_node("Mul", ["image", "keep"], ["kept"]),
              helper.make_node("Mul", ["mask", "value"], ["filled"]), helper.make_node("Add", ["kept", "filled"], ["inpainted"])]
     inits = [helper.make_tensor("one", TensorProto.FLOAT, [], [1.0]), helper.make_tensor("value", TensorProto.FLOAT, [], [fill_value])]
-    model = helper.make_model(helper.make_graph(nodes, "tiny_inpaint", [image, mask], [out], inits),
-                              opset_imports=[helper.make_opsetid("", 18)])
-    model.ir_version = 9
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
+    save_graph(path, "tiny_inpaint", nodes, [image, mask], [out], inits)
 
 
 def test_onnx_inpainting_fills_each_hole_in_its_own_view(tmp_path):
