@@ -28,10 +28,6 @@ def cube_views(fov: float = 90.0) -> list[TangentView]:
             TangentView(0, 90, fov), TangentView(0, -90, fov)]
 
 
-def ring_views(count: int = 8, pitch: float = 0.0, fov: float = 90.0) -> list[TangentView]:
-    return [TangentView(360.0 * i / count, pitch, fov) for i in range(count)]
-
-
 def view_rotation(view: TangentView) -> np.ndarray:  # [3, 3] camera -> world; columns right, up, back
     yaw, pitch = np.radians(view.yaw), np.radians(view.pitch)
     forward = np.array([np.cos(pitch) * np.sin(yaw), np.sin(pitch), -np.cos(pitch) * np.cos(yaw)])

@@ -209,10 +209,6 @@ def segment(rgb: np.ndarray, depth: DepthResult, config: SegmentConfig = Segment
     return Segmentation(ids, instances, config.backend, time.perf_counter() - start)
 
 
-def instance_masks(seg: Segmentation) -> dict[int, np.ndarray]:
-    return {i.id: seg.ids == i.id for i in seg.instances}
-
-
 def dilate(mask: np.ndarray, pixels: int) -> np.ndarray:
     """Dilate a mask on the ERP, continuing across the wrap seam."""
     if pixels <= 0:
