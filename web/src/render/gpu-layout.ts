@@ -29,6 +29,7 @@
  *    44  splat     u32     index of the Gaussian in Splat[] (picking, tests)
  *    48  (size)
  */
+import type { SplatData } from '../format/splats';
 
 export type WgslType = 'f32' | 'u32' | 'vec2f' | 'vec3f' | 'vec4f' | 'mat4x4f';
 
@@ -151,18 +152,9 @@ export function packModel(matrix: ArrayLike<number>, visible: boolean, out = new
   return out;
 }
 
-/** The splat fields as parallel arrays (SplatData's layout), packed Gaussian by Gaussian. */
-export interface SplatArrays {
-  count: number;
-  shDegree: number;
-  positions: Float32Array;
-  scales: Float32Array;
-  rotations: Float32Array;
-  colors: Float32Array;
-  alphas: Float32Array;
-  /** mip-splatting style: opacity is compensated for the 0.3 px^2 low-pass (SPZ flag 0x1) */
-  antialiased?: boolean;
-}
+/** The splat fields packSplats reads: SplatData's parallel arrays (SH coefficients go to their own
+ * buffer); ``antialiased``: opacity is compensated for the 0.3 px^2 low-pass (SPZ flag 0x1). */
+export type SplatArrays = Omit<SplatData, 'sh' | 'antialiased'> & { antialiased?: boolean };
 
 /**
  * Pack `s` into Splat structs for model `model`; Gaussian i's SH coefficients start at float
