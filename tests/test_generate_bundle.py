@@ -37,9 +37,11 @@ def test_generate_writes_a_layered_bundle(generated):
     for layer in manifest["layers"]:
         assert (generated / layer["file"]).is_file() and layer["splat_count"] > 0
     _, splats = load_bundle_splats(generated)
-    assert splats.count == sum(layer["splat_count"] for layer in manifest["layers"])
+    in_layers = sum(layer["splat_count"] for layer in manifest["layers"])
+    in_objects = sum(o["splat_count"] + (o["shadow"]["splat_count"] if o.get("shadow") else 0) for o in manifest["objects"])
+    assert splats.count == in_layers + in_objects
     layers = json.loads((generated / "layers" / "layers.json").read_text())["layers"]
-    assert splats.count <= 256 * 128 + sum(layer["pixels"] for layer in layers[1:])  # at most one per pixel of each layer
+    assert in_layers <= 256 * 128 + sum(layer["pixels"] for layer in layers[1:])  # at most one per pixel of each layer
 
 
 def test_eval_scores_the_generated_bundle(generated):

@@ -1,8 +1,12 @@
 """Edits: validate against the current manifest, append to the log with optimistic concurrency
-(a stale base revision is a 409), rebuild scene.json for the new revision.
+(a stale base revision is a 409), recompose the new revision (``strata.pipeline.compose``: objects
+snapped to their support planes and kept out of walls, contact shadows rebuilt where they now stand)
+and write its files (the moved objects' shadow files, then scene.json).
 
 SQLite is the source of truth; scene.json is derived from scene.base.json + the active edits,
 so a crash between the commit and the file write is repaired at start-up (``reconcile``).
+A response carries, per edit, the transform the object was placed at and why it differs from
+the request (``results``; a single-object PATCH also has them as ``snapped`` / ``clamped``).
 """
 
 from __future__ import annotations
@@ -14,9 +18,9 @@ from pathlib import Path
 from aiohttp import web
 
 from ..bundle.errors import BundleFormatError
-from ..bundle.manifest import read_manifest, write_manifest
+from ..bundle.manifest import read_manifest
 from ..bundle.atomic import write_bytes_atomic
-from ..pipeline.compose import EditError, compose, edit_from_json, parse_edit
+from ..pipeline.compose import EditError, compose, edit_from_json, parse_edit, rebake_shadows, write_revision
 from .errors import ApiError
 from .keys import CONFIG, EDIT_LOCKS, STORE
 from .store import Store
@@ -50,11 +54,17 @@ def current_revision(store: Store, scene_id: str, base: dict) -> int:
     return revision
 
 
+def recompose(folder: Path, base: dict, edits: list, revision: int):
+    """Compose the revision and write its files (blocking: shadow baking and fsync; run off the loop)."""
+    composition = compose(base, edits, revision)
+    writes = rebake_shadows(composition.manifest, folder)
+    write_revision(folder, composition.manifest, writes, MANIFEST)
+    return composition
+
+
 def rebuild(folder: Path, store: Store, scene_id: str, revision: int) -> dict:
     base = read_manifest(folder / BASE)
-    manifest = compose(base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision)
-    write_manifest(folder / MANIFEST, manifest)
-    return manifest
+    return recompose(folder, base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision).manifest
 
 
 def scene_lock(request: web.Request, scene_id: str) -> asyncio.Lock:
@@ -108,7 +118,8 @@ async def _apply_edits(request: web.Request, scene_id: str, body: dict, raw_edit
     base, current, stale = _check_revision(request, scene_id, body)
     if stale:
         return _conflict(current)
-    manifest_now = compose(base, [edit_from_json(e) for e in store.active_edits(scene_id)], current)
+    active = [edit_from_json(e) for e in store.active_edits(scene_id)]
+    manifest_now = compose(base, active, current).manifest
     parsed = []
     for i, raw in enumerate(raw_edits):
         try:
@@ -119,9 +130,12 @@ async def _apply_edits(request: web.Request, scene_id: str, body: dict, raw_edit
     revision = store.commit_edits(scene_id, current, [e.to_json() for e in parsed])
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
-    manifest = compose(manifest_now, parsed, revision)
-    await asyncio.to_thread(write_manifest, folder / MANIFEST, manifest)
-    return web.json_response({"scene_id": scene_id, "revision": revision, "scene": manifest})
+    composition = await asyncio.to_thread(recompose, folder, base, active + parsed, revision)
+    results = [r.to_json() for r in composition.results[len(active):]]
+    body_out = {"scene_id": scene_id, "revision": revision, "scene": composition.manifest, "results": results}
+    if len(parsed) == 1 and parsed[0].target == "object" and "edits" not in body:
+        body_out.update(snapped=results[0]["transform"], clamped=results[0]["clamped"])
+    return web.json_response(body_out)
 
 
 async def undo(request: web.Request, scene_id: str, body: dict) -> web.Response:
@@ -140,6 +154,5 @@ async def _undo(request: web.Request, scene_id: str, body: dict) -> web.Response
         raise ApiError(409, "nothing_to_undo", "there is no edit to undo", "base_revision")
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
-    manifest = compose(base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision)
-    await asyncio.to_thread(write_manifest, folder / MANIFEST, manifest)
-    return web.json_response({"scene_id": scene_id, "revision": revision, "scene": manifest})
+    composition = await asyncio.to_thread(recompose, folder, base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision)
+    return web.json_response({"scene_id": scene_id, "revision": revision, "scene": composition.manifest})

@@ -87,6 +87,18 @@ def validate_manifest(manifest: Any) -> dict:
             _rule(abs(norm - 1) <= UNIT_TOLERANCE, f"objects[{i}].support_plane.normal", f"length {norm:.6f} is not 1")
         object_ids.add(obj["id"])
         files.add(obj["file"])
+    for i, obj in enumerate(manifest["objects"]):
+        shadow = obj.get("shadow")
+        if shadow is not None:
+            _rule(shadow["file"] not in files, f"objects[{i}].shadow.file", f"file '{shadow['file']}' is used twice")
+            files.add(shadow["file"])
+    plane_ids: set[str] = set()
+    for i, plane in enumerate(manifest.get("planes", [])):
+        _rule(plane["id"] not in plane_ids, f"planes[{i}].id", f"duplicate plane id '{plane['id']}'")
+        norm = math.sqrt(sum(c * c for c in plane["normal"]))
+        _rule(abs(norm - 1) <= UNIT_TOLERANCE, f"planes[{i}].normal", f"length {norm:.6f} is not 1")
+        _check_aabb(plane["extent"], f"planes[{i}].extent")
+        plane_ids.add(plane["id"])
     return manifest
 
 

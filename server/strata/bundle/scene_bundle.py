@@ -24,10 +24,11 @@ def _aabb(s: Splats) -> dict:
 
 def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings: dict,
                        layers: list[tuple[str, Splats, tuple[float, float]]], metrics: dict | None = None,
-                       revision: int = 1, objects: list[dict] | None = None) -> dict:
+                       revision: int = 1, objects: list[dict] | None = None, planes: list[dict] | None = None) -> dict:
     """Write layers (name, splats, depth range) as layers/layer-<order>.spz, objects as
     objects/<id>.spz (each dict: id, label, layer, splats in the object frame, transform,
-    support_plane), and then scene.json."""
+    support_plane; optional shadow: (file, world-space splats)), and then scene.json
+    (with the support planes, scene.json "planes", when given)."""
     folder = Path(folder)
     entries = []
     for order, (name, splats, depth_range) in enumerate(layers):
@@ -39,14 +40,23 @@ def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings:
     for obj in objects or []:
         file = f"objects/{obj['id']}.spz"
         write_splats(folder / file, obj["splats"])
-        object_entries.append({"id": obj["id"], "label": obj["label"], "layer": obj["layer"], "file": file,
-                               "splat_count": obj["splats"].count, "local_aabb": _aabb(obj["splats"]),
-                               "transform": obj["transform"], "support_plane": obj.get("support_plane"), "visible": True})
+        entry = {"id": obj["id"], "label": obj["label"], "layer": obj["layer"], "file": file,
+                 "splat_count": obj["splats"].count, "local_aabb": _aabb(obj["splats"]),
+                 "transform": obj["transform"], "support_plane": obj.get("support_plane"), "visible": True}
+        if "shadow" in obj:
+            entry["shadow"] = None
+            if obj["shadow"] is not None:
+                shadow_name, shadow = obj["shadow"]
+                write_splats(folder / shadow_name, shadow)
+                entry["shadow"] = {"file": shadow_name, "splat_count": shadow.count}
+        object_entries.append(entry)
     manifest = {
         "format": "strata-scene", "format_version": FORMAT_VERSION, "scene_id": scene_id, "revision": revision,
         "created_at": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"), "prompt": prompt,
         "settings": settings, "layers": entries, "objects": object_entries, "metrics": metrics or {},
     }
+    if planes is not None:
+        manifest["planes"] = planes
     write_manifest(folder / MANIFEST, manifest)
     return manifest
 
@@ -59,7 +69,7 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # xyzw, a [4] times 
 
 
 def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tuple[dict, Splats]:
-    """All visible layers and objects (object transforms applied) merged into one world-space Splats."""
+    """All visible layers and objects (object transforms applied, with their contact shadows) merged into one world-space Splats."""
     folder = Path(folder)
     manifest = read_manifest(folder / MANIFEST)
     parts: list[Splats] = []
@@ -78,6 +88,8 @@ def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tupl
         if s.sh is not None and s.sh.shape[1]:  # view-dependent colour turns with the object
             s.sh = rotate_sh(s.sh, rot).astype(np.float32)
         parts.append(s)
+        if obj.get("shadow"):  # world space already: shown with its object
+            parts.append(read_splats(folder / obj["shadow"]["file"]))
     if not parts:
         return manifest, Splats(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 4)), np.zeros((0, 3)), np.zeros(0))
     k = max(p.sh.shape[1] for p in parts)

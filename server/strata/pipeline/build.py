@@ -14,13 +14,15 @@ from pathlib import Path
 import numpy as np
 
 from .layered import LayeredConfig, build_layered_panorama, write_layered
-from .lift import LiftConfig, lift_layers, write_bundle
+from .lift import LiftConfig, lift_layers
+from .objects import ObjectConfig, extract_objects, write_scene_bundle
 
 
 @dataclass(frozen=True)
 class BuildConfig:
     layered: LayeredConfig = field(default_factory=LayeredConfig)
     lift: LiftConfig = field(default_factory=LiftConfig)
+    objects: ObjectConfig = field(default_factory=ObjectConfig)
 
 
 def scene_id_for(folder: Path) -> str:
@@ -39,11 +41,24 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
 
     layered = build_layered_panorama(rgb, config.layered, oracle, progress=lambda s, f: report(s, 0.8 * f))
     write_layered(Path(folder), layered, config.layered)
-    report("lift", 0.8)
+    report("objects", 0.8)
+    extraction = extract_objects(layered.rgb, layered.depth, layered.own, layered.segmentation.ids,
+                                 layers_instances(layered), layered.depth_result.depth, config.objects,
+                                 layered.depth_result.indoor) if config.objects.enabled else None
+    report("lift", 0.85)
     start = time.perf_counter()
-    lifted = lift_layers(layered.rgb, layered.depth, layered.own, config.lift)
+    lifted = lift_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.lift)
     lift_s = time.perf_counter() - start
     report("bundle", 0.95)
-    write_bundle(Path(folder), scene_id, prompt, {**settings, "lift_detail": config.lift.detail}, lifted)
+    write_scene_bundle(Path(folder), scene_id, prompt, {**settings, "lift_detail": config.lift.detail}, lifted, extraction,
+                       config.objects)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
-            "seconds": {**layered.seconds, "lift": round(lift_s, 3)}}
+            "objects": len(extraction.objects) if extraction else 0,
+            "seconds": {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "lift": round(lift_s, 3)}}
+
+
+def layers_instances(layered) -> list[dict]:
+    """The instance rows of layers.json (id, label, background, depth_m, layer)."""
+    plan = layered.plan
+    return [{**row, "depth_m": plan.asset_depth.get(row["id"]), "layer": plan.asset_layer.get(row["id"], 0)}
+            for row in layered.segmentation.to_json()]
