@@ -109,6 +109,8 @@ export class Scene {
   onFileLoaded: ((entry: SceneEntry, splats: SplatData, bytes: number) => void) | null = null;
   /** where the capture camera stood: the origin, looking down -Z (SPEC.md section 1) */
   readonly capturePose: CameraPose = { position: [0, 0, 0], yaw: 0, pitch: 0, fovY: 60 };
+  /** the scene.json it was made from (null for a loose file): support planes and bounds for editing */
+  manifest: SceneManifest | null = null;
 
   private constructor(
     readonly title: string,
@@ -130,7 +132,9 @@ export class Scene {
         transform: { translation: [...o.transform.translation], rotation: [...o.transform.rotation], scale: o.transform.scale },
       })),
     ];
-    return new Scene(manifest.prompt || manifest.scene_id, entries, sink);
+    const scene = new Scene(manifest.prompt || manifest.scene_id, entries, sink);
+    scene.manifest = manifest;
+    return scene;
   }
 
   /** One loose .spz / .ply / .splat file. */
@@ -183,6 +187,41 @@ export class Scene {
     e.transform = transform;
     this.sink.setModel(e.model, transformMatrix(transform), e.visible);
     this.onChange?.(this);
+  }
+
+  /** A layer or object a new revision brought (edit/scene-sync.ts): a fresh model, loaded by the caller. */
+  addEntry(kind: SceneEntry['kind'], id: string, name: string, url: string, partial: Partial<SceneEntry> = {}): SceneEntry {
+    const e = entry(kind, id, name, url, this.nextModel(), partial);
+    this.entries.push(e);
+    this.sink.setModel(e.model, transformMatrix(e.transform), e.visible);
+    this.onChange?.(this);
+    return e;
+  }
+
+  /** Load one entry's file (addEntry's, or a retry). */
+  loadOne(loader: SplatSource, id: string): Promise<void> {
+    return this.loadEntry(loader, this.find(id));
+  }
+
+  /**
+   * A file a new revision rewrote (or renamed): its splats load into a fresh model and the old model is
+   * hidden in the same step, so the entry never shows twice or not at all. The old splats stay in the
+   * renderer's buffer, hidden (the store only appends). Rejects, keeping the old file shown, if it fails.
+   */
+  async replaceFile(loader: SplatSource, id: string, url: string): Promise<void> {
+    const e = this.find(id);
+    const { splats, bytes } = await loader.loadUrl(url);
+    const model = this.nextModel();
+    this.sink.setModel(model, transformMatrix(e.transform), e.visible);
+    const range = this.sink.upload(splats, model);
+    this.sink.setModel(e.model, transformMatrix(e.transform), false);
+    Object.assign(e, { model, url, range, bytesLoaded: bytes, bytesTotal: bytes, splatsLoaded: splats.count, status: 'ready', error: null });
+    this.onFileLoaded?.(e, splats, bytes);
+    this.onChange?.(this);
+  }
+
+  private nextModel(): number {
+    return this.entries.reduce((m, e) => Math.max(m, e.model + 1), 0);
   }
 
   private async loadEntry(loader: SplatSource, e: SceneEntry): Promise<void> {

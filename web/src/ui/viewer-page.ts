@@ -14,6 +14,7 @@ import type { SplatData } from '../format/splats';
 import { PROJECTED } from '../render/gpu-layout';
 import { SplatRenderer } from '../render/renderer';
 import { Scene, type SceneEntry } from '../scene/scene';
+import { EditController } from '../edit/edit-controller';
 import { api, ServerError } from './api';
 import { explain } from './explain';
 import { factList, summaryFacts } from './file-summary';
@@ -30,6 +31,8 @@ export interface ViewerHandle {
   /** this frame's projected Gaussians, `index` counted over the files in scene order (layers, then objects) */
   projected(): Promise<ProjectedGaussian[]>;
   loaded: Promise<void>;
+  /** the editor, for scenes the server can edit (null otherwise) */
+  editing: Promise<EditController | null>;
 }
 
 export interface ProjectedGaussian {
@@ -155,6 +158,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       if (!moved) renderer.setPose(home);
     };
   }
+  const editing = startEditing(source, viewer, canvas, scene, loader, renderer);
   viewer.dataset.state = 'loading';
   const loaded = scene.load(loader).then(() => {
     progress();
@@ -184,6 +188,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     window.removeEventListener('hashchange', onHash);
     writer.flush();
     controls.destroy();
+    void editing.then((e) => e?.destroy());
     renderer.destroy();
   }, { once: true });
 
@@ -250,7 +255,18 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       return out.sort((a, b) => a.index - b.index);
     },
     loaded,
+    editing,
   };
+}
+
+/** Editing (web/src/edit/): scenes the server can edit, set up before the files load so picking gets their splats. */
+function startEditing(source: ViewerSource, viewer: HTMLElement, canvas: HTMLCanvasElement, scene: Scene, loader: SplatLoader, renderer: SplatRenderer): Promise<EditController | null> {
+  if (source.kind !== 'scene') return Promise.resolve(null);
+  const folder = `/scenes/${encodeURIComponent(source.id)}/`;
+  return EditController.mount({ root: viewer, canvas, scene, loader, sceneId: source.id, folder, renderer }).catch((err: unknown) => {
+    console.error('editing is unavailable:', err);
+    return null;
+  });
 }
 
 class MissingBundle extends Error {

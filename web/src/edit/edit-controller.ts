@@ -1,0 +1,325 @@
+/**
+ * Editing in the viewer page: press on an object to select it (also from the object list), drag to slide
+ * it on its support plane, Shift / Alt + drag to turn it about the plane's normal, Ctrl+Z to undo on the
+ * server, Esc to deselect. A press that misses every object is left to the camera controls (look), and
+ * a click on empty space deselects. Revisions made elsewhere are picked up by polling the server.
+ */
+import type { CameraPose } from '../camera/camera';
+import type { SceneManifest, SupportPlane } from '../format/manifest';
+import type { SplatData } from '../format/splats';
+import type { Scene, SplatSource, Transform } from '../scene/scene';
+import { PlaneDrag, ROTATE_RADIANS_PER_PIXEL, rotateAbout, screenPlane, toWorld, type Plane } from './drag';
+import { HttpEditServer } from './edit-api';
+import { EditSession, type EditMessage, type RevisionSource } from './edit-session';
+import { boxSegments, drawHighlight } from './highlight';
+import { pick, pickBounds, pixelRay, type Aabb, type Pickable } from './picking';
+import { applySync, FileTags, manifestEntries, planSync } from './scene-sync';
+import { scale, type Vec3 } from './vec';
+import './edit.css';
+
+export interface EditHost {
+  /** the .viewer element (holds the canvas; pointer events are taken there before the camera sees them) */
+  root: HTMLElement;
+  canvas: HTMLCanvasElement;
+  scene: Scene;
+  loader: SplatSource;
+  sceneId: string;
+  folder: string;
+  renderer: { readonly cameraPose: CameraPose; nextFrame(): Promise<unknown>; requestFrame(): void };
+}
+
+export interface EditState {
+  revision: number;
+  phase: EditSession['phase'];
+  pending: number;
+  selected: string | null;
+  dragging: boolean;
+  /** drag release (or undo) -> the server's revision drawn, ms, newest last */
+  roundTrips: number[];
+  messages: EditMessage[];
+  revisions: { revision: number; source: RevisionSource }[];
+}
+
+interface Drag {
+  id: string;
+  pointerId: number;
+  x0: number;
+  y0: number;
+  start: Transform;
+  rotate: boolean;
+  plane: PlaneDrag;
+  normal: Vec3;
+  pivot: Vec3;
+  moved: boolean;
+  current: Transform;
+}
+
+export const DRAG_THRESHOLD_PX = 3;
+export const POLL_MS = 1000;
+const MESSAGE_MS = 8000;
+
+export class EditController {
+  readonly session: EditSession;
+  selected: string | null = null;
+  private readonly server: HttpEditServer;
+  private readonly tags = new FileTags();
+  private planes = new Map<string, SupportPlane | null>();
+  private localBounds = new Map<string, Aabb>();
+  private drag: Drag | null = null;
+  private press: { x: number; y: number } | null = null;
+  private readonly overlay: HTMLCanvasElement;
+  private readonly message: HTMLElement;
+  private readonly cleanup: (() => void)[] = [];
+  private pollTimer = 0;
+  private messageTimer = 0;
+  private highlightKey = '';
+  private rafId = 0;
+  private readonly record: Pick<EditState, 'roundTrips' | 'messages' | 'revisions'> = { roundTrips: [], messages: [], revisions: [] };
+
+  /** Editing for a scene the server knows (its API answers for the id); null for anything else. */
+  static async mount(host: EditHost): Promise<EditController | null> {
+    const manifest = host.scene.manifest;
+    if (!manifest || manifest.objects.length === 0) return null;
+    // the picker needs each object's Gaussians: keep them as they arrive (from now on: call this before load())
+    const splats = new Map<string, SplatData>();
+    const previous = host.scene.onFileLoaded;
+    host.scene.onFileLoaded = (entry, s, bytes) => {
+      if (entry.kind === 'object') splats.set(entry.id, s);
+      previous?.(entry, s, bytes);
+    };
+    const ok = await fetch(`/api/scenes/${encodeURIComponent(host.sceneId)}`, { cache: 'no-store' }).then((r) => r.ok, () => false);
+    if (!ok) {
+      host.scene.onFileLoaded = previous;
+      return null;
+    }
+    return new EditController(host, manifest, splats);
+  }
+
+  private constructor(
+    private readonly host: EditHost,
+    manifest: SceneManifest,
+    private readonly splats: Map<string, SplatData>,
+  ) {
+    this.server = new HttpEditServer(host.sceneId, host.folder);
+    this.session = new EditSession(manifest, this.server, { setTransform: (id, t) => this.showTransform(id, t), applyManifest: (m, keep) => this.applyManifest(m, keep) });
+    this.session.onMessage = (m) => this.say(m);
+    this.session.onRevision = (revision, source, ms) => {
+      this.record.revisions.push({ revision, source });
+      if (ms !== null && (source === 'edit' || source === 'undo')) this.record.roundTrips.push(ms);
+    };
+    this.learn(manifest);
+    void this.tags.refresh(manifestEntries(manifest).map((e) => host.folder + e.file));
+
+    this.overlay = Object.assign(document.createElement('canvas'), { id: 'edit-highlight', className: 'edit-highlight' });
+    this.overlay.setAttribute('aria-hidden', 'true');
+    this.message = Object.assign(document.createElement('div'), { id: 'edit-message', className: 'edit-message', hidden: true });
+    this.message.setAttribute('role', 'status');
+    host.root.append(this.overlay, this.message);
+    host.root.dataset.editing = 'on';
+
+    const on = <K extends keyof WindowEventMap>(target: HTMLElement | Window, type: K, fn: (e: WindowEventMap[K]) => void, capture = true) => {
+      target.addEventListener(type, fn as EventListener, capture);
+      this.cleanup.push(() => target.removeEventListener(type, fn as EventListener, capture));
+    };
+    on(host.root, 'pointerdown', (e) => this.down(e));
+    on(host.root, 'pointermove', (e) => this.moveTo(e));
+    on(host.root, 'pointerup', (e) => this.up(e));
+    on(host.root, 'pointercancel', (e) => this.cancel(e));
+    on(window, 'keydown', (e) => this.key(e), false);
+    this.addListButtons();
+    this.setPollInterval(POLL_MS);
+    const loop = () => {
+      this.rafId = requestAnimationFrame(loop);
+      this.redrawHighlight();
+    };
+    this.rafId = requestAnimationFrame(loop);
+  }
+
+  state(): EditState {
+    return {
+      revision: this.session.revision, phase: this.session.phase, pending: this.session.pending, selected: this.selected,
+      dragging: this.drag?.moved ?? false, ...structuredClone(this.record),
+    };
+  }
+
+  /** 0 stops polling (tests hold a window on an old revision with it). */
+  setPollInterval(ms: number): void {
+    clearInterval(this.pollTimer);
+    this.pollTimer = ms > 0 ? window.setInterval(() => {
+      if (!document.hidden) void this.session.poll().catch(() => undefined); // a missed poll is retried on the next tick
+    }, ms) : 0;
+  }
+
+  select(id: string | null): void {
+    if (id !== null) this.host.scene.find(id);
+    this.selected = id;
+    this.host.root.dataset.selected = id ?? '';
+    for (const li of this.host.root.querySelectorAll<HTMLElement>('#objects li[data-id]')) li.toggleAttribute('data-selected', li.dataset.id === id);
+    this.highlightKey = '';
+  }
+
+  destroy(): void {
+    clearInterval(this.pollTimer);
+    clearTimeout(this.messageTimer);
+    cancelAnimationFrame(this.rafId);
+    for (const c of this.cleanup.splice(0)) c();
+    this.overlay.remove();
+    this.message.remove();
+  }
+
+  // --- pointer input ------------------------------------------------------------------------------
+
+  private devicePoint(e: PointerEvent): [number, number] {
+    const r = this.host.canvas.getBoundingClientRect();
+    return [((e.clientX - r.left) * this.host.canvas.width) / r.width, ((e.clientY - r.top) * this.host.canvas.height) / r.height];
+  }
+
+  private pickables(): Pickable[] {
+    return this.host.scene.entries.filter((e) => e.kind === 'object').map((e) => ({
+      id: e.id, transform: e.transform, visible: e.visible, splats: this.splats.get(e.id) ?? null, bounds: this.boundsOf(e.id),
+    }));
+  }
+
+  private boundsOf(id: string): Aabb {
+    const s = this.splats.get(id);
+    return s ? pickBounds(s) : this.localBounds.get(id) ?? { min: [0, 0, 0], max: [0, 0, 0] };
+  }
+
+  private down(e: PointerEvent): void {
+    if (e.button !== 0 || this.drag || e.target !== this.host.canvas) return;
+    const [x, y] = this.devicePoint(e);
+    const pose = this.host.renderer.cameraPose;
+    const ray = pixelRay(pose, x, y, this.host.canvas.width, this.host.canvas.height);
+    const hit = pick(ray, this.pickables());
+    if (!hit) {
+      this.press = { x: e.clientX, y: e.clientY };
+      return; // the camera's
+    }
+    e.stopPropagation();
+    e.preventDefault();
+    this.select(hit.id);
+    const entry = this.host.scene.find(hit.id);
+    const support = this.planes.get(hit.id) ?? null;
+    const viewDir = scale(ray.dir, 1);
+    const plane: Plane = support ? { normal: support.normal, offset: support.offset } : screenPlane(viewDir, hit.point);
+    const b = this.boundsOf(hit.id);
+    const centre: Vec3 = [(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2];
+    this.drag = {
+      id: hit.id, pointerId: e.pointerId, x0: e.clientX, y0: e.clientY, start: entry.transform, rotate: e.shiftKey || e.altKey,
+      plane: new PlaneDrag(entry.transform, hit.point, plane), normal: support ? support.normal : [0, 1, 0],
+      pivot: toWorld(entry.transform, centre), moved: false, current: entry.transform,
+    };
+    this.host.canvas.setPointerCapture?.(e.pointerId);
+  }
+
+  private moveTo(e: PointerEvent): void {
+    const d = this.drag;
+    if (!d || e.pointerId !== d.pointerId) return;
+    e.stopPropagation();
+    if (!d.moved && Math.hypot(e.clientX - d.x0, e.clientY - d.y0) < DRAG_THRESHOLD_PX) return;
+    d.moved = true;
+    let next: Transform | null;
+    if (d.rotate) {
+      next = rotateAbout(d.start, d.normal, d.pivot, -(e.clientX - d.x0) * ROTATE_RADIANS_PER_PIXEL);
+    } else {
+      const [x, y] = this.devicePoint(e);
+      next = d.plane.move(pixelRay(this.host.renderer.cameraPose, x, y, this.host.canvas.width, this.host.canvas.height));
+    }
+    if (!next) return; // the ray left the plane (towards the horizon): stay at the last good place
+    d.current = next;
+    this.session.preview(d.id, next);
+  }
+
+  private up(e: PointerEvent): void {
+    const d = this.drag;
+    if (!d || e.pointerId !== d.pointerId) {
+      if (this.press && Math.hypot(e.clientX - this.press.x, e.clientY - this.press.y) < DRAG_THRESHOLD_PX && e.target === this.host.canvas) this.select(null);
+      this.press = null;
+      return;
+    }
+    e.stopPropagation();
+    this.drag = null;
+    if (d.moved) void this.session.move(d.id, d.current);
+  }
+
+  private cancel(e: PointerEvent): void {
+    const d = this.drag;
+    if (!d || e.pointerId !== d.pointerId) return;
+    this.drag = null;
+    if (d.moved) this.session.preview(d.id, d.start);
+  }
+
+  private key(e: KeyboardEvent): void {
+    if (e.target instanceof HTMLInputElement || e.target instanceof HTMLTextAreaElement || e.target instanceof HTMLSelectElement) return;
+    if ((e.ctrlKey || e.metaKey) && !e.shiftKey && e.code === 'KeyZ') {
+      e.preventDefault();
+      void this.session.undo();
+    } else if (e.code === 'Escape' && this.selected) {
+      this.select(null);
+    }
+  }
+
+  // --- the scene ----------------------------------------------------------------------------------
+
+  private showTransform(id: string, t: Transform): void {
+    this.host.scene.setTransform(id, t);
+    this.host.renderer.requestFrame();
+  }
+
+  private async applyManifest(m: SceneManifest, keep: ReadonlySet<string>): Promise<void> {
+    const urls = manifestEntries(m).map((e) => this.host.folder + e.file);
+    const changed = await this.tags.refresh(urls);
+    const failures = await applySync(this.host.scene, this.host.loader, planSync(this.host.scene.entries, m, this.host.folder, changed, keep));
+    this.host.scene.manifest = m;
+    this.learn(m);
+    this.addListButtons();
+    if (failures.length) this.say({ kind: 'failed', text: `Revision ${m.revision} is shown, but some files could not be loaded: ${failures.join('; ')}` });
+    this.highlightKey = '';
+    await this.host.renderer.nextFrame();
+  }
+
+  private learn(m: SceneManifest): void {
+    this.planes = new Map(m.objects.map((o) => [o.id, o.support_plane]));
+    this.localBounds = new Map(m.objects.map((o) => [o.id, { min: [...o.local_aabb.min], max: [...o.local_aabb.max] } as Aabb]));
+  }
+
+  // --- the page -----------------------------------------------------------------------------------
+
+  private addListButtons(): void {
+    for (const li of this.host.root.querySelectorAll<HTMLElement>('#objects li[data-id]')) {
+      if (li.querySelector('button.select')) continue;
+      const id = li.dataset.id!;
+      const button = Object.assign(document.createElement('button'), { type: 'button', className: 'select', textContent: 'select' });
+      button.setAttribute('aria-label', `select ${id}`);
+      button.addEventListener('click', () => this.select(this.selected === id ? null : id));
+      li.append(button);
+    }
+  }
+
+  private say(m: EditMessage): void {
+    this.record.messages.push(m);
+    this.message.textContent = m.text;
+    this.message.dataset.kind = m.kind;
+    this.message.hidden = false;
+    clearTimeout(this.messageTimer);
+    this.messageTimer = window.setTimeout(() => (this.message.hidden = true), MESSAGE_MS);
+  }
+
+  private redrawHighlight(): void {
+    const { canvas } = this.host;
+    const id = this.selected;
+    const pose = this.host.renderer.cameraPose;
+    const entry = id ? this.host.scene.entries.find((e) => e.id === id) : undefined;
+    const pendingState = this.session.pending > 0 ? 'pending' : 'selected';
+    const key = entry ? JSON.stringify([pose, entry.transform, entry.visible, canvas.width, canvas.height, pendingState, this.splats.has(entry.id)]) : 'none';
+    if (key === this.highlightKey) return;
+    this.highlightKey = key;
+    if (this.overlay.width !== canvas.width || this.overlay.height !== canvas.height) {
+      this.overlay.width = canvas.width;
+      this.overlay.height = canvas.height;
+    }
+    const ctx = this.overlay.getContext('2d');
+    if (!ctx) return;
+    drawHighlight(ctx, entry && entry.visible ? boxSegments(pose, entry.transform, this.boundsOf(entry.id), canvas.width, canvas.height) : [], pendingState);
+  }
+}

@@ -1,0 +1,114 @@
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { describe, expect, it } from 'vitest';
+import { validateManifest } from '../format/manifest';
+import { allocSplats, type SplatData } from '../format/splats';
+import { REPO } from '../format/test-support';
+import { Scene, type SplatSink, type SplatSource } from '../scene/scene';
+import { applySync, FileTags, planSync } from './scene-sync';
+
+const example = validateManifest(JSON.parse(readFileSync(join(REPO, 'shared-formats', 'examples', 'scene.json'), 'utf8')));
+const FOLDER = '/scenes/s-1/';
+
+class Sink implements SplatSink {
+  models = new Map<number, boolean>();
+  uploads: number[] = [];
+  setModel(index: number, _m: ArrayLike<number>, visible: boolean): void {
+    this.models.set(index, visible);
+  }
+  upload(s: SplatData, model: number) {
+    this.uploads.push(model);
+    return { start: 0, count: s.count };
+  }
+}
+class Source implements SplatSource {
+  fetched: string[] = [];
+  async loadUrl(url: string) {
+    this.fetched.push(url);
+    return { splats: allocSplats(3, 0), bytes: 48 };
+  }
+}
+
+async function loaded() {
+  const sink = new Sink();
+  const source = new Source();
+  const scene = Scene.fromManifest(example, FOLDER, sink);
+  await scene.load(source);
+  source.fetched.length = 0;
+  return { sink, source, scene };
+}
+
+describe('planSync / applySync', () => {
+  it('a moved object is a model update: nothing is fetched', async () => {
+    const { sink, source, scene } = await loaded();
+    const next = structuredClone(example);
+    next.revision++;
+    const obj = next.objects[0];
+    obj.transform.translation = [9, 8, 7];
+    const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
+    expect(plan).toEqual({ update: [{ id: obj.id, transform: obj.transform, visible: true }], refetch: [], add: [], hide: [] });
+    await applySync(scene, source, plan);
+    expect(scene.find(obj.id).transform.translation).toEqual([9, 8, 7]);
+    expect(source.fetched).toEqual([]);
+    expect(sink.uploads.length).toBe(scene.entries.length); // only the first load's
+  });
+
+  it('an object still being edited keeps its optimistic transform; visibility still follows the revision', async () => {
+    const { scene } = await loaded();
+    const next = structuredClone(example);
+    next.objects[0].transform.translation = [1, 1, 1];
+    next.objects[0].visible = false;
+    const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set([next.objects[0].id]));
+    expect(plan.update).toEqual([{ id: next.objects[0].id, transform: null, visible: false }]);
+  });
+
+  it('re-fetches exactly the files renamed or rewritten (new ETag), into a fresh model, hiding the old one', async () => {
+    const { sink, source, scene } = await loaded();
+    const next = structuredClone(example);
+    const layer = next.layers[0];
+    const obj = next.objects[0];
+    obj.file = 'objects/renamed.spz';
+    const rewritten = FOLDER + layer.file;
+    const plan = planSync(scene.entries, next, FOLDER, new Set([rewritten]), new Set());
+    expect(plan.refetch.map((r) => r.url).sort()).toEqual([FOLDER + 'objects/renamed.spz', rewritten].sort());
+    const oldModel = scene.find(layer.id).model;
+    await applySync(scene, source, plan);
+    expect(source.fetched.sort()).toEqual(plan.refetch.map((r) => r.url).sort());
+    const e = scene.find(layer.id);
+    expect(e.model).not.toBe(oldModel);
+    expect(sink.models.get(oldModel)).toBe(false);
+    expect(sink.models.get(e.model)).toBe(true);
+    expect(scene.find(obj.id).url).toBe(FOLDER + 'objects/renamed.spz');
+  });
+
+  it('loads an object a revision adds and hides one it drops', async () => {
+    const { source, scene } = await loaded();
+    const next = structuredClone(example);
+    const dropped = next.objects.pop()!;
+    next.objects.push({ ...structuredClone(dropped), id: 'obj-new', file: 'objects/new.spz' });
+    const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
+    expect(plan.add.map((a) => a.id)).toEqual(['obj-new']);
+    await applySync(scene, source, plan);
+    expect(scene.find('obj-new').status).toBe('ready');
+    expect(source.fetched).toEqual([FOLDER + 'objects/new.spz']);
+    // the dropped object was re-added under a new id, so the old id is hidden
+    if (!next.objects.some((o) => o.id === dropped.id)) expect(scene.find(dropped.id).visible).toBe(false);
+  });
+});
+
+describe('FileTags', () => {
+  it('reports a file as changed when its ETag changes, not on the first look or when the HEAD fails', async () => {
+    const tags: Record<string, string | null> = { '/a': '"1"', '/b': '"1"' };
+    const fetcher = (async (url: string) => {
+      const t = tags[url];
+      return t === null ? new Response(null, { status: 500 }) : new Response(null, { status: 200, headers: { ETag: t } });
+    }) as unknown as typeof fetch;
+    const ft = new FileTags(fetcher);
+    expect([...(await ft.refresh(['/a', '/b']))]).toEqual([]);
+    tags['/a'] = '"2"';
+    tags['/b'] = null;
+    expect([...(await ft.refresh(['/a', '/b']))]).toEqual(['/a']);
+    tags['/b'] = '"1"';
+    expect([...(await ft.refresh(['/a', '/b']))]).toEqual([]);
+  });
+});
