@@ -194,6 +194,60 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_edit(args: argparse.Namespace) -> int:
+    import math
+
+    from .pipeline.compose import EditError, edit_folder, read_edit_log, active_edits, compose, BASE_MANIFEST
+    from .bundle.manifest import read_manifest
+
+    folder = Path(args.dir)
+    chosen = [k for k in ("move", "rotate", "scale", "hide", "show") if getattr(args, k) is not None] + (["undo"] if args.undo else [])
+    if len(chosen) != 1:
+        print("strata: error: give exactly one of --move, --rotate, --scale, --hide, --show, --undo", file=sys.stderr)
+        return 2
+    try:
+        raw = None
+        if not args.undo:
+            obj = getattr(args, chosen[0]) if chosen[0] in ("hide", "show") else getattr(args, chosen[0])[0]
+            raw = {"object": obj}
+            if chosen[0] in ("hide", "show"):
+                raw["visible"] = chosen[0] == "show"
+            else:
+                base_path = folder / (BASE_MANIFEST if (folder / BASE_MANIFEST).is_file() else "scene.json")
+                base = read_manifest(base_path)
+                records = read_edit_log(folder)
+                now = compose(base, active_edits(records), base["revision"] + len(records)).manifest
+                entry = next((o for o in now["objects"] if o["id"] == obj), None)
+                if entry is None:
+                    raise EditError("object", f"no object '{obj[:60]}' in this scene")
+                t = entry["transform"]
+                try:
+                    values = [float(v) for v in getattr(args, chosen[0])[1:]]
+                except ValueError:
+                    raise EditError(f"--{chosen[0]}", "values must be numbers") from None
+                if not all(math.isfinite(v) for v in values):
+                    raise EditError(f"--{chosen[0]}", "values must be finite numbers")
+                if chosen[0] == "move":
+                    raw["transform"] = {"translation": [a + b for a, b in zip(t["translation"], values)]}
+                elif chosen[0] == "rotate":  # degrees about world +Y, after the current rotation
+                    from scipy.spatial.transform import Rotation
+                    q = (Rotation.from_euler("y", values[0], degrees=True) * Rotation.from_quat(t["rotation"])).as_quat()
+                    raw["transform"] = {"rotation": [float(v) for v in q]}
+                else:
+                    raw["transform"] = {"scale": values[0]}
+        composition, result = edit_folder(folder, raw)
+    except EditError as exc:
+        print(f"strata: error: {exc.field}: {exc}", file=sys.stderr)
+        return 2
+    out = {"revision": composition.manifest["revision"], "result": result.to_json() if result else "undone"}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"strata: revision {out['revision']}" + (f": {result.id} at {result.transform['translation']}"
+              + (f" ({result.clamped})" if result.clamped else "") if result and result.transform else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="strata", description="Strata: prompt / panorama -> layered 3D Gaussian scene")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -240,6 +294,17 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=int, default=0, help="camera placement seed (default 0)")
     ev.add_argument("--no-sheet", action="store_true", help="skip the contact sheet PNG (eval_contact_sheet.png)")
     ev.set_defaults(func=cmd_eval)
+
+    ed = sub.add_parser("edit", help="move / rotate / scale / hide an object of a scene folder (a new revision; undo with --undo)")
+    ed.add_argument("dir", help="scene folder holding scene.json (its edit log is edits.json there)")
+    ed.add_argument("--move", nargs=4, metavar=("OBJ", "DX", "DY", "DZ"), help="move OBJ by DX DY DZ metres (then snapped onto the surface under it)")
+    ed.add_argument("--rotate", nargs=2, metavar=("OBJ", "DEG"), help="turn OBJ by DEG degrees about the vertical")
+    ed.add_argument("--scale", nargs=2, metavar=("OBJ", "S"), help="set OBJ's uniform scale to S (> 0)")
+    ed.add_argument("--hide", metavar="OBJ", help="hide OBJ (and its shadow)")
+    ed.add_argument("--show", metavar="OBJ", help="show OBJ again")
+    ed.add_argument("--undo", action="store_true", help="take back the newest edit")
+    ed.add_argument("--json", action="store_true", help="print the revision and the placed transform as JSON")
+    ed.set_defaults(func=cmd_edit)
 
     bundle = sub.add_parser("bundle", help="inspect and convert splat files").add_subparsers(dest="bundle_cmd", required=True)
     info = bundle.add_parser("info", help="decode a .spz / .ply / .splat file and print its facts")

@@ -35,7 +35,7 @@ from scipy.spatial.transform import Rotation
 
 from ..bundle.atomic import write_bytes_atomic
 from ..bundle.errors import BundleFormatError
-from ..bundle.io import encode_splats, read_splats
+from ..bundle.io import decode_splats, encode_splats, read_splats
 from ..bundle.manifest import dump_manifest, read_manifest
 from ..bundle.splats import Splats
 from ..ops.planes import Plane, clamp_out_of_walls, nearest_support, rotation_between, support_under
@@ -191,11 +191,7 @@ def place_object(entry: dict, planes: list[Plane], config: ComposeConfig = Compo
             n = np.asarray(plane["normal"], np.float64)
             translation[1] = (plane["offset"] - n[0] * translation[0] - n[2] * translation[2]) / n[1]
         return {"translation": [float(v) for v in translation], "rotation": t["rotation"], "scale": scale}, None, None
-    corners = _box_corners(entry["local_aabb"]) * scale @ rot.T + translation
-    push, walls = clamp_out_of_walls(corners, planes, config.wall_clearance, config.wall_margin)
-    if walls:
-        translation = translation + push
-        reasons.append(f"inside wall {', '.join(walls)}: pushed back {float(np.linalg.norm(push)):.2f} m")
+    support = None
     if entry.get("support_plane") is not None:  # an object that rests on something (not one hanging on a wall)
         support = support_under(planes, translation, config.step_up, config.extent_margin)
         if support is None:
@@ -205,11 +201,18 @@ def place_object(entry: dict, planes: list[Plane], config: ComposeConfig = Compo
                                f"{support.id} ({support.kind}), {float(np.hypot(*(moved - translation)[[0, 2]])):.2f} m away")
                 translation = moved
         if support is not None:
-            support_id = support.id
-            up = rot @ np.array([0.0, 1.0, 0.0])
-            rot = rotation_between(up, support.normal) @ rot  # upright on its plane
-            translation[1] = support.height_at(translation[0], translation[2])
-            entry["support_plane"] = support.support_json()
+            rot = rotation_between(rot @ np.array([0.0, 1.0, 0.0]), support.normal) @ rot  # upright on its plane
+    corners = _box_corners(entry["local_aabb"]) * scale @ rot.T + translation
+    push, walls = clamp_out_of_walls(corners, planes, config.wall_clearance, config.wall_margin)
+    if walls:
+        translation = translation + push
+        reasons.append(f"inside wall {', '.join(walls)}: pushed back {float(np.linalg.norm(push)):.2f} m")
+        if support is not None:  # pushed back: it may now stand over another plane's extent
+            support = support_under(planes, translation, config.step_up, config.extent_margin) or support
+    if support is not None:
+        support_id = support.id
+        translation[1] = support.height_at(translation[0], translation[2])
+        entry["support_plane"] = support.support_json()
     placed = {"translation": [float(round(v, 6)) for v in translation], "rotation": _quat(rot), "scale": scale}
     return placed, support_id, "; ".join(reasons) or None
 
@@ -258,6 +261,9 @@ def world_points(local: Splats, transform: dict) -> np.ndarray:  # -> [N, 3] wor
 
 
 def shadow_splats(local: Splats, entry: dict, config: ShadowConfig) -> Splats:
+    """The contact shadow of the object ``entry`` describes. ``local`` goes through the SPZ encoding first,
+    so a shadow made from the Gaussians in memory (at build time) is the one made from the file later."""
+    local = decode_splats(encode_splats(local, "spz"), "object.spz")
     plane = entry["support_plane"]
     s = contact_shadow(world_points(local, entry["transform"]), np.asarray(plane["normal"]), plane["offset"], config)
     return Splats(s.positions, s.scales, s.rotations, s.colors, s.alphas)
@@ -315,3 +321,60 @@ def edit_from_json(raw: dict) -> Edit:
     t = raw.get("transform", {})
     return Edit(target, raw[target], tuple(t["translation"]) if "translation" in t else None,
                 tuple(t["rotation"]) if "rotation" in t else None, t.get("scale"), raw.get("visible"))
+
+
+# --- scene folders outside the server: `strata edit` keeps its own append-only log (edits.json) ---
+
+EDIT_LOG = "edits.json"
+EDIT_LOG_FORMAT = "strata.edits/1"
+BASE_MANIFEST = "scene.base.json"
+
+
+def read_edit_log(folder: Path) -> list[dict]:
+    """The folder's log records, oldest first: {"edit": {...}} or {"undo": true}."""
+    path = Path(folder) / EDIT_LOG
+    if not path.is_file():
+        return []
+    raw = json.loads(path.read_text())
+    if raw.get("format") != EDIT_LOG_FORMAT or not isinstance(raw.get("records"), list):
+        raise EditError("edits.json", f"{path}: not a {EDIT_LOG_FORMAT} log")
+    return raw["records"]
+
+
+def active_edits(records: list[dict]) -> list[Edit]:
+    """Replay the log: an undo takes back the newest edit still active."""
+    stack: list[Edit] = []
+    for record in records:
+        if record.get("undo"):
+            if stack:
+                stack.pop()
+        else:
+            stack.append(edit_from_json(record["edit"]))
+    return stack
+
+
+def edit_folder(folder: Path, raw_edit: dict | None, config: ComposeConfig = ComposeConfig()) -> tuple[Composition, EditResult | None]:
+    """Apply one edit (``None``: undo the newest) to a scene folder: validate (``EditError`` names the
+    field and nothing is written), append to edits.json (atomically), recompose, write the revision."""
+    folder = Path(folder)
+    if not (folder / BASE_MANIFEST).is_file():
+        if not (folder / "scene.json").is_file():
+            raise EditError("scene", f"{folder}: no scene.json (run `strata generate` first)")
+        write_bytes_atomic(folder / BASE_MANIFEST, (folder / "scene.json").read_bytes())
+    base = read_manifest(folder / BASE_MANIFEST)
+    records = read_edit_log(folder)
+    active = active_edits(records)
+    if raw_edit is None:
+        if not active:
+            raise EditError("undo", "there is no edit to undo")
+        record: dict = {"undo": True}
+    else:
+        current = compose(base, active, base["revision"] + len(records), config).manifest
+        record = {"edit": parse_edit(raw_edit, current).to_json()}
+    records = [*records, record]
+    log = {"format": EDIT_LOG_FORMAT, "base_revision": base["revision"], "records": records}
+    write_bytes_atomic(folder / EDIT_LOG, (json.dumps(log, indent=1) + "\n").encode())
+    edits = active_edits(records)
+    composition = compose(base, edits, base["revision"] + len(records), config)
+    write_revision(folder, composition.manifest, rebake_shadows(composition.manifest, folder, config.shadow))
+    return composition, (composition.results[-1] if raw_edit is not None else None)

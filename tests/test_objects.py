@@ -1,0 +1,111 @@
+"""Object extraction on a small procedural room (ground-truth depth and instances, so the test measures
+this stage, not the depth estimate): the sofa and the armchair become objects near their true
+positions, resting on the floor with a contact shadow, cut out of their layer; the rug stays."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from strata.bundle.io import read_splats
+from strata.bundle.manifest import read_manifest
+from strata.eval.layered import oracle_for
+from strata.pipeline.build import BuildConfig, build_scene
+from strata.pipeline.depth import DepthConfig
+from strata.pipeline.layered import LayeredConfig
+from strata.pipeline.objects import COMPLETIONS, FrontSurface, ObjectConfig, ObjectError, closed_share
+from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
+from strata.pipeline.segment import SegmentConfig
+from strata.bundle.splats import Splats
+
+PROMPT, SEED, WIDTH = "a cozy living room with a sofa and a lamp", 2, 384
+
+
+@pytest.fixture(scope="module")
+def room(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("objects") / "living"
+    config = PanoramaConfig(width=WIDTH)
+    write_panorama(folder, generate_panorama(PROMPT, SEED, config), config)
+    from PIL import Image
+    rgb = np.asarray(Image.open(folder / "panorama.png").convert("RGB"))
+    layered = LayeredConfig(depth=dataclasses.replace(DepthConfig(), backend="oracle"), segment=SegmentConfig(backend="oracle"))
+    build_scene(folder, rgb, "living", PROMPT, {}, BuildConfig(layered=layered), oracle=oracle_for(folder, {"depth", "segment"}))
+    return folder
+
+
+def test_the_sofa_like_objects_are_found_near_their_true_place(room: Path) -> None:
+    manifest = read_manifest(room / "scene.json")
+    desc, _, _ = read_ground_truth(room)
+    found = {o["id"]: o for o in manifest["objects"]}
+    for kind in ("sofa", "armchair"):
+        gt = next(o for o in desc.objects if o.kind == kind)
+        obj = found.get(f"obj-{gt.id}")
+        assert obj is not None, f"the {kind} is not an object: {sorted(found)}"
+        error = np.linalg.norm(np.asarray(obj["transform"]["translation"]) - np.asarray(gt.position))
+        assert error < 0.25, f"{kind}: {error:.2f} m from its true base centre"
+    rug = next(o for o in desc.objects if o.kind == "rug")
+    assert f"obj-{rug.id}" not in found, "a rug is flush with the floor (no closed depth region): it stays in its layer"
+
+
+def test_objects_rest_on_the_floor_plane_with_a_shadow(room: Path) -> None:
+    manifest = read_manifest(room / "scene.json")
+    floors = [p for p in manifest["planes"] if p["kind"] == "floor"]
+    assert len(floors) == 1 and abs(floors[0]["offset"] / floors[0]["normal"][1] + 1.6) < 0.02
+    resting = [o for o in manifest["objects"] if o["support_plane"] is not None]
+    assert len(resting) >= 2
+    for obj in resting:
+        n, offset = np.asarray(obj["support_plane"]["normal"]), obj["support_plane"]["offset"]
+        assert abs(n @ obj["transform"]["translation"] - offset) < 1e-4, obj["id"]
+        shadow = read_splats(room / obj["shadow"]["file"])
+        assert shadow.count == obj["shadow"]["splat_count"] > 0
+        assert np.abs(shadow.positions @ n - offset).max() < 0.01, "the shadow lies on the plane"
+        local = read_splats(room / obj["file"])
+        assert local.positions[:, 1].min() > -0.1, "local frame: origin at the base, +Y up"
+
+
+def test_an_object_is_cut_out_of_its_layer(room: Path) -> None:
+    manifest = read_manifest(room / "scene.json")
+    desc, _, _ = read_ground_truth(room)
+    sofa = next(o for o in desc.objects if o.kind == "sofa")
+    layers = np.concatenate([read_splats(room / layer["file"]).positions for layer in manifest["layers"]])
+    near = np.linalg.norm(layers[:, [0, 2]] - np.asarray(sofa.position)[[0, 2]], axis=1) < 0.8
+    above_floor = (layers[:, 1] > -1.6 + 0.15) & (layers[:, 1] < -1.6 + 0.9)  # the sofa's height, not the ceiling's
+    obj = next(o for o in manifest["objects"] if o["id"] == f"obj-{sofa.id}")
+    assert (near & above_floor).sum() < 0.05 * obj["splat_count"], "the layers keep (almost) none of the sofa"
+
+
+def test_completion_backends() -> None:
+    rng = np.random.default_rng(0)
+    # a box 0.8 wide, 0.5 high, 0.6 deep, 3 m down -Z, seen face-on from eye height: its front face and its top
+    n_front, n_top = 1500, 1500
+    front_pts = np.stack([rng.uniform(-0.4, 0.4, n_front), rng.uniform(-1.6, -1.1, n_front), np.full(n_front, -2.7)], 1)
+    top_pts = np.stack([rng.uniform(-0.4, 0.4, n_top), np.full(n_top, -1.1), rng.uniform(-3.3, -2.7, n_top)], 1)
+    pts = np.concatenate([front_pts, top_pts])
+    n = len(pts)
+    front = FrontSurface(Splats(pts, np.full((n, 3), 0.01), np.tile([0, 0, 0, 1.0], (n, 1)), np.full((n, 3), 0.5), np.full(n, 0.99)),
+                         np.stack([np.zeros(n, int), np.arange(n)], 1), np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]), 256)
+    whole = COMPLETIONS["mirror"].complete(front, ObjectConfig(mirror_percentile=100.0))
+    back = whole.positions[n:]
+    mirrored_front = back[np.abs(back[:, 1] + 1.1) > 1e-3]
+    assert len(mirrored_front) >= n_front - 5 and np.abs(mirrored_front[:, 2] + 3.3).max() < 0.01, "the front face lands on the back face"
+    assert np.all(whole.positions[:, 2] >= -3.3 - 0.01), "nothing behind the box"
+    extruded = COMPLETIONS["extrude"].complete(front, ObjectConfig())
+    assert extruded.count > n and extruded.positions[:, 2].min() < -3.0 - 0.1
+    with pytest.raises(ObjectError) as err:
+        COMPLETIONS["image_to_3d"].complete(front, ObjectConfig())
+    assert err.value.field == "objects.completion"
+    with pytest.raises(ObjectError) as err:
+        ObjectConfig(completion="nerf").validate()
+    assert err.value.field == "objects.completion"
+
+
+def test_closed_depth_region() -> None:
+    depth = np.full((32, 64), 5.0)
+    mask = np.zeros((32, 64), bool)
+    mask[10:20, 20:30] = True
+    standing = np.where(mask, 3.0, depth)
+    assert closed_share(mask, standing, 0.05) == 1.0
+    assert closed_share(mask, depth, 0.05) == 0.0, "flush with its surroundings: open"
