@@ -350,13 +350,13 @@ describe('the error panel', () => {
     expect(await errorText(`${base}/scenes/s-000000000000`)).toContain('no such scene');
   });
 
-  it('no WebGPU in the browser', async () => {
+  it('no WebGPU in the browser, and WebGPU forced (without, the viewer falls back to WebGL2: webgl2.e2e.test.ts)', async () => {
     const plain = await launchPage({ viewport: { width: WIDTH, height: HEIGHT } });
     try {
       await plain.page.addInitScript(() => {
         delete (Navigator.prototype as { gpu?: unknown }).gpu;
       });
-      await plain.page.goto(`${base}/scenes/viewer-ref`);
+      await plain.page.goto(`${base}/scenes/viewer-ref?renderer=webgpu`);
       await plain.page.waitForSelector('#viewer-error:not([hidden])');
       const text = await plain.page.textContent('#viewer-error');
       expect(text).toContain('WebGPU is not available');

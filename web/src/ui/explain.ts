@@ -2,6 +2,7 @@
 import { FormatError } from '../format/errors';
 import { LoadError } from '../format/splat-loader';
 import { WebGpuUnavailableError } from '../render/renderer';
+import { WebGl2UnavailableError } from '../render/webgl2/webgl2-renderer';
 import { ServerError } from './api';
 
 export interface Explanation {
@@ -12,6 +13,7 @@ export interface Explanation {
 
 export function explain(err: unknown): Explanation {
   if (err instanceof WebGpuUnavailableError) return { kind: 'webgpu', title: 'WebGPU is not available', detail: err.message };
+  if (err instanceof WebGl2UnavailableError) return { kind: 'webgpu', title: 'This browser cannot draw 3D', detail: err.message };
   if (err instanceof LoadError && err.kind === 'network') return { kind: 'network', title: 'The file could not be downloaded', detail: `${err.message}. Check the address, or that the server is running.` };
   if (err instanceof LoadError && err.kind === 'format') {
     return { kind: 'format', title: 'This is not a splat file Strata can read', detail: `${err.message}. Supported: SPZ (versions 2–4), 3DGS PLY (binary), .splat.` };

@@ -12,7 +12,9 @@ import { parseManifest } from '../format/manifest';
 import { LoadError, SplatLoader } from '../format/splat-loader';
 import type { SplatData } from '../format/splats';
 import { PROJECTED } from '../render/gpu-layout';
+import { createRenderer, requestedRenderer, type AnyRenderer, type ChosenRenderer } from '../render/choose-renderer';
 import { SplatRenderer } from '../render/renderer';
+import { mountXr, type XrHandle } from '../xr/xr-page';
 import { Scene, type SceneEntry } from '../scene/scene';
 import { EditController } from '../edit/edit-controller';
 import { api, ServerError } from './api';
@@ -22,7 +24,7 @@ import { factList, summaryFacts } from './file-summary';
 export type ViewerSource = { kind: 'scene'; id: string } | { kind: 'url'; url: string };
 
 export interface ViewerHandle {
-  state(): { status: string; pose: CameraPose; splatsDrawn: number; splatsLoaded: number; fps: number; gpuPreprocessMs: number | null; gpuSortMs: number | null; gpuDrawMs: number | null; gpuFrameMs: number | null; error: string | null };
+  state(): { status: string; renderer: 'webgpu' | 'webgl2'; pose: CameraPose; splatsDrawn: number; splatsLoaded: number; fps: number; gpuPreprocessMs: number | null; gpuSortMs: number | null; gpuDrawMs: number | null; gpuFrameMs: number | null; error: string | null };
   setPose(pose: CameraPose): Promise<{ splatsDrawn: number }>;
   frame(): Promise<{ splatsDrawn: number }>;
   readPixels(): Promise<{ width: number; height: number; base64: string; splatsDrawn: number }>;
@@ -31,6 +33,8 @@ export interface ViewerHandle {
   /** this frame's projected Gaussians, `index` counted over the files in scene order (layers, then objects) */
   projected(): Promise<ProjectedGaussian[]>;
   loaded: Promise<void>;
+  /** the WebXR walkthrough (web/src/xr/) */
+  xr: XrHandle;
   /** the editor, for scenes the server can edit (null otherwise) */
   editing: Promise<EditController | null>;
 }
@@ -85,18 +89,23 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   };
 
   title.textContent = source.kind === 'url' ? decodeURIComponent(source.url.split('/').pop() || source.url) : source.id;
-  let renderer: SplatRenderer;
+  let renderer: AnyRenderer;
+  let chosen: ChosenRenderer;
   try {
-    renderer = await SplatRenderer.create(canvas);
+    chosen = await createRenderer(canvas, requestedRenderer(location.search), { budget: budgetParam(location.search) });
+    renderer = chosen.renderer;
   } catch (err) {
     fail(err);
     if (source.kind === 'scene') void showPanorama(root, source.id);
     return null;
   }
   renderer.onError = (message) => showError('The 3D renderer failed', `${message.split('\n')[0]}. This is a bug in Strata or the GPU ran out of memory; reload to try again.`, 'internal');
-  renderer.device.lost.then((info) => {
-    if (info.reason !== 'destroyed') showError('The graphics device was lost', `${info.message || 'the GPU stopped responding'}. Reload the page to start again.`, 'webgpu');
-  });
+  if (renderer instanceof SplatRenderer) {
+    renderer.device.lost.then((info) => {
+      if (info.reason !== 'destroyed') showError('The graphics device was lost', `${info.message || 'the GPU stopped responding'}. Reload the page to start again.`, 'webgpu');
+    });
+  }
+  showRendererPath(root, chosen);
 
   // the bundle (scene.json) or the loose file
   let scene: Scene;
@@ -109,7 +118,9 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     return null;
   }
   if (source.kind === 'scene') title.textContent = scene.title;
-  renderer.store.reserve(scene.progress.splatsExpected, 0); // one allocation instead of a copy per arriving file
+  // one allocation instead of a copy per arriving file
+  if (renderer instanceof SplatRenderer) renderer.store.reserve(scene.progress.splatsExpected, 0);
+  else renderer.reserve(scene.progress.splatsExpected, 0);
 
   let home = scene.capturePose; // the reset button's view
   renderer.setPose(fragment.pose ?? home);
@@ -159,6 +170,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     };
   }
   const editing = startEditing(source, viewer, canvas, scene, loader, renderer);
+  const xr = mountXr({ panel: $<HTMLElement>(root, 'aside.panel.side'), renderer, scene, pose: () => renderer.cameraPose });
   viewer.dataset.state = 'loading';
   const loaded = scene.load(loader).then(() => {
     progress();
@@ -181,7 +193,8 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   const statsTimer = setInterval(() => {
     const s = renderer.stats;
     const sort = s.sortMs !== null ? ` · sort ${s.sortMs.toFixed(1)} ms` : '';
-    stats.textContent = `${s.fps} fps · ${s.splatsDrawn.toLocaleString('en')} of ${s.splatsLoaded.toLocaleString('en')} splats drawn${sort}`;
+    const path = chosen.kind === 'webgpu' ? 'WebGPU' : 'WebGL2';
+    stats.textContent = `${path} · ${s.fps} fps · ${s.splatsDrawn.toLocaleString('en')} of ${s.splatsLoaded.toLocaleString('en')} splats drawn${sort}`;
   }, 500);
   window.addEventListener('pagehide', () => {
     clearInterval(statsTimer);
@@ -196,6 +209,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   return {
     state: () => ({
       status: viewer.dataset.state ?? '',
+      renderer: chosen.kind,
       pose: renderer.cameraPose,
       splatsDrawn: renderer.stats.splatsDrawn,
       splatsLoaded: renderer.stats.splatsLoaded,
@@ -225,6 +239,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     },
     setBackground: (rgb) => renderer.setBackground(rgb),
     projected: async () => {
+      if (!(renderer instanceof SplatRenderer)) throw new Error('projected() reads the WebGPU preprocess output; the WebGL2 path projects in its vertex shader');
       const { count, bytes } = await renderer.readProjected();
       const f = new Float32Array(bytes);
       const u = new Uint32Array(bytes);
@@ -256,11 +271,32 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     },
     loaded,
     editing,
+    xr,
   };
 }
 
+// --- the renderer path (render/choose-renderer.ts) ---
+
+/** `?budget=N`: the WebGL2 path's splat budget (splat-budget.ts); absent: the default */
+function budgetParam(search: string): number | undefined {
+  const raw = new URLSearchParams(search).get('budget');
+  if (raw === null) return undefined;
+  const n = Number(raw);
+  if (!Number.isInteger(n) || n < 1) throw new Error(`budget=${raw} is not a splat count: use a whole number of at least 1`);
+  return n;
+}
+
+/** Say which renderer draws (and why WebGL2, when it was not asked for) in the side panel. */
+function showRendererPath(root: HTMLElement, chosen: ChosenRenderer): void {
+  const viewer = $<HTMLElement>(root, '.viewer');
+  viewer.dataset.renderer = chosen.kind;
+  const line = Object.assign(document.createElement('p'), { id: 'renderer-path', className: 'hint' });
+  line.textContent = chosen.kind === 'webgpu' ? 'Drawn with WebGPU' : `Drawn with WebGL2${chosen.reason ? ` (${chosen.reason})` : ''}`;
+  $<HTMLElement>(root, 'aside.panel.side').append(line);
+}
+
 /** Editing (web/src/edit/): scenes the server can edit, set up before the files load so picking gets their splats. */
-function startEditing(source: ViewerSource, viewer: HTMLElement, canvas: HTMLCanvasElement, scene: Scene, loader: SplatLoader, renderer: SplatRenderer): Promise<EditController | null> {
+function startEditing(source: ViewerSource, viewer: HTMLElement, canvas: HTMLCanvasElement, scene: Scene, loader: SplatLoader, renderer: AnyRenderer): Promise<EditController | null> {
   if (source.kind !== 'scene') return Promise.resolve(null);
   const folder = `/scenes/${encodeURIComponent(source.id)}/`;
   return EditController.mount({ root: viewer, canvas, scene, loader, sceneId: source.id, folder, renderer }).catch((err: unknown) => {
@@ -278,7 +314,7 @@ class MissingBundle extends Error {
   }
 }
 
-async function openBundle(id: string, renderer: SplatRenderer, title: HTMLElement): Promise<Scene> {
+async function openBundle(id: string, renderer: AnyRenderer, title: HTMLElement): Promise<Scene> {
   const base = `/scenes/${encodeURIComponent(id)}/`;
   let response: Response;
   try {
@@ -315,7 +351,7 @@ function describe(e: SceneEntry): string {
   return `${e.name}${range}${count ? ` · ${count.toLocaleString('en')} splats` : ''}`;
 }
 
-function buildToggles(root: HTMLElement, scene: Scene, renderer: SplatRenderer): void {
+function buildToggles(root: HTMLElement, scene: Scene, renderer: AnyRenderer): void {
   for (const kind of ['layer', 'object'] as const) {
     const entries = scene.entries.filter((e) => e.kind === kind);
     const list = $<HTMLUListElement>(root, kind === 'layer' ? '#layers' : '#objects');

@@ -1,0 +1,129 @@
+/**
+ * The WebGL2 path in Chromium (SwiftShader GL): the same reference-image comparison as the WebGPU
+ * renderer (viewer.e2e.test.ts) against the Python reference rasteriser, the worker sort keeping up with
+ * the view, layer visibility, the automatic fallback when WebGPU is missing, and the splat budget.
+ */
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import type { Page } from 'playwright-core';
+import { beforeAll, describe, expect, inject, it } from 'vitest';
+import { launchPage, usePage } from '../src/browser';
+import { camFragment, openViewer, pixelDiff, psnr, readCanvas, setPose, setVisible, viewerState, type Pose } from '../src/viewer';
+
+const base = inject('baseUrl');
+const dataDir = inject('dataDir');
+const WIDTH = 256;
+const HEIGHT = 192;
+const current = usePage({ viewport: { width: WIDTH, height: HEIGHT }, deviceScaleFactor: 1 });
+let page: Page;
+let meta: { width: number; height: number; pose: Pose; splats: number; layers: Record<string, number> };
+let reference: Float32Array;
+
+beforeAll(() => {
+  page = current();
+  meta = JSON.parse(readFileSync(join(dataDir, 'viewer-ref.reference.json'), 'utf8'));
+  const raw = readFileSync(join(dataDir, 'viewer-ref.reference.f32'));
+  reference = new Float32Array(raw.buffer.slice(raw.byteOffset, raw.byteOffset + raw.byteLength));
+});
+
+const url = (search: string, pose: Pose) => `${base}/scenes/viewer-ref?${search}#${camFragment(pose)}&ui=0`;
+
+describe('WebGL2 renderer against the Python reference rasteriser', () => {
+  it('renders the reference bundle at the reference pose within 30 dB PSNR, and a 2 degree error loses the match', async () => {
+    const state = await openViewer(page, url('renderer=webgl2', meta.pose));
+    expect(state.status).toBe('ready');
+    expect(await page.getAttribute('.viewer', 'data-renderer')).toBe('webgl2');
+    expect(state.splatsLoaded).toBe(meta.splats);
+    const pixels = await readCanvas(page);
+    expect([pixels.width, pixels.height]).toEqual([meta.width, meta.height]);
+    expect(pixels.splatsDrawn).toBeGreaterThan(meta.splats * 0.5);
+    const db = psnr(pixels, reference);
+    console.log(`WebGL2 vs reference rasteriser: PSNR ${db.toFixed(2)} dB (${pixels.splatsDrawn} of ${meta.splats} Gaussians sorted in, ${WIDTH}x${HEIGHT})`);
+    expect(db).toBeGreaterThanOrEqual(30);
+    await setPose(page, { ...meta.pose, yaw: meta.pose.yaw + 2 });
+    expect(psnr(await readCanvas(page), reference)).toBeLessThan(25);
+    // back at the reference pose the worker's order follows the view again
+    await setPose(page, meta.pose);
+    expect(psnr(await readCanvas(page), reference)).toBeCloseTo(db, 1);
+  });
+
+  it('draws the same picture as the WebGPU renderer', async () => {
+    await openViewer(page, url('renderer=webgpu', meta.pose));
+    const gpu = await readCanvas(page);
+    await openViewer(page, url('renderer=webgl2', meta.pose));
+    const gl = await readCanvas(page);
+    const diff = pixelDiff(gpu, gl);
+    const big = diff.filter((d) => d > 8).length;
+    const mean = diff.reduce((s, d) => s + d, 0) / diff.length;
+    console.log(`WebGL2 vs WebGPU: mean ${mean.toFixed(3)} levels, ${big} of ${diff.length} pixels differ by more than 8 levels`);
+    expect(mean).toBeLessThan(1);
+    expect(big).toBeLessThan(diff.length * 0.005);
+  });
+
+  it('hiding a layer drops exactly its Gaussians from the sorted order and restores the image when shown', async () => {
+    await openViewer(page, url('renderer=webgl2', meta.pose));
+    const all = await readCanvas(page);
+    const hidden = await setVisible(page, 'layer-1', false);
+    expect(all.splatsDrawn - hidden.splatsDrawn).toBeGreaterThan(meta.layers['layer-1'] * 0.9);
+    expect(pixelDiff(await readCanvas(page), all).filter((d) => d > 1).length).toBeGreaterThan(100);
+    await setVisible(page, 'layer-1', true);
+    const restored = await readCanvas(page);
+    expect(restored.splatsDrawn).toBe(all.splatsDrawn);
+    expect(pixelDiff(restored, all).filter((d) => d > 1).length).toBe(0);
+  });
+
+  it('the splat budget keeps the largest, most opaque Gaussians: fewer drawn, most of the picture kept', async () => {
+    const budget = Math.round(meta.splats / 2);
+    await openViewer(page, url(`renderer=webgl2&budget=${budget}`, meta.pose));
+    const pixels = await readCanvas(page);
+    const stats = await page.evaluate(() => (document.querySelector('#stats') as HTMLElement).textContent);
+    expect(pixels.splatsDrawn).toBeLessThanOrEqual(budget);
+    const db = psnr(pixels, reference);
+    console.log(`WebGL2 with a budget of ${budget} of ${meta.splats}: ${pixels.splatsDrawn} drawn, PSNR ${db.toFixed(2)} dB (${stats})`);
+    // dropping the *smallest / faintest* half costs far less than dropping a random half would
+    expect(db).toBeGreaterThan(18);
+    expect(db).toBeLessThan(psnr(await (async () => {
+      await openViewer(page, url('renderer=webgl2', meta.pose));
+      return readCanvas(page);
+    })(), reference));
+  });
+});
+
+describe('choosing the renderer', () => {
+  it('uses WebGPU when it has an adapter, and says so', async () => {
+    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}`);
+    expect((await viewerState(page) as unknown as { renderer: string }).renderer).toBe('webgpu');
+    expect(await page.textContent('#renderer-path')).toBe('Drawn with WebGPU');
+    await page.waitForFunction(() => /^WebGPU ·/.test(document.querySelector('#stats')?.textContent ?? ''));
+  });
+
+  it('falls back to WebGL2 without WebGPU, says why, and renders the reference within 30 dB', async () => {
+    const plain = await launchPage({ viewport: { width: WIDTH, height: HEIGHT }, deviceScaleFactor: 1 });
+    try {
+      await plain.page.addInitScript(() => {
+        delete (Navigator.prototype as { gpu?: unknown }).gpu;
+      });
+      const state = await openViewer(plain.page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}`);
+      expect(state.status).toBe('ready');
+      expect(await plain.page.getAttribute('.viewer', 'data-renderer')).toBe('webgl2');
+      expect(await plain.page.textContent('#renderer-path')).toMatch(/^Drawn with WebGL2 \(This browser does not offer WebGPU/);
+      await plain.page.evaluate(() => (document.querySelector('.overlay') as HTMLElement).hidden = true);
+      expect(psnr(await readCanvas(plain.page), reference)).toBeGreaterThanOrEqual(30);
+      // forcing WebGPU there is an error in words
+      await plain.page.goto(`${base}/scenes/viewer-ref?renderer=webgpu`);
+      await plain.page.waitForSelector('#viewer-error:not([hidden])');
+      expect(await plain.page.textContent('#viewer-error')).toContain('WebGPU is not available');
+    } finally {
+      await plain.close();
+    }
+  });
+
+  it('a bad ?renderer= or ?budget= is an error naming the parameter', async () => {
+    await page.goto(`${base}/scenes/viewer-ref?renderer=vulkan`);
+    await page.waitForSelector('#viewer-error:not([hidden])');
+    expect(await page.textContent('#viewer-error')).toContain('renderer=vulkan is not a renderer');
+    await page.goto(`${base}/scenes/viewer-ref?renderer=webgl2&budget=lots`);
+    await page.waitForSelector('#viewer-error:not([hidden])');
+    expect(await page.textContent('#viewer-error')).toContain('budget=lots is not a splat count');
+  });
+});
