@@ -120,3 +120,38 @@ async def test_editing_needs_the_token_when_one_is_set(aiohttp_client, tmp_path:
     r = await client.patch(f"/api/scenes/{scene_id}/objects/obj-sofa", json={"base_revision": 1, "visible": False},
                            headers={"Authorization": "Bearer t0k"})
     assert r.status == 200
+
+
+async def test_the_api_snaps_clamps_rebuilds_the_shadow_and_undoes_to_identical_files(aiohttp_client, tmp_path: Path) -> None:
+    from test_compose import FLOOR_Y, make_room, room_points
+
+    from strata.ops.planes import PlaneFitConfig, fit_planes
+
+    store = Store(tmp_path / "strata.sqlite3")
+    scene_id, job_id = store.create_scene_and_job("a box in a room", 1, {"backend": "procedural"})
+    store.update_job(job_id, status="done")
+    store.set_scene_status(scene_id, "ready")
+    store.close()
+    folder = tmp_path / "scenes" / scene_id
+    base = make_room(folder, fit_planes(room_points(), PlaneFitConfig(distance=0.02)))
+    files_before = {p.relative_to(folder): p.read_bytes() for p in folder.rglob("*.spz")}
+    client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path)))
+    r = await client.patch(f"/api/scenes/{scene_id}/objects/obj-box",
+                           json={"base_revision": 1, "transform": {"translation": [1.0, FLOOR_Y + 0.3, -0.5]}})
+    assert r.status == 200, await r.text()
+    body = await r.json()
+    assert body["snapped"]["translation"] == pytest.approx([1.0, FLOOR_Y, -0.5], abs=0.01) and body["clamped"] is None
+    assert body["results"][0]["support"] is not None
+    shadow = body["scene"]["objects"][0]["shadow"]["file"]
+    assert shadow != base["objects"][0]["shadow"]["file"] and (folder / shadow).is_file()
+    r = await client.patch(f"/api/scenes/{scene_id}/objects/obj-box",
+                           json={"base_revision": 2, "transform": {"translation": [9.0, FLOOR_Y, -0.5]}})
+    body = await r.json()
+    assert "wall" in body["clamped"] and body["snapped"]["translation"][0] < 3.0
+    for revision in (3, 4):
+        r = await client.post(f"/api/scenes/{scene_id}/undo", json={"base_revision": revision})
+        assert r.status == 200
+    restored = json.loads((folder / "scene.json").read_text())
+    assert {**restored, "revision": 1} == base
+    for name in [restored["objects"][0]["file"], restored["objects"][0]["shadow"]["file"], restored["layers"][0]["file"]]:
+        assert (folder / name).read_bytes() == files_before[Path(name)]

@@ -13,10 +13,12 @@ import pytest
 from strata.bundle.io import read_splats
 from strata.bundle.manifest import read_manifest
 from strata.eval.layered import oracle_for
-from strata.pipeline.build import BuildConfig, build_scene
+from strata.pipeline.build import layers_instances
 from strata.pipeline.depth import DepthConfig
-from strata.pipeline.layered import LayeredConfig
-from strata.pipeline.objects import COMPLETIONS, FrontSurface, ObjectConfig, ObjectError, closed_share
+from strata.pipeline.layered import LayeredConfig, build_layered_panorama
+from strata.pipeline.lift import lift_layers
+from strata.pipeline.objects import (COMPLETIONS, FrontSurface, ObjectConfig, ObjectError, closed_share, extract_objects,
+                                     write_scene_bundle)
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
 from strata.pipeline.segment import SegmentConfig
 from strata.bundle.splats import Splats
@@ -31,8 +33,13 @@ def room(tmp_path_factory) -> Path:
     write_panorama(folder, generate_panorama(PROMPT, SEED, config), config)
     from PIL import Image
     rgb = np.asarray(Image.open(folder / "panorama.png").convert("RGB"))
-    layered = LayeredConfig(depth=dataclasses.replace(DepthConfig(), backend="oracle"), segment=SegmentConfig(backend="oracle"))
-    build_scene(folder, rgb, "living", PROMPT, {}, BuildConfig(layered=layered), oracle=oracle_for(folder, {"depth", "segment"}))
+    config = LayeredConfig(depth=dataclasses.replace(DepthConfig(), backend="oracle"), segment=SegmentConfig(backend="oracle"))
+    layered = build_layered_panorama(rgb, config, oracle_for(folder, {"depth", "segment"}))
+    # build_scene's stages from the layered panorama on (its Gaussian fitting left out: this tests the objects)
+    extraction = extract_objects(layered.rgb, layered.depth, layered.own, layered.segmentation.ids, layers_instances(layered),
+                                 layered.depth_result.depth, ObjectConfig(), layered.depth_result.indoor)
+    lifted = lift_layers(layered.rgb, layered.depth, extraction.own)
+    write_scene_bundle(folder, "living", PROMPT, {}, lifted, extraction)
     return folder
 
 
@@ -67,14 +74,18 @@ def test_objects_rest_on_the_floor_plane_with_a_shadow(room: Path) -> None:
 
 
 def test_an_object_is_cut_out_of_its_layer(room: Path) -> None:
+    """The sofa's layer keeps none of its Gaussians (what stays behind it is the lower layers' completed
+    background, whose depth the align stage filled in)."""
     manifest = read_manifest(room / "scene.json")
     desc, _, _ = read_ground_truth(room)
     sofa = next(o for o in desc.objects if o.kind == "sofa")
-    layers = np.concatenate([read_splats(room / layer["file"]).positions for layer in manifest["layers"]])
-    near = np.linalg.norm(layers[:, [0, 2]] - np.asarray(sofa.position)[[0, 2]], axis=1) < 0.8
-    above_floor = (layers[:, 1] > -1.6 + 0.15) & (layers[:, 1] < -1.6 + 0.9)  # the sofa's height, not the ceiling's
     obj = next(o for o in manifest["objects"] if o["id"] == f"obj-{sofa.id}")
-    assert (near & above_floor).sum() < 0.05 * obj["splat_count"], "the layers keep (almost) none of the sofa"
+    layer = next(layer for layer in manifest["layers"] if layer["id"] == obj["layer"])
+    assert layer["order"] > 0
+    p = read_splats(room / layer["file"]).positions
+    near = np.linalg.norm(p[:, [0, 2]] - np.asarray(sofa.position)[[0, 2]], axis=1) < 1.2
+    near &= p[:, 1] > -1.6 + 0.1  # above the rug, which shares the layer and stays in it
+    assert near.sum() < 0.02 * obj["splat_count"], f"{near.sum()} of the sofa's layer's Gaussians are still where it stood"
 
 
 def test_completion_backends() -> None:
