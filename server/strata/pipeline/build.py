@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .fit import FitConfig, fit_lifted
 from .layered import LayeredConfig, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
@@ -23,6 +24,7 @@ class BuildConfig:
     layered: LayeredConfig = field(default_factory=LayeredConfig)
     lift: LiftConfig = field(default_factory=LiftConfig)
     objects: ObjectConfig = field(default_factory=ObjectConfig)
+    fit: FitConfig = field(default_factory=FitConfig)
 
 
 def scene_id_for(folder: Path) -> str:
@@ -49,12 +51,30 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     start = time.perf_counter()
     lifted = lift_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.lift)
     lift_s = time.perf_counter() - start
+    seconds = {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "lift": round(lift_s, 3)}
+    if config.fit.enabled and config.fit.iterations:
+        report("fit", 0.88)
+        start = time.perf_counter()
+        fit_scene(lifted, layered, extraction, config.fit)
+        seconds["fit"] = round(time.perf_counter() - start, 3)
     report("bundle", 0.95)
-    write_scene_bundle(Path(folder), scene_id, prompt, {**settings, "lift_detail": config.lift.detail}, lifted, extraction,
-                       config.objects)
+    write_scene_bundle(Path(folder), scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
+                                                         "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
+                       lifted, extraction, config.objects)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
-            "objects": len(extraction.objects) if extraction else 0,
-            "seconds": {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "lift": round(lift_s, 3)}}
+            "objects": len(extraction.objects) if extraction else 0, "seconds": seconds}
+
+
+def fit_scene(lifted, layered, extraction, config: FitConfig) -> None:
+    """Fit the lifted layers in place (``strata.pipeline.fit``); objects' pixels (cut out into their own
+    assets) carry no loss in the layers' views."""
+    own = extraction.own if extraction else layered.own
+    objects = extraction.objects if extraction else []
+    ignore = [np.logical_or.reduce([o.mask for o in objects if o.layer <= layer] or [np.zeros(own[0].shape, bool)])
+              for layer in range(len(lifted))]
+    fitted, reports = fit_lifted([x.splats for x in lifted], layered.rgb, layered.depth, own, config, ignore=ignore)
+    for x, s, r in zip(lifted, fitted, reports):
+        x.splats, x.report["fit"] = s, r
 
 
 def layers_instances(layered) -> list[dict]:
