@@ -169,8 +169,9 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       if (!moved) renderer.setPose(home);
     };
   }
-  const editing = startEditing(source, viewer, canvas, scene, loader, renderer);
+  // VR before editing: both chain scene.onFileLoaded, and the editor restores its predecessor when it turns itself off
   const xr = mountXr({ panel: $<HTMLElement>(root, 'aside.panel.side'), renderer, scene, pose: () => renderer.cameraPose });
+  const editing = startEditing(source, viewer, canvas, scene, loader, renderer);
   viewer.dataset.state = 'loading';
   const loaded = scene.load(loader).then(() => {
     progress();
