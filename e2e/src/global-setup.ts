@@ -8,6 +8,7 @@ import { createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import type { TestProject } from 'vitest/node';
+import { writeEditScenes } from './edit-scenes';
 import { REPO } from './paths';
 
 async function freePort(): Promise<number> {
@@ -64,6 +65,7 @@ export async function setup(project: TestProject): Promise<void> {
   mkdirSync(scene, { recursive: true });
   cpSync(join(REPO, 'shared-formats', 'vectors'), scene, { recursive: true });
   writeViewerScenes(dataDir);
+  writeEditScenes(dataDir); // registered in the database before the server opens it
   const port = await freePort();
   let output = '';
   child = spawn(strata, ['serve', '--port', String(port), '--data-dir', dataDir], { stdio: ['ignore', 'pipe', 'pipe'] });

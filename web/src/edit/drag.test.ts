@@ -1,7 +1,7 @@
 import { describe, expect, it } from 'vitest';
 import type { CameraPose } from '../camera/camera';
 import { transformMatrix, type Transform } from '../scene/scene';
-import { MAX_DRAG_DISTANCE, PlaneDrag, rayPlane, rotateAbout, screenPlane, toWorld } from './drag';
+import { MAX_DRAG_DISTANCE, PlaneDrag, rayPlane, rotateAbout, screenPlane, toWorld, wallPlaneFor, WALL_SNAP_DISTANCE } from './drag';
 import { pixelRay } from './picking';
 import { dot, quatAxisAngle, type Vec3 } from './vec';
 
@@ -108,5 +108,20 @@ describe('rotateAbout', () => {
         expect(next.scale).toBe(start.scale);
       }
     }
+  });
+});
+
+describe('wallPlaneFor', () => {
+  const planes = [
+    { kind: 'floor', normal: [0, 1, 0] as Vec3, offset: -1.2, extent: { min: [-3, -1.2, -7] as Vec3, max: [3, -1.2, -1] as Vec3 } },
+    { kind: 'wall', normal: [0, 0, 1] as Vec3, offset: -7, extent: { min: [-3, -1.2, -7] as Vec3, max: [3, 2, -7] as Vec3 } },
+    { kind: 'wall', normal: [1, 0, 0] as Vec3, offset: -3, extent: { min: [-3, -1.2, -7] as Vec3, max: [-3, 2, -1] as Vec3 } },
+  ];
+  it('finds the wall a picture hangs on (the nearest in front of it), not the floor, not a far wall', () => {
+    expect(wallPlaneFor([1.3, 0.3, -6.97], planes)).toEqual({ normal: [0, 0, 1], offset: -7 });
+    expect(wallPlaneFor([-2.95, 0.3, -6.85], planes)).toEqual({ normal: [1, 0, 0], offset: -3 }); // the corner: the nearer wall
+    expect(wallPlaneFor([0, 0.3, -7 + WALL_SNAP_DISTANCE + 0.1], planes)).toBeNull();
+    expect(wallPlaneFor([5, 0.3, -6.97], planes)).toBeNull(); // beside the wall's extent
+    expect(wallPlaneFor([0, -1.1, -3], planes)).toBeNull();
   });
 });

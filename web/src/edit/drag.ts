@@ -79,3 +79,25 @@ export function screenPlane(viewDir: Vec3, grab: Vec3): Plane {
   const normal = normalize(scale(viewDir, -1));
   return { normal, offset: dot(normal, grab) };
 }
+
+/** metres: an object without a support plane whose centre is this close to a wall hangs on it */
+export const WALL_SNAP_DISTANCE = 0.5;
+
+/**
+ * The wall an object without a support plane hangs on (a picture, a TV): the scene's wall plane nearest
+ * its centre, in front of it, within WALL_SNAP_DISTANCE and whose extent (grown by that distance) holds it.
+ */
+export function wallPlaneFor(centre: Vec3, planes: readonly { kind: string; normal: Vec3; offset: number; extent: { min: Vec3; max: Vec3 } }[]): Plane | null {
+  let best: Plane | null = null;
+  let bestD = WALL_SNAP_DISTANCE;
+  for (const p of planes) {
+    if (p.kind !== 'wall') continue;
+    const d = dot(p.normal, centre) - p.offset; // > 0: in front of the wall (its normal points into the room)
+    const inside = [0, 1, 2].every((a) => centre[a] >= p.extent.min[a] - WALL_SNAP_DISTANCE && centre[a] <= p.extent.max[a] + WALL_SNAP_DISTANCE);
+    if (d >= -0.05 && d < bestD && inside) {
+      best = { normal: p.normal, offset: p.offset };
+      bestD = d;
+    }
+  }
+  return best;
+}

@@ -49,7 +49,7 @@ export class HttpEditServer implements EditServer {
     } catch (err) {
       throw new EditFailed(`the server could not be reached (${(err as Error).message})`, null, null);
     }
-    const data = (await r.json().catch(() => null)) as (ErrorBody & { revision?: number; scene?: unknown }) | null;
+    const data = (await r.json().catch(() => null)) as (ErrorBody & { revision?: number; scene?: unknown; clamped?: unknown }) | null;
     if (r.status === 409 && data?.error?.code === 'stale_revision' && typeof data.revision === 'number') {
       throw new EditConflict(data.revision, data.error.message ?? 'the scene changed');
     }
@@ -60,6 +60,6 @@ export class HttpEditServer implements EditServer {
     }
     // the same checks as a fetched scene.json: a broken answer must not replace a good scene
     const scene = parseManifest(JSON.stringify(data.scene));
-    return { revision: scene.revision, scene };
+    return { revision: scene.revision, scene, clamped: typeof data.clamped === 'string' ? data.clamped : null };
   }
 }

@@ -7,14 +7,14 @@
 import type { CameraPose } from '../camera/camera';
 import type { SceneManifest, SupportPlane } from '../format/manifest';
 import type { SplatData } from '../format/splats';
-import type { Scene, SplatSource, Transform } from '../scene/scene';
-import { PlaneDrag, ROTATE_RADIANS_PER_PIXEL, rotateAbout, screenPlane, toWorld, type Plane } from './drag';
+import { shadowId, type Scene, type SplatSource, type Transform } from '../scene/scene';
+import { PlaneDrag, ROTATE_RADIANS_PER_PIXEL, rotateAbout, screenPlane, toWorld, wallPlaneFor, type Plane } from './drag';
 import { HttpEditServer } from './edit-api';
 import { EditSession, type EditMessage, type RevisionSource } from './edit-session';
 import { boxSegments, drawHighlight } from './highlight';
 import { pick, pickBounds, pixelRay, type Aabb, type Pickable } from './picking';
-import { applySync, FileTags, manifestEntries, planSync } from './scene-sync';
-import { scale, type Vec3 } from './vec';
+import { applySync, FileTags, manifestEntries, planSync, sameTransform } from './scene-sync';
+import type { Vec3 } from './vec';
 import './edit.css';
 
 export interface EditHost {
@@ -38,6 +38,8 @@ export interface EditState {
   roundTrips: number[];
   messages: EditMessage[];
   revisions: { revision: number; source: RevisionSource }[];
+  /** objects and shadows as drawn now */
+  entries: { id: string; kind: string; transform: Transform; visible: boolean; url: string }[];
 }
 
 interface Drag {
@@ -139,6 +141,7 @@ export class EditController {
     return {
       revision: this.session.revision, phase: this.session.phase, pending: this.session.pending, selected: this.selected,
       dragging: this.drag?.moved ?? false, ...structuredClone(this.record),
+      entries: this.host.scene.entries.filter((e) => e.kind !== 'layer').map((e) => ({ id: e.id, kind: e.kind, transform: structuredClone(e.transform), visible: e.visible, url: e.url })),
     };
   }
 
@@ -200,14 +203,15 @@ export class EditController {
     this.select(hit.id);
     const entry = this.host.scene.find(hit.id);
     const support = this.planes.get(hit.id) ?? null;
-    const viewDir = scale(ray.dir, 1);
-    const plane: Plane = support ? { normal: support.normal, offset: support.offset } : screenPlane(viewDir, hit.point);
     const b = this.boundsOf(hit.id);
-    const centre: Vec3 = [(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2];
+    const pivot = toWorld(entry.transform, [(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2]);
+    // floor objects slide on their support plane, wall objects (no support plane) on the wall behind them, others across the view
+    const wall = support ? null : wallPlaneFor(pivot, this.host.scene.manifest?.planes ?? []);
+    const plane: Plane = support ? { normal: support.normal, offset: support.offset } : wall ?? screenPlane(ray.dir, hit.point);
     this.drag = {
       id: hit.id, pointerId: e.pointerId, x0: e.clientX, y0: e.clientY, start: entry.transform, rotate: e.shiftKey || e.altKey,
-      plane: new PlaneDrag(entry.transform, hit.point, plane), normal: support ? support.normal : [0, 1, 0],
-      pivot: toWorld(entry.transform, centre), moved: false, current: entry.transform,
+      plane: new PlaneDrag(entry.transform, hit.point, plane), normal: support || wall ? plane.normal : [0, 1, 0],
+      pivot, moved: false, current: entry.transform,
     };
     this.host.canvas.setPointerCapture?.(e.pointerId);
   }
@@ -261,15 +265,21 @@ export class EditController {
 
   // --- the scene ----------------------------------------------------------------------------------
 
+  /** An optimistic (or reverted) transform; the object's contact shadow hides until the server has one for where it stands. */
   private showTransform(id: string, t: Transform): void {
-    this.host.scene.setTransform(id, t);
+    const scene = this.host.scene;
+    scene.setTransform(id, t);
+    const shadow = scene.entries.find((e) => e.id === shadowId(id));
+    const confirmed = this.session?.confirmedTransform(id);
+    const atServer = confirmed !== undefined && sameTransform(confirmed, t);
+    if (shadow && shadow.visible !== (atServer && scene.find(id).visible)) scene.setVisible(shadow.id, atServer && scene.find(id).visible, false);
     this.host.renderer.requestFrame();
   }
 
   private async applyManifest(m: SceneManifest, keep: ReadonlySet<string>): Promise<void> {
     const urls = manifestEntries(m).map((e) => this.host.folder + e.file);
     const changed = await this.tags.refresh(urls);
-    const failures = await applySync(this.host.scene, this.host.loader, planSync(this.host.scene.entries, m, this.host.folder, changed, keep));
+    const failures = await applySync(this.host.scene, this.host.loader, planSync(this.host.scene.entries, m, this.host.folder, changed, keep), keep);
     this.host.scene.manifest = m;
     this.learn(m);
     this.addListButtons();

@@ -16,7 +16,7 @@ class FakeServer implements EditServer {
   history: SceneManifest[] = [];
   failNext: EditFailed | null = null;
   /** the server's recomposition: where a move ends up (snapping) */
-  snap = (t: Transform): Transform => ({ ...t, translation: [t.translation[0], 0, t.translation[2]] });
+  snap = (t: Transform): Transform => ({ ...t, translation: [Math.min(t.translation[0], 10), 0, t.translation[2]] });
   private gates: (() => void)[] = [];
   hold = false;
 
@@ -38,9 +38,10 @@ class FakeServer implements EditServer {
     this.history.push(structuredClone(this.manifestNow));
     const next = structuredClone(this.manifestNow);
     next.revision++;
-    next.objects.find((o) => o.id === id)!.transform = this.snap(transform);
+    const placed = this.snap(transform);
+    next.objects.find((o) => o.id === id)!.transform = placed;
     this.manifestNow = next;
-    return { revision: next.revision, scene: structuredClone(next) };
+    return { revision: next.revision, scene: structuredClone(next), clamped: placed.translation[0] !== transform.translation[0] ? 'off the floor: moved to its edge' : null };
   }
   async undo(base: number): Promise<EditResponse> {
     this.log.push(`undo @${base}`);
@@ -191,6 +192,15 @@ describe('EditSession', () => {
     await pending;
     expect(messages).toEqual(['remote', 'conflict']);
     expect(target.shown.get(OBJ)!.translation).toEqual([6, 0, -2]);
+  });
+
+  it('says why the server placed an object elsewhere than asked', async () => {
+    const { server, target, session, messages } = setup();
+    await session.move(OBJ, moved(50));
+    expect(messages).toEqual(['clamped']);
+    expect(target.shown.get(OBJ)!.translation).toEqual([10, 0, -2]);
+    await session.move(OBJ, moved(5));
+    expect(messages).toEqual(['clamped']); // a move that lands where asked says nothing
   });
 
   it('reports the round trip of each edit (release -> revision applied)', async () => {

@@ -13,6 +13,8 @@ import type { Transform } from '../scene/scene';
 export interface EditResponse {
   revision: number;
   scene: SceneManifest;
+  /** why the server placed a moved object elsewhere than asked (off the floor's edge, inside a wall), if it did */
+  clamped?: string | null;
 }
 
 /** The server's answer to an edit on a stale base revision (HTTP 409 stale_revision). */
@@ -46,7 +48,7 @@ export interface EditTarget {
   applyManifest(manifest: SceneManifest, keep: ReadonlySet<string>): Promise<void>;
 }
 
-export type EditMessageKind = 'conflict' | 'failed' | 'undone' | 'remote';
+export type EditMessageKind = 'conflict' | 'failed' | 'undone' | 'remote' | 'clamped';
 export interface EditMessage {
   kind: EditMessageKind;
   text: string;
@@ -128,6 +130,7 @@ export class EditSession {
         const answer = op.kind === 'move' ? await this.server.moveObject(op.id, this.revision, op.transform) : await this.server.undo(this.revision);
         await this.adopt(answer.scene, op.kind === 'move' ? 'edit' : 'undo', op.sentAt);
         if (op.kind === 'undo') this.onMessage?.({ kind: 'undone', text: `Undone: the scene is at revision ${answer.revision}.` });
+        else if (answer.clamped) this.onMessage?.({ kind: 'clamped', text: `Placed by the server: ${answer.clamped}.` });
       } catch (err) {
         if (err instanceof EditConflict) {
           // what is still queued was made on the old revision too

@@ -4,7 +4,7 @@ import { describe, expect, it } from 'vitest';
 import { validateManifest } from '../format/manifest';
 import { allocSplats, type SplatData } from '../format/splats';
 import { REPO } from '../format/test-support';
-import { Scene, type SplatSink, type SplatSource } from '../scene/scene';
+import { Scene, shadowId, type SplatSink, type SplatSource } from '../scene/scene';
 import { applySync, FileTags, planSync } from './scene-sync';
 
 const example = validateManifest(JSON.parse(readFileSync(join(REPO, 'shared-formats', 'examples', 'scene.json'), 'utf8')));
@@ -93,6 +93,43 @@ describe('planSync / applySync', () => {
     expect(source.fetched).toEqual([FOLDER + 'objects/new.spz']);
     // the dropped object was re-added under a new id, so the old id is hidden
     if (!next.objects.some((o) => o.id === dropped.id)) expect(scene.find(dropped.id).visible).toBe(false);
+  });
+});
+
+describe('contact shadows', () => {
+  it('a move with a new shadow file re-fetches the shadow only; the shadow stays hidden while its object is still queued', async () => {
+    const withShadow = validateManifest({ ...structuredClone(example), objects: example.objects.map((o, i) => (i === 0 ? { ...structuredClone(o), shadow: { file: 'shadows/a-1.spz', splat_count: 3 } } : structuredClone(o))) });
+    const sink = new Sink();
+    const source = new Source();
+    const scene = Scene.fromManifest(withShadow, FOLDER, sink);
+    const obj = withShadow.objects[0];
+    const shadow = scene.find(shadowId(obj.id));
+    expect([shadow.kind, shadow.owner, shadow.url]).toEqual(['shadow', obj.id, FOLDER + 'shadows/a-1.spz']);
+    await scene.load(source);
+    source.fetched.length = 0;
+    // hiding the object hides its shadow
+    scene.setVisible(obj.id, false);
+    expect(scene.find(shadowId(obj.id)).visible).toBe(false);
+    scene.setVisible(obj.id, true);
+    const next = structuredClone(withShadow);
+    next.objects[0].transform.translation = [3, 0, -1];
+    next.objects[0].shadow = { file: 'shadows/a-2.spz', splat_count: 3 };
+    scene.setVisible(shadowId(obj.id), false, false); // the editor hid it during the drag
+    const kept = planSync(scene.entries, next, FOLDER, new Set(), new Set([obj.id]));
+    expect(kept.update).toEqual([]);
+    const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
+    expect(plan.refetch).toEqual([{ id: shadowId(obj.id), url: FOLDER + 'shadows/a-2.spz' }]);
+    await applySync(scene, source, plan);
+    expect(source.fetched).toEqual([FOLDER + 'shadows/a-2.spz']);
+    expect(scene.find(shadowId(obj.id)).visible).toBe(true);
+    expect(sink.models.get(scene.find(shadowId(obj.id)).model)).toBe(true);
+    expect(scene.find(obj.id).transform.translation).toEqual([3, 0, -1]);
+  });
+
+  it('the validator refuses a shadow file used twice, naming the field', () => {
+    const bad = structuredClone(example) as unknown as { objects: { file: string; shadow?: unknown }[] };
+    bad.objects[0].shadow = { file: bad.objects[0].file, splat_count: 1 };
+    expect(() => validateManifest(bad)).toThrow(/objects\[0\]\.shadow\.file/);
   });
 });
 

@@ -5,7 +5,7 @@
  * entries the revision added are loaded, entries it dropped are hidden.
  */
 import type { SceneManifest } from '../format/manifest';
-import type { Scene, SceneEntry, SplatSource, Transform } from '../scene/scene';
+import { shadowId, type Scene, type SceneEntry, type SplatSource, type Transform } from '../scene/scene';
 
 export interface ManifestEntry {
   kind: SceneEntry['kind'];
@@ -15,15 +15,20 @@ export interface ManifestEntry {
   visible: boolean;
   transform: Transform | null;
   splats: number;
+  /** a shadow's object */
+  owner: string | null;
 }
 
 export function manifestEntries(m: SceneManifest): ManifestEntry[] {
   return [
-    ...[...m.layers].sort((a, b) => a.order - b.order).map((l) => ({ kind: 'layer' as const, id: l.id, name: l.name, file: l.file, visible: l.visible ?? true, transform: null, splats: l.splat_count })),
+    ...[...m.layers].sort((a, b) => a.order - b.order).map((l) => ({ kind: 'layer' as const, id: l.id, name: l.name, file: l.file, visible: l.visible ?? true, transform: null, splats: l.splat_count, owner: null })),
     ...m.objects.map((o) => ({
-      kind: 'object' as const, id: o.id, name: o.label, file: o.file, visible: o.visible ?? true, splats: o.splat_count,
+      kind: 'object' as const, id: o.id, name: o.label, file: o.file, visible: o.visible ?? true, splats: o.splat_count, owner: null,
       transform: { translation: [...o.transform.translation], rotation: [...o.transform.rotation], scale: o.transform.scale } as Transform,
     })),
+    ...m.objects.flatMap((o) => (o.shadow ? [{
+      kind: 'shadow' as const, id: shadowId(o.id), name: `${o.label} (shadow)`, file: o.shadow.file, visible: o.visible ?? true, splats: o.shadow.splat_count, owner: o.id, transform: null,
+    }] : [])),
   ];
 }
 
@@ -36,7 +41,7 @@ export interface SyncPlan {
   hide: string[];
 }
 
-const sameTransform = (a: Transform, b: Transform) =>
+export const sameTransform = (a: Transform, b: Transform) =>
   a.scale === b.scale && a.translation.every((v, i) => v === b.translation[i]) && a.rotation.every((v, i) => v === b.rotation[i]);
 
 /**
@@ -56,7 +61,9 @@ export function planSync(current: readonly SceneEntry[], next: SceneManifest, fo
       continue;
     }
     const transform = m.transform && !keep.has(m.id) && !sameTransform(m.transform, e.transform) ? m.transform : null;
-    if (transform || m.visible !== e.visible) plan.update.push({ id: m.id, transform, visible: m.visible });
+    // a shadow stays hidden while its object is still being moved (it shows where the object was)
+    const visible = m.owner && keep.has(m.owner) ? e.visible : m.visible;
+    if (transform || visible !== e.visible) plan.update.push({ id: m.id, transform, visible });
     if (url !== e.url || changedUrls.has(url)) plan.refetch.push({ id: m.id, url });
   }
   for (const e of current) if (!seen.has(e.id) && e.visible) plan.hide.push(e.id);
@@ -83,17 +90,18 @@ export class FileTags {
 }
 
 /** Carry out a plan on the scene; resolves when every re-fetched / added file is drawn or has failed. */
-export async function applySync(scene: Scene, loader: SplatSource, plan: SyncPlan): Promise<string[]> {
+export async function applySync(scene: Scene, loader: SplatSource, plan: SyncPlan, keep: ReadonlySet<string> = new Set()): Promise<string[]> {
   const failures: string[] = [];
   for (const u of plan.update) {
     if (u.transform) scene.setTransform(u.id, u.transform);
-    if (scene.find(u.id).visible !== u.visible) scene.setVisible(u.id, u.visible);
+    // the entry's own flag only: a shadow has an entry of its own in the plan
+    if (scene.find(u.id).visible !== u.visible) scene.setVisible(u.id, u.visible, false);
   }
   for (const id of plan.hide) scene.setVisible(id, false);
   await Promise.all([
     ...plan.refetch.map((r) => scene.replaceFile(loader, r.id, r.url).catch((err: Error) => void failures.push(`${r.id}: ${err.message}`))),
     ...plan.add.map(async (a) => {
-      scene.addEntry(a.kind, a.id, a.name, a.url, { visible: a.visible, expectedSplats: a.splats, ...(a.transform ? { transform: a.transform } : {}) });
+      scene.addEntry(a.kind, a.id, a.name, a.url, { visible: a.visible && !(a.owner && keep.has(a.owner)), expectedSplats: a.splats, owner: a.owner, ...(a.transform ? { transform: a.transform } : {}) });
       await scene.loadOne(loader, a.id);
       const e = scene.find(a.id);
       if (e.status === 'failed') failures.push(`${a.id}: ${e.error?.message ?? 'failed'}`);

@@ -20,6 +20,10 @@ export interface LayerEntry {
   visible?: boolean;
 }
 export interface SupportPlane { kind: string; normal: Vec3; offset: number }
+/** a support plane of the scene (scene.json "planes"): n . p = offset, fitted to the points in extent */
+export interface ScenePlane { id: string; kind: string; normal: Vec3; offset: number; extent: Aabb; inliers?: number }
+/** an object's contact shadow: world-space Gaussians, rebuilt by the server when the object moves */
+export interface ShadowEntry { file: string; splat_count: number }
 export interface ObjectEntry {
   id: string;
   label: string;
@@ -29,6 +33,7 @@ export interface ObjectEntry {
   local_aabb: Aabb;
   transform: { translation: Vec3; rotation: [number, number, number, number]; scale: number };
   support_plane: SupportPlane | null;
+  shadow?: ShadowEntry | null;
   visible?: boolean;
 }
 export interface SceneManifest {
@@ -41,6 +46,7 @@ export interface SceneManifest {
   settings: Record<string, unknown>;
   layers: LayerEntry[];
   objects: ObjectEntry[];
+  planes?: ScenePlane[];
   metrics: Record<string, number | string | null>;
 }
 
@@ -105,6 +111,20 @@ export function validateManifest(manifest: unknown): SceneManifest {
     }
     objectIds.add(obj.id);
     files.add(obj.file);
+  });
+  m.objects.forEach((obj, i) => {
+    if (obj.shadow) {
+      rule(!files.has(obj.shadow.file), `objects[${i}].shadow.file`, `file '${obj.shadow.file}' is used twice`);
+      files.add(obj.shadow.file);
+    }
+  });
+  const planeIds = new Set<string>();
+  (m.planes ?? []).forEach((plane, i) => {
+    rule(!planeIds.has(plane.id), `planes[${i}].id`, `duplicate plane id '${plane.id}'`);
+    const nn = Math.hypot(...plane.normal);
+    rule(Math.abs(nn - 1) <= UNIT_TOLERANCE, `planes[${i}].normal`, `length ${nn.toFixed(6)} is not 1`);
+    rule(plane.extent.min.every((v, a) => v <= plane.extent.max[a]), `planes[${i}].extent`, 'min must be <= max on every axis');
+    planeIds.add(plane.id);
   });
   return m;
 }

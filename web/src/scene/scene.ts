@@ -20,7 +20,8 @@ export interface Transform {
 }
 
 export interface SceneEntry {
-  kind: 'layer' | 'object';
+  /** a shadow is an object's contact shadow (world-space splats; shown and hidden with its object) */
+  kind: 'layer' | 'object' | 'shadow';
   id: string;
   name: string;
   url: string;
@@ -33,6 +34,8 @@ export interface SceneEntry {
   depthRange: [number, number] | null;
   /** the layer an object stands in */
   layer: string | null;
+  /** a shadow's object */
+  owner: string | null;
   status: 'waiting' | 'loading' | 'ready' | 'failed';
   bytesLoaded: number;
   bytesTotal: number;
@@ -67,6 +70,9 @@ export interface SceneProgress {
   fraction: number;
 }
 
+/** The entry id of an object's contact shadow (object ids never hold '/'). */
+export const shadowId = (objectId: string) => `${objectId}/shadow`;
+
 export const IDENTITY: Transform = { translation: [0, 0, 0], rotation: [0, 0, 0, 1], scale: 1 };
 const CONCURRENT_FILES = 3;
 
@@ -91,7 +97,7 @@ export function transformMatrix(t: Transform): Float32Array {
 
 function entry(kind: SceneEntry['kind'], id: string, name: string, url: string, model: number, partial: Partial<SceneEntry> = {}): SceneEntry {
   return {
-    kind, id, name, url, model, visible: true, transform: IDENTITY, expectedSplats: 0, depthRange: null, layer: null,
+    kind, id, name, url, model, visible: true, transform: IDENTITY, expectedSplats: 0, depthRange: null, layer: null, owner: null,
     status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, range: null, ...partial,
   };
 }
@@ -132,6 +138,9 @@ export class Scene {
         transform: { translation: [...o.transform.translation], rotation: [...o.transform.rotation], scale: o.transform.scale },
       })),
     ];
+    for (const o of manifest.objects) {
+      if (o.shadow) entries.push(entry('shadow', shadowId(o.id), `${o.label} (shadow)`, folder + o.shadow.file, entries.length, { visible: o.visible ?? true, expectedSplats: o.shadow.splat_count, layer: o.layer, owner: o.id }));
+    }
     const scene = new Scene(manifest.prompt || manifest.scene_id, entries, sink);
     scene.manifest = manifest;
     return scene;
@@ -175,10 +184,14 @@ export class Scene {
     await Promise.all(Array.from({ length: Math.min(CONCURRENT_FILES, queue.length) }, worker));
   }
 
-  setVisible(id: string, visible: boolean): void {
-    const e = this.find(id);
-    e.visible = visible;
-    this.sink.setModel(e.model, transformMatrix(e.transform), visible);
+  /** Show / hide a layer, an object (with its shadow, unless `withShadow` is false) or only a shadow. */
+  setVisible(id: string, visible: boolean, withShadow = true): void {
+    this.find(id);
+    for (const e of this.entries) {
+      if (e.id !== id && !(withShadow && e.owner === id)) continue;
+      e.visible = visible;
+      this.sink.setModel(e.model, transformMatrix(e.transform), visible);
+    }
     this.onChange?.(this);
   }
 

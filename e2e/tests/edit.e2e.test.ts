@@ -1,0 +1,262 @@
+/**
+ * Editing in the viewer (Chromium, software WebGPU, the real server): mouse drags on the canvas move objects
+ * on their support planes, the server recomposes (snapping, contact shadow), and the page draws the new
+ * revision as the Python reference rasteriser draws the recomposed scene; undo; two windows with a 409; a
+ * failed edit reverts. Prints the edit round trip (drag release -> the server's revision drawn).
+ */
+import type { Page, Request } from 'playwright-core';
+import { beforeAll, describe, expect, inject, it } from 'vitest';
+import { launchPage, usePage } from '../src/browser';
+import { project, readEditScenes, renderReference, type EditScenes } from '../src/edit-scenes';
+import { camFragment, openViewer, psnr, readCanvas } from '../src/viewer';
+
+const base = inject('baseUrl');
+const dataDir = inject('dataDir');
+const W = 256;
+const H = 192;
+const current = usePage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });
+let page: Page;
+let meta: EditScenes;
+
+type Vec3 = [number, number, number];
+interface Transform { translation: Vec3; rotation: [number, number, number, number]; scale: number }
+interface EditState {
+  revision: number;
+  phase: string;
+  pending: number;
+  selected: string | null;
+  roundTrips: number[];
+  messages: { kind: string; text: string }[];
+  revisions: { revision: number; source: string }[];
+  entries: { id: string; kind: string; transform: Transform; visible: boolean; url: string }[];
+}
+type Editor = { state(): EditState; setPollInterval(ms: number): void };
+declare const window: { strata: { viewer: { editing: Promise<Editor | null> } }; edit: Editor };
+
+/** Open the scene at the test camera and wait for its editor. */
+async function openScene(p: Page, id: string, ui = false): Promise<EditState> {
+  await openViewer(p, `${base}/scenes/${id}#${camFragment(meta.pose)}${ui ? '' : '&ui=0'}`);
+  return p.evaluate(async () => {
+    const e = await window.strata.viewer.editing;
+    if (!e) throw new Error('the page did not start editing');
+    window.edit = e;
+    return e.state();
+  });
+}
+const state = (p: Page) => p.evaluate(() => window.edit.state());
+const waitRevision = (p: Page, rev: number, timeout = 20_000) =>
+  p.waitForFunction((r) => window.edit.state().revision >= r && window.edit.state().pending === 0, rev, { timeout });
+const entryOf = (s: EditState, id: string) => s.entries.find((e) => e.id === id)!;
+
+async function serverScene(id: string): Promise<{ revision: number; objects: { id: string; transform: Transform; shadow?: { file: string } | null }[] }> {
+  return (await fetch(`${base}/scenes/${id}/scene.json`, { cache: 'no-store' })).json();
+}
+
+/** Press at `from`, move to `to` in `steps` (CSS pixels = device pixels here), release. */
+async function drag(p: Page, from: [number, number], to: [number, number], steps = 6, modifier?: 'Shift'): Promise<void> {
+  if (modifier) await p.keyboard.down(modifier);
+  await p.mouse.move(from[0], from[1]);
+  await p.mouse.down();
+  for (let k = 1; k <= steps; k++) await p.mouse.move(from[0] + ((to[0] - from[0]) * k) / steps, from[1] + ((to[1] - from[1]) * k) / steps);
+  await p.mouse.up();
+  if (modifier) await p.keyboard.up(modifier);
+}
+
+const crateCentre = (t: Transform): Vec3 => [t.translation[0], t.translation[1] + 0.25, t.translation[2]];
+const closeTo = (a: readonly number[], b: readonly number[], eps: number) => a.every((v, i) => Math.abs(v - b[i]) <= eps);
+
+beforeAll(() => {
+  page = current();
+  meta = readEditScenes(dataDir);
+});
+
+describe('dragging objects', () => {
+  let sceneId: string;
+  let original: Transform;
+  let afterMove: Transform;
+
+  it('a drag slides the crate on the floor: the server gets the edit, the new revision is drawn as the reference draws it, and a reload shows the same', async () => {
+    sceneId = meta.scenes.drag;
+    const first = await openScene(page, sceneId);
+    expect(first.revision).toBe(1);
+    const ref1 = renderReference(dataDir, sceneId);
+    const db1 = psnr(await readCanvas(page), ref1.image);
+    expect(db1).toBeGreaterThanOrEqual(30); // the scene with its contact shadow, before any edit
+    original = entryOf(first, 'obj-crate').transform;
+    const patches: Request[] = [];
+    page.on('request', (r) => {
+      if (r.method() === 'PATCH') patches.push(r);
+    });
+    const from = project(meta.pose, crateCentre(original), W, H);
+    const to: [number, number] = [from[0] + 60, from[1] + 10];
+    // the drag shows at once, before anything is sent
+    await page.mouse.move(from[0], from[1]);
+    await page.mouse.down();
+    for (let k = 1; k <= 6; k++) await page.mouse.move(from[0] + 10 * k, from[1] + (10 * k) / 6);
+    const during = await state(page);
+    expect(during.selected).toBe('obj-crate');
+    expect(entryOf(during, 'obj-crate').transform.translation[0]).toBeGreaterThan(original.translation[0] + 0.3);
+    expect(entryOf(during, 'obj-crate/shadow').visible).toBe(false); // the old shadow is not dragged along
+    expect(patches.length).toBe(0);
+    await page.mouse.up();
+    await waitRevision(page, 2);
+
+    // what the server received: one PATCH on revision 1, the crate still on the floor
+    expect(patches.length).toBe(1);
+    const body = patches[0].postDataJSON() as { base_revision: number; transform: Transform };
+    expect(body.base_revision).toBe(1);
+    expect(body.transform.translation[1]).toBeCloseTo(-1.2, 6);
+    const server = await serverScene(sceneId);
+    expect(server.revision).toBe(2);
+    const placed = server.objects.find((o) => o.id === 'obj-crate')!;
+    const s2 = await state(page);
+    afterMove = entryOf(s2, 'obj-crate').transform;
+    expect(afterMove).toEqual(placed.transform); // the server's placement replaced the optimistic one
+    expect(entryOf(s2, 'obj-crate/shadow').url).toBe(`/scenes/${sceneId}/${placed.shadow!.file}`); // the new shadow file
+    expect(entryOf(s2, 'obj-crate/shadow').visible).toBe(true);
+    // the grabbed point followed the cursor: the crate's centre moved on screen as the mouse did
+    const [x0, y0] = project(meta.pose, crateCentre(original), W, H);
+    const [x1, y1] = project(meta.pose, crateCentre(afterMove), W, H);
+    expect(Math.abs(x1 - x0 - (to[0] - from[0]))).toBeLessThan(6);
+    expect(Math.abs(y1 - y0 - (to[1] - from[1]))).toBeLessThan(6);
+
+    // drawn where the reference rasteriser draws the recomposed scene (snapped crate, re-baked shadow)
+    const ref2 = renderReference(dataDir, sceneId);
+    expect(ref2.revision).toBe(2);
+    const pixels = await readCanvas(page);
+    const db2 = psnr(pixels, ref2.image);
+    const dbOld = psnr(pixels, ref1.image);
+    const ms = s2.roundTrips[0];
+    console.log(`edit round trip (drag release -> revision 2 drawn, loopback, SwiftShader): ${ms.toFixed(0)} ms; ` +
+      `PSNR vs the recomposed scene's reference ${db2.toFixed(2)} dB (vs the scene before the edit ${dbOld.toFixed(2)} dB; before the edit ${db1.toFixed(2)} dB)`);
+    expect(db2).toBeGreaterThanOrEqual(30);
+    expect(dbOld).toBeLessThan(db2 - 4); // the match is to the moved crate, not the old image
+    expect(s2.messages).toEqual([]);
+
+    // a reload shows the same revision, drawn the same
+    const reopened = await openScene(page, sceneId);
+    expect(reopened.revision).toBe(2);
+    expect(entryOf(reopened, 'obj-crate').transform).toEqual(placed.transform);
+    expect(psnr(await readCanvas(page), ref2.image)).toBeGreaterThanOrEqual(30);
+  });
+
+  it('Shift+drag turns the crate about the floor normal; Ctrl+Z undoes on the server, turn first, then the move', async () => {
+    await openScene(page, sceneId);
+    const at = project(meta.pose, crateCentre(afterMove), W, H);
+    await drag(page, at, [at[0] + 40, at[1]], 4, 'Shift');
+    await waitRevision(page, 3);
+    const turned = entryOf(await state(page), 'obj-crate').transform;
+    // 40 px at 0.5 degrees per pixel, about +Y (dragging right turns clockwise seen from above)
+    const half = (-20 * Math.PI) / 180 / 2;
+    expect(closeTo(turned.rotation, [0, Math.sin(half), 0, Math.cos(half)], 1e-4)).toBe(true);
+    expect(turned.translation[1]).toBeCloseTo(-1.2, 6);
+    expect((await serverScene(sceneId)).objects.find((o) => o.id === 'obj-crate')!.transform).toEqual(turned);
+
+    await page.keyboard.press('Control+KeyZ');
+    await waitRevision(page, 4);
+    let s = await state(page);
+    expect(entryOf(s, 'obj-crate').transform).toEqual(afterMove);
+    expect(s.messages.at(-1)?.kind).toBe('undone');
+    expect(await page.textContent('#edit-message')).toContain('Undone');
+    await page.keyboard.press('Control+KeyZ');
+    await waitRevision(page, 5);
+    s = await state(page);
+    expect(entryOf(s, 'obj-crate').transform).toEqual(original);
+    // the original shadow file again (the server names shadows by what they depend on)
+    expect(entryOf(s, 'obj-crate/shadow').url).toBe(`/scenes/${sceneId}/${(await serverScene(sceneId)).objects.find((o) => o.id === 'obj-crate')!.shadow!.file}`);
+    expect(psnr(await readCanvas(page), renderReference(dataDir, sceneId).image)).toBeGreaterThanOrEqual(30);
+  });
+
+  it('the picture (no support plane) slides on the wall behind it', async () => {
+    const s0 = await openScene(page, sceneId);
+    const t0 = entryOf(s0, 'obj-picture').transform;
+    const at = project(meta.pose, t0.translation, W, H);
+    await drag(page, at, [at[0] - 30, at[1] + 12]);
+    await waitRevision(page, s0.revision + 1);
+    const t1 = entryOf(await state(page), 'obj-picture').transform;
+    expect(t1.translation[2]).toBeCloseTo(t0.translation[2], 6); // still on the wall (z = -7 + 0.03)
+    expect(t1.translation[0]).toBeLessThan(t0.translation[0] - 0.3);
+    expect(t1.translation[1]).toBeLessThan(t0.translation[1] - 0.1);
+  });
+
+  it('the object list selects too, and the selection is outlined over the view', async () => {
+    await openScene(page, sceneId, true);
+    await page.click('li[data-id="obj-picture"] button.select');
+    expect((await state(page)).selected).toBe('obj-picture');
+    await page.waitForFunction(() => document.querySelector('.viewer')!.getAttribute('data-selected') === 'obj-picture');
+    const outlined = await page.evaluate(() => new Promise<number>((resolve) => requestAnimationFrame(() => {
+      const c = document.querySelector<HTMLCanvasElement>('#edit-highlight')!;
+      const d = c.getContext('2d')!.getImageData(0, 0, c.width, c.height).data;
+      let n = 0;
+      for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++;
+      resolve(n);
+    })));
+    expect(outlined).toBeGreaterThan(40);
+    await page.keyboard.press('Escape');
+    expect((await state(page)).selected).toBeNull();
+  });
+});
+
+describe('two windows on one scene', () => {
+  it('an edit on a stale revision gets 409: the page says so and reloads; later edits elsewhere arrive by polling', async () => {
+    const id = meta.scenes.conflict;
+    const other = await launchPage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });
+    try {
+      await openScene(page, id);
+      await page.evaluate(() => window.edit.setPollInterval(0)); // this window stays on revision 1
+      const s0 = await openScene(other.page, id);
+      const crate = entryOf(s0, 'obj-crate').transform;
+      const at = project(meta.pose, crateCentre(crate), W, H);
+      await drag(other.page, at, [at[0] + 50, at[1]]);
+      await waitRevision(other.page, 2);
+      const theirs = entryOf(await state(other.page), 'obj-crate').transform;
+
+      const statuses: number[] = [];
+      page.on('response', (r) => {
+        if (r.request().method() === 'PATCH') statuses.push(r.status());
+      });
+      await drag(page, at, [at[0] - 50, at[1]]);
+      await page.waitForSelector('#edit-message[data-kind="conflict"]:not([hidden])');
+      await waitRevision(page, 2);
+      expect(statuses).toEqual([409]);
+      expect(await page.textContent('#edit-message')).toContain('Someone else edited this scene');
+      const mine = await state(page);
+      expect(mine.revision).toBe(2);
+      expect(entryOf(mine, 'obj-crate').transform).toEqual(theirs); // the other window's move, not ours
+      expect(psnr(await readCanvas(page), renderReference(dataDir, id).image)).toBeGreaterThanOrEqual(30);
+
+      // polling on: the other window's next edit shows here by itself
+      await page.evaluate(() => window.edit.setPollInterval(200));
+      const at2 = project(meta.pose, crateCentre(theirs), W, H);
+      await drag(other.page, at2, [at2[0], at2[1] + 25]);
+      await waitRevision(other.page, 3);
+      await waitRevision(page, 3, 10_000);
+      const seen = await state(page);
+      expect(entryOf(seen, 'obj-crate').transform).toEqual(entryOf(await state(other.page), 'obj-crate').transform);
+      expect(seen.messages.at(-1)?.kind).toBe('remote');
+    } finally {
+      await other.close();
+    }
+  });
+
+  it('a failed edit puts the object back and shows the server\'s message', async () => {
+    const id = meta.scenes.conflict;
+    const s0 = await openScene(page, id);
+    const before = entryOf(s0, 'obj-crate').transform;
+    await page.route('**/api/scenes/*/objects/*', (route) =>
+      route.fulfill({ status: 500, contentType: 'application/json', body: JSON.stringify({ error: { code: 'internal', message: 'the disk is full', field: null } }) }));
+    try {
+      const at = project(meta.pose, crateCentre(before), W, H);
+      await drag(page, at, [at[0] + 40, at[1]]);
+      await page.waitForSelector('#edit-message[data-kind="failed"]:not([hidden])');
+      expect(await page.textContent('#edit-message')).toContain('the disk is full');
+      const s = await state(page);
+      expect(entryOf(s, 'obj-crate').transform).toEqual(before);
+      expect(entryOf(s, 'obj-crate/shadow').visible).toBe(true);
+      expect(s.revision).toBe(s0.revision);
+      expect((await serverScene(id)).revision).toBe(s0.revision);
+    } finally {
+      await page.unroute('**/api/scenes/*/objects/*');
+    }
+  });
+});
