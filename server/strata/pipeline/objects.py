@@ -18,6 +18,7 @@
      height, so a sofa, a table or a plant shows its top) that is the object's middle;
    - ``extrude``: the silhouette swept back to a thickness estimated from the footprint,
      max(visible depth extent, ``extrude_ratio`` x visible width), with a flat back face and side walls;
+   - ``front_only``: no completion (the ablation);
    - ``image_to_3d``: the slot for an image-to-3D model (multi-view diffusion + reconstruction); not
      bundled: it raises a clear error naming the setting.
 5. Pose: the local frame's up is the support plane's normal, its +Z faces the camera (horizontally),
@@ -59,7 +60,7 @@ class ObjectError(StageError):
 @dataclass(frozen=True)
 class ObjectConfig:
     enabled: bool = True  # False: no objects (every asset stays in its layer), planes are still fitted
-    completion: str = "mirror"  # "mirror" | "extrude" | "image_to_3d" (COMPLETIONS)
+    completion: str = "mirror"  # "mirror" | "extrude" | "front_only" | "image_to_3d" (COMPLETIONS)
     min_solid_angle: float = 1e-3  # an object covers at least this share of the sphere (a sofa 3 m away: ~1.5 %)
     max_solid_angle: float = 0.15  # ... and at most this (larger is structure, not a thing to move)
     closed_share: float = 0.5  # share of the left / right / top edge where the surroundings are farther
@@ -160,6 +161,12 @@ class ExtrudeCompletion:
         return out
 
 
+class FrontOnly:
+    """No completion (the ablation the two assumptions are measured against): the visible surface only."""
+    def complete(self, front: FrontSurface, config: ObjectConfig) -> Splats:
+        return front.splats
+
+
 class ImageTo3DCompletion:
     def complete(self, front: FrontSurface, config: ObjectConfig) -> Splats:
         raise ObjectError("objects.completion", "'image_to_3d' needs an image-to-3D model (multi-view diffusion + "
@@ -167,7 +174,7 @@ class ImageTo3DCompletion:
 
 
 COMPLETIONS: dict[str, CompletionBackend] = {"mirror": MirrorCompletion(), "extrude": ExtrudeCompletion(),
-                                             "image_to_3d": ImageTo3DCompletion()}
+                                             "front_only": FrontOnly(), "image_to_3d": ImageTo3DCompletion()}
 
 
 @dataclass
@@ -199,7 +206,8 @@ def background_points(depth0: np.ndarray) -> np.ndarray:  # [H, W] metres (layer
 
 
 def closed_share(mask: np.ndarray, depth: np.ndarray, step: float) -> float:
-    """Share of the mask's left / right / top boundary pixels whose outside neighbour is farther by ``step``."""
+    """Share of the mask's left / right / top boundary pixels whose outside neighbour is farther by ``step``
+    (columns wrap: the ERP seam)."""
     pairs = closed = 0
     for dr, dc in ((0, 1), (0, -1), (-1, 0)):
         neighbour = np.roll(mask, (-dr, -dc), axis=(0, 1))  # neighbour[r, c] = mask[r + dr, c + dc]
@@ -231,13 +239,19 @@ def extract_objects(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np
     row_share = _solid_angle_weights(h) / w
     dirs = erp_pixel_directions(w, h)
     candidates, found = [], []
+    shares = np.bincount(ids.ravel(), weights=np.repeat(row_share, w), minlength=int(ids.max()) + 1)
     for row in instances:
         if row["background"] or not row.get("layer"):
             continue
+        share = float(shares[row["id"]]) if row["id"] < len(shares) else 0.0
+        if not config.min_solid_angle <= share <= config.max_solid_angle:
+            candidates.append({"instance": int(row["id"]), "solid_angle": round(share, 5), "closed": None, "object": False})
+            continue
         mask = ids == row["id"]
-        share = float((mask * row_share[:, None]).sum())
-        closed = closed_share(mask, reference_depth, config.depth_step)
-        ok = config.min_solid_angle <= share <= config.max_solid_angle and closed >= config.closed_share
+        rows_in = np.flatnonzero(mask.any(axis=1))
+        r0, r1 = max(int(rows_in[0]) - 1, 0), min(int(rows_in[-1]) + 2, h)  # its rows (and one either side): all columns, so the seam wraps
+        closed = closed_share(mask[r0:r1], reference_depth[r0:r1], config.depth_step)
+        ok = closed >= config.closed_share
         candidates.append({"instance": int(row["id"]), "solid_angle": round(share, 5), "closed": round(closed, 3), "object": ok})
         if ok:
             found.append((share, row, mask))
