@@ -26,6 +26,7 @@ interface EditState {
   pending: number;
   selected: string | null;
   roundTrips: number[];
+  serverTimes: number[];
   messages: { kind: string; text: string }[];
   revisions: { revision: number; source: string }[];
   entries: { id: string; kind: string; transform: Transform; visible: boolean; url: string }[];
@@ -127,7 +128,7 @@ describe('dragging objects', () => {
     const db2 = psnr(pixels, ref2.image);
     const dbOld = psnr(pixels, ref1.image);
     const ms = s2.roundTrips[0];
-    console.log(`edit round trip (drag release -> revision 2 drawn, loopback, SwiftShader): ${ms.toFixed(0)} ms; ` +
+    console.log(`edit round trip (drag release -> revision 2 drawn, loopback, SwiftShader): ${ms.toFixed(0)} ms, of which the server's answer ${s2.serverTimes[0].toFixed(0)} ms; ` +
       `PSNR vs the recomposed scene's reference ${db2.toFixed(2)} dB (vs the scene before the edit ${dbOld.toFixed(2)} dB; before the edit ${db1.toFixed(2)} dB)`);
     expect(db2).toBeGreaterThanOrEqual(30);
     expect(dbOld).toBeLessThan(db2 - 4); // the match is to the moved crate, not the old image
@@ -165,6 +166,7 @@ describe('dragging objects', () => {
     // the original shadow file again (the server names shadows by what they depend on)
     expect(entryOf(s, 'obj-crate/shadow').url).toBe(`/scenes/${sceneId}/${(await serverScene(sceneId)).objects.find((o) => o.id === 'obj-crate')!.shadow!.file}`);
     expect(psnr(await readCanvas(page), renderReference(dataDir, sceneId).image)).toBeGreaterThanOrEqual(30);
+    console.log(`round trips (turn, undo, undo): ${s.roundTrips.map((v) => v.toFixed(0)).join(', ')} ms; server answers ${s.serverTimes.map((v) => v.toFixed(0)).join(', ')} ms`);
   });
 
   it('the picture (no support plane) slides on the wall behind it', async () => {

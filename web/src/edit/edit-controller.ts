@@ -36,6 +36,8 @@ export interface EditState {
   dragging: boolean;
   /** drag release (or undo) -> the server's revision drawn, ms, newest last */
   roundTrips: number[];
+  /** of each round trip, the wait for the server's answer (its recomposition included), ms */
+  serverTimes: number[];
   messages: EditMessage[];
   revisions: { revision: number; source: RevisionSource }[];
   /** objects and shadows as drawn now */
@@ -76,7 +78,7 @@ export class EditController {
   private messageTimer = 0;
   private highlightKey = '';
   private rafId = 0;
-  private readonly record: Pick<EditState, 'roundTrips' | 'messages' | 'revisions'> = { roundTrips: [], messages: [], revisions: [] };
+  private readonly record: Pick<EditState, 'roundTrips' | 'serverTimes' | 'messages' | 'revisions'> = { roundTrips: [], serverTimes: [], messages: [], revisions: [] };
 
   /** Editing for a scene the server knows (its API answers for the id); null for anything else. */
   static async mount(host: EditHost): Promise<EditController | null> {
@@ -105,9 +107,12 @@ export class EditController {
     this.server = new HttpEditServer(host.sceneId, host.folder);
     this.session = new EditSession(manifest, this.server, { setTransform: (id, t) => this.showTransform(id, t), applyManifest: (m, keep) => this.applyManifest(m, keep) });
     this.session.onMessage = (m) => this.say(m);
-    this.session.onRevision = (revision, source, ms) => {
+    this.session.onRevision = (revision, source, ms, serverMs) => {
       this.record.revisions.push({ revision, source });
-      if (ms !== null && (source === 'edit' || source === 'undo')) this.record.roundTrips.push(ms);
+      if (ms !== null && serverMs !== null && (source === 'edit' || source === 'undo')) {
+        this.record.roundTrips.push(ms);
+        this.record.serverTimes.push(serverMs);
+      }
     };
     this.learn(manifest);
     void this.tags.refresh(manifestEntries(manifest).map((e) => host.folder + e.file));
@@ -283,6 +288,10 @@ export class EditController {
     this.host.scene.manifest = m;
     this.learn(m);
     this.addListButtons();
+    for (const box of this.host.root.querySelectorAll<HTMLInputElement>('#layers li[data-id] input, #objects li[data-id] input')) {
+      const e = this.host.scene.entries.find((x) => x.id === box.closest<HTMLElement>('li')!.dataset.id);
+      if (e) box.checked = e.visible;
+    }
     if (failures.length) this.say({ kind: 'failed', text: `Revision ${m.revision} is shown, but some files could not be loaded: ${failures.join('; ')}` });
     this.highlightKey = '';
     await this.host.renderer.nextFrame();

@@ -206,8 +206,9 @@ describe('EditSession', () => {
   it('reports the round trip of each edit (release -> revision applied)', async () => {
     const { session } = setup();
     const times: (number | null)[] = [];
-    session.onRevision = (_r, source, ms) => times.push(source === 'edit' ? ms : -1);
+    session.onRevision = (_r, source, ms, serverMs) => times.push(source === 'edit' ? ms : -1, serverMs);
     await session.move(OBJ, moved(1));
-    expect(times).toEqual([10]); // the fake clock ticks 10 per reading: one at the release, one when applied
+    // the fake clock ticks 10 per reading: the release (10), asked (20), answered (30), drawn (40)
+    expect(times).toEqual([30, 10]);
   });
 });

@@ -64,8 +64,11 @@ export class EditSession {
   /** 'idle' | 'sending' (an edit or undo in flight) | 'reloading' */
   phase: 'idle' | 'sending' | 'reloading' = 'idle';
   onMessage: ((m: EditMessage) => void) | null = null;
-  /** a revision was adopted and drawn by `target`; `ms` from the op's start (edits and undos) */
-  onRevision: ((revision: number, source: RevisionSource, ms: number | null) => void) | null = null;
+  /**
+   * A revision was adopted and drawn by `target`. `ms`: from the op's start (the drag release, or the undo key)
+   * to drawn; `serverMs`: the part spent waiting for the server's answer (both null for a remote revision).
+   */
+  onRevision: ((revision: number, source: RevisionSource, ms: number | null, serverMs: number | null) => void) | null = null;
   private confirmed = new Map<string, Transform>();
   private readonly queue: Op[] = [];
   private pumping: Promise<void> | null = null;
@@ -127,8 +130,9 @@ export class EditSession {
     for (let op = this.queue.shift(); op; op = this.queue.shift()) {
       this.phase = 'sending';
       try {
+        const asked = this.now();
         const answer = op.kind === 'move' ? await this.server.moveObject(op.id, this.revision, op.transform) : await this.server.undo(this.revision);
-        await this.adopt(answer.scene, op.kind === 'move' ? 'edit' : 'undo', op.sentAt);
+        await this.adopt(answer.scene, op.kind === 'move' ? 'edit' : 'undo', op.sentAt, this.now() - asked);
         if (op.kind === 'undo') this.onMessage?.({ kind: 'undone', text: `Undone: the scene is at revision ${answer.revision}.` });
         else if (answer.clamped) this.onMessage?.({ kind: 'clamped', text: `Placed by the server: ${answer.clamped}.` });
       } catch (err) {
@@ -173,14 +177,14 @@ export class EditSession {
     }
   }
 
-  private async adopt(manifest: SceneManifest, source: RevisionSource, since: number | null): Promise<void> {
+  private async adopt(manifest: SceneManifest, source: RevisionSource, since: number | null, serverMs: number | null = null): Promise<void> {
     if (manifest.revision < this.revision && source === 'remote') return; // an older answer overtaken
     this.revision = manifest.revision;
     this.remember(manifest);
     const keep = new Set(this.queue.flatMap((op) => (op.kind === 'move' ? [op.id] : [])));
     await this.target.applyManifest(manifest, keep);
     if (source === 'remote') this.onMessage?.({ kind: 'remote', text: `The scene changed elsewhere: revision ${manifest.revision} is shown.` });
-    this.onRevision?.(manifest.revision, source, since === null ? null : this.now() - since);
+    this.onRevision?.(manifest.revision, source, since === null ? null : this.now() - since, serverMs);
   }
 
   private remember(manifest: SceneManifest): void {
