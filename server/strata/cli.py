@@ -73,6 +73,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     from .bundle.atomic import write_bytes_atomic
     from .pipeline.build import BuildConfig, build_scene, scene_id_for
+    from .pipeline.fit import FitConfig
     from .pipeline.lift import LiftConfig
     from .pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
@@ -101,24 +102,34 @@ def cmd_generate(args: argparse.Namespace) -> int:
         print(f"strata: {w}x{h} panorama from {args.image}")
         settings = {"backend": "image", "width": w}
     else:
-        config = PanoramaConfig(backend=args.backend, width=args.width, supersample=args.supersample)
         try:
+            config = PanoramaConfig(backend=args.backend, width=args.width, supersample=args.supersample,
+                                    **_learned_panorama(args))
             result = generate_panorama(args.prompt, args.seed, config)
-        except ValueError as exc:
+        except ValueError as exc:  # includes ModelError: the config field and the path that is missing
             print(f"strata: error: {exc}", file=sys.stderr)
             return 2
-        write_panorama(out, result, config)
+        write_panorama(out, result, config, args.prompt, args.seed)
         desc = result.description
         rgb = result.rgb
-        print(f"strata: {desc.scene_type} scene, {len(desc.objects)} objects, {rgb.shape[1]}x{rgb.shape[0]} "
-              f"panorama in {result.seconds:.1f} s -> {args.out}")
-        for note in desc.notes:
-            print(f"strata: note: {note}")
+        if desc is None:
+            stages = ", ".join(f"{k} {v.seconds:.1f} s" for k, v in result.diffusion.stages.items())
+            print(f"strata: diffusion panorama {rgb.shape[1]}x{rgb.shape[0]} ({stages}; seam colour ratio "
+                  f"{result.diffusion.seam['polar']['colour_ratio']:.2f}) -> {args.out}")
+        else:
+            print(f"strata: {desc.scene_type} scene, {len(desc.objects)} objects, {rgb.shape[1]}x{rgb.shape[0]} "
+                  f"panorama in {result.seconds:.1f} s -> {args.out}")
+            for note in desc.notes:
+                print(f"strata: note: {note}")
         settings = {"backend": args.backend, "width": args.width, "seed": args.seed}
     if args.panorama_only:
         return 0
     try:
-        summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings, BuildConfig(lift=LiftConfig(detail=args.detail)))
+        given = {"iterations": args.fit_iterations, "view_size": args.fit_view_size}
+        fit = FitConfig(enabled=not args.no_fit, **{k: v for k, v in given.items() if v is not None})
+        fit.validate()  # before the slow stages
+        summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
+                              BuildConfig(lift=LiftConfig(detail=args.detail), fit=fit))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -126,6 +137,17 @@ def cmd_generate(args: argparse.Namespace) -> int:
     print(f"strata: {summary['layers']} layers, {sum(summary['gaussians']):,} Gaussians "
           f"({', '.join(f'{g:,}' for g in summary['gaussians'])}) in {total:.1f} s -> {out / 'scene.json'}")
     return 0
+
+
+def _learned_panorama(args: argparse.Namespace) -> dict:
+    """PanoramaConfig fields of the learned backends, from --models (read once here)."""
+    if args.backend != "diffusion":
+        return {}
+    from .backends.diffusion.models_file import config_from, read_models
+    from .backends.diffusion.stage1 import DiffusionPanoramaConfig
+
+    models = read_models(args.models) if args.models else {}
+    return {"diffusion": config_from(DiffusionPanoramaConfig, models.get("panorama", {}), "panorama")}
 
 
 def cmd_layers(args: argparse.Namespace) -> int:
@@ -267,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.set_defaults(func=cmd_serve)
 
     gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")
-    gen.add_argument("--backend", default="procedural", help="panorama backend (default: procedural, offline)")
+    gen.add_argument("--backend", default="procedural", help="panorama backend: procedural (default, offline) | diffusion (LayerPano3D Stage I; needs --models)")
+    gen.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends (see strata.backends.diffusion.models_file)")
     gen.add_argument("--prompt", default="", help="what to build, e.g. 'a cozy living room with a sofa and a lamp'")
     gen.add_argument("--image", default=None, help="your own 2:1 equirectangular PNG / JPEG instead of a prompt")
     gen.add_argument("--seed", type=int, default=0, help="layout seed, 0..2^32-1 (same prompt + seed = same scene)")
@@ -275,6 +298,11 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--supersample", type=int, default=2, help="anti-aliasing rays per pixel per axis, 1..4 (default 2)")
     gen.add_argument("--out", required=True, help="scene folder to write (created if missing)")
     gen.add_argument("--detail", type=float, default=0.0, help="merge smooth pixels into fewer, larger Gaussians: 0 = one per pixel (default), 3 = about 4x fewer")
+    gen.add_argument("--fit-iterations", type=int, default=None,
+                     help="most fitting iterations per layer, one view each (default: strata.pipeline.fit.FitConfig's); 0 = no fitting")
+    gen.add_argument("--fit-view-size", type=int, default=None,
+                     help="side of the square views the Gaussians are fitted to, pixels (default: FitConfig's)")
+    gen.add_argument("--no-fit", action="store_true", help="write the lifted Gaussians unfitted")
     gen.add_argument("--panorama-only", action="store_true", help="stop after the panorama (no layers, no bundle)")
     gen.set_defaults(func=cmd_generate)
 
