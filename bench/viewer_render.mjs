@@ -1,5 +1,5 @@
 // Driver for bench/viewer_render.py (run that, not this). Opens each benchmark file in headless Chromium
-// (SwiftShader, the e2e flags) twice: in Strata's viewer (?url=…, WebGPU) and in the anchor, gsplat.js
+// (SwiftShader, the e2e flags) three times: in Strata's viewer (?url=…) on its WebGPU and its WebGL2 path, and in the anchor, gsplat.js
 // 1.2.9 (WebGL2, sort in a WASM worker), served by a small static server here. The camera turns half a
 // degree per frame, so each frame re-projects (and in Strata re-sorts) everything. Prints one JSON line
 // per (viewer, file).
@@ -88,10 +88,13 @@ const anchorBase = `http://127.0.0.1:${anchorServer.address().port}`;
 const median = (v) => [...v].sort((a, b) => a - b)[Math.floor(v.length / 2)];
 try {
   for (const scene of scenes) {
-    // Strata
-    let page = await browser.newPage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });
-    let t0 = Date.now();
-    await page.goto(`${strataBase}/?url=${encodeURIComponent(scene.url)}#cam=0,0,0,0,0,${FOV}&ui=0`);
+    // Strata, on each of its renderer paths (WebGPU; WebGL2 with the worker sort)
+    let page;
+    let t0;
+    for (const path of ['webgpu', 'webgl2']) {
+    page = await browser.newPage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });
+    t0 = Date.now();
+    await page.goto(`${strataBase}/?renderer=${path}&url=${encodeURIComponent(scene.url)}#cam=0,0,0,0,0,${FOV}&ui=0`);
     await page.waitForFunction(() => window.strata?.viewerReady);
     await page.evaluate(async () => (await window.strata.viewerReady).loaded);
     const strataLoadS = (Date.now() - t0) / 1000;
@@ -114,8 +117,9 @@ try {
       }
       return { wall, sort, gpu, pre, draw, drawn, loaded: v.state().splatsLoaded };
     }, N);
-    console.log(JSON.stringify({ viewer: 'strata', splats: scene.splats, loadS: strataLoadS, ...strata, median: median(strata.wall) }));
+    console.log(JSON.stringify({ viewer: path === 'webgpu' ? 'strata' : 'strata-webgl2', splats: scene.splats, loadS: strataLoadS, ...strata, median: median(strata.wall) }));
     await page.close();
+    }
 
     // anchor: gsplat.js
     page = await browser.newPage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });

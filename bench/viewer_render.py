@@ -2,7 +2,8 @@
 headless Chromium the browser tests use (SwiftShader: software WebGPU on the CPU, so the numbers are
 relative only; a real GPU is orders of magnitude faster). For each size one .splat file of random
 Gaussians on a shell around the camera, served by a real `strata serve`, is opened in Strata's viewer
-(?url=) and, side by side in the same browser, in the anchor gsplat.js (npm, WebGL2);
+(?url=) on its WebGPU and its WebGL2 path (?renderer=, worker sort) and, side by side in the same browser, in
+the anchor gsplat.js (npm, WebGL2);
 bench/viewer_render.mjs turns the camera by half a degree per frame and reports the wall time per frame
 and, where the adapter has timestamp queries, Strata's GPU time per pass.
 Writes bench/results/viewer_render.json.
@@ -49,6 +50,23 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def wait_for_health(port: int, server: subprocess.Popen, timeout_s: float = 60.0) -> None:
+    """Poll /api/health: the server's start-up time varies with the machine's load."""
+    import urllib.request
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if server.poll() is not None:
+            sys.exit(f"strata serve exited with {server.returncode}")
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health", timeout=2) as r:
+                if r.status == 200:
+                    return
+        except OSError:
+            time.sleep(0.2)
+    sys.exit(f"strata serve did not answer /api/health within {timeout_s:.0f} s")
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="strata-bench-viewer-") as tmp:
         scenes = []
@@ -61,7 +79,7 @@ def main() -> None:
         server = subprocess.Popen([str(ROOT / ".venv" / "bin" / "strata"), "serve", "--port", str(port), "--data-dir", tmp],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            time.sleep(2.0)
+            wait_for_health(port, server)
             out = subprocess.run(["node", str(ROOT / "bench" / "viewer_render.mjs"), f"http://127.0.0.1:{port}", tmp, json.dumps(scenes),
                                   str(WIDTH), str(HEIGHT), str(FRAMES)], cwd=ROOT, capture_output=True, text=True, timeout=3600)
         finally:
@@ -80,6 +98,12 @@ def main() -> None:
                "strata_load_s": s["loadS"], "gsplat_frame_ms": med(a["wall"]) if a else None, "gsplat_load_s": a["loadS"] if a else None,
                "gsplat_frames_without_sort_answer": a["unanswered"] if a else None, "gsplat_lit_pixels": a["lit"] if a else None}
         row["ratio_strata_over_gsplat"] = row["strata_frame_ms"] / row["gsplat_frame_ms"] if a else None
+        g = next((r for r in runs if r["viewer"] == "strata-webgl2" and r["splats"] == n), None)
+        if g:
+            row.update({"webgl2_drawn": g["drawn"], "webgl2_frame_ms": med(g["wall"]), "webgl2_worker_sort_ms": med(g["sort"]), "webgl2_load_s": g["loadS"],
+                        "ratio_webgl2_over_webgpu": med(g["wall"]) / row["strata_frame_ms"]})
+            print(f"{'':>9} WebGL2 path: {row['webgl2_frame_ms']:8.1f} ms/frame (worker sort {row['webgl2_worker_sort_ms'] or 0:.1f} ms),"
+                  f" {row['ratio_webgl2_over_webgpu']:.2f}x the WebGPU path's frame")
         rows.append(row)
         print(f"{n:>9} splats ({s['drawn']:>8} drawn): Strata {row['strata_frame_ms']:8.1f} ms/frame (GPU preprocess {row['strata_gpu_preprocess_ms'] or 0:.1f}"
               f" / sort {row['strata_gpu_sort_ms'] or 0:.1f} / draw {row['strata_gpu_draw_ms'] or 0:.1f}), gsplat.js {row['gsplat_frame_ms'] or 0:8.1f} ms/frame,"

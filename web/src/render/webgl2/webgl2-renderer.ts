@@ -109,6 +109,7 @@ export class WebGl2Renderer {
   private frameTimes: number[] = [];
   private readonly resizeObserver: ResizeObserver;
   private destroyed = false;
+  private readonly pixel = new Uint8Array(4);
 
   static create(canvas: HTMLCanvasElement, options: WebGl2Options = {}): WebGl2Renderer {
     const gl = canvas.getContext('webgl2', { antialias: false, alpha: false, depth: false, stencil: false, premultipliedAlpha: true, preserveDrawingBuffer: false, xrCompatible: true, powerPreference: 'high-performance' } as WebGLContextAttributes) as WebGL2RenderingContext | null;
@@ -239,7 +240,7 @@ export class WebGl2Renderer {
     this.dirty = true;
   }
 
-  /** Resolves after the next frame drawn with the order sorted for its own view. */
+  /** Resolves after the next frame drawn with the order sorted for its own view, finished on the GPU. */
   nextFrame(): Promise<FrameInfo> {
     this.requestFrame();
     return new Promise((resolve) => this.frameWaiters.push(resolve));
@@ -427,6 +428,8 @@ export class WebGl2Renderer {
     this.drawViews([view], null, view.width, view.height);
     if (this.isSorted(view.view)) {
       const info = { splatsDrawn: this.orderCount, width: view.width, height: view.height };
+      // like the WebGPU renderer's, a waited-for frame resolves once the GPU has finished it (a 1-pixel read waits)
+      if (this.frameWaiters.length) this.gl.readPixels(0, 0, 1, 1, this.gl.RGBA, this.gl.UNSIGNED_BYTE, this.pixel);
       for (const waiter of this.frameWaiters.splice(0)) waiter(info);
       this.onFrame?.(this.stats);
     }

@@ -1,0 +1,90 @@
+/**
+ * What the sort worker holds (sort-worker.ts is the message shell around it): a copy of every Gaussian's
+ * position, model, scale and opacity, the models, and the splat budget's keep-mask. The mask is
+ * recomputed only when the Gaussians, the budget or a model's scale changed since the last sort, so it
+ * costs once per load (and per arriving file), never per frame; `budgetRuns` counts the recomputations.
+ */
+import { sortByDepth, type KeyBits, type SortInput, type SortModels, type SortResult } from './depth-sort';
+import { budgetMask, splatScores } from './splat-budget';
+
+export class SortState {
+  budgetRuns = 0;
+  private capacity = 0;
+  private readonly input: SortInput = { positions: new Float32Array(0), models: new Uint32Array(0), alphas: new Float32Array(0), kept: null, count: 0 };
+  private scales = new Float32Array(0);
+  private models: SortModels = { matrices: new Float32Array(16), visible: new Uint8Array(1) };
+  private budget = Infinity;
+  private budgetStale = true;
+  private keptCount = 0;
+
+  get count(): number {
+    return this.input.count;
+  }
+
+  /** Gaussians kept by the budget (as of the last sort) */
+  get kept(): number {
+    return this.keptCount;
+  }
+
+  addSplats(start: number, model: number, positions: Float32Array, scales: Float32Array, alphas: Float32Array): void {
+    const count = alphas.length;
+    this.grow(start + count);
+    this.input.positions.set(positions, start * 3);
+    this.scales.set(scales, start * 3);
+    this.input.alphas.set(alphas, start);
+    this.input.models.fill(model, start, start + count);
+    this.input.count = Math.max(this.input.count, start + count);
+    this.budgetStale = true;
+  }
+
+  setModels(matrices: Float32Array, visible: Uint8Array): void {
+    // moving or hiding an object keeps the budget's choice; a change of scale changes its Gaussians' scores
+    const before = modelScales(this.models.matrices);
+    const after = modelScales(matrices);
+    const scaleChanged = before.length !== after.length || after.some((v, i) => v !== before[i]);
+    this.models = { matrices, visible };
+    if (scaleChanged) this.budgetStale = true;
+  }
+
+  setBudget(budget: number): void {
+    if (budget !== this.budget) this.budgetStale = true;
+    this.budget = budget;
+  }
+
+  sort(view: ArrayLike<number>, near: number, keyBits: KeyBits): SortResult {
+    if (this.budgetStale) this.applyBudget();
+    return sortByDepth(this.input, this.models, view, near, keyBits);
+  }
+
+  private applyBudget(): void {
+    this.budgetStale = false;
+    this.budgetRuns++;
+    const n = this.input.count;
+    if (n <= this.budget) {
+      this.input.kept = null;
+      this.keptCount = n;
+      return;
+    }
+    this.input.kept = budgetMask(splatScores(this.scales, this.input.alphas, this.input.models, modelScales(this.models.matrices), n), this.budget);
+    this.keptCount = this.budget;
+  }
+
+  private grow(need: number): void {
+    if (need <= this.capacity) return;
+    this.capacity = Math.max(need, Math.ceil(this.capacity * 1.5));
+    const n = this.input.count;
+    const copy = <T extends Float32Array | Uint32Array>(old: T, next: T, per: number) => {
+      next.set(old.subarray(0, n * per));
+      return next;
+    };
+    this.input.positions = copy(this.input.positions, new Float32Array(this.capacity * 3), 3);
+    this.input.models = copy(this.input.models, new Uint32Array(this.capacity), 1);
+    this.input.alphas = copy(this.input.alphas, new Float32Array(this.capacity), 1);
+    this.scales = copy(this.scales, new Float32Array(this.capacity * 3), 3);
+  }
+}
+
+/** Each model's uniform scale: the length of its matrix's first column. */
+function modelScales(matrices: Float32Array): number[] {
+  return Array.from({ length: matrices.length / 16 }, (_, k) => Math.hypot(matrices[k * 16], matrices[k * 16 + 1], matrices[k * 16 + 2]));
+}
