@@ -38,6 +38,8 @@ export interface EditState {
   roundTrips: number[];
   /** of each round trip, the wait for the server's answer (its recomposition included), ms */
   serverTimes: number[];
+  /** each revision shown: ms checking the files' ETags, loading changed files, drawing the frame */
+  applyTimes: { tags: number; files: number; frame: number }[];
   messages: EditMessage[];
   revisions: { revision: number; source: RevisionSource }[];
   /** objects and shadows as drawn now */
@@ -78,7 +80,7 @@ export class EditController {
   private messageTimer = 0;
   private highlightKey = '';
   private rafId = 0;
-  private readonly record: Pick<EditState, 'roundTrips' | 'serverTimes' | 'messages' | 'revisions'> = { roundTrips: [], serverTimes: [], messages: [], revisions: [] };
+  private readonly record: Pick<EditState, 'roundTrips' | 'serverTimes' | 'applyTimes' | 'messages' | 'revisions'> = { roundTrips: [], serverTimes: [], applyTimes: [], messages: [], revisions: [] };
 
   /** Editing for a scene the server knows (its API answers for the id); null for anything else. */
   static async mount(host: EditHost): Promise<EditController | null> {
@@ -282,8 +284,10 @@ export class EditController {
   }
 
   private async applyManifest(m: SceneManifest, keep: ReadonlySet<string>): Promise<void> {
+    const t0 = performance.now();
     const urls = manifestEntries(m).map((e) => this.host.folder + e.file);
     const changed = await this.tags.refresh(urls);
+    const t1 = performance.now();
     const failures = await applySync(this.host.scene, this.host.loader, planSync(this.host.scene.entries, m, this.host.folder, changed, keep), keep);
     this.host.scene.manifest = m;
     this.learn(m);
@@ -294,7 +298,9 @@ export class EditController {
     }
     if (failures.length) this.say({ kind: 'failed', text: `Revision ${m.revision} is shown, but some files could not be loaded: ${failures.join('; ')}` });
     this.highlightKey = '';
+    const t2 = performance.now();
     await this.host.renderer.nextFrame();
+    this.record.applyTimes.push({ tags: t1 - t0, files: t2 - t1, frame: performance.now() - t2 });
   }
 
   private learn(m: SceneManifest): void {
