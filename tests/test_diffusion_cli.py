@@ -49,3 +49,28 @@ def test_stage1_panorama_from_the_models_file(models, tmp_path, capsys):
     assert set(meta["stages"]) == {"anchors", "horizon", "polar"} and meta["coverage"]["polar"] == 1.0
     assert meta["seam"]["polar"]["colour_interior"] > 0
     assert not (out / "ground_truth").exists()  # no ground truth from a diffusion model
+
+
+def test_availability_names_what_is_missing(models, tmp_path):
+    from strata.backends.diffusion.availability import diffusion_missing
+    from strata.backends.diffusion.stage1 import DiffusionPanoramaConfig
+
+    assert diffusion_missing(DiffusionPanoramaConfig(**models, device="cpu")) == []
+    gone = tmp_path / "gone"
+    missing = diffusion_missing(DiffusionPanoramaConfig(**{**models, "inpaint_model": str(gone)}, device="cpu"))
+    assert len(missing) == 1 and missing[0].startswith("panorama.diffusion.inpaint_model:") and str(gone) in missing[0]
+    assert diffusion_missing(None) == ["panorama.diffusion: no weights configured for this server"]
+
+
+async def test_api_backends_lists_diffusion_as_unavailable_with_the_reason(aiohttp_client, tmp_path):
+    from strata.api.app import create_app
+    from strata.api.config import ServerConfig
+
+    client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path)))
+    body = await (await client.get("/api/backends")).json()
+    assert [b["id"] for b in body["panorama"]] == ["procedural"]  # the form offers only what runs here
+    (diffusion,) = body["unavailable"]
+    assert diffusion["id"] == "diffusion" and diffusion["missing"] and "panorama.diffusion" in diffusion["missing"][0]
+    assert body["cuda"] is False  # CI and this machine have no GPU
+    created = await client.post("/api/scenes", json={"prompt": "a room", "backend": "diffusion"})
+    assert created.status == 400 and (await created.json())["error"]["field"] == "backend"

@@ -106,12 +106,19 @@ async def create_scene(request: web.Request) -> web.Response:
 
 
 async def list_backends(request: web.Request) -> web.Response:
-    """What a New scene form can offer: the panorama backends, and the limits an uploaded panorama must meet."""
+    """What a New scene form can offer: the panorama backends this server runs, the learned ones it
+    cannot run here and why (weights, libraries, CUDA), and the limits an uploaded panorama must meet."""
+    from ..backends.diffusion.availability import LABELS, cuda_available, diffusion_missing
+
     panorama = [{"id": b, "label": BACKEND_LABELS.get(b, (b, False))[0], "offline": BACKEND_LABELS.get(b, (b, False))[1]}
                 for b in BACKENDS]
+    # the server's jobs carry no weights config yet, so the learned backends are listed with what is missing
+    missing = await asyncio.to_thread(diffusion_missing, None)
+    unavailable = [{"id": "diffusion", "label": LABELS["diffusion"], "missing": missing}]
     upload = {"formats": ["image/png", "image/jpeg"], "aspect": 2, "min_width": UPLOAD_WIDTHS[0],
               "max_width": UPLOAD_WIDTHS[1], "max_bytes": MAX_UPLOAD_BYTES}
-    return web.json_response({"panorama": panorama, "default": BACKENDS[0], "upload": upload})
+    return web.json_response({"panorama": panorama, "default": BACKENDS[0], "upload": upload, "unavailable": unavailable,
+                              "cuda": await asyncio.to_thread(cuda_available)})
 
 
 async def list_scenes(request: web.Request) -> web.Response:
