@@ -12,7 +12,7 @@ import { PlaneDrag, ROTATE_RADIANS_PER_PIXEL, rotateAbout, screenPlane, toWorld,
 import { HttpEditServer } from './edit-api';
 import { EditSession, type EditMessage, type RevisionSource } from './edit-session';
 import { boxSegments, drawHighlight } from './highlight';
-import { pick, pickBounds, pixelRay, type Aabb, type Pickable } from './picking';
+import { pick, pickBounds, pixelRay, type Aabb, type Pick as PickHit, type Pickable, type Ray } from './picking';
 import { applySync, FileTags, manifestEntries, planSync, sameTransform } from './scene-sync';
 import type { Vec3 } from './vec';
 import './edit.css';
@@ -48,9 +48,10 @@ export interface EditState {
 
 interface Drag {
   id: string;
+  /** -1: the VR controller */
   pointerId: number;
-  x0: number;
-  y0: number;
+  /** where a mouse / touch press started (client pixels); null for a controller ray */
+  screen: { x: number; y: number } | null;
   start: Transform;
   rotate: boolean;
   plane: PlaneDrag;
@@ -61,6 +62,7 @@ interface Drag {
 }
 
 export const DRAG_THRESHOLD_PX = 3;
+export const CONTROLLER_DEADBAND_M = 0.01;
 export const POLL_MS = 1000;
 const MESSAGE_MS = 8000;
 
@@ -71,6 +73,7 @@ export class EditController {
   private readonly tags = new FileTags();
   private planes = new Map<string, SupportPlane | null>();
   private localBounds = new Map<string, Aabb>();
+  private readonly splatBounds = new WeakMap<SplatData, Aabb>();
   private drag: Drag | null = null;
   private press: { x: number; y: number } | null = null;
   private readonly overlay: HTMLCanvasElement;
@@ -192,14 +195,73 @@ export class EditController {
 
   private boundsOf(id: string): Aabb {
     const s = this.splats.get(id);
-    return s ? pickBounds(s) : this.localBounds.get(id) ?? { min: [0, 0, 0], max: [0, 0, 0] };
+    if (!s) return this.localBounds.get(id) ?? { min: [0, 0, 0], max: [0, 0, 0] };
+    let b = this.splatBounds.get(s);
+    if (!b) this.splatBounds.set(s, (b = pickBounds(s)));
+    return b;
+  }
+
+  /** Start moving the picked object: on its support plane, the wall behind it, or across the view. */
+  private grab(hit: PickHit, ray: Ray, pointerId: number, screen: { x: number; y: number } | null, rotate: boolean): void {
+    this.select(hit.id);
+    const entry = this.host.scene.find(hit.id);
+    const support = this.planes.get(hit.id) ?? null;
+    const b = this.boundsOf(hit.id);
+    const pivot = toWorld(entry.transform, [(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2]);
+    const wall = support ? null : wallPlaneFor(pivot, this.host.scene.manifest?.planes ?? []);
+    const plane: Plane = support ? { normal: support.normal, offset: support.offset } : wall ?? screenPlane(ray.dir, hit.point);
+    this.drag = {
+      id: hit.id, pointerId, screen, start: entry.transform, rotate, plane: new PlaneDrag(entry.transform, hit.point, plane),
+      normal: support || wall ? plane.normal : [0, 1, 0], pivot, moved: false, current: entry.transform,
+    };
+  }
+
+  /** The drag's next ray (and, for a mouse, the cursor: a rotation follows its horizontal travel). */
+  private dragTo(ray: Ray, screen: { x: number; y: number } | null): void {
+    const d = this.drag!;
+    const next = d.rotate && d.screen && screen
+      ? rotateAbout(d.start, d.normal, d.pivot, -(screen.x - d.screen.x) * ROTATE_RADIANS_PER_PIXEL)
+      : d.plane.move(ray);
+    if (!next) return; // the ray left the plane (towards the horizon): stay at the last good place
+    // a controller is never quite still: under CONTROLLER_DEADBAND of travel a trigger press only selects
+    if (!d.moved && !d.screen && Math.hypot(...next.translation.map((v, i) => v - d.start.translation[i])) < CONTROLLER_DEADBAND_M) return;
+    d.moved = true;
+    d.current = next;
+    this.session.preview(d.id, next);
+  }
+
+  /** Commit the drag (a press that never moved only selected). */
+  private release(): void {
+    const d = this.drag;
+    this.drag = null;
+    if (d?.moved) void this.session.move(d.id, d.current);
+  }
+
+  /** For the VR controller ray (xr/xr-walkthrough.ts XrSelectionListener): trigger on an object drags it like the mouse. */
+  rayListener(): { onSelect(id: string | null, ray: Ray, hit: PickHit | null): void; onDrag(id: string, ray: Ray): void; onRelease(id: string, ray: Ray): void } {
+    return {
+      onSelect: (id, ray, hit) => {
+        if (this.drag) return;
+        if (id && hit) this.grab(hit, ray, -1, null, false);
+        else this.select(null);
+      },
+      onDrag: (id, ray) => {
+        if (this.drag?.id === id && this.drag.pointerId === -1) this.dragTo(ray, null);
+      },
+      onRelease: (id) => {
+        if (this.drag?.id === id && this.drag.pointerId === -1) this.release();
+      },
+    };
+  }
+
+  private cursorRay(e: PointerEvent): Ray {
+    const [x, y] = this.devicePoint(e);
+    return pixelRay(this.host.renderer.cameraPose, x, y, this.host.canvas.width, this.host.canvas.height);
   }
 
   private down(e: PointerEvent): void {
     if (e.button !== 0 || this.drag || e.target !== this.host.canvas) return;
-    const [x, y] = this.devicePoint(e);
-    const pose = this.host.renderer.cameraPose;
-    const ray = pixelRay(pose, x, y, this.host.canvas.width, this.host.canvas.height);
+    const ray = this.cursorRay(e);
     const hit = pick(ray, this.pickables());
     if (!hit) {
       this.press = { x: e.clientX, y: e.clientY };
@@ -207,19 +269,7 @@ export class EditController {
     }
     e.stopPropagation();
     e.preventDefault();
-    this.select(hit.id);
-    const entry = this.host.scene.find(hit.id);
-    const support = this.planes.get(hit.id) ?? null;
-    const b = this.boundsOf(hit.id);
-    const pivot = toWorld(entry.transform, [(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2]);
-    // floor objects slide on their support plane, wall objects (no support plane) on the wall behind them, others across the view
-    const wall = support ? null : wallPlaneFor(pivot, this.host.scene.manifest?.planes ?? []);
-    const plane: Plane = support ? { normal: support.normal, offset: support.offset } : wall ?? screenPlane(ray.dir, hit.point);
-    this.drag = {
-      id: hit.id, pointerId: e.pointerId, x0: e.clientX, y0: e.clientY, start: entry.transform, rotate: e.shiftKey || e.altKey,
-      plane: new PlaneDrag(entry.transform, hit.point, plane), normal: support || wall ? plane.normal : [0, 1, 0],
-      pivot, moved: false, current: entry.transform,
-    };
+    this.grab(hit, ray, e.pointerId, { x: e.clientX, y: e.clientY }, e.shiftKey || e.altKey);
     this.host.canvas.setPointerCapture?.(e.pointerId);
   }
 
@@ -227,18 +277,8 @@ export class EditController {
     const d = this.drag;
     if (!d || e.pointerId !== d.pointerId) return;
     e.stopPropagation();
-    if (!d.moved && Math.hypot(e.clientX - d.x0, e.clientY - d.y0) < DRAG_THRESHOLD_PX) return;
-    d.moved = true;
-    let next: Transform | null;
-    if (d.rotate) {
-      next = rotateAbout(d.start, d.normal, d.pivot, -(e.clientX - d.x0) * ROTATE_RADIANS_PER_PIXEL);
-    } else {
-      const [x, y] = this.devicePoint(e);
-      next = d.plane.move(pixelRay(this.host.renderer.cameraPose, x, y, this.host.canvas.width, this.host.canvas.height));
-    }
-    if (!next) return; // the ray left the plane (towards the horizon): stay at the last good place
-    d.current = next;
-    this.session.preview(d.id, next);
+    if (!d.moved && d.screen && Math.hypot(e.clientX - d.screen.x, e.clientY - d.screen.y) < DRAG_THRESHOLD_PX) return;
+    this.dragTo(this.cursorRay(e), { x: e.clientX, y: e.clientY });
   }
 
   private up(e: PointerEvent): void {
@@ -249,8 +289,7 @@ export class EditController {
       return;
     }
     e.stopPropagation();
-    this.drag = null;
-    if (d.moved) void this.session.move(d.id, d.current);
+    this.release();
   }
 
   private cancel(e: PointerEvent): void {

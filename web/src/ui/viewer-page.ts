@@ -172,6 +172,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   // VR before editing: both chain scene.onFileLoaded, and the editor restores its predecessor when it turns itself off
   const xr = mountXr({ panel: $<HTMLElement>(root, 'aside.panel.side'), renderer, scene, pose: () => renderer.cameraPose });
   const editing = startEditing(source, viewer, canvas, scene, loader, renderer);
+  void editing.then((e) => e && (xr.listener = e.rayListener())); // the VR controller ray drags objects as the mouse does
   viewer.dataset.state = 'loading';
   const loaded = scene.load(loader).then(() => {
     progress();
