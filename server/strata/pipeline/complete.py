@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..backends.diffusion.inpaint import DiffusionInpaintConfig, DiffusionInpaintModel
 from ..backends.onnx.inpaint import OnnxInpaintConfig, OnnxInpaintModel
 from ..ops.inpaint import METHODS, extend_to_shadows, inpaint_erp
 from .layers import LayerPlan
@@ -23,17 +24,18 @@ from .layers import LayerPlan
 
 @dataclass(frozen=True)
 class CompleteConfig:
-    method: str = "membrane"  # "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "onnx" (LaMa-style network) | "oracle"
+    method: str = "membrane"  # "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "onnx" (LaMa-style network) | "diffusion" (inpainting pipeline, "empty scene, nothing") | "oracle"
     pad_fraction: float = 0.125  # share of the width wrapped onto each side before inpainting
     pole_latitude: float = 60.0  # degrees: holes beyond it are filled again in the polar cube face
     radius: int = 5  # Telea neighbourhood, pixels
     shadow_band: int = 0  # pixels around a removed asset searched for its cast shadow (removed with it); 0: width / 64, -1: off
     onnx: OnnxInpaintConfig = field(default_factory=OnnxInpaintConfig)  # method "onnx"; holes it cannot hold fall back to membrane
+    diffusion: DiffusionInpaintConfig = field(default_factory=DiffusionInpaintConfig)  # method "diffusion"; the same fallback
     guide: str = "layout"  # "layout": fill each enclosing surface (floor, a wall, sky...) only from itself | "none"
 
     def validate(self) -> None:
-        if self.method not in (*METHODS, "onnx", "oracle"):
-            raise ValueError(f"complete.method: unknown '{self.method}' (available: {', '.join((*METHODS, 'onnx', 'oracle'))})")
+        if self.method not in (*METHODS, "onnx", "diffusion", "oracle"):
+            raise ValueError(f"complete.method: unknown '{self.method}' (available: {', '.join((*METHODS, 'onnx', 'diffusion', 'oracle'))})")
         if not 30.0 <= self.pole_latitude <= 89.0:
             raise ValueError(f"complete.pole_latitude: {self.pole_latitude} must be within 30..89 degrees")
         if self.guide not in ("layout", "none"):
@@ -61,8 +63,8 @@ def complete_layers(rgb: np.ndarray, plan: LayerPlan, config: CompleteConfig = C
             guide = surfaces if config.guide == "layout" else None
             hole = extend_to_shadows(panoramas[layer], plan.masks[layer], guide, band)
             source, method = panoramas[layer], config.method
-            if method == "onnx":
-                network = network or OnnxInpaintModel(config.onnx)
+            if method in ("onnx", "diffusion"):
+                network = network or (OnnxInpaintModel(config.onnx) if method == "onnx" else DiffusionInpaintModel(config.diffusion))
                 source, done = network.inpaint_erp(source, hole)
                 hole, method = hole & ~done, "membrane"
             panoramas[layer - 1] = inpaint_erp(source, hole, method, config.pad_fraction, config.pole_latitude,

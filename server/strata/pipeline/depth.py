@@ -6,6 +6,7 @@ Backends:
   refined edge-aware with ximgproc's fast global smoother;
 - ``onnx``: a monocular depth network on overlapping cube faces, per-view scale / shift solved
   jointly (overlaps + the geometric prior as the metric anchor) and blended (``strata.ops.depth_fusion``);
+- ``transformers``: the same on a transformers depth model (DPT / Depth-Anything) from local weights;
 - ``oracle``: the generator's exact depth, for ablations only (needs ``ground_truth``).
 """
 
@@ -17,12 +18,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..backends.onnx.depth import OnnxDepthConfig, OnnxDepthModel
+from ..backends.transformers.depth import TransformersDepthConfig, TransformersDepthModel
 from ..ops import depth_prior
 from ..ops.depth_fusion import blend_views, solve_view_alignment
 from ..ops.tangent import blend_weight, cube_views, erp_footprint, erp_to_view, view_to_erp
 from .errors import StageError
 
-BACKENDS = ("geometric", "onnx", "oracle")
+BACKENDS = ("geometric", "onnx", "transformers", "oracle")
 
 
 class DepthError(StageError):
@@ -31,12 +33,13 @@ class DepthError(StageError):
 
 @dataclass(frozen=True)
 class DepthConfig:
-    backend: str = "geometric"  # "geometric" | "onnx" | "oracle" (ground truth; ablations only)
+    backend: str = "geometric"  # "geometric" | "onnx" | "transformers" | "oracle" (ground truth; ablations only)
     prior: depth_prior.PriorParams = field(default_factory=depth_prior.PriorParams)  # geometric priors (also the onnx anchor)
     smoothing: str = "fgs"  # "fgs" (edge-aware fast global smoother on log depth) | "none"
     smoothing_lambda: float = 30.0  # fgs strength
     smoothing_sigma: float = 8.0  # fgs colour sigma (0..255 scale)
     onnx: OnnxDepthConfig = field(default_factory=OnnxDepthConfig)
+    transformers: TransformersDepthConfig = field(default_factory=TransformersDepthConfig)  # backend "transformers"
     view_fov: float = 100.0  # degrees; cube faces wider than 90 overlap, which the alignment needs
     view_size: int = 0  # pixels per tangent view; 0: width / 4
     anchor: str = "prior"  # onnx: "prior" aligns views to the geometric prior (metric) | "none" (relative, up to scale)
@@ -92,7 +95,7 @@ def check_rgb(rgb: np.ndarray) -> np.ndarray:
 
 def _onnx_depth(rgb: np.ndarray, prior: depth_prior.PriorResult, config: DepthConfig) -> np.ndarray:
     h, w = rgb.shape[:2]
-    model = OnnxDepthModel(config.onnx)
+    model = TransformersDepthModel(config.transformers) if config.backend == "transformers" else OnnxDepthModel(config.onnx)
     size = config.view_size or max(64, w // 4)
     views = cube_views(config.view_fov)
     images = np.stack([erp_to_view(rgb, v, size) for v in views])
@@ -123,7 +126,7 @@ def estimate_depth(rgb: np.ndarray, config: DepthConfig = DepthConfig(), ground_
         depth = check_depth(ground_truth, "ground_truth.depth", max(config.prior.sky_distance, config.prior.max_distance))
         if depth.shape != rgb.shape[:2]:
             raise DepthError("ground_truth.depth", f"shape {depth.shape} does not match the image {rgb.shape[:2]}")
-    elif config.backend == "onnx":
+    elif config.backend in ("onnx", "transformers"):
         depth = _onnx_depth(rgb, prior, config)
     else:
         depth = prior.depth

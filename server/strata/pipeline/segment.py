@@ -9,6 +9,7 @@ Backends:
   and the poles, so an asset crossing u = 0 is one asset.
 - ``onnx``: a Mask2Former-style panoptic graph (query class logits + query mask logits), with a
   configurable list of class names and of background classes (the LayerPano3D / ADE20K list);
+- ``transformers``: the same from a transformers Mask2Former / OneFormer model (local weights);
 - ``oracle``: the generator's instance ids (ablations only).
 """
 
@@ -21,12 +22,13 @@ import cv2
 import numpy as np
 
 from ..backends.onnx.panoptic import ADE20K_BACKGROUND, OnnxPanopticConfig, OnnxPanopticModel
+from ..backends.transformers.panoptic import TransformersPanopticConfig, TransformersPanopticModel
 from ..ops import depth_prior
 from ..ops.superpixels import UnionFind, adjacency, region_stats, relabel, slic_labels
 from .depth import DepthResult
 from .errors import StageError
 
-BACKENDS = ("superpixel", "onnx", "oracle")
+BACKENDS = ("superpixel", "onnx", "transformers", "oracle")
 
 
 class SegmentError(StageError):
@@ -35,7 +37,7 @@ class SegmentError(StageError):
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    backend: str = "superpixel"  # "superpixel" | "onnx" | "oracle" (ground truth; ablations only)
+    backend: str = "superpixel"  # "superpixel" | "onnx" | "transformers" | "oracle" (ground truth; ablations only)
     region_size: int = 0  # SLIC region size in pixels; 0: width / 128
     merge_delta_e: float = 10.0  # CIELAB distance below which neighbouring superpixels may merge
     depth_jump: float = 0.06  # |log depth| step across a boundary that splits (about 6 %)
@@ -43,7 +45,8 @@ class SegmentConfig:
     asset_join: float = 1.0  # foreground segments join when their shared edge is this share of the smaller's side
     min_asset_fraction: float = 2e-4  # assets smaller than this share of the sphere are left in the background
     onnx: OnnxPanopticConfig = field(default_factory=OnnxPanopticConfig)
-    background_classes: tuple[str, ...] = ADE20K_BACKGROUND  # onnx: labels that are background
+    transformers: TransformersPanopticConfig = field(default_factory=TransformersPanopticConfig)  # backend "transformers"
+    background_classes: tuple[str, ...] = ADE20K_BACKGROUND  # onnx / transformers: labels that are background
 
     def validate(self) -> None:
         if self.backend not in BACKENDS:
@@ -177,7 +180,7 @@ def segment_superpixels(rgb: np.ndarray, depth: DepthResult, config: SegmentConf
 
 
 def segment_onnx(rgb: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray, list[Instance]]:
-    model = OnnxPanopticModel(config.onnx)
+    model = TransformersPanopticModel(config.transformers) if config.backend == "transformers" else OnnxPanopticModel(config.onnx)
     ids, found = model.segment(rgb)
     bg = set(config.background_classes)
     return ids, [Instance(i, label, label in bg or label == "unknown", int((ids == i).sum()), score) for i, label, score in found]
@@ -202,7 +205,7 @@ def segment(rgb: np.ndarray, depth: DepthResult, config: SegmentConfig = Segment
             new = max(present) + 1
             ids = np.where(ids == 0, new, ids)
             instances.append(Instance(new, "sky", True, int((ids == new).sum())))
-    elif config.backend == "onnx":
+    elif config.backend in ("onnx", "transformers"):
         ids, instances = segment_onnx(rgb, config)
     else:
         ids, instances = segment_superpixels(rgb, depth, config)

@@ -122,5 +122,39 @@ def build_tiny_stage1(folder: Path) -> dict[str, str]:
             "erp_model": str(build_tiny_inpaint(folder / "erp", seed=2))}
 
 
-def write_json(path: Path, data: dict) -> None:
-    Path(path).write_text(json.dumps(data, indent=1) + "\n")
+def build_tiny_dpt(folder: Path, seed: int = 3, size: int = 32) -> Path:
+    """A DPT depth model (ViT backbone, reassemble + fusion neck, depth head) with its preprocessor config."""
+    offline_imports()
+    import torch
+    from transformers import DPTConfig, DPTForDepthEstimation
+
+    torch.manual_seed(seed)
+    cfg = DPTConfig(image_size=size, patch_size=8, hidden_size=32, num_hidden_layers=4, backbone_out_indices=[0, 1, 2, 3],
+                    num_attention_heads=4, intermediate_size=37, neck_hidden_sizes=[8, 16, 16, 32], fusion_hidden_size=16,
+                    reassemble_factors=[4, 2, 1, 0.5], head_in_index=-1)
+    DPTForDepthEstimation(cfg).save_pretrained(folder)
+    (Path(folder) / "preprocessor_config.json").write_text(json.dumps(
+        {"size": {"height": size, "width": size}, "image_mean": [0.5, 0.5, 0.5], "image_std": [0.5, 0.5, 0.5]}) + "\n")
+    return Path(folder)
+
+
+TINY_PANOPTIC_CLASSES = ("wall", "floor", "sofa", "lamp", "sky")
+
+
+def build_tiny_mask2former(folder: Path, seed: int = 4) -> Path:
+    """A Mask2Former (Swin backbone, multi-scale deformable pixel decoder, masked-attention decoder)
+    over TINY_PANOPTIC_CLASSES."""
+    offline_imports()
+    import torch
+    from transformers import Mask2FormerConfig, Mask2FormerForUniversalSegmentation, SwinConfig
+
+    torch.manual_seed(seed)
+    swin = SwinConfig(image_size=64, patch_size=4, embed_dim=16, depths=[1, 1, 1, 1], num_heads=[1, 1, 2, 2], window_size=4,
+                      out_features=["stage1", "stage2", "stage3", "stage4"])
+    labels = dict(enumerate(TINY_PANOPTIC_CLASSES))
+    cfg = Mask2FormerConfig(backbone_config=swin, feature_size=32, mask_feature_size=32, hidden_dim=32, num_queries=6,
+                            num_labels=len(labels), encoder_layers=1, decoder_layers=2, encoder_feedforward_dim=32,
+                            dim_feedforward=32, num_attention_heads=2, common_stride=4, id2label=labels,
+                            label2id={v: k for k, v in labels.items()})
+    Mask2FormerForUniversalSegmentation(cfg).save_pretrained(folder)
+    return Path(folder)
