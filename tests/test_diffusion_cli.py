@@ -74,3 +74,47 @@ async def test_api_backends_lists_diffusion_as_unavailable_with_the_reason(aioht
     assert body["cuda"] is False  # CI and this machine have no GPU
     created = await client.post("/api/scenes", json={"prompt": "a room", "backend": "diffusion"})
     assert created.status == 400 and (await created.json())["error"]["field"] == "backend"
+
+
+def test_gpu_check_skips_cleanly_without_cuda(capsys):
+    import runpy
+    import sys
+    from pathlib import Path
+
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA machine runs the check itself")
+    script = Path(__file__).resolve().parents[1] / "bench" / "gpu_check.py"
+    argv = sys.argv
+    sys.argv = [str(script), "--tiny"]
+    try:
+        with pytest.raises(SystemExit) as done:
+            runpy.run_path(str(script), run_name="__main__")
+    finally:
+        sys.argv = argv
+    assert done.value.code == 0 and "skipped: no CUDA device" in capsys.readouterr().out
+
+
+def test_models_file_selects_the_learned_layered_backends(tmp_path):
+    import argparse
+
+    from strata.backends.onnx.session import ModelError
+    from strata.cli import _learned_layered
+
+    file = tmp_path / "models.json"
+    file.write_text(json.dumps({"depth": {"model": "/m/depth-anything", "device": "cpu"},
+                                "segment": {"model": "/m/mask2former", "background_classes": ["wall", "sky"]},
+                                "complete": {"model": "/m/sd-inpaint", "steps": 20}}))
+    layered = _learned_layered(argparse.Namespace(models=str(file)))
+    assert layered.depth.backend == "transformers" and layered.depth.transformers.model == "/m/depth-anything"
+    assert layered.segment.backend == "transformers" and layered.segment.background_classes == ("wall", "sky")
+    assert layered.complete.method == "diffusion" and layered.complete.diffusion.steps == 20
+    assert layered.complete.diffusion.prompt == "empty scene, nothing"
+    assert _learned_layered(argparse.Namespace(models=None)).depth.backend == "geometric"
+    file.write_text(json.dumps({"depth": {"modle": "x"}}))
+    with pytest.raises(ModelError, match="models.depth.modle: unknown field"):
+        _learned_layered(argparse.Namespace(models=str(file)))
+    file.write_text(json.dumps({"normals": {}}))
+    with pytest.raises(ModelError, match="models.normals: unknown stage"):
+        _learned_layered(argparse.Namespace(models=str(file)))

@@ -129,7 +129,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         fit = FitConfig(enabled=not args.no_fit, **{k: v for k, v in given.items() if v is not None})
         fit.validate()  # before the slow stages
         summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
-                              BuildConfig(lift=LiftConfig(detail=args.detail), fit=fit))
+                              BuildConfig(lift=LiftConfig(detail=args.detail), fit=fit,
+                                          layered=_learned_layered(args)))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -148,6 +149,38 @@ def _learned_panorama(args: argparse.Namespace) -> dict:
 
     models = read_models(args.models) if args.models else {}
     return {"diffusion": config_from(DiffusionPanoramaConfig, models.get("panorama", {}), "panorama")}
+
+
+def _learned_layered(args: argparse.Namespace):
+    """The layered stages' config with the learned backends the models file names (depth: transformers,
+    segment: transformers, complete: diffusion); the offline defaults for the stages it leaves out."""
+    from .pipeline.layered import LayeredConfig
+
+    models = {}
+    if args.models:
+        from .backends.diffusion.models_file import read_models
+        models = read_models(args.models)
+    if not {"depth", "segment", "complete"} & set(models):
+        return LayeredConfig()
+    from .backends.diffusion.inpaint import DiffusionInpaintConfig
+    from .backends.diffusion.models_file import config_from
+    from .backends.transformers.depth import TransformersDepthConfig
+    from .backends.transformers.panoptic import TransformersPanopticConfig
+    from .pipeline.complete import CompleteConfig
+    from .pipeline.depth import DepthConfig
+    from .pipeline.segment import SegmentConfig
+
+    parts = {}
+    if "depth" in models:
+        parts["depth"] = DepthConfig(backend="transformers", transformers=config_from(TransformersDepthConfig, models["depth"], "depth"))
+    if "segment" in models:
+        section = dict(models["segment"])
+        background = section.pop("background_classes", None)
+        extra = {} if background is None else {"background_classes": tuple(background)}
+        parts["segment"] = SegmentConfig(backend="transformers", transformers=config_from(TransformersPanopticConfig, section, "segment"), **extra)
+    if "complete" in models:
+        parts["complete"] = CompleteConfig(method="diffusion", diffusion=config_from(DiffusionInpaintConfig, models["complete"], "complete"))
+    return LayeredConfig(**parts)
 
 
 def cmd_layers(args: argparse.Namespace) -> int:
@@ -290,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")
     gen.add_argument("--backend", default="procedural", help="panorama backend: procedural (default, offline) | diffusion (LayerPano3D Stage I; needs --models)")
-    gen.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends (see strata.backends.diffusion.models_file)")
+    gen.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends: panorama (with --backend diffusion), depth, segment, complete (see strata.backends.diffusion.models_file)")
     gen.add_argument("--prompt", default="", help="what to build, e.g. 'a cozy living room with a sofa and a lamp'")
     gen.add_argument("--image", default=None, help="your own 2:1 equirectangular PNG / JPEG instead of a prompt")
     gen.add_argument("--seed", type=int, default=0, help="layout seed, 0..2^32-1 (same prompt + seed = same scene)")

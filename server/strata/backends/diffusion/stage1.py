@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -156,6 +157,12 @@ class DiffusionPanorama:
         self.erp = load_pipeline("StableDiffusionInpaintPipeline", c.erp_model or c.inpaint_model,
                                  f"{FIELD}.erp_model" if c.erp_model else f"{FIELD}.inpaint_model", c.cache_dir,
                                  self.device, safety_checker=None, requires_safety_checker=False)
+
+    def with_config(self, config: DiffusionPanoramaConfig) -> DiffusionPanorama:
+        """The same loaded pipelines under other settings (the weights fields are not re-read)."""
+        other = copy.copy(self)
+        other.config = config
+        return other
 
     # -- stage timing -------------------------------------------------------------------------
     def _begin(self) -> float:
