@@ -217,21 +217,28 @@ def run_scene(name: str, prompt: str, width: int, tmp: Path, tiles: list) -> dic
     return out
 
 
+OUTDOOR = ("street", "park")
+
+
 def summarise(scenes: dict) -> dict:
+    """Medians over the matched objects (a few huge outdoor ones -- houses, towers -- would swamp a mean),
+    for all scenes, the six rooms and the two outdoor scenes."""
     summary = {}
     for variant in ("estimated", "oracle"):
         for completion in COMPLETIONS:
-            rows = [o for s in scenes.values() for o in s[variant][completion]["objects"] if "gt" in o]
-            found = sum(len(s[variant][completion]["objects"]) for s in scenes.values())
+            for group, names in (("all", list(scenes)), ("indoor", [n for n in scenes if n not in OUTDOOR]),
+                                 ("outdoor", [n for n in scenes if n in OUTDOOR])):
+                rows = [o for n in names for o in scenes[n][variant][completion]["objects"] if "gt" in o]
+                found = sum(len(scenes[n][variant][completion]["objects"]) for n in names)
 
-            def mean(key):
-                vals = [r[key] for r in rows if r.get(key) is not None]
-                return round(float(np.mean(vals)), 4) if vals else None
+                def median(key):
+                    vals = [r[key] for r in rows if r.get(key) is not None]
+                    return round(float(np.median(vals)), 4) if vals else None
 
-            summary[f"{variant}/{completion}"] = {"objects": found, "matched": len(rows), "position_error_m": mean("position_error_m"),
-                                                  "ray_position_error_m": mean("ray_position_error_m"),
-                                                  "coverage_2cm": mean("coverage_2cm"), "accuracy_2cm": mean("accuracy_2cm"),
-                                                  "chamfer_m": mean("chamfer_m")}
+                summary[f"{variant}/{completion}/{group}"] = {
+                    "objects": found, "matched": len(rows), "position_error_m": median("position_error_m"),
+                    "ray_position_error_m": median("ray_position_error_m"), "coverage_2cm": median("coverage_2cm"),
+                    "accuracy_2cm": median("accuracy_2cm"), "chamfer_m": median("chamfer_m")}
     moves = [s["oracle"][ObjectConfig().completion]["move"] for s in scenes.values() if s["oracle"][ObjectConfig().completion].get("move")]
     for key in ("psnr_old_spot_before", "psnr_old_spot_after", "psnr_new_spot_before", "psnr_new_spot_after"):
         summary[f"move/{key}"] = round(float(np.mean([m[key] for m in moves])), 2) if moves else None
@@ -252,16 +259,17 @@ def chart(summary: dict, tiles: list, path: Path) -> None:
     fig = plt.figure(figsize=(12, 4 + 2 * len(tiles)))
     grid = fig.add_gridspec(1 + len(tiles), 2, height_ratios=[2] + [1] * len(tiles))
     ax = fig.add_subplot(grid[0, 0])
+    keys = [f"{v}/{c}/indoor" for v in ("estimated", "oracle") for c in COMPLETIONS]
     labels = [f"{v}\n{c}" for v in ("estimated", "oracle") for c in COMPLETIONS]
-    ax.bar(range(len(labels)), [summary[f"{v}/{c}"]["coverage_2cm"] or 0 for v in ("estimated", "oracle") for c in COMPLETIONS])
+    ax.bar(range(len(labels)), [summary[k]["coverage_2cm"] or 0 for k in keys])
     ax.set_xticks(range(len(labels)), labels, fontsize=7)
-    ax.set_ylabel("GT surface covered at 2 cm")
+    ax.set_ylabel("GT surface covered at 2 cm (rooms, median)")
     ax = fig.add_subplot(grid[0, 1])
-    ax.bar(range(len(labels)), [summary[f"{v}/{c}"]["position_error_m"] or 0 for v in ("estimated", "oracle") for c in COMPLETIONS], label="footprint")
-    ax.scatter(range(len(labels)), [summary[f"{v}/{c}"]["ray_position_error_m"] or 0 for v in ("estimated", "oracle") for c in COMPLETIONS],
-               color="k", zorder=3, label="mask-centroid ray")
+    ax.bar(range(len(labels)), [summary[k]["chamfer_m"] or 0 for k in keys], label="Chamfer (m)")
+    ax.scatter(range(len(labels)), [summary[k]["position_error_m"] or 0 for k in keys], color="k", zorder=3, label="base centre error (m)")
     ax.set_xticks(range(len(labels)), labels, fontsize=7)
-    ax.set_ylabel("base centre error (m)")
+    ax.set_yscale("log")
+    ax.set_ylabel("metres (rooms, median)")
     ax.legend(fontsize=7)
     for r, row in enumerate(tiles):
         ax = fig.add_subplot(grid[1 + r, :])

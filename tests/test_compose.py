@@ -19,7 +19,7 @@ from strata.bundle.splats import Splats
 from strata.ops.planes import Plane, PlaneFitConfig, fit_planes
 from strata.ops.rasterize_reference import rasterize
 from strata.ops.shadows import ShadowConfig, contact_shadow
-from strata.pipeline.compose import (ComposeConfig, EditError, compose, parse_edit, place_object, rebake_shadows, shadow_file,
+from strata.pipeline.compose import (EditError, compose, parse_edit, rebake_shadows, shadow_file,
                                      shadow_splats, write_revision, _box_corners, _matrix)
 
 FLOOR_Y = -1.6
