@@ -120,3 +120,19 @@ def test_closed_depth_region() -> None:
     standing = np.where(mask, 3.0, depth)
     assert closed_share(mask, standing, 0.05) == 1.0
     assert closed_share(mask, depth, 0.05) == 0.0, "flush with its surroundings: open"
+
+
+def test_closed_share_on_the_mask_rows_matches_the_whole_panorama() -> None:
+    """extract_objects tests each candidate on its own rows (and one either side): the same answer as the full image."""
+    rng = np.random.default_rng(4)
+    h, w = 64, 128
+    depth = rng.uniform(2.0, 6.0, (h, w))
+    for k in range(20):
+        mask = np.zeros((h, w), bool)
+        r, c = rng.integers(0, h), rng.integers(0, w)
+        rr, cc = np.ogrid[:h, :w]
+        mask |= ((rr - r) ** 2 + (np.minimum(np.abs(cc - c), w - np.abs(cc - c))) ** 2) < rng.uniform(4, 200)  # wraps the seam
+        near = np.where(mask, depth * rng.uniform(0.5, 1.1), depth)
+        rows = np.flatnonzero(mask.any(axis=1))
+        r0, r1 = max(rows[0] - 1, 0), min(rows[-1] + 2, h)
+        assert closed_share(mask[r0:r1], near[r0:r1], 0.05) == closed_share(mask, near, 0.05), k
