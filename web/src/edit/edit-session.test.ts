@@ -203,6 +203,44 @@ describe('EditSession', () => {
     expect(messages).toEqual(['clamped']); // a move that lands where asked says nothing
   });
 
+  it('a poll that finds the new revision counted but its scene.json not yet written shows nothing, and looks again', async () => {
+    const { server, target, session, messages } = setup();
+    const written = structuredClone(server.manifestNow);
+    server.elsewhere(OBJ, moved(7, 0));
+    const counted = server.manifestNow;
+    server.manifestNow = { ...written, revision: written.revision }; // the file as it still is
+    server.revision = async () => counted.revision;
+    expect(await session.poll()).toBe(true);
+    expect(session.revision).toBe(example.revision);
+    expect(messages).toEqual([]);
+    expect(target.applied).toEqual([]);
+    server.manifestNow = counted; // written now
+    expect(await session.poll()).toBe(true);
+    expect(session.revision).toBe(counted.revision);
+    expect(target.shown.get(OBJ)!.translation).toEqual([7, 0, -2]);
+    expect(messages).toEqual(['remote']);
+  });
+
+  it('counts a reload under way as pending, and shows the new revision number only once it is drawn', async () => {
+    const server = new FakeServer();
+    let release = () => {};
+    const seen: number[] = [];
+    const session: EditSession = new EditSession(structuredClone(example), server, {
+      setTransform: () => {},
+      applyManifest: () => new Promise<void>((r) => {
+        seen.push(session.revision, session.pending);
+        release = r;
+      }),
+    });
+    server.elsewhere(OBJ, moved(2, 0));
+    const polled = session.poll();
+    await new Promise((r) => setTimeout(r, 0));
+    expect(seen).toEqual([example.revision, 1]); // drawing: still the old number, and not settled
+    release();
+    await polled;
+    expect([session.revision, session.pending]).toEqual([example.revision + 1, 0]);
+  });
+
   it('reports the round trip of each edit (release -> revision applied)', async () => {
     const { session } = setup();
     const times: (number | null)[] = [];

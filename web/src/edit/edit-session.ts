@@ -88,8 +88,9 @@ export class EditSession {
     return this.confirmed.get(id);
   }
 
+  /** edits queued or in flight, and a reload under way: 0 when what is shown is settled */
   get pending(): number {
-    return this.queue.length + (this.phase === 'sending' ? 1 : 0);
+    return this.queue.length + (this.phase === 'idle' ? 0 : 1);
   }
 
   /** An in-progress drag: only drawn. */
@@ -178,11 +179,13 @@ export class EditSession {
   }
 
   private async adopt(manifest: SceneManifest, source: RevisionSource, since: number | null, serverMs: number | null = null): Promise<void> {
-    if (manifest.revision < this.revision && source === 'remote') return; // an older answer overtaken
-    this.revision = manifest.revision;
+    // polled: the server counts a revision when it commits it, and writes its scene.json a moment later,
+    // so the file may still hold the revision shown: nothing to do, the next poll looks again
+    if (source === 'remote' && manifest.revision <= this.revision) return;
     this.remember(manifest);
     const keep = new Set(this.queue.flatMap((op) => (op.kind === 'move' ? [op.id] : [])));
     await this.target.applyManifest(manifest, keep);
+    this.revision = manifest.revision; // once it is shown: `revision` is what the page draws
     if (source === 'remote') this.onMessage?.({ kind: 'remote', text: `The scene changed elsewhere: revision ${manifest.revision} is shown.` });
     this.onRevision?.(manifest.revision, source, since === null ? null : this.now() - since, serverMs);
   }
