@@ -98,6 +98,9 @@ def main() -> None:
                "strata_load_s": s["loadS"], "gsplat_frame_ms": med(a["wall"]) if a else None, "gsplat_load_s": a["loadS"] if a else None,
                "gsplat_frames_without_sort_answer": a["unanswered"] if a else None, "gsplat_lit_pixels": a["lit"] if a else None}
         row["ratio_strata_over_gsplat"] = row["strata_frame_ms"] / row["gsplat_frame_ms"] if a else None
+        print(f"{n:>9} splats ({s['drawn']:>8} drawn): Strata {row['strata_frame_ms']:8.1f} ms/frame (GPU preprocess {row['strata_gpu_preprocess_ms'] or 0:.1f}"
+              f" / sort {row['strata_gpu_sort_ms'] or 0:.1f} / draw {row['strata_gpu_draw_ms'] or 0:.1f}), gsplat.js {row['gsplat_frame_ms'] or 0:8.1f} ms/frame,"
+              f" ratio {row['ratio_strata_over_gsplat'] or 0:.2f}; load {s['loadS']:.1f} s / {row['gsplat_load_s'] or 0:.1f} s")
         g = next((r for r in runs if r["viewer"] == "strata-webgl2" and r["splats"] == n), None)
         if g:
             row.update({"webgl2_drawn": g["drawn"], "webgl2_frame_ms": med(g["wall"]), "webgl2_worker_sort_ms": med(g["sort"]), "webgl2_load_s": g["loadS"],
@@ -105,9 +108,6 @@ def main() -> None:
             print(f"{'':>9} WebGL2 path: {row['webgl2_frame_ms']:8.1f} ms/frame (worker sort {row['webgl2_worker_sort_ms'] or 0:.1f} ms),"
                   f" {row['ratio_webgl2_over_webgpu']:.2f}x the WebGPU path's frame")
         rows.append(row)
-        print(f"{n:>9} splats ({s['drawn']:>8} drawn): Strata {row['strata_frame_ms']:8.1f} ms/frame (GPU preprocess {row['strata_gpu_preprocess_ms'] or 0:.1f}"
-              f" / sort {row['strata_gpu_sort_ms'] or 0:.1f} / draw {row['strata_gpu_draw_ms'] or 0:.1f}), gsplat.js {row['gsplat_frame_ms'] or 0:8.1f} ms/frame,"
-              f" ratio {row['ratio_strata_over_gsplat'] or 0:.2f}; load {s['loadS']:.1f} s / {row['gsplat_load_s'] or 0:.1f} s")
     RESULTS.mkdir(parents=True, exist_ok=True)
     report = {"benchmark": "viewer_render", "canvas": [WIDTH, HEIGHT], "frames": FRAMES, "fov_y": 60,
               "device": "SwiftShader (software WebGPU / WebGL2) in headless Chromium " + subprocess.run(["/usr/bin/chromium", "--version"], capture_output=True, text=True).stdout.strip(),
