@@ -28,13 +28,13 @@ export function readEditScenes(dataDir: string): EditScenes {
   return JSON.parse(readFileSync(join(dataDir, 'edit-scenes.json'), 'utf8')) as EditScenes;
 }
 
-/** The reference image ([H, W, 3] floats) of the scene's current scene.json, and the revision it shows. */
-export function renderReference(dataDir: string, sceneId: string): { image: Float32Array; revision: number; seconds: number } {
+/** The reference image ([H, W, 3] floats) of the scene's current scene.json (optionally without its contact shadows), and its revision. */
+export function renderReference(dataDir: string, sceneId: string, shadows = true): { image: Float32Array; revision: number; seconds: number } {
   const dir = mkdtempSync(join(tmpdir(), 'strata-edit-ref-'));
   try {
     const out = join(dir, 'ref.f32');
     const t0 = performance.now();
-    const facts = JSON.parse(execFileSync(PYTHON, [FIXTURE, 'render', join(dataDir, 'scenes', sceneId), out], { encoding: 'utf8' })) as { revision: number };
+    const facts = JSON.parse(execFileSync(PYTHON, [FIXTURE, 'render', join(dataDir, 'scenes', sceneId), out, ...(shadows ? [] : ['--no-shadows'])], { encoding: 'utf8' })) as { revision: number };
     const raw = readFileSync(out);
     return { image: new Float32Array(raw.buffer.slice(raw.byteOffset, raw.byteOffset + raw.byteLength)), revision: facts.revision, seconds: (performance.now() - t0) / 1000 };
   } finally {

@@ -132,6 +132,23 @@ describe('dragging objects', () => {
       `PSNR vs the recomposed scene's reference ${db2.toFixed(2)} dB (vs the scene before the edit ${dbOld.toFixed(2)} dB; before the edit ${db1.toFixed(2)} dB)`);
     expect(db2).toBeGreaterThanOrEqual(30);
     expect(dbOld).toBeLessThan(db2 - 4); // the match is to the moved crate, not the old image
+    // the re-baked contact shadow is drawn where the reference puts it: where the shadow darkens the
+    // reference, the canvas is nearer the image with it than the image without it
+    const bare = renderReference(dataDir, sceneId, false).image;
+    let shadowed = 0;
+    let errWith = 0;
+    let errWithout = 0;
+    for (let i = 0; i < W * H; i++) {
+      const lum = (img: Float32Array) => img[i * 3] + img[i * 3 + 1] + img[i * 3 + 2];
+      if (lum(bare) - lum(ref2.image) < 0.06) continue; // not darkened by a shadow
+      shadowed++;
+      const got = (pixels.rgba[i * 4] + pixels.rgba[i * 4 + 1] + pixels.rgba[i * 4 + 2]) / 255;
+      errWith += Math.abs(got - Math.min(3, lum(ref2.image)));
+      errWithout += Math.abs(got - Math.min(3, lum(bare)));
+    }
+    console.log(`contact shadow: ${shadowed} px darkened; mean |canvas - reference| there ${(errWith / shadowed).toFixed(3)} with the shadow, ${(errWithout / shadowed).toFixed(3)} without`);
+    expect(shadowed).toBeGreaterThan(30);
+    expect(errWith).toBeLessThan(0.5 * errWithout);
     expect(s2.messages).toEqual([]);
 
     // a reload shows the same revision, drawn the same
