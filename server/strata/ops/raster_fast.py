@@ -454,6 +454,11 @@ def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, 
             for c in range(nchunks):
                 for s in range(_NG):
                     gr[s] += buf[c, k, s]
+            touched = False
+            for s in range(_NG):
+                touched = touched or gr[s] != 0.0
+            if not touched:  # occluded or outside every pixel's reach: the outputs stay zero
+                continue
             for c in range(3):
                 g_colors[i, c] = gr[5 + c] if colors[i, c] > 0 else 0.0
             o = 1.0 / (1.0 + np.exp(-logits[i]))

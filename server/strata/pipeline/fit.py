@@ -294,6 +294,13 @@ def _densify(state: FitState, trainable: np.ndarray, grad_acc: np.ndarray, seen:
     return np.flatnonzero(keep), new, state.layer[cand]
 
 
+def _target_view(erp: np.ndarray, view: TangentView, size: int, interpolation: int = cv2.INTER_LINEAR) -> np.ndarray:
+    """A view of an ERP image sampled at twice the size and area-averaged down: views coarser than the
+    panorama would alias otherwise, and the Gaussians would learn the aliasing."""
+    fine = erp_to_view(erp, view, 2 * size, interpolation)
+    return cv2.resize(fine, (size, size), interpolation=cv2.INTER_AREA)
+
+
 def fit_layer(state: FitState, layer: int, target_erp: np.ndarray, active: np.ndarray, config: FitConfig,
               step=None, ignore: np.ndarray | None = None) -> dict:
     """Fit layer ``layer`` (and the earlier Gaussians marked in ``active``) in place; -> report.
@@ -302,10 +309,10 @@ def fit_layer(state: FitState, layer: int, target_erp: np.ndarray, active: np.nd
     rng = np.random.default_rng(config.seed + layer)
     cameras = _view_cameras(config)
     target_f = target_erp.astype(np.float32) / 255.0 if target_erp.dtype == np.uint8 else target_erp.astype(np.float32)
-    targets = [np.clip(erp_to_view(target_f, view, config.view_size), 0, 1).astype(np.float32) for view, _ in cameras]
+    targets = [np.clip(_target_view(target_f, view, config.view_size), 0, 1).astype(np.float32) for view, _ in cameras]
     weights = [None] * len(cameras)
     if ignore is not None and ignore.any():
-        weights = [1.0 - erp_to_view(ignore.astype(np.float32), view, config.view_size, cv2.INTER_NEAREST) for view, _ in cameras]
+        weights = [1.0 - _target_view(ignore.astype(np.float32), view, config.view_size, cv2.INTER_NEAREST) for view, _ in cameras]
 
     def trainable_mask() -> np.ndarray:
         return (state.layer == layer) | active

@@ -5,14 +5,15 @@ D_l). Stretched points are removed first (``strata.ops.lift.stretched_points``; 
 reported), then the adaptive quadtree builds the Gaussians: one knob, ``detail`` (the colour
 tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (large), so flat
 walls and sky become a few large Gaussians and textured or curved places many small ones.
-Until fitting lands the default is one Gaussian per pixel: unfitted blocks leave their edges
-partly transparent (coverage 0.87-0.91 between blocks against 0.996 pixel-tight), which costs up
-to 5 dB on a street (bench/lift_gaussians.py charts the trade). The bundle is scene.json + one SPZ per layer (``strata.bundle.scene_bundle``), written atomically.
+The default (3) is adaptive: unfitted, merged blocks leave their edges partly transparent, but
+the fitting stage (``strata.pipeline.fit``) closes them, and fitted adaptive Gaussians beat
+unfitted pixel-tight ones at about a quarter of the count (bench/fit_gaussians.py). With fitting
+off, ``detail=0`` is the better choice. The bundle is scene.json + one SPZ per layer
+(``strata.bundle.scene_bundle``), written atomically.
 
 Before each layer l > 0 the Gaussian selector (``strata.ops.selector``) finds the earlier layers'
-Gaussians that reach in front of its points; their count is reported. Fitting (differentiable
-splatting, which would re-activate exactly those) is not done here yet: the initial Gaussians are
-pixel-tight, so the capture view is already close.
+Gaussians that reach in front of its points; their count is reported here, and the fitting stage
+optimises exactly those along with the new layer.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from ..ops.selector import blocking_gaussians
 
 @dataclass(frozen=True)
 class LiftConfig:
-    detail: float = 0.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel (default until fitting lands), larger = fewer, larger Gaussians
+    detail: float = 3.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel, 3 = about a quarter of them (fitted afterwards), larger = coarser
     plane_tol: float = 0.004  # a block is flat when its points leave their plane by less than this share of the depth
     max_level: int = 4  # largest block: 2^max_level pixels a side
     filter: bool = True  # stretched-point removal
