@@ -8,6 +8,19 @@ interface ErrorBody {
   revision?: number;
 }
 
+/**
+ * The edit token from a URL fragment (`#…&token=<what strata serve printed>`), and the fragment without it:
+ * the page keeps the token for the tab (sessionStorage) and takes it out of the address, so a shared
+ * `#cam=` link does not carry it.
+ */
+export function takeToken(hash: string): { token: string | null; hash: string } {
+  const parts = hash.replace(/^#/, '').split('&').filter((p) => p);
+  const found = parts.find((p) => p.startsWith('token='));
+  if (!found) return { token: null, hash };
+  const rest = parts.filter((p) => p !== found);
+  return { token: decodeURIComponent(found.slice(6)) || null, hash: rest.length ? `#${rest.join('&')}` : '' };
+}
+
 export class HttpEditServer implements EditServer {
   private readonly api: string;
 
@@ -16,6 +29,8 @@ export class HttpEditServer implements EditServer {
     /** the bundle's folder URL, ending in '/' */
     readonly folder: string,
     private readonly fetcher: typeof fetch = (...a) => fetch(...a),
+    /** sent as 'Authorization: Bearer <token>' (a server reachable off loopback asks for it) */
+    private readonly token: string | null = null,
   ) {
     this.api = `/api/scenes/${encodeURIComponent(sceneId)}`;
   }
@@ -45,13 +60,18 @@ export class HttpEditServer implements EditServer {
   private async send(method: string, url: string, body: unknown): Promise<EditResponse> {
     let r: Response;
     try {
-      r = await this.fetcher(url, { method, headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) });
+      const headers: Record<string, string> = { 'Content-Type': 'application/json' };
+      if (this.token) headers.Authorization = `Bearer ${this.token}`;
+      r = await this.fetcher(url, { method, headers, body: JSON.stringify(body) });
     } catch (err) {
       throw new EditFailed(`the server could not be reached (${(err as Error).message})`, null, null);
     }
     const data = (await r.json().catch(() => null)) as (ErrorBody & { revision?: number; scene?: unknown; clamped?: unknown }) | null;
     if (r.status === 409 && data?.error?.code === 'stale_revision' && typeof data.revision === 'number') {
       throw new EditConflict(data.revision, data.error.message ?? 'the scene changed');
+    }
+    if (r.status === 401) {
+      throw new EditFailed(`this server asks for its edit token: open the page with #token=<the token \`strata serve\` printed>${this.token ? ' (the one given was refused)' : ''}`, 401, data?.error?.code ?? null);
     }
     if (!r.ok || !data) {
       const e = data?.error;

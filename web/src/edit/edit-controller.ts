@@ -9,7 +9,7 @@ import type { SceneManifest, SupportPlane } from '../format/manifest';
 import type { SplatData } from '../format/splats';
 import { shadowId, type Scene, type SplatSource, type Transform } from '../scene/scene';
 import { PlaneDrag, ROTATE_RADIANS_PER_PIXEL, rotateAbout, screenPlane, toWorld, wallPlaneFor, type Plane } from './drag';
-import { HttpEditServer } from './edit-api';
+import { HttpEditServer, takeToken } from './edit-api';
 import { EditSession, type EditMessage, type RevisionSource } from './edit-session';
 import { boxSegments, drawHighlight } from './highlight';
 import { pick, pickBounds, pixelRay, type Aabb, type Pick as PickHit, type Pickable, type Ray } from './picking';
@@ -66,6 +66,22 @@ export const CONTROLLER_DEADBAND_M = 0.01;
 export const POLL_MS = 1000;
 const MESSAGE_MS = 8000;
 
+const TOKEN_KEY = 'strata.editToken';
+
+/** A #token= in the address goes to the tab's sessionStorage (and out of the address); the stored one otherwise. */
+function editToken(): string | null {
+  const { token, hash } = takeToken(location.hash);
+  try {
+    if (token) {
+      sessionStorage.setItem(TOKEN_KEY, token);
+      history.replaceState(history.state, '', `${location.pathname}${location.search}${hash}`);
+    }
+    return token ?? sessionStorage.getItem(TOKEN_KEY);
+  } catch {
+    return token; // storage refused (private mode): this page only
+  }
+}
+
 export class EditController {
   readonly session: EditSession;
   selected: string | null = null;
@@ -109,7 +125,7 @@ export class EditController {
     manifest: SceneManifest,
     private readonly splats: Map<string, SplatData>,
   ) {
-    this.server = new HttpEditServer(host.sceneId, host.folder);
+    this.server = new HttpEditServer(host.sceneId, host.folder, undefined, editToken());
     this.session = new EditSession(manifest, this.server, { setTransform: (id, t) => this.showTransform(id, t), applyManifest: (m, keep) => this.applyManifest(m, keep) });
     this.session.onMessage = (m) => this.say(m);
     this.session.onRevision = (revision, source, ms, serverMs) => {
