@@ -16,8 +16,11 @@
      its nearest and farthest visible points along the horizontal viewing direction (percentiles
      ``100 - mirror_percentile`` and ``mirror_percentile``). Seen from above (the camera is at eye
      height, so a sofa, a table or a plant shows its top) that is the object's middle;
-   - ``extrude``: the silhouette swept back to a thickness estimated from the footprint,
-     max(visible depth extent, ``extrude_ratio`` x visible width), with a flat back face and side walls;
+   - ``extrude`` (the default): the silhouette swept back to a thickness estimated from the footprint,
+     max(visible depth extent, ``extrude_ratio`` x visible width), with a flat back face and side walls.
+     bench/objects.py (8 scenes, 62 objects, true depth and instances): it covers more of the true
+     surface in every scene and places the base better for 42 of 62 objects; the Chamfer distance is
+     a tie (mirror is lower for 31 of 62; lower in the rooms, higher outdoors);
    - ``front_only``: no completion (the ablation);
    - ``image_to_3d``: the slot for an image-to-3D model (multi-view diffusion + reconstruction); not
      bundled: it raises a clear error naming the setting.
@@ -60,7 +63,7 @@ class ObjectError(StageError):
 @dataclass(frozen=True)
 class ObjectConfig:
     enabled: bool = True  # False: no objects (every asset stays in its layer), planes are still fitted
-    completion: str = "mirror"  # "mirror" | "extrude" | "front_only" | "image_to_3d" (COMPLETIONS)
+    completion: str = "extrude"  # "extrude" | "mirror" | "front_only" | "image_to_3d" (COMPLETIONS; bench/objects.py)
     min_solid_angle: float = 1e-3  # an object covers at least this share of the sphere (a sofa 3 m away: ~1.5 %)
     max_solid_angle: float = 0.15  # ... and at most this (larger is structure, not a thing to move)
     closed_share: float = 0.5  # share of the left / right / top edge where the surroundings are farther
@@ -170,7 +173,7 @@ class FrontOnly:
 class ImageTo3DCompletion:
     def complete(self, front: FrontSurface, config: ObjectConfig) -> Splats:
         raise ObjectError("objects.completion", "'image_to_3d' needs an image-to-3D model (multi-view diffusion + "
-                          "reconstruction), which this build does not bundle; use 'mirror' or 'extrude'")
+                          "reconstruction), which this build does not bundle; use 'extrude' or 'mirror'")
 
 
 COMPLETIONS: dict[str, CompletionBackend] = {"mirror": MirrorCompletion(), "extrude": ExtrudeCompletion(),
