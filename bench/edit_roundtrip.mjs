@@ -49,8 +49,18 @@ try {
     await page.keyboard.press('Control+KeyZ');
     await settle(++done);
   }
+  // a frame with nothing edited, for comparison: the renderer's own cost here (SwiftShader)
+  const idleFrames = await page.evaluate(async () => {
+    const out = [];
+    for (let i = 0; i < 10; i++) {
+      const t = performance.now();
+      await window.strata.viewer.frame();
+      out.push(performance.now() - t);
+    }
+    return out;
+  });
   const s = await state();
-  console.log(JSON.stringify({ roundTrips: s.roundTrips, serverTimes: s.serverTimes, applyTimes: s.applyTimes, revision: s.revision, messages: s.messages.map((m) => m.kind) }));
+  console.log(JSON.stringify({ idleFrames, roundTrips: s.roundTrips, serverTimes: s.serverTimes, applyTimes: s.applyTimes, revision: s.revision, messages: s.messages.map((m) => m.kind) }));
 } finally {
   await browser.close();
 }

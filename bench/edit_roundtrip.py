@@ -80,7 +80,11 @@ def main() -> None:
     rows = {k: {"count": len(trips[s]), "round_trip": stats(trips[s]), "server": stats(server_ms[s]), "viewer": stats(client[s]),
                 "viewer_etags": stats([a["tags"] for a in applied[s]]), "viewer_files": stats([a["files"] for a in applied[s]]),
                 "viewer_frame": stats([a["frame"] for a in applied[s]])} for k, s in kinds.items()}
+    rows["idle_frame"] = {"count": len(run["idleFrames"]), "frame": stats(run["idleFrames"])}
     for k, r in rows.items():
+        if k == "idle_frame":
+            print(f"a frame with nothing edited (viewer.frame()): median {r['frame']['median_ms']:.0f} ms")
+            continue
         print(f"{k:>5} x{r['count']}: round trip median {r['round_trip']['median_ms']:.0f} ms (p90 {r['round_trip']['p90_ms']:.0f}),"
               f" server {r['server']['median_ms']:.0f} ms, viewer {r['viewer']['median_ms']:.0f} ms (ETags {r['viewer_etags']['median_ms']:.0f},"
               f" files {r['viewer_files']['median_ms']:.0f}, frame {r['viewer_frame']['median_ms']:.0f})")
@@ -90,7 +94,7 @@ def main() -> None:
               "device": "SwiftShader (software WebGPU) in headless Chromium " + subprocess.run(["/usr/bin/chromium", "--version"], capture_output=True, text=True).stdout.strip(),
               "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
               "note": "loopback; round trip = drag release (or Ctrl+Z) -> the server's revision drawn (the viewer's own clock); server = PATCH / undo sent -> answer;"
-                      " viewer = the rest (ETag checks, the re-baked shadow file fetched and decoded, the frame). Shared 2-core machine: noisy.",
+                      " viewer = the rest (ETag checks, the re-baked shadow file fetched and decoded, the frame); idle_frame = viewer.frame() with nothing changed. Shared 2-core machine: noisy.",
               "rows": rows, "raw": {"round_trip_ms": trips, "server_ms": server_ms, "viewer_apply_ms": applied}}
     (RESULTS / "edit_roundtrip.json").write_text(json.dumps(report, indent=1) + "\n")
 
