@@ -269,3 +269,13 @@ def test_strata_edit_moves_snaps_and_undoes_a_scene_folder(tmp_path: Path, plane
             assert (tmp_path / name).read_bytes() == data, name
     log = json.loads((tmp_path / "edits.json").read_text())
     assert [("undo" if r.get("undo") else "edit") for r in log["records"]] == ["edit", "edit", "undo", "undo"]
+
+
+def test_a_move_below_the_floor_comes_back_up_without_a_clamp(tmp_path: Path, planes) -> None:
+    base = make_room(tmp_path, planes)
+    edit = parse_edit({"object": "obj-box", "transform": {"translation": [0.5, FLOOR_Y - 0.8, -1.0]}}, base)
+    result = compose(base, [edit], 2).results[0]
+    assert result.clamped is None and abs(result.transform["translation"][1] - FLOOR_Y) < 0.01
+    off = parse_edit({"object": "obj-box", "transform": {"translation": [0.5, FLOOR_Y, -9.0]}}, base)
+    result = compose(base, [off], 2).results[0]
+    assert "no surface under" in result.clamped and result.transform["translation"][2] > ROOM[2] - 0.01

@@ -132,16 +132,17 @@ def _name_planes(found: list[tuple[np.ndarray, float, np.ndarray]], config: Plan
 
 
 def support_under(planes: list[Plane], point: np.ndarray,  # [3] metres, the object's base centre
-                  step_up: float = 0.05, margin: float = 0.1) -> Plane | None:
+                  step_up: float = 0.05, margin: float = 0.1, lowest: bool = False) -> Plane | None:
     """The highest up-facing plane whose extent (grown by ``margin``) holds ``point`` in x / z and whose
-    height there is at most ``step_up`` above the point; ``None`` when no plane is under it."""
-    best, best_y = None, -np.inf
+    height there is at most ``step_up`` above the point (``lowest``: the lowest such plane instead);
+    ``None`` when no plane is under it."""
+    best, best_y = None, np.inf if lowest else -np.inf
     for plane in planes:
         if not plane.up_facing or plane.kind == "ceiling":
             continue
         inside = all(plane.extent_min[a] - margin <= point[a] <= plane.extent_max[a] + margin for a in (0, 2))
         y = plane.height_at(point[0], point[2])
-        if inside and y <= point[1] + step_up and y > best_y:
+        if inside and y <= point[1] + step_up and (y < best_y if lowest else y > best_y):
             best, best_y = plane, y
     return best
 

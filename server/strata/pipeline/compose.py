@@ -194,6 +194,9 @@ def place_object(entry: dict, planes: list[Plane], config: ComposeConfig = Compo
     support = None
     if entry.get("support_plane") is not None:  # an object that rests on something (not one hanging on a wall)
         support = support_under(planes, translation, config.step_up, config.extent_margin)
+        if support is None:  # requested below every plane there: kept from sinking, onto the lowest
+            support = support_under(planes, np.array([translation[0], np.inf, translation[2]]), 0.0, config.extent_margin,
+                                    lowest=True)
         if support is None:
             support, moved = nearest_support(planes, translation)
             if support is not None:
