@@ -38,7 +38,7 @@ describe('WebGL2 renderer against the Python reference rasteriser', () => {
     expect([pixels.width, pixels.height]).toEqual([meta.width, meta.height]);
     expect(pixels.splatsDrawn).toBeGreaterThan(meta.splats * 0.5);
     const db = psnr(pixels, reference);
-    console.log(`WebGL2 vs reference rasteriser: PSNR ${db.toFixed(2)} dB (${pixels.splatsDrawn} of ${meta.splats} Gaussians sorted in, ${WIDTH}x${HEIGHT})`);
+    console.log(`WebGL2 vs reference rasteriser: PSNR ${db.toFixed(2)} dB (${pixels.splatsDrawn} of ${meta.splats} Gaussians kept by the worker cull, ${WIDTH}x${HEIGHT})`);
     expect(db).toBeGreaterThanOrEqual(30);
     await setPose(page, { ...meta.pose, yaw: meta.pose.yaw + 2 });
     expect(psnr(await readCanvas(page), reference)).toBeLessThan(25);
@@ -47,17 +47,28 @@ describe('WebGL2 renderer against the Python reference rasteriser', () => {
     expect(psnr(await readCanvas(page), reference)).toBeCloseTo(db, 1);
   });
 
-  it('draws the same picture as the WebGPU renderer', async () => {
-    await openViewer(page, url('renderer=webgpu', meta.pose));
-    const gpu = await readCanvas(page);
-    await openViewer(page, url('renderer=webgl2', meta.pose));
-    const gl = await readCanvas(page);
-    const diff = pixelDiff(gpu, gl);
-    const big = diff.filter((d) => d > 8).length;
-    const mean = diff.reduce((s, d) => s + d, 0) / diff.length;
-    console.log(`WebGL2 vs WebGPU: mean ${mean.toFixed(3)} levels, ${big} of ${diff.length} pixels differ by more than 8 levels`);
-    expect(mean).toBeLessThan(1);
-    expect(big).toBeLessThan(diff.length * 0.005);
+  it('draws the same picture as the WebGPU renderer, also where much of the scene is off screen', async () => {
+    const turned: Pose = { ...meta.pose, yaw: meta.pose.yaw + 28, pitch: meta.pose.pitch + 10 };
+    const render = async (path: string) => {
+      await openViewer(page, url(`renderer=${path}`, meta.pose));
+      const at = await readCanvas(page);
+      await setPose(page, turned);
+      return [at, await readCanvas(page)];
+    };
+    const gpu = await render('webgpu');
+    const gl = await render('webgl2');
+    for (const k of [0, 1]) {
+      const diff = pixelDiff(gpu[k], gl[k]);
+      const big = diff.filter((d) => d > 8).length;
+      const mean = diff.reduce((s, d) => s + d, 0) / diff.length;
+      console.log(`WebGL2 vs WebGPU (${k ? 'turned' : 'reference pose'}): mean ${mean.toFixed(3)} levels, ${big} of ${diff.length} pixels differ by more than 8 levels; instances ${gl[k].splatsDrawn} (worker cull) vs ${gpu[k].splatsDrawn} (WebGPU preprocess)`);
+      expect(mean).toBeLessThan(1);
+      expect(big).toBeLessThan(diff.length * 0.005);
+      // the worker's cull keeps what the shader draws, with a 2 px margin: never fewer than WebGPU's exact count
+      expect(gl[k].splatsDrawn).toBeGreaterThanOrEqual(gpu[k].splatsDrawn);
+      expect(gl[k].splatsDrawn).toBeLessThanOrEqual(gpu[k].splatsDrawn * 1.05 + 5);
+    }
+    expect(gpu[1].splatsDrawn).toBeLessThan(meta.splats * 0.8); // the turned view really leaves Gaussians out
   });
 
   it('hiding a layer drops exactly its Gaussians from the sorted order and restores the image when shown', async () => {
@@ -80,7 +91,6 @@ describe('WebGL2 renderer against the Python reference rasteriser', () => {
     expect(pixels.splatsDrawn).toBeLessThanOrEqual(budget);
     const db = psnr(pixels, reference);
     console.log(`WebGL2 with a budget of ${budget} of ${meta.splats}: ${pixels.splatsDrawn} drawn, PSNR ${db.toFixed(2)} dB (${stats})`);
-    // dropping the *smallest / faintest* half costs far less than dropping a random half would
     expect(db).toBeGreaterThan(18);
     expect(db).toBeLessThan(psnr(await (async () => {
       await openViewer(page, url('renderer=webgl2', meta.pose));

@@ -152,9 +152,9 @@ export class XrWalkthrough {
     const layer = this.layer!;
     const views: GlView[] = pose.views.map((v) => viewFromProjection(multiply(v.transform.inverse.matrix, trackingFromWorld), v.projectionMatrix, layer.getViewport(v)!));
     // one sort for the centre between the eyes (the viewer pose), shared by both
-    const centre = multiply(pose.transform.inverse.matrix, trackingFromWorld);
-    this.renderer.sortFor(centre);
-    this.sortedForFrame = this.renderer.isSorted(centre);
+    const sortViews = { sort: multiply(pose.transform.inverse.matrix, trackingFromWorld), cull: views };
+    this.renderer.sortFor(sortViews);
+    this.sortedForFrame = this.renderer.isSorted(sortViews);
     this.renderer.drawViews(views, layer.framebuffer, layer.framebufferWidth, layer.framebufferHeight);
     this.frames++;
     this.lastViews = views.length;

@@ -1,13 +1,36 @@
 /**
  * The WebGL2 path's depth sort, pure (the sort worker runs it; vitest checks it against sortReference).
  * Per Gaussian: view depth z = -(row 2 of view * model) . (x, y, z, 1), culled when z <= near, its model is
- * hidden, its opacity is at most 1/255 or the splat budget dropped it; the rest are ordered back to front
+ * hidden, its opacity is at most 1/255, the splat budget dropped it, or (given frusta: the view, both eyes)
+ * the vertex shader's own screen test (EWA 3-sigma box vs the image, CULL_MARGIN_PX wider) fails in every
+ * one, which spares the shader those instances; the rest are ordered back to front
  * (far first) by an LSD radix sort over 16-bit digits: 32-bit keys (the float bits of z, flipped: positive
  * floats order as their bits) take two counting passes, 16-bit keys (z quantised over this frame's depth
  * range) one. Both are stable, so equal keys keep index order, as the reference does.
  */
 
 export type KeyBits = 16 | 32;
+
+/** A view the Gaussians must be seen in to be kept (any one of several: both eyes in XR). */
+export interface CullFrustum {
+  /** world -> camera, column-major */
+  view: ArrayLike<number>;
+  fx: number;
+  fy: number;
+  cx: number;
+  cy: number;
+  width: number;
+  height: number;
+}
+
+/**
+ * Pixels added around the image by the worker's cull: it runs the shader's screen test (EWA 3-sigma
+ * box against the image) in float64, so a Gaussian on the image's edge by a float32 hair is kept and
+ * left to the vertex shader, which culls exactly.
+ */
+export const CULL_MARGIN_PX = 2;
+const LOW_PASS = 0.3;
+const FRUSTUM_CLAMP = 1.3;
 
 export interface SortInput {
   /** [N*3] model-space positions */
@@ -18,6 +41,8 @@ export interface SortInput {
   alphas: Float32Array;
   /** [N] 1 = kept by the splat budget (null: all kept) */
   kept: Uint8Array | null;
+  /** [N*6] model-space 3D covariances (xx, xy, xz, yy, yz, zz; covariance6()), needed when culling to frusta */
+  covariances?: Float32Array;
   count: number;
 }
 
@@ -53,12 +78,100 @@ export interface SortResult {
   count: number;
 }
 
+/** Sigma = R S S R^T of a Gaussian (quaternion xyzw, normalised here) as its 6 unique entries. */
+export function covariance6(scale: ArrayLike<number>, q: ArrayLike<number>, out: Float32Array, at: number): void {
+  const n = Math.hypot(q[0], q[1], q[2], q[3]) || 1;
+  const [x, y, z, w] = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
+  const r = [
+    1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+    2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+    2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+  ];
+  const m = r.map((v, k) => v * scale[k % 3]); // R S, row-major
+  const e = (i: number, j: number) => m[i * 3] * m[j * 3] + m[i * 3 + 1] * m[j * 3 + 1] + m[i * 3 + 2] * m[j * 3 + 2];
+  out[at] = e(0, 0);
+  out[at + 1] = e(0, 1);
+  out[at + 2] = e(0, 2);
+  out[at + 3] = e(1, 1);
+  out[at + 4] = e(1, 2);
+  out[at + 5] = e(2, 2);
+}
+
+interface FrustumTest {
+  f: CullFrustum;
+  /** rows 0..2 of (view * model) per model, 12 per model (its 3x3 part is W A, camera <- model linear) */
+  rows: Float64Array;
+}
+
+function frustumTest(f: CullFrustum, models: SortModels): FrustumTest {
+  const n = models.visible.length;
+  const rows = new Float64Array(n * 12);
+  for (let m = 0; m < n; m++) {
+    for (let row = 0; row < 3; row++) {
+      for (let col = 0; col < 4; col++) {
+        let s = 0;
+        for (let k = 0; k < 4; k++) s += f.view[k * 4 + row] * models.matrices[m * 16 + col * 4 + k];
+        rows[m * 12 + row * 4 + col] = s;
+      }
+    }
+  }
+  return { f, rows };
+}
+
+/** The vertex shader's screen test for Gaussian i of model m (EWA box against the image widened by CULL_MARGIN_PX). */
+function onScreen(ft: FrustumTest, m: number, p: Float32Array, cov: Float32Array, i: number, near: number): boolean {
+  const o = m * 12;
+  const R = ft.rows;
+  const px = p[i * 3];
+  const py = p[i * 3 + 1];
+  const pz = p[i * 3 + 2];
+  const x = R[o] * px + R[o + 1] * py + R[o + 2] * pz + R[o + 3];
+  const y = R[o + 4] * px + R[o + 5] * py + R[o + 6] * pz + R[o + 7];
+  const z = -(R[o + 8] * px + R[o + 9] * py + R[o + 10] * pz + R[o + 11]);
+  if (!(z > near)) return false;
+  const { fx, fy, cx, cy, width, height } = ft.f;
+  const tx = Math.min(Math.max(x / z, (-FRUSTUM_CLAMP * cx) / fx), (FRUSTUM_CLAMP * (width - cx)) / fx) * z;
+  const ty = Math.min(Math.max(y / z, (-FRUSTUM_CLAMP * (height - cy)) / fy), (FRUSTUM_CLAMP * cy) / fy) * z;
+  // J = [[fx/z, 0, fx tx/z^2], [0, -fy/z, -fy ty/z^2]] acting on camera coordinates; u = (W A)^T j puts it in model space
+  const j0 = [fx / z, 0, (fx * tx) / (z * z)];
+  const j1 = [0, -fy / z, (-fy * ty) / (z * z)];
+  const u0 = [0, 1, 2].map((c) => R[o + c] * j0[0] + R[o + 4 + c] * j0[1] + R[o + 8 + c] * j0[2]);
+  const u1 = [0, 1, 2].map((c) => R[o + c] * j1[0] + R[o + 4 + c] * j1[1] + R[o + 8 + c] * j1[2]);
+  const b = i * 6;
+  const [sxx, sxy, sxz, syy, syz, szz] = [cov[b], cov[b + 1], cov[b + 2], cov[b + 3], cov[b + 4], cov[b + 5]];
+  const form = (a: number[], c: number[]) =>
+    a[0] * (sxx * c[0] + sxy * c[1] + sxz * c[2]) + a[1] * (sxy * c[0] + syy * c[1] + syz * c[2]) + a[2] * (sxz * c[0] + syz * c[1] + szz * c[2]);
+  const cxx = form(u0, u0) + LOW_PASS;
+  const cxy = form(u0, u1);
+  const cyy = form(u1, u1) + LOW_PASS;
+  if (!(cxx * cyy - cxy * cxy > 1e-12)) return false;
+  const lambda = 0.5 * (cxx + cyy) + Math.sqrt(Math.max(0.25 * (cxx - cyy) * (cxx - cyy) + cxy * cxy, 0));
+  const radius = Math.ceil(3 * Math.sqrt(lambda)) + CULL_MARGIN_PX;
+  const mx = cx + (fx * x) / z;
+  const my = cy - (fy * y) / z;
+  return mx + radius > 0 && mx - radius < width && my + radius > 0 && my - radius < height;
+}
+
+/** The frusta cull: a Gaussian is kept when the shader's screen test passes in any frustum. */
+function makeCull(input: SortInput, models: SortModels, frusta: CullFrustum[] | undefined, near: number): ((i: number, m: number) => boolean) | null {
+  if (!frusta || frusta.length === 0) return null;
+  const cov = input.covariances;
+  if (!cov) throw new Error('culling to frusta needs the covariances');
+  const tests = frusta.map((f) => frustumTest(f, models));
+  const p = input.positions;
+  return (i, m) => {
+    for (const ft of tests) if (onScreen(ft, m, p, cov, i, near)) return true;
+    return false;
+  };
+}
+
 const f32 = new Float32Array(1);
 const u32 = new Uint32Array(f32.buffer);
 
 /** Cull and sort back to front. `scratch` buffers are reused across calls when large enough. */
-export function sortByDepth(input: SortInput, models: SortModels, view: ArrayLike<number>, near: number, keyBits: KeyBits = 32): SortResult {
+export function sortByDepth(input: SortInput, models: SortModels, view: ArrayLike<number>, near: number, keyBits: KeyBits = 32, frusta?: CullFrustum[]): SortResult {
   const rows = depthRows(view, models);
+  const inView = makeCull(input, models, frusta, near);
   const { positions, alphas, kept, count } = input;
   const modelOf = input.models;
   const depth = new Float32Array(count);
@@ -72,6 +185,7 @@ export function sortByDepth(input: SortInput, models: SortModels, view: ArrayLik
     const r = m * 4;
     const z = -(rows[r] * positions[i * 3] + rows[r + 1] * positions[i * 3 + 1] + rows[r + 2] * positions[i * 3 + 2] + rows[r + 3]);
     if (!(z > near)) continue;
+    if (inView && !inView(i, m)) continue;
     depth[n] = z;
     index[n] = i;
     n++;
@@ -121,7 +235,8 @@ export function radixSort(keys: Uint32Array, values: Uint32Array, keyBits: KeyBi
 }
 
 /** The slow reference: the same culling, then Array.prototype.sort by depth (far first), ties by index. */
-export function sortReference(input: SortInput, models: SortModels, view: ArrayLike<number>, near: number): number[] {
+export function sortReference(input: SortInput, models: SortModels, view: ArrayLike<number>, near: number, frusta?: CullFrustum[]): number[] {
+  const inView = makeCull(input, models, frusta, near);
   const out: { i: number; z: number }[] = [];
   for (let i = 0; i < input.count; i++) {
     const m = input.models[i];
@@ -129,7 +244,7 @@ export function sortReference(input: SortInput, models: SortModels, view: ArrayL
     const mat = models.matrices.subarray(m * 16, m * 16 + 16);
     const p = [0, 1, 2].map((r) => mat[r] * input.positions[i * 3] + mat[4 + r] * input.positions[i * 3 + 1] + mat[8 + r] * input.positions[i * 3 + 2] + mat[12 + r]);
     const z = -(view[2] * p[0] + view[6] * p[1] + view[10] * p[2] + view[14]);
-    if (Math.fround(z) > near) out.push({ i, z: Math.fround(z) });
+    if (Math.fround(z) > near && (!inView || inView(i, m))) out.push({ i, z: Math.fround(z) });
   }
   return out.sort((a, b) => b.z - a.z || a.i - b.i).map((x) => x.i);
 }

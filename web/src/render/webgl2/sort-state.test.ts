@@ -16,6 +16,7 @@ function file(n: number, seed: number) {
     positions: new Float32Array(n * 3).map(() => (r() - 0.5) * 10),
     scales: new Float32Array(n * 3).map(() => Math.exp(-5 + 3 * r())),
     alphas: new Float32Array(n).map(() => 0.02 + 0.98 * r()),
+    rotations: new Float32Array(n * 4).map(() => r() - 0.5),
   };
 }
 
@@ -33,11 +34,11 @@ describe('sort worker state', () => {
     const b = file(2000, 2);
     s.setModels(models(1), new Uint8Array([1, 1]));
     s.setBudget(4000);
-    s.addSplats(0, 0, a.positions, a.scales, a.alphas);
+    s.addSplats(0, 0, a.positions, a.scales, a.rotations, a.alphas);
     for (let yaw = 0; yaw < 50; yaw += 5) s.sort(viewMatrix({ position: [0, 0, 6], yaw, pitch: 0, fovY: 60 }), 0.05, 32);
     expect(s.budgetRuns).toBe(1);
     expect(s.kept).toBe(3000);
-    s.addSplats(3000, 1, b.positions, b.scales, b.alphas);
+    s.addSplats(3000, 1, b.positions, b.scales, b.rotations, b.alphas);
     const view = viewMatrix({ position: [0, 0, 6], yaw: 10, pitch: 0, fovY: 60 });
     s.sort(view, 0.05, 32);
     s.sort(view, 0.05, 32);
@@ -61,8 +62,8 @@ describe('sort worker state', () => {
     const m = models(1.5, 0.3);
     s.setModels(m, new Uint8Array([1, 1]));
     s.setBudget(3500);
-    s.addSplats(0, 0, a.positions, a.scales, a.alphas);
-    s.addSplats(3000, 1, b.positions, b.scales, b.alphas);
+    s.addSplats(0, 0, a.positions, a.scales, a.rotations, a.alphas);
+    s.addSplats(3000, 1, b.positions, b.scales, b.rotations, b.alphas);
     const view = viewMatrix({ position: [0.2, 0.5, 7], yaw: -8, pitch: 4, fovY: 60 });
     const got = s.sort(view, 0.05, 32);
     // the references: all scores with each model's scale, top 3500, then the depth sort of those

@@ -4,13 +4,13 @@
  * recomputed only when the Gaussians, the budget or a model's scale changed since the last sort, so it
  * costs once per load (and per arriving file), never per frame; `budgetRuns` counts the recomputations.
  */
-import { sortByDepth, type KeyBits, type SortInput, type SortModels, type SortResult } from './depth-sort';
+import { covariance6, sortByDepth, type CullFrustum, type KeyBits, type SortInput, type SortModels, type SortResult } from './depth-sort';
 import { budgetMask, splatScores } from './splat-budget';
 
 export class SortState {
   budgetRuns = 0;
   private capacity = 0;
-  private readonly input: SortInput = { positions: new Float32Array(0), models: new Uint32Array(0), alphas: new Float32Array(0), kept: null, count: 0 };
+  private readonly input: SortInput = { positions: new Float32Array(0), models: new Uint32Array(0), alphas: new Float32Array(0), kept: null, covariances: new Float32Array(0), count: 0 };
   private scales = new Float32Array(0);
   private models: SortModels = { matrices: new Float32Array(16), visible: new Uint8Array(1) };
   private budget = Infinity;
@@ -26,9 +26,11 @@ export class SortState {
     return this.keptCount;
   }
 
-  addSplats(start: number, model: number, positions: Float32Array, scales: Float32Array, alphas: Float32Array): void {
+  addSplats(start: number, model: number, positions: Float32Array, scales: Float32Array, rotations: Float32Array, alphas: Float32Array): void {
     const count = alphas.length;
     this.grow(start + count);
+    const cov = this.input.covariances!;
+    for (let i = 0; i < count; i++) covariance6(scales.subarray(i * 3, i * 3 + 3), rotations.subarray(i * 4, i * 4 + 4), cov, (start + i) * 6);
     this.input.positions.set(positions, start * 3);
     this.scales.set(scales, start * 3);
     this.input.alphas.set(alphas, start);
@@ -51,9 +53,9 @@ export class SortState {
     this.budget = budget;
   }
 
-  sort(view: ArrayLike<number>, near: number, keyBits: KeyBits): SortResult {
+  sort(view: ArrayLike<number>, near: number, keyBits: KeyBits, frusta?: CullFrustum[]): SortResult {
     if (this.budgetStale) this.applyBudget();
-    return sortByDepth(this.input, this.models, view, near, keyBits);
+    return sortByDepth(this.input, this.models, view, near, keyBits, frusta);
   }
 
   private applyBudget(): void {
@@ -81,6 +83,7 @@ export class SortState {
     this.input.models = copy(this.input.models, new Uint32Array(this.capacity), 1);
     this.input.alphas = copy(this.input.alphas, new Float32Array(this.capacity), 1);
     this.scales = copy(this.scales, new Float32Array(this.capacity * 3), 3);
+    this.input.covariances = copy(this.input.covariances!, new Float32Array(this.capacity * 6), 6);
   }
 }
 

@@ -12,12 +12,12 @@ const post = (reply: SortReply, transfer: Transferable[] = []) => (self as unkno
 self.onmessage = (event: MessageEvent<SortRequest>) => {
   const m = event.data;
   try {
-    if (m.type === 'splats') state.addSplats(m.start, m.model, m.positions, m.scales, m.alphas);
+    if (m.type === 'splats') state.addSplats(m.start, m.model, m.positions, m.scales, m.rotations, m.alphas);
     else if (m.type === 'models') state.setModels(m.matrices, m.visible);
     else if (m.type === 'budget') state.setBudget(m.budget);
     else {
       const t = performance.now();
-      const { order, count } = state.sort(m.view, m.near, m.keyBits);
+      const { order, count } = state.sort(m.view, m.near, m.keyBits, m.frusta);
       post({ type: 'order', id: m.id, order, count, sortMs: performance.now() - t, kept: state.kept, total: state.count }, [order.buffer]);
     }
   } catch (err) {

@@ -2,7 +2,8 @@
  * The WebGL2 splat renderer: the WebGPU renderer's interface and maths on WebGL2, for browsers without
  * WebGPU and for WebXR (an XRWebGLLayer is what headsets ship). Gaussians live in float / integer
  * textures (the Splat struct of gpu-layout.ts, 4 RGBA32UI texels each; SH floats in RGBA32F; models in
- * RGBA32F), a sort worker returns the back-to-front order for a view (the page never sorts; a frame may
+ * RGBA32F), a sort worker returns the back-to-front order for a view, keeping only what the vertex shader
+ * would draw in the views it covers (the canvas, or both eyes; the page never sorts; a frame may
  * draw with the previous view's order while the next is computed), and one instanced draw of 4-vertex
  * strips projects every Gaussian in its vertex shader (splat.vert) and blends premultiplied alpha into a
  * 16-bit float target, composited over the background (composite.frag). Without float render targets it
@@ -52,8 +53,25 @@ interface DataTexture {
 
 interface SortState {
   id: number;
-  view: Float32Array;
+  /** the sort view and the culling views' matrices and intrinsics, flattened (what the order is for) */
+  key: Float64Array;
   generation: number;
+}
+
+/** The sort view (depth order) and the views the order must cover (the canvas, or both eyes). */
+export interface SortRequestViews {
+  sort: Float32Array;
+  cull: GlView[];
+}
+
+function sortKey(v: SortRequestViews): Float64Array {
+  const out = new Float64Array(16 + v.cull.length * 22);
+  out.set(v.sort, 0);
+  v.cull.forEach((c, k) => {
+    out.set(c.view, 16 + k * 22);
+    out.set([c.fx, c.fy, c.cx, c.cy, c.width, c.height], 32 + k * 22);
+  });
+  return out;
 }
 
 export class WebGl2Renderer {
@@ -99,8 +117,8 @@ export class WebGl2Renderer {
   private inFlight: SortState | null = null;
   private sorted: SortState | null = null;
   private orderCount = 0;
-  private sortTarget: Float32Array | null = null;
-  private freshWaiters: { view: () => Float32Array; resolve: () => void }[] = [];
+  private sortTarget: SortRequestViews | null = null;
+  private freshWaiters: { views: () => SortRequestViews; resolve: () => void }[] = [];
   // the window frame loop
   private dirty = true;
   private frameWaiters: ((info: FrameInfo) => void)[] = [];
@@ -230,7 +248,7 @@ export class WebGl2Renderer {
     this.shCount += s.sh.length;
     this.count += s.count;
     this.stats.splatsLoaded = this.count;
-    this.post({ type: 'splats', start: range.start, count: s.count, model, positions: s.positions.slice(), scales: s.scales.slice(), alphas: s.alphas.slice() });
+    this.post({ type: 'splats', start: range.start, count: s.count, model, positions: s.positions.slice(), scales: s.scales.slice(), rotations: s.rotations.slice(), alphas: s.alphas.slice() });
     this.generation++;
     this.requestFrame();
     return range;
@@ -249,7 +267,7 @@ export class WebGl2Renderer {
   /** Draw the desktop view now (with a fresh order) and read the canvas back as RGBA, top row first. */
   async readPixels(): Promise<{ width: number; height: number; rgba: Uint8Array; splatsDrawn: number }> {
     this.resize();
-    await this.whenSorted(() => this.desktopView().view);
+    await this.whenSorted(() => this.desktopViews());
     const view = this.desktopView();
     this.drawViews([view], null, view.width, view.height);
     return { ...this.readFramebuffer(0, 0, view.width, view.height), splatsDrawn: this.orderCount };
@@ -266,28 +284,29 @@ export class WebGl2Renderer {
     return { width, height, rgba };
   }
 
-  /** Ask the worker to sort for `view` (world -> camera) unless that order is there or on its way. */
-  sortFor(view: Float32Array): void {
-    this.sortTarget = view;
-    if (this.inFlight || this.isSorted(view)) return;
+  /** Ask the worker to sort for `views` unless that order is there or on its way. */
+  sortFor(views: SortRequestViews): void {
+    this.sortTarget = views;
+    if (this.inFlight || this.isSorted(views)) return;
     if (!this.modelsSent) {
       this.post({ type: 'models', matrices: this.modelData.slice(0, this.modelCount * MODEL_TEXELS * 4).filter((_, i) => i % (MODEL_TEXELS * 4) < 16), visible: Uint8Array.from({ length: this.modelCount }, (_, m) => this.modelData[m * MODEL_TEXELS * 4 + 16]) });
       this.modelsSent = true;
     }
-    this.inFlight = { id: ++this.sortSeq, view: Float32Array.from(view), generation: this.generation };
-    this.post({ type: 'view', id: this.inFlight.id, view: this.inFlight.view, near: NEAR, keyBits: this.keyBits });
+    this.inFlight = { id: ++this.sortSeq, key: sortKey(views), generation: this.generation };
+    const frusta = views.cull.map((c) => ({ view: Float32Array.from(c.view), fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, width: c.width, height: c.height }));
+    this.post({ type: 'view', id: this.inFlight.id, view: Float32Array.from(views.sort), near: NEAR, keyBits: this.keyBits, frusta });
   }
 
-  /** true when the uploaded order was sorted for `view` and the current splats / models */
-  isSorted(view: ArrayLike<number>): boolean {
-    return this.sorted !== null && this.sorted.generation === this.generation && sameMatrix(this.sorted.view, view);
+  /** true when the uploaded order was sorted for `views` and the current splats / models */
+  isSorted(views: SortRequestViews): boolean {
+    return this.sorted !== null && this.sorted.generation === this.generation && sameMatrix(this.sorted.key, sortKey(views));
   }
 
-  /** Resolves once the order for `view()` (re-read as it changes) has arrived. */
-  whenSorted(view: () => Float32Array): Promise<void> {
-    if (this.isSorted(view())) return Promise.resolve();
-    this.sortFor(view());
-    return new Promise((resolve) => this.freshWaiters.push({ view, resolve }));
+  /** Resolves once the order for `views()` (re-read as it changes) has arrived. */
+  whenSorted(views: () => SortRequestViews): Promise<void> {
+    if (this.isSorted(views())) return Promise.resolve();
+    this.sortFor(views());
+    return new Promise((resolve) => this.freshWaiters.push({ views, resolve }));
   }
 
   /**
@@ -354,6 +373,11 @@ export class WebGl2Renderer {
     return viewFromPose(this.pose, this.canvas.width, this.canvas.height);
   }
 
+  private desktopViews(): SortRequestViews {
+    const v = this.desktopView();
+    return { sort: v.view, cull: [v] };
+  }
+
   destroy(): void {
     this.destroyed = true;
     cancelAnimationFrame(this.rafId);
@@ -369,7 +393,7 @@ export class WebGl2Renderer {
   }
 
   private post(message: SortRequest): void {
-    const transfer = message.type === 'splats' ? [message.positions.buffer, message.scales.buffer, message.alphas.buffer] : [];
+    const transfer = message.type === 'splats' ? [message.positions.buffer, message.scales.buffer, message.rotations.buffer, message.alphas.buffer] : [];
     this.worker.postMessage(message, transfer as Transferable[]);
   }
 
@@ -391,11 +415,11 @@ export class WebGl2Renderer {
     this.stats.splatsKept = reply.kept;
     this.dirty = true;
     for (const w of this.freshWaiters.splice(0)) {
-      if (this.isSorted(w.view())) w.resolve();
+      if (this.isSorted(w.views())) w.resolve();
       else this.freshWaiters.push(w);
     }
     // the view moved on while this order was computed: sort again for the newest
-    const next = this.freshWaiters[0]?.view() ?? this.sortTarget;
+    const next = this.freshWaiters[0]?.views() ?? this.sortTarget;
     if (next && !this.isSorted(next)) this.sortFor(next);
   }
 
@@ -424,9 +448,10 @@ export class WebGl2Renderer {
     if (!this.dirty) return;
     this.dirty = false;
     const view = this.desktopView();
-    this.sortFor(view.view);
+    const views = { sort: view.view, cull: [view] };
+    this.sortFor(views);
     this.drawViews([view], null, view.width, view.height);
-    if (this.isSorted(view.view)) {
+    if (this.isSorted(views)) {
       const info = { splatsDrawn: this.orderCount, width: view.width, height: view.height };
       // like the WebGPU renderer's, a waited-for frame resolves once the GPU has finished it (a 1-pixel read waits)
       if (this.frameWaiters.length) this.gl.readPixels(0, 0, 1, 1, this.gl.RGBA, this.gl.UNSIGNED_BYTE, this.pixel);
