@@ -52,7 +52,7 @@ class FitConfig:
     plateau_tol: float = 0.005  # stop when a pass over all views lowers the mean loss by less than this share
     densify: bool = True
     densify_at: float = 0.5  # one densify round at this share of the iterations
-    densify_grad: float = 0.002  # mean |d loss / d image mean| (per view seen) above which a Gaussian is split / cloned
+    densify_grad: float = 1e-5  # mean |d loss / d image mean| in pixels (per view seen) above which a Gaussian is split / cloned (~ the top 2 % on a room at 128 px)
     densify_max: float = 0.05  # at most this share of the layer's Gaussians added per round
     prune_opacity: float = 0.02  # optimised Gaussians below this opacity are removed
     selector: bool = True  # optimise the earlier Gaussians that block a new layer (False: all earlier frozen)
@@ -369,6 +369,7 @@ def fit_layer(state: FitState, layer: int, target_erp: np.ndarray, active: np.nd
             subsets = _cull(state.params, cameras)
             grad_acc = np.zeros(state.params.count)
             seen = np.zeros(state.params.count)
+            passes.clear()  # a split / clone costs loss before it pays: judge the plateau afresh
     # the end: drop what was optimised to transparency
     opacity = 1 / (1 + np.exp(-state.params.opacity_logits))
     keep = np.flatnonzero(~(trainable_mask() & (opacity < config.prune_opacity)))
