@@ -90,6 +90,26 @@ def raster_speed(seconds: float = 4.0) -> dict:
             "forward_ms": round(1000 * fwd / k, 1), "backward_ms": round(1000 * bwd / k, 1)}
 
 
+def raster_speed_lifted(splats, seconds: float = 4.0) -> dict:
+    """fwd + bwd iterations / s on a lifted layer's Gaussians seen by one 256x256 cube face (a real scene's overdraw)."""
+    from strata.ops.tangent import TangentView, view_rotation
+    from strata.pipeline.fit import _cull, _subset, params_from_splats
+
+    view = TangentView(0, 0, 90)
+    cam = rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), 90.0, 256, 256)
+    p = params_from_splats(splats)
+    p = _subset(p, _cull(p, [(view, cam)])[0])
+    out = rf.render(p, cam)
+    rf.render_backward(out, out.rgb)
+    k, cpu0, start = 0, time.process_time(), time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        out = rf.render(p, cam)
+        rf.render_backward(out, out.rgb - 0.5)
+        k += 1
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    return {"gaussians": p.count, "size": 256, "iterations_per_s": round(k / wall, 2), "cpu_ms_per_iteration": round(1000 * cpu / k, 1)}
+
+
 def run_setting(folder: Path, layered, prompt: str, lift: LiftConfig, fit: FitConfig) -> tuple[dict, list]:
     """build_scene's lift / objects / fit / bundle on a layered panorama built once -> (summary, per-layer reports)."""
     objects = ObjectConfig()
@@ -139,6 +159,9 @@ def main(scenes: list[str] | None = None, width: int = 1024) -> None:
                     write_layered(folder, layered[key], LAYERED[key])
                     layered_s[key] = time.perf_counter() - t0
                 summary, reports = run_setting(folder, layered[key], prompt, lift, fit)
+                if "lifted room face" not in speed and setting == "adaptive 3, no fit":
+                    _, first = load_bundle_splats(folder)
+                    speed["lifted room face"] = raster_speed_lifted(first)
                 _, splats = load_bundle_splats(folder)
                 score = summarise(evaluate_splats(splats, views, eval_config, arrays, gt_cache)[0])
                 row = {"scene": name, "setting": setting, "layers": layered[key].count, **summary,
@@ -188,8 +211,18 @@ def summarise_rows(rows: list[dict]) -> dict:
             "offcentre_psnr": med(lambda r: r["offcentre_psnr"]),
             **{f"psnr_{d}m": med(lambda r, d=d: r["offcentre"][d]["psnr"] if r["offcentre"][d] else None) for d in ("0.25", "0.5", "1.0")},
             "holes_1m": med(lambda r: r["offcentre"]["1.0"]["hole_fraction"] if r["offcentre"]["1.0"] else None),
+            "holes_1m_mean": round(float(np.mean([r["offcentre"]["1.0"]["hole_fraction"] for r in sub if r["offcentre"]["1.0"]])), 5),
             "selector_active": med(lambda r: r["selector_active"]),
         }
+        # against the default ("adaptive 3 + fit") on the same scenes: the ablations run on fewer scenes
+        ref = {r["scene"]: r for r in rows if r["setting"] == "adaptive 3 + fit"}
+        pairs = [(r, ref[r["scene"]]) for r in sub if r["scene"] in ref]
+        if pairs and setting != "adaptive 3 + fit":
+            summary[setting]["vs_default_same_scenes"] = {
+                "centre_psnr": round(float(np.median([a["centre"]["psnr"] - b["centre"]["psnr"] for a, b in pairs])), 3),
+                "offcentre_psnr": round(float(np.median([a["offcentre_psnr"] - b["offcentre_psnr"] for a, b in pairs])), 3),
+                "fit_seconds_ratio": round(float(np.median([a["fit_seconds"] / max(b["fit_seconds"], 1e-9) for a, b in pairs])), 3),
+            }
     base = [r["baseline"] for r in rows if r["setting"] == "adaptive 3 + fit"]
     if base:
         summary["baseline (true depth, one per pixel, single layer)"] = {
@@ -198,6 +231,7 @@ def summarise_rows(rows: list[dict]) -> dict:
             "centre_ssim": round(float(np.median([b["centre"]["ssim"] for b in base])), 4),
             "offcentre_psnr": round(float(np.median([b["offcentre_psnr"] for b in base if b["offcentre_psnr"] is not None])), 3),
             "holes_1m": round(float(np.median([b["offcentre"]["1.0"]["hole_fraction"] for b in base if b["offcentre"]["1.0"]])), 5),
+            "holes_1m_mean": round(float(np.mean([b["offcentre"]["1.0"]["hole_fraction"] for b in base if b["offcentre"]["1.0"]])), 5),
         }
     return summary
 
