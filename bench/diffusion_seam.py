@@ -1,7 +1,7 @@
 """The seam metric with and without circular blending (LayerPano3D Fig. 9's ablation as numbers):
 Stage I on the tiny random-weight models (CPU), and the synthetic-latent experiments.
 
-    .venv/bin/python bench/diffusion_seam.py [--seeds 4] [--width 256]   -> bench/results/diffusion_seam.json
+    .venv/bin/python bench/diffusion_seam.py [--seeds 3] [--width 128]   -> bench/results/diffusion_seam.json
 
 Ratios are seam / interior (1 = the seam looks like any other column pair). Random-weight models
 make noise-like images, so their ratios measure the blending and tiling, not learned content.
@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "server"))
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--seeds", type=int, default=4)
-    parser.add_argument("--width", type=int, default=256)
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--width", type=int, default=128)
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "diffusion_seam.json"))
     args = parser.parse_args(argv)
     from strata.backends.diffusion.experiments import smoothing_experiment, tile_decode_experiment
@@ -35,10 +35,11 @@ def main(argv: list[str] | None = None) -> int:
     report: dict = {"synthetic": {}, "tiny_models": {}}
     for name, fn in (("denoising", smoothing_experiment), ("tiled_decoding", tile_decode_experiment)):
         report["synthetic"][name] = {"circular": fn(True).to_json(), "without": fn(False).to_json()}
+        print("synthetic", name, json.dumps(report["synthetic"][name]), flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         paths = build_tiny_stage1(Path(tmp))
-        config = DiffusionPanoramaConfig(**paths, device="cpu", grid_size=64, cross_line=2, noise_cells=4, anchor_steps=4,
-                                         view_size=64, inpaint_steps=4, erp_steps=8, window=8, stride=4, decode_tile=8,
+        config = DiffusionPanoramaConfig(**paths, device="cpu", grid_size=64, cross_line=2, noise_cells=4, anchor_steps=3,
+                                         view_size=64, inpaint_steps=3, erp_steps=4, window=8, stride=4, decode_tile=8,
                                          decode_stride=4)
         model = DiffusionPanorama(config)
         for circ in (True, False):

@@ -75,8 +75,8 @@ def test_seam_metric_sees_a_cut_and_not_a_periodic_image():
 def test_circular_blending_closes_the_seam_in_denoising():
     """A patch-local smoothing 'denoiser' iterated from noise: with circular windows the last and first
     columns smooth together (seam no worse than the interior); without, they never meet."""
-    with_blend = smoothing_experiment(circular_blending=True)
-    without = smoothing_experiment(circular_blending=False)
+    with_blend = smoothing_experiment(circular_blending=True, steps=16, per_phase=2)  # bench/diffusion_seam.py runs more
+    without = smoothing_experiment(circular_blending=False, steps=16, per_phase=2)
     assert with_blend.colour_ratio <= 1.1 and with_blend.gradient_ratio <= 1.25  # one column pair per trial: noise-level
     assert without.colour_ratio > 5.0 * with_blend.colour_ratio and without.gradient_ratio > 5.0 * with_blend.gradient_ratio
 
