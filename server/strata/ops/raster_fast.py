@@ -253,6 +253,26 @@ def _gather(order, packed, box, spacked, sbox):
             sbox[k, c] = box[g, c]
 
 
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _row_span(dy, u, ca, cb, cc, floor, x0, x1):
+    """The columns of one box row where power can reach ``floor`` (the ellipse's chord, a pixel wider each
+    side; the exact per-pixel test still decides), clipped to [x0, x1]; empty when xa > xb."""
+    k = -2.0 * floor  # power >= floor  <=>  A dx^2 + 2 B dy dx + C dy^2 <= k
+    disc = cb * cb * dy * dy - ca * (cc * dy * dy - k)
+    if disc < 0:
+        return x0, x0 - 1
+    r = np.sqrt(disc)
+    lo = u - 0.5 + (-cb * dy - r) / ca
+    hi = u - 0.5 + (-cb * dy + r) / ca
+    xa = x0
+    xb = x1
+    if lo - 1.0 > x0:
+        xa = int(lo) - 1
+    if hi + 1.0 < x1:
+        xb = int(hi) + 1
+    return max(xa, x0), min(xb, x1)
+
+
 @njit(**JIT)
 def _forward(start, entries, spacked, sbox, tile, tiles_x, width, height, bg, rgb, acc, depth, t_final, last):
     # Gaussian-major inside a tile: each list entry visits only its box's pixels in the tile, so the cost is
@@ -285,7 +305,8 @@ def _forward(start, entries, spacked, sbox, tile, tiles_x, width, height, bg, rg
             for py in range(y0, y1 + 1):
                 dy = py + 0.5 - v
                 row = (py - ty0) * tw - tx0
-                for px in range(x0, x1 + 1):
+                xa, xb = _row_span(dy, u, ca, cb, cc, floor, x0, x1)
+                for px in range(xa, xb + 1):
                     li = row + px
                     T = tt[li]
                     if T < T_MIN:
@@ -378,7 +399,8 @@ def _backward_pixels(start, entries, spacked, sbox, tile, tiles_x, width, height
                 for py in range(y0, y1 + 1):
                     dy = py + 0.5 - v
                     row = (py - ty0) * tw - tx0
-                    for px in range(x0, x1 + 1):
+                    xa, xb = _row_span(dy, u, ca, cb, cc, floor, x0, x1)
+                    for px in range(xa, xb + 1):
                         li = row + px
                         if k > lk[li]:
                             continue
