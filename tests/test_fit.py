@@ -45,6 +45,16 @@ def test_adam_matches_torch_on_the_rows_it_steps():
         opt.step()
     for k, t in ref.items():
         np.testing.assert_allclose(getattr(p, k), t.detach().numpy(), rtol=1e-10, atol=1e-12, err_msg=k)
+    # a step on some rows leaves the others (values and moments) as they were
+    before = {k: getattr(p, k).copy() for k in ref}
+    moments = {k: mine.m[k].copy() for k in ref}
+    rows = np.array([1, 4])
+    mine.step(p, {k: rng.normal(size=(2,) + getattr(p, k).shape[1:]) for k in ref}, rows)
+    others = np.setdiff1d(np.arange(n), rows)
+    for k in ref:
+        np.testing.assert_array_equal(getattr(p, k)[others], before[k][others])
+        np.testing.assert_array_equal(mine.m[k][others], moments[k][others])
+        assert np.all(getattr(p, k)[rows] != before[k][rows])
 
 
 def _wall_layer(w: int, h: int, depth: float, colour, rows: slice, jitter: float, rng) -> tuple[Splats, np.ndarray, np.ndarray]:
