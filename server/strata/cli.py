@@ -330,7 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--width", type=int, default=2048, help="panorama width in pixels, even, 64..4096 (height = width/2)")
     gen.add_argument("--supersample", type=int, default=2, help="anti-aliasing rays per pixel per axis, 1..4 (default 2)")
     gen.add_argument("--out", required=True, help="scene folder to write (created if missing)")
-    gen.add_argument("--detail", type=float, default=None, help="merge smooth pixels into fewer, larger Gaussians: 0 = one per pixel, 3 = about 4x fewer (default: LiftConfig's, 3)")
+    gen.add_argument("--detail", type=float, default=None, help="merge smooth pixels into fewer, larger Gaussians: 0 = one per pixel, 3 = 2-20x fewer (default: LiftConfig's, 3)")
     gen.add_argument("--fit-iterations", type=int, default=None,
                      help="most fitting iterations per layer, one view each (default: strata.pipeline.fit.FitConfig's); 0 = no fitting")
     gen.add_argument("--fit-view-size", type=int, default=None,

@@ -7,7 +7,7 @@ tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (l
 walls and sky become a few large Gaussians and textured or curved places many small ones.
 The default (3) is adaptive: unfitted, merged blocks leave their edges partly transparent, but
 the fitting stage (``strata.pipeline.fit``) closes them, and fitted adaptive Gaussians beat
-unfitted pixel-tight ones at about a quarter of the count (bench/fit_gaussians.py). With fitting
+unfitted pixel-tight ones at under half the count (bench/fit_gaussians.py). With fitting
 off, ``detail=0`` is the better choice. The bundle is scene.json + one SPZ per layer
 (``strata.bundle.scene_bundle``), written atomically.
 
@@ -33,7 +33,7 @@ from ..ops.selector import blocking_gaussians
 
 @dataclass(frozen=True)
 class LiftConfig:
-    detail: float = 3.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel, 3 = about a quarter of them (fitted afterwards), larger = coarser
+    detail: float = 3.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel, 3 = under half of them in rooms, a twentieth on a street (fitted afterwards), larger = coarser
     plane_tol: float = 0.004  # a block is flat when its points leave their plane by less than this share of the depth
     max_level: int = 4  # largest block: 2^max_level pixels a side
     filter: bool = True  # stretched-point removal
