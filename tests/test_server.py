@@ -224,7 +224,9 @@ async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path) -> None:
     folder = tmp_path / "scenes" / ids["scene_id"]
     r = await client.get(f"/api/scenes/{ids['scene_id']}/export")  # the job wrote a layered bundle
     manifest = json.loads((folder / "scene.json").read_text())
-    assert r.status == 200 and decode_splats(await r.read(), "x.ply").count == sum(l["splat_count"] for l in manifest["layers"])
+    expected = sum(l["splat_count"] for l in manifest["layers"]) + sum(  # layers, objects and their contact shadows
+        o["splat_count"] + (o["shadow"]["splat_count"] if o.get("shadow") else 0) for o in manifest["objects"])
+    assert r.status == 200 and decode_splats(await r.read(), "x.ply").count == expected
     (folder / "scene.json").unlink()
     r = await client.get(f"/api/scenes/{ids['scene_id']}/export")
     assert r.status == 409 and (await r.json())["error"]["code"] == "no_bundle"
