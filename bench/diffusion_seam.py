@@ -28,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--width", type=int, default=128)
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "diffusion_seam.json"))
     args = parser.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)  # tiny models on shared cores: OpenMP barriers stall with 2 threads under load
     from strata.backends.diffusion.experiments import smoothing_experiment, tile_decode_experiment
     from strata.backends.diffusion.stage1 import DiffusionPanorama, DiffusionPanoramaConfig
     from strata.backends.diffusion.tiny import build_tiny_stage1

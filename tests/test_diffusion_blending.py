@@ -10,6 +10,18 @@ from strata.backends.diffusion.stage1 import ANCHOR_YAWS, initial_grid, project_
 from strata.ops.erp import erp_pixel_directions
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """Tiny models on a shared 2-core machine: one intra-op thread. With two, OpenMP's barriers stall
+    whenever another process holds a core (measured 10-45x slower under load; 1 s -> 40 s)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 def _patch_fn(latent: torch.Tensor, scale: int = 1):
     """A non-linear, patch-global update (depends on the whole window, as a UNet's would)."""
     def fn(rows: slice, cols: torch.Tensor) -> torch.Tensor:

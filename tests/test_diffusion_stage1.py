@@ -13,6 +13,18 @@ from strata.backends.diffusion.weights import present, resolve
 from strata.backends.onnx.session import ModelError
 
 
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """Tiny models on a shared 2-core machine: one intra-op thread. With two, OpenMP's barriers stall
+    whenever another process holds a core (measured 10-45x slower under load; 1 s -> 40 s)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
     return build_tiny_stage1(tmp_path_factory.mktemp("stage1"))
