@@ -32,7 +32,8 @@
 6. The object's pixels are taken out of its layer's own mask, so its layer's Gaussians no longer
    hold it: the lower layers' completed background is what a moved object reveals.
 
-An object whose lowest visible point is not within ``contact`` of an up-facing plane under it hangs
+Segments whose visible points are farther than ``max_distance`` or span more than ``max_extent``
+stay in their layer (a far skyline piece the segmentation called an asset). An object whose lowest visible point is not within ``contact`` of an up-facing plane under it hangs
 (a TV on a wall): it keeps ``support_plane: null``, gets no contact shadow and is not snapped.
 """
 
@@ -71,6 +72,8 @@ class ObjectConfig:
     contact: float = 0.15  # metres (+ 3 % of the distance): the lowest visible point this near a plane rests on it
     mirror_percentile: float = 98.0  # mirror plane: this percentile of the visible points' distance along the view
     extrude_ratio: float = 0.6  # extrusion thickness >= this share of the visible width
+    max_distance: float = 60.0  # metres: farther (the median visible point) is scenery, not a thing to move
+    max_extent: float = 20.0  # metres: a visible extent larger than this (2nd-98th percentile, any axis) is structure
     max_objects: int = 32  # the largest objects first
     opacity: float = 0.99
     planes: PlaneFitConfig = field(default_factory=PlaneFitConfig)
@@ -281,9 +284,16 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
         return None
     g = quadtree_gaussians(rgb, depth, keep, color_tol=0.0)  # one per pixel, in row-major order of ``keep``
     pixels = np.argwhere(keep)
-    front = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
-    p = front.positions.astype(np.float64)
+    p = g.positions.astype(np.float64)
+    lo, hi = np.percentile(p, 2, axis=0), np.percentile(p, 98, axis=0)
+    extent = hi - lo
+    # stray pixels of the mask at another depth (a sliver of the far background) are not the object
+    inside = np.all((p >= lo - 0.1 * extent - 0.02) & (p <= hi + 0.1 * extent + 0.02), axis=1)
     centre = np.median(p, axis=0)
+    if np.linalg.norm(centre) > config.max_distance or extent.max() > config.max_extent or inside.sum() < 8:
+        return None
+    front = Splats(g.positions[inside], g.scales[inside], g.rotations[inside], g.colors[inside], np.full(int(inside.sum()), config.opacity))
+    pixels, p = pixels[inside], p[inside]
     low = float(np.percentile(p[:, 1], 2))
     dist = float(np.linalg.norm(centre))
     support = support_under(planes, np.array([centre[0], low, centre[2]]), step_up=config.contact + 0.03 * dist)
@@ -304,7 +314,7 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
     if support is not None:
         origin = origin + (support.offset - origin @ up) * up  # on the plane
     else:
-        origin = origin + float((q @ up).min()) * up
+        origin = origin + float(np.percentile(q @ up, 2)) * up  # its lowest points (robust to a few stray depths)
     local_pos = (q - origin) @ rot
     local_rot = (Rotation.from_matrix(rot).inv() * Rotation.from_quat(whole.rotations.astype(np.float64))).as_quat()
     local = Splats(local_pos, whole.scales, local_rot, whole.colors, whole.alphas)
