@@ -1,12 +1,12 @@
 /**
  * The viewer page's VR parts: an "Enter VR" button, shown when `navigator.xr.isSessionSupported('immersive-vr')`
  * resolves true and the page runs the WebGL2 renderer; the walkthrough it starts; the scene's objects as
- * pickables for the controller ray (each object's Gaussians, kept as they load, and their bounds); and a
+ * pickables for the controller ray (scene.json's bounds, then each object's Gaussians as they load); and a
  * handle for the browser tests (window.strata.viewer.xr).
  */
 import type { CameraPose } from '../camera/camera';
 import type { SplatData } from '../format/splats';
-import { pick, pickBounds, type Pickable, type Ray } from '../edit/picking';
+import { pick, pickBounds, type Aabb, type Pickable, type Ray } from '../edit/picking';
 import type { AnyRenderer } from '../render/choose-renderer';
 import { WebGl2Renderer } from '../render/webgl2/webgl2-renderer';
 import type { Scene } from '../scene/scene';
@@ -87,15 +87,19 @@ export function mountXr(host: XrHost): XrHandle {
   return handle;
 }
 
-/** The scene's objects as the picker sees them: transform and visibility live, Gaussians once loaded. */
+/**
+ * The scene's objects as the picker sees them: transform and visibility live; bounds from scene.json's
+ * local_aabb (grown to the Gaussians' 3-sigma reach once they load); the Gaussians once loaded (before
+ * that a hit on the bounds counts).
+ */
 class ScenePicker {
-  private readonly loaded = new Map<string, { splats: SplatData; bounds: Pickable['bounds'] }>();
+  private readonly loaded = new Map<string, { splats: SplatData; bounds: Aabb }>();
 
   constructor(private readonly scene: Scene) {
     // chained, so the page's and the editor's handlers still run (set before load())
     const previous = scene.onFileLoaded;
     scene.onFileLoaded = (entry, splats, bytes) => {
-      if (entry.kind === 'object') this.loaded.set(entry.id, { splats, bounds: pickBounds(splats) });
+      if (entry.kind === 'object') this.loaded.set(entry.id, { splats, bounds: union(this.manifestBounds(entry.id), pickBounds(splats)) });
       previous?.(entry, splats, bytes);
     };
   }
@@ -103,11 +107,23 @@ class ScenePicker {
   pick(ray: Ray) {
     const objects: Pickable[] = [];
     for (const e of this.scene.entries) {
+      if (e.kind !== 'object') continue;
       const l = this.loaded.get(e.id);
-      if (e.kind === 'object' && l) objects.push({ id: e.id, transform: e.transform, visible: e.visible, splats: l.splats, bounds: l.bounds });
+      const bounds = l?.bounds ?? this.manifestBounds(e.id);
+      if (bounds) objects.push({ id: e.id, transform: e.transform, visible: e.visible, splats: l?.splats ?? null, bounds });
     }
     return pick(ray, objects);
   }
+
+  private manifestBounds(id: string): Aabb | null {
+    const o = this.scene.manifest?.objects.find((x) => x.id === id);
+    return o ? { min: [...o.local_aabb.min], max: [...o.local_aabb.max] } : null;
+  }
+}
+
+function union(a: Aabb | null, b: Aabb): Aabb {
+  if (!a) return b;
+  return { min: [0, 1, 2].map((k) => Math.min(a.min[k], b.min[k])) as Aabb['min'], max: [0, 1, 2].map((k) => Math.max(a.max[k], b.max[k])) as Aabb['max'] };
 }
 
 function toBase64(bytes: Uint8Array): string {
