@@ -198,6 +198,34 @@ describe('dragging objects', () => {
     expect(t1.translation[1]).toBeLessThan(t0.translation[1] - 0.1);
   });
 
+  it('the VR controller ray drags like the mouse (the walkthrough\'s selection hook, driven with rays here)', async () => {
+    const s0 = await openScene(page, sceneId);
+    const t0 = entryOf(s0, 'obj-crate').transform;
+    const grab = crateCentre(t0);
+    type Ray = { origin: Vec3; dir: Vec3 };
+    const rayTo = (p: Vec3): Ray => {
+      const n = Math.hypot(...p);
+      return { origin: [0, 0, 0], dir: p.map((v) => v / n) as Vec3 };
+    };
+    const drive = (steps: Vec3[]) => page.evaluate(([g, rays]) => {
+      const l = (window as unknown as { strata: { viewer: { xr: { listener: { onSelect(id: string, ray: unknown, hit: unknown): void; onDrag(id: string, ray: unknown): void; onRelease(id: string, ray: unknown): void } } } } }).strata.viewer.xr.listener;
+      l.onSelect('obj-crate', rays[0], { id: 'obj-crate', t: Math.hypot(...g), point: g, gaussian: 0 });
+      for (const r of rays) l.onDrag('obj-crate', r);
+      l.onRelease('obj-crate', rays[rays.length - 1]);
+    }, [grab, steps.map(rayTo)] as [Vec3, Ray[]]);
+    // a trigger press with the hand a few millimetres unsteady only selects
+    await drive([grab, [grab[0] + 0.004, grab[1], grab[2]]]);
+    let s = await state(page);
+    expect([s.selected, s.revision, s.pending]).toEqual(['obj-crate', s0.revision, 0]);
+    // a sweep of 0.5 m to the right, along the floor (the rays meet the drag plane 0.25 m above it)
+    await drive([0.1, 0.2, 0.3, 0.4, 0.5].map((dx) => [grab[0] + dx, grab[1], grab[2]] as Vec3));
+    await waitRevision(page, s0.revision + 1);
+    s = await state(page);
+    const t1 = entryOf(s, 'obj-crate').transform;
+    expect(closeTo(t1.translation, [t0.translation[0] + 0.5, -1.2, t0.translation[2]], 1e-4)).toBe(true);
+    expect((await serverScene(sceneId)).objects.find((o) => o.id === 'obj-crate')!.transform).toEqual(t1);
+  });
+
   it('the object list selects too, and the selection is outlined over the view', async () => {
     await openScene(page, sceneId, true);
     await page.click('li[data-id="obj-picture"] button.select');
