@@ -85,7 +85,7 @@ describe('planSync / applySync', () => {
     const { source, scene } = await loaded();
     const next = structuredClone(example);
     const dropped = next.objects.pop()!;
-    next.objects.push({ ...structuredClone(dropped), id: 'obj-new', file: 'objects/new.spz' });
+    next.objects.push({ ...structuredClone(dropped), id: 'obj-new', file: 'objects/new.spz', shadow: undefined });
     const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
     expect(plan.add.map((a) => a.id)).toEqual(['obj-new']);
     await applySync(scene, source, plan);

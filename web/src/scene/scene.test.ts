@@ -57,11 +57,12 @@ describe('Scene', () => {
       ['layer', 'layer-0', 0, '/scenes/s/layers/layer-0.spz'],
       ['layer', 'layer-1', 1, '/scenes/s/layers/layer-1.spz'],
       ['object', 'obj-sofa', 2, '/scenes/s/objects/obj-sofa.spz'],
+      ['shadow', 'obj-sofa/shadow', 3, '/scenes/s/shadows/obj-sofa-0123456789ab.spz'],
     ]);
     expect(sink.models.get(0)!.matrix).toEqual(Array.from(transformMatrix({ translation: [0, 0, 0], rotation: [0, 0, 0, 1], scale: 1 })));
     const sofa = sink.models.get(2)!.matrix;
     expect(sofa.slice(12, 15).map((v) => Number(v.toFixed(4)))).toEqual([0, -1.6, -2.2]);
-    expect(scene.progress.splatsExpected).toBe(158000);
+    expect(scene.progress.splatsExpected).toBe(158000 + 1200); // the sofa's contact shadow counts too
   });
 
   it('uploads each file as it arrives, aggregates progress, and keeps going past a failed file', async () => {
@@ -73,13 +74,14 @@ describe('Scene', () => {
       '/s/layers/layer-0.spz': 120,
       '/s/layers/layer-1.spz': new LoadError('network', 'HTTP 404'),
       '/s/objects/obj-sofa.spz': 8,
+      '/s/shadows/obj-sofa-0123456789ab.spz': 4,
     }));
-    expect(sink.uploads.sort((a, b) => a.model - b.model)).toEqual([{ model: 0, count: 120 }, { model: 2, count: 8 }]);
+    expect(sink.uploads.sort((a, b) => a.model - b.model)).toEqual([{ model: 0, count: 120 }, { model: 2, count: 8 }, { model: 3, count: 4 }]);
     expect(scene.failures.map((e) => e.id)).toEqual(['layer-1']);
     expect(scene.failures[0].error).toBeInstanceOf(LoadError);
     const p = scene.progress;
-    expect([p.splatsLoaded, p.filesDone, p.files, p.bytesLoaded]).toEqual([128, 3, 3, 128 * 16 + 10]);
-    expect(changes.at(-1)).toBe(3);
+    expect([p.splatsLoaded, p.filesDone, p.files, p.bytesLoaded]).toEqual([132, 4, 4, 132 * 16 + 10]);
+    expect(changes.at(-1)).toBe(4);
     expect(p.fraction).toBe(1);
     expect(Scene.fromManifest(manifest, '/s/', new FakeSink()).progress.fraction).toBe(0);
   });
