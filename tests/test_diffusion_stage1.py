@@ -97,3 +97,21 @@ def test_bad_settings_name_their_field(models):
         tiny_config(models, decode_tile=4, decode_stride=6).validate(128)
     with pytest.raises(ModelError, match="panorama.diffusion.device"):
         DiffusionPanorama(tiny_config(models, device="tpu"))
+
+
+def test_lama_prefill_from_an_onnx_graph(models, tmp_path):
+    from test_layered_ops import tiny_inpaint_model  # the ONNX inpainting contract's tiny graph (a constant fill)
+
+    graph = tmp_path / "lama.onnx"
+    tiny_inpaint_model(graph, 64, 64 / 255)
+    model = DiffusionPanorama(tiny_config(models, prefill_model=str(graph)))
+    image = np.full((64, 64, 3), 200, np.uint8)
+    hole = np.zeros((64, 64), np.uint8)
+    hole[20:40, 10:30] = 1
+    out = model.prefill(image, hole)
+    assert np.abs(out[hole == 1].astype(int) - 64).max() <= 2 and (out[hole == 0] == 200).all()
+    telea = DiffusionPanorama(tiny_config(models)).prefill(image, hole)
+    assert np.abs(telea[hole == 1].astype(int) - 200).max() <= 2  # OpenCV fills a flat image with its colour
+    assert model.generate("a room", 1, 128).rgb.shape == (64, 128, 3)
+    with pytest.raises(ModelError, match="panorama.diffusion.prefill_model: model file not found"):
+        DiffusionPanorama(tiny_config(models, prefill_model=str(tmp_path / "none.onnx")))

@@ -6,7 +6,8 @@
    elevation 0° and azimuths 0°, 90°, 180°, 270° (row-major: top-left, top-right, bottom-left,
    bottom-right).
 2. The anchors projected into an incomplete 360°x60° ERP; then 90°-FOV perspective views around the
-   horizon, each with its unknown pixels pre-filled by OpenCV (Telea; the paper uses LaMa), inpainted
+   horizon, each with its unknown pixels pre-filled (eq. 2: LaMa as an ONNX graph when
+   ``prefill_model`` is set, else OpenCV Telea), inpainted
    by a text-guided inpainting pipeline and projected back, up to the 360°x90° band.
 3. Polar outpainting to 360°x180° with an ERP inpainting model, denoised in overlapping latent
    windows with circular blending (eq. 3, ``circular.py``) and decoded in circular VAE tiles.
@@ -17,12 +18,14 @@ from __future__ import annotations
 import copy
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from ...ops.erp import erp_pixel_directions
 from ...ops.tangent import TangentView, erp_footprint, erp_to_view, view_to_erp
+from ..onnx.inpaint import OnnxInpaintConfig, OnnxInpaintModel
 from ..onnx.session import ModelError
 from . import circular
 from .weights import load_pipeline, torch_device
@@ -47,6 +50,7 @@ class DiffusionPanoramaConfig:
     view_size: int = 512  # side of the 90°-FOV horizon views, pixels
     horizon_yaws: tuple[float, ...] = (45.0, 135.0, 225.0, 315.0, 0.0, 90.0, 180.0, 270.0)  # the gaps first, then above / below the anchors
     band_latitude: float = 45.0  # degrees: the perspective stage fills |latitude| <= this (the 360°x90° panorama)
+    prefill_model: str = ""  # LaMa-style ONNX graph (strata.backends.onnx.inpaint's contract) pre-filling the views; "": OpenCV Telea
     prefill_radius: int = 5  # OpenCV Telea radius of the pre-fill, pixels
     inpaint_steps: int = 30  # steps per horizon view
     erp_steps: int = 30  # steps of the polar outpainting
@@ -157,6 +161,17 @@ class DiffusionPanorama:
         self.erp = load_pipeline("StableDiffusionInpaintPipeline", c.erp_model or c.inpaint_model,
                                  f"{FIELD}.erp_model" if c.erp_model else f"{FIELD}.inpaint_model", c.cache_dir,
                                  self.device, safety_checker=None, requires_safety_checker=False)
+        self.lama = None
+        if c.prefill_model:
+            if not Path(c.prefill_model).is_file():
+                raise ModelError(f"{FIELD}.prefill_model", f"model file not found: '{c.prefill_model}' (a local .onnx file)")
+            self.lama = OnnxInpaintModel(OnnxInpaintConfig(model=c.prefill_model, input_size=c.view_size))
+
+    def prefill(self, image: np.ndarray, hole: np.ndarray) -> np.ndarray:  # [S, S, 3] uint8, [S, S] uint8 (1 = unknown) -> uint8
+        """The masked pixels cleaned up with context before the diffusion inpainter sees them (eq. 2)."""
+        if self.lama is None:
+            return cv2.inpaint(image, hole * 255, self.config.prefill_radius, cv2.INPAINT_TELEA)
+        return np.where(hole[..., None].astype(bool), self.lama.fill_view(image, hole.astype(bool)), image)
 
     def with_config(self, config: DiffusionPanoramaConfig) -> DiffusionPanorama:
         """The same loaded pipelines under other settings (the weights fields are not re-read)."""
@@ -213,7 +228,7 @@ class DiffusionPanorama:
             if not hole.any():
                 continue
             image = erp_to_view(erp, view, c.view_size)
-            prefilled = cv2.inpaint(image, hole * 255, c.prefill_radius, cv2.INPAINT_TELEA)
+            prefilled = self.prefill(image, hole)
             out = self.inpaint(prompt=prompt, negative_prompt=c.negative_prompt or None, image=Image.fromarray(prefilled),
                                mask_image=Image.fromarray(hole * 255), height=c.view_size, width=c.view_size,
                                strength=1.0, num_inference_steps=c.inpaint_steps, guidance_scale=c.guidance,
