@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import fields
+from pathlib import Path
 
 from .stage1 import FIELD, DiffusionPanoramaConfig
 from .weights import present
@@ -22,11 +22,13 @@ def diffusion_missing(config: DiffusionPanoramaConfig | None) -> list[str]:
     missing = [f"python package '{m}' is not installed" for m in ("diffusers", "transformers") if importlib.util.find_spec(m) is None]
     if config is None:
         return missing + [f"{FIELD}: no weights configured for this server"]
-    for f in fields(config):
-        if f.name.endswith("_model") and not (f.name == "erp_model" and not config.erp_model):  # erp_model "" = inpaint_model
-            why = present(getattr(config, f.name), config.cache_dir)
-            if why:
-                missing.append(f"{FIELD}.{f.name}: {why}")
+    required = ["anchor_model", "inpaint_model"] + (["erp_model"] if config.erp_model else [])  # erp_model "" = inpaint_model
+    for name in required:
+        why = present(getattr(config, name), config.cache_dir)
+        if why:
+            missing.append(f"{FIELD}.{name}: {why}")
+    if config.prefill_model and not Path(config.prefill_model).is_file():
+        missing.append(f"{FIELD}.prefill_model: model file not found: '{config.prefill_model}'")
     if config.device.startswith("cuda") and not cuda_available():
         missing.append(f"{FIELD}.device: '{config.device}' but this machine has no CUDA device")
     return missing
