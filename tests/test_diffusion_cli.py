@@ -130,3 +130,45 @@ def test_models_file_selects_the_learned_layered_backends(tmp_path):
     file.write_text(json.dumps({"normals": {}}))
     with pytest.raises(ModelError, match="models.normals: unknown stage"):
         _learned_layered(argparse.Namespace(models=str(file)))
+
+
+async def test_a_server_with_a_models_file_runs_diffusion_jobs(aiohttp_client, models, tmp_path):
+    """`strata serve --models FILE`: the form is offered diffusion, and a job runs Stage I then the layers."""
+    import asyncio
+
+    from strata.api.app import create_app
+    from strata.api.config import ServerConfig
+
+    config = ServerConfig(data_dir=tmp_path / "data", models={"panorama": {**models, **TINY}})
+    client = await aiohttp_client(create_app(config))
+    body = await (await client.get("/api/backends")).json()
+    assert [b["id"] for b in body["panorama"]] == ["procedural", "diffusion"] and body["unavailable"] == []
+    created = await client.post("/api/scenes", json={"prompt": "a forest", "backend": "diffusion", "width": 128, "seed": 3})
+    assert created.status == 202, await created.text()
+    ids = await created.json()
+    for _ in range(600):
+        job = await (await client.get(f"/api/jobs/{ids['job_id']}")).json()
+        if job["status"] not in ("queued", "running"):
+            break
+        await asyncio.sleep(0.5)
+    assert job["status"] == "done", job
+    folder = tmp_path / "data" / "scenes" / ids["scene_id"]
+    meta = json.loads((folder / "panorama.json").read_text())
+    assert meta["backend"] == "diffusion" and meta["prompt"] == "a forest" and meta["seed"] == 3
+    manifest = json.loads((folder / "scene.json").read_text())
+    assert manifest["layers"] and all((folder / layer["file"]).is_file() for layer in manifest["layers"])
+
+
+async def test_a_models_file_missing_weights_is_named_when_a_client_asks_for_diffusion(aiohttp_client, models, tmp_path):
+    from strata.api.app import create_app
+    from strata.api.config import ServerConfig
+
+    gone = tmp_path / "gone"
+    config = ServerConfig(data_dir=tmp_path / "data", models={"panorama": {**models, **TINY, "inpaint_model": str(gone)}})
+    client = await aiohttp_client(create_app(config))
+    body = await (await client.get("/api/backends")).json()
+    assert [b["id"] for b in body["panorama"]] == ["procedural"]
+    assert any("panorama.diffusion.inpaint_model" in m for m in body["unavailable"][0]["missing"])
+    created = await client.post("/api/scenes", json={"prompt": "a room", "backend": "diffusion"})
+    error = (await created.json())["error"]
+    assert created.status == 400 and error["field"] == "backend" and str(gone) in error["message"]

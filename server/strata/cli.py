@@ -28,9 +28,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if token is None and args.host not in ("127.0.0.1", "localhost", "::1"):
         token = secrets.token_urlsafe(18)  # reachable from other machines: editing needs a token by default
         print(f"strata: editing and deleting need the header 'Authorization: Bearer {token}'", flush=True)
+    try:
+        models = _models(args)
+        from .backends.diffusion.models_file import layered_config, panorama_fields
+
+        layered_config(models)  # a bad field fails here, at start-up, not in the first job
+        if "panorama" in models:
+            panorama_fields("diffusion", models)
+    except ValueError as exc:  # ModelError: names the models file's field
+        print(f"strata: error: {exc}", file=sys.stderr)
+        return 2
     config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist,
                           workers=args.workers, max_queue=args.max_queue, job_time_limit_s=args.job_time_limit,
-                          edit_token=token)
+                          edit_token=token, models=models or None)
     app = create_app(config)
     # run_app calls `print` once the socket is bound, so this line never claims more than is true
     ready = f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})"
@@ -140,47 +150,25 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _learned_panorama(args: argparse.Namespace) -> dict:
-    """PanoramaConfig fields of the learned backends, from --models (read once here)."""
-    if args.backend != "diffusion":
+def _models(args: argparse.Namespace) -> dict:
+    """The --models file's sections (read once here; {} without one)."""
+    if not args.models:
         return {}
-    from .backends.diffusion.models_file import config_from, read_models
-    from .backends.diffusion.stage1 import DiffusionPanoramaConfig
+    from .backends.diffusion.models_file import read_models
 
-    models = read_models(args.models) if args.models else {}
-    return {"diffusion": config_from(DiffusionPanoramaConfig, models.get("panorama", {}), "panorama")}
+    return read_models(args.models)
+
+
+def _learned_panorama(args: argparse.Namespace) -> dict:
+    from .backends.diffusion.models_file import panorama_fields
+
+    return panorama_fields(args.backend, _models(args))
 
 
 def _learned_layered(args: argparse.Namespace):
-    """The layered stages' config with the learned backends the models file names (depth: transformers,
-    segment: transformers, complete: diffusion); the offline defaults for the stages it leaves out."""
-    from .pipeline.layered import LayeredConfig
+    from .backends.diffusion.models_file import layered_config
 
-    models = {}
-    if args.models:
-        from .backends.diffusion.models_file import read_models
-        models = read_models(args.models)
-    if not {"depth", "segment", "complete"} & set(models):
-        return LayeredConfig()
-    from .backends.diffusion.inpaint import DiffusionInpaintConfig
-    from .backends.diffusion.models_file import config_from
-    from .backends.transformers.depth import TransformersDepthConfig
-    from .backends.transformers.panoptic import TransformersPanopticConfig
-    from .pipeline.complete import CompleteConfig
-    from .pipeline.depth import DepthConfig
-    from .pipeline.segment import SegmentConfig
-
-    parts = {}
-    if "depth" in models:
-        parts["depth"] = DepthConfig(backend="transformers", transformers=config_from(TransformersDepthConfig, models["depth"], "depth"))
-    if "segment" in models:
-        section = dict(models["segment"])
-        background = section.pop("background_classes", None)
-        extra = {} if background is None else {"background_classes": tuple(background)}
-        parts["segment"] = SegmentConfig(backend="transformers", transformers=config_from(TransformersPanopticConfig, section, "segment"), **extra)
-    if "complete" in models:
-        parts["complete"] = CompleteConfig(method="diffusion", diffusion=config_from(DiffusionInpaintConfig, models["complete"], "complete"))
-    return LayeredConfig(**parts)
+    return layered_config(_models(args))
 
 
 def cmd_layers(args: argparse.Namespace) -> int:
@@ -316,6 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--no-viewer", action="store_true", help="serve the API and scene files only")
     serve.add_argument("--token", default=None, help="require 'Authorization: Bearer TOKEN' to edit / delete "
                        "(default: none on loopback, a random one printed at start otherwise)")
+    serve.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends "
+                       "(panorama: offers 'diffusion' to clients; depth, segment, complete: used by every job)")
     serve.add_argument("--workers", type=int, default=1, help="generation jobs run at once, one process each (default 1)")
     serve.add_argument("--max-queue", type=int, default=8, help="queued jobs before new ones get 503 (default 8)")
     serve.add_argument("--job-time-limit", type=float, default=1800.0, help="seconds before a running job is stopped (default 1800)")

@@ -17,3 +17,4 @@ class ServerConfig:
     job_time_limit_s: float = 1800.0  # a job running longer is stopped and failed
     max_width: int = 4096  # largest panorama width a client may ask for
     edit_token: str | None = None  # when set, editing and deleting need "Authorization: Bearer <token>"
+    models: dict | None = None  # the models file's sections (strata.backends.diffusion.models_file): the learned backends' local weights

@@ -11,7 +11,7 @@ import shutil
 
 from aiohttp import web
 
-from ..pipeline.panorama import BACKENDS, MAX_PROMPT
+from ..pipeline.panorama import BACKENDS, LEARNED_BACKENDS, MAX_PROMPT
 from .errors import ApiError
 from .jobs import GenerateSpec, QueueFull
 from .keys import CONFIG, RUNNER, STORE
@@ -89,7 +89,12 @@ async def create_scene(request: web.Request) -> web.Response:
         raise ApiError(400, "bad_field", "width must be even (the panorama is 2:1)", "width")
     backend = body.get("backend", "procedural")
     if backend not in BACKENDS:
-        raise ApiError(400, "bad_field", f"unknown backend '{backend}' (available: {', '.join(BACKENDS)})", "backend")
+        models = request.app[CONFIG].models
+        missing = await asyncio.to_thread(_learned_missing, backend, models) if backend in LEARNED_BACKENDS else None
+        if missing is None:
+            raise ApiError(400, "bad_field", f"unknown backend '{backend}' (available: {', '.join(BACKENDS + LEARNED_BACKENDS)})", "backend")
+        if missing:
+            raise ApiError(400, "backend_unavailable", f"backend '{backend}' cannot run on this server: {'; '.join(missing)}", "backend")
     store, runner = request.app[STORE], request.app[RUNNER]
     if runner.queue.full():
         raise ApiError(503, "queue_full", "too many scenes are being generated; try again in a minute")
@@ -97,7 +102,7 @@ async def create_scene(request: web.Request) -> web.Response:
     scene_id, job_id = store.create_scene_and_job(prompt, seed, settings)
     folder = request.app[CONFIG].data_dir / "scenes" / scene_id
     try:
-        runner.submit(GenerateSpec(job_id, scene_id, prompt, seed, width, backend, str(folder)))
+        runner.submit(GenerateSpec(job_id, scene_id, prompt, seed, width, backend, str(folder), models=request.app[CONFIG].models))
     except QueueFull:
         store.delete_scene(scene_id)
         raise ApiError(503, "queue_full", "too many scenes are being generated; try again in a minute") from None
@@ -105,16 +110,30 @@ async def create_scene(request: web.Request) -> web.Response:
                              headers={"Location": f"/api/jobs/{job_id}"})
 
 
+def _learned_missing(backend: str, models: dict | None) -> list[str]:
+    """What stops a learned panorama backend from running with this server's models file; [] = runnable."""
+    from ..backends.diffusion.availability import diffusion_missing
+    from ..backends.diffusion.models_file import panorama_fields
+
+    if not models or "panorama" not in models:
+        return diffusion_missing(None)
+    return diffusion_missing(panorama_fields(backend, models)["diffusion"])
+
+
 async def list_backends(request: web.Request) -> web.Response:
     """What a New scene form can offer: the panorama backends this server runs, the learned ones it
     cannot run here and why (weights, libraries, CUDA), and the limits an uploaded panorama must meet."""
-    from ..backends.diffusion.availability import LABELS, cuda_available, diffusion_missing
+    from ..backends.diffusion.availability import LABELS, cuda_available
 
     panorama = [{"id": b, "label": BACKEND_LABELS.get(b, (b, False))[0], "offline": BACKEND_LABELS.get(b, (b, False))[1]}
                 for b in BACKENDS]
-    # the server's jobs carry no weights config yet, so the learned backends are listed with what is missing
-    missing = await asyncio.to_thread(diffusion_missing, None)
-    unavailable = [{"id": "diffusion", "label": LABELS["diffusion"], "missing": missing}]
+    unavailable = []
+    for backend in LEARNED_BACKENDS:  # runnable with the weights `strata serve --models FILE` names
+        missing = await asyncio.to_thread(_learned_missing, backend, request.app[CONFIG].models)
+        if missing:
+            unavailable.append({"id": backend, "label": LABELS[backend], "missing": missing})
+        else:
+            panorama.append({"id": backend, "label": LABELS[backend], "offline": False})
     upload = {"formats": ["image/png", "image/jpeg"], "aspect": 2, "min_width": UPLOAD_WIDTHS[0],
               "max_width": UPLOAD_WIDTHS[1], "max_bytes": MAX_UPLOAD_BYTES}
     return web.json_response({"panorama": panorama, "default": BACKENDS[0], "upload": upload, "unavailable": unavailable,
@@ -235,7 +254,8 @@ async def upload_panorama(request: web.Request) -> web.Response:
     folder = request.app[CONFIG].data_dir / "scenes" / scene_id
     await asyncio.to_thread(_store_upload, folder, rgb, prompt)
     try:
-        runner.submit_import(GenerateSpec(job_id, scene_id, prompt, 0, int(rgb.size[0]), "upload", str(folder)))
+        runner.submit_import(GenerateSpec(job_id, scene_id, prompt, 0, int(rgb.size[0]), "upload", str(folder),
+                                          models=request.app[CONFIG].models))
     except QueueFull:
         store.delete_scene(scene_id)
         await asyncio.to_thread(shutil.rmtree, folder, True)

@@ -33,6 +33,7 @@ class GenerateSpec:
     backend: str
     folder: str
     parent_pid: int = 0  # the server's pid (set by the runner)
+    models: dict | None = None  # the server's models file (learned backends' local weights); None = offline backends only
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -54,8 +55,11 @@ def run_generate(spec: GenerateSpec, conn) -> None:
         import numpy as np
         from PIL import Image
 
-        from ..pipeline.build import build_scene
+        from ..backends.diffusion.models_file import layered_config, panorama_fields
+        from ..pipeline.build import BuildConfig, build_scene
         from ..pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
+
+        models = spec.models or {}
 
         folder = Path(spec.folder)
         if spec.backend == "upload":  # the request stored the image; start from it
@@ -65,18 +69,21 @@ def run_generate(spec: GenerateSpec, conn) -> None:
             seconds = 0.0
         else:
             conn.send(("progress", "panorama", 0.05))
-            config = PanoramaConfig(backend=spec.backend, width=spec.width)
+            config = PanoramaConfig(backend=spec.backend, width=spec.width, **panorama_fields(spec.backend, models))
             result = generate_panorama(spec.prompt, spec.seed, config)
             conn.send(("progress", "write", 0.5))
-            write_panorama(folder, result, config)
+            write_panorama(folder, result, config, spec.prompt, spec.seed)
             rgb, seconds = result.rgb, result.seconds
-            result_info = {"scene_type": result.description.scene_type, "notes": result.description.notes}
+            if result.description is not None:
+                result_info = {"scene_type": result.description.scene_type, "notes": result.description.notes}
+            else:  # a learned panorama: no scene description, its stages' seconds instead
+                result_info = {"stages": {k: round(v.seconds, 3) for k, v in result.diffusion.stages.items()}}
 
         # the layered RGB-D panorama and its Gaussians, from the image alone (ground truth stays for evaluation)
         def progress(stage: str, fraction: float) -> None:
             conn.send(("progress", stage, 0.55 + 0.4 * fraction))
         summary = build_scene(folder, rgb, spec.scene_id, spec.prompt, {"backend": spec.backend, "width": int(rgb.shape[1])},
-                              progress=progress)
+                              BuildConfig(layered=layered_config(models)), progress=progress)
         conn.send(("done", {**result_info, "layers": summary["layers"], "gaussians": int(sum(summary["gaussians"])),
                             "seconds": round(seconds + sum(summary["seconds"].values()), 3)}))
     except Exception as exc:  # reported to the client as the job's error

@@ -31,8 +31,8 @@ from ..backends.procedural.render import Render, render_erp
 from ..backends.procedural.scene import SceneDescription
 from ..bundle.atomic import write_bytes_atomic
 
-BACKENDS = ("procedural",)  # what the server's jobs run (their config carries no weights yet)
-LEARNED_BACKENDS = ("diffusion",)  # need local weights (PanoramaConfig.diffusion): the CLI runs them
+BACKENDS = ("procedural",)  # offline: what every server runs
+LEARNED_BACKENDS = ("diffusion",)  # need local weights (PanoramaConfig.diffusion): the CLI's and the server's --models file
 MAX_WIDTH = 4096
 MAX_PROMPT = 2000
 
