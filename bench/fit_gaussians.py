@@ -190,7 +190,7 @@ def write_results(rows: list[dict], names: list[str], scenes: list[str] | None, 
            "width": width, "eval": eval_config.__dict__, "fit_config": FIT.__dict__, "raster_speed": speed,
            "scenes": sorted({r["scene"] for r in rows}), "ablation_scenes": list(ABLATION_SCENES), "summary": summary, "rows": rows}
     (RESULTS / "fit_gaussians.json").write_text(json.dumps(out, indent=1) + "\n")
-    chart(summary, RESULTS / "fit_gaussians.png")
+    chart(summarise_rows([r for r in rows if r["scene"] in ABLATION_SCENES]), RESULTS / "fit_gaussians.png")
 
 
 def summarise_rows(rows: list[dict]) -> dict:
@@ -237,12 +237,14 @@ def summarise_rows(rows: list[dict]) -> dict:
 
 
 def chart(summary: dict, path: Path) -> None:
+    """Every setting on the same scenes (the ablation scenes: all settings ran there)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8))
     for name, s in summary.items():
         if s.get("offcentre_psnr") is None:
             continue
@@ -251,13 +253,15 @@ def chart(summary: dict, path: Path) -> None:
         if "fit_seconds" in s:
             axes[1].scatter(s["fit_seconds"], s["offcentre_psnr"], marker=marker, s=60, label=name)
     axes[0].set_xscale("log")
-    axes[0].set_xlabel("Gaussians (median over scenes)")
-    axes[1].set_xlabel("fit seconds (median, 1024x512, 2 shared cores)")
+    axes[0].xaxis.set_minor_formatter(NullFormatter())
+    axes[0].set_xlabel("Gaussians (median)")
+    axes[1].set_xlabel("fit seconds (median, 1024x512, 2 cores shared with other jobs)")
     for ax in axes:
         ax.set_ylabel("off-centre PSNR, dB (0.25 / 0.5 / 1 m)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="lower right")
-    fig.suptitle("Fitted layered Gaussians: accuracy against cost")
+    handles, labels = axes[0].get_legend_handles_labels()  # the left plot has every setting, the baseline too
+    axes[1].legend(handles, labels, fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
+    fig.suptitle(f"Fitted layered Gaussians: accuracy against cost ({', '.join(ABLATION_SCENES)}; medians)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
