@@ -400,10 +400,12 @@ def fit_lifted(splats: list[Splats], rgb: list[np.ndarray], depth: list[np.ndarr
     config.validate()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # the loss is small; torch's threads would spin against numba's
+    torch.set_flush_denormal(True)  # SSIM's backward on flat or noisy views meets denormals, ~10x slower on CPU
     try:
         return _fit_lifted(splats, rgb, depth, own, config, step, ignore)
     finally:
         torch.set_num_threads(threads)
+        torch.set_flush_denormal(False)
 
 
 def _fit_lifted(splats, rgb, depth, own, config, step, ignore):
