@@ -31,3 +31,15 @@ def splat_transform() -> Path:
             pytest.fail("node_modules/.bin/splat-transform is missing: run `npm ci` (make test does)")
         pytest.skip("node / npm not installed")
     return tool
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """Tiny models on a shared 2-core machine: one intra-op thread. With two, OpenMP's barriers stall
+    whenever another process holds a core (measured 10-45x slower under load; 1 s -> 40 s)."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

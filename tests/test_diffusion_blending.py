@@ -10,16 +10,7 @@ from strata.backends.diffusion.stage1 import ANCHOR_YAWS, initial_grid, project_
 from strata.ops.erp import erp_pixel_directions
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Tiny models on a shared 2-core machine: one intra-op thread. With two, OpenMP's barriers stall
-    whenever another process holds a core (measured 10-45x slower under load; 1 s -> 40 s)."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # conftest: tiny models run on one torch thread
 
 
 def _patch_fn(latent: torch.Tensor, scale: int = 1):

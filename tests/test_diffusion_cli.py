@@ -9,16 +9,7 @@ from strata.backends.diffusion.tiny import build_tiny_stage1
 from strata.cli import main
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Tiny models on a shared 2-core machine: one intra-op thread. With two, OpenMP's barriers stall
-    whenever another process holds a core (measured 10-45x slower under load; 1 s -> 40 s)."""
-    import torch
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # conftest: tiny models run on one torch thread
 
 TINY = {"device": "cpu", "grid_size": 64, "cross_line": 2, "noise_cells": 4, "anchor_steps": 2, "view_size": 64,
         "inpaint_steps": 2, "erp_steps": 2, "window": 8, "stride": 4, "decode_tile": 4, "decode_stride": 2}
