@@ -190,7 +190,9 @@ def run_scene(name: str, prompt: str, width: int, tmp: Path, tiles: list) -> dic
         for completion in COMPLETIONS:
             t0 = time.perf_counter()
             ex = extract_objects(layered.rgb, layered.depth, layered.own, layered.segmentation.ids, rows,
-                                 layered.depth_result.depth, ObjectConfig(completion=completion), layered.depth_result.indoor)
+                                 layered.depth_result.depth,
+                                 ObjectConfig(completion=completion, group_tolerance=0.0 if variant == "oracle" else ObjectConfig().group_tolerance),
+                                 layered.depth_result.indoor)  # the oracle's instances are whole objects: no fragments to join
             seconds = time.perf_counter() - t0
             objs = []
             for obj in ex.objects:

@@ -17,7 +17,7 @@ from strata.pipeline.build import layers_instances
 from strata.pipeline.depth import DepthConfig
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama
 from strata.pipeline.lift import lift_layers
-from strata.pipeline.objects import (COMPLETIONS, FrontSurface, ObjectConfig, ObjectError, closed_share, extract_objects,
+from strata.pipeline.objects import (COMPLETIONS, FrontSurface, ObjectConfig, ObjectError, closed_share, extract_objects, group_fragments,
                                      write_scene_bundle)
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
 from strata.pipeline.segment import SegmentConfig
@@ -37,7 +37,7 @@ def room(tmp_path_factory) -> Path:
     layered = build_layered_panorama(rgb, config, oracle_for(folder, {"depth", "segment"}))
     # build_scene's stages from the layered panorama on (its Gaussian fitting left out: this tests the objects)
     extraction = extract_objects(layered.rgb, layered.depth, layered.own, layered.segmentation.ids, layers_instances(layered),
-                                 layered.depth_result.depth, ObjectConfig(), layered.depth_result.indoor)
+                                 layered.depth_result.depth, ObjectConfig(group_tolerance=0.0), layered.depth_result.indoor)
     lifted = lift_layers(layered.rgb, layered.depth, extraction.own)
     write_scene_bundle(folder, "living", PROMPT, {}, lifted, extraction)
     return folder
@@ -120,6 +120,37 @@ def test_closed_depth_region() -> None:
     standing = np.where(mask, 3.0, depth)
     assert closed_share(mask, standing, 0.05) == 1.0
     assert closed_share(mask, depth, 0.05) == 0.0, "flush with its surroundings: open"
+
+
+def test_an_asset_beside_the_object_does_not_open_it_when_the_outside_is_the_background() -> None:
+    depth = np.full((32, 64), 3.0)  # the sofa (left) and the armchair (right) at one depth, the wall at 5 m
+    sofa = np.zeros((32, 64), bool)
+    sofa[10:20, 20:30] = True
+    depth[:10] = depth[:, :20] = depth[:, 40:] = 5.0
+    background = np.full((32, 64), 5.0)  # layer 0: the completed wall behind both
+    assert closed_share(sofa, depth, 0.05) == pytest.approx(20 / 30), "the armchair's side reads as open"
+    assert closed_share(sofa, depth, 0.05, background) == 1.0
+
+
+def test_fragments_of_one_layer_at_one_depth_are_joined() -> None:
+    h, w = 16, 48
+    ids = np.zeros((h, w), np.int64)  # 0: background (a wall)
+    ids[4:12, 10:16], ids[4:12, 16:22] = 1, 2  # one sofa in two superpixels
+    ids[4:12, 22:26] = 3  # touching it, but a metre nearer
+    ids[4:12, 26:30] = 4  # touching 3 at its depth, but in another layer
+    ids[4:12, 44:], ids[4:12, :2] = 5, 6  # one object across the seam
+    depth = np.full((h, w), 6.0)
+    depth[4:12, 10:22] = 3.0
+    depth[4:12, 22:30] = 2.0
+    depth[4:12, 44:], depth[4:12, :2] = 4.0, 4.1
+    rows = [{"id": 0, "background": True, "layer": 0}] + [
+        {"id": i, "background": False, "layer": 2 if i == 4 else 1} for i in range(1, 7)]
+    joined, kept = group_fragments(ids, depth, rows, tolerance=0.1, min_boundary=4)
+    assert (joined[ids == 2] == 1).all() and (joined[ids == 6] == 5).all()
+    assert (joined[ids == 3] == 3).all() and (joined[ids == 4] == 4).all() and (joined[ids == 0] == 0).all()
+    assert sorted(r["id"] for r in kept) == [0, 1, 3, 4, 5]
+    alone, _ = group_fragments(ids, depth, rows, tolerance=0.1, min_boundary=9)  # boundaries of 8 pixel pairs
+    assert (alone == ids).all()
 
 
 def test_closed_share_on_the_mask_rows_matches_the_whole_panorama() -> None:

@@ -6,6 +6,7 @@ procedural backend wrote one) is never read here.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import time
 from dataclasses import dataclass, field
@@ -44,9 +45,12 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     layered = build_layered_panorama(rgb, config.layered, oracle, progress=lambda s, f: report(s, 0.8 * f))
     write_layered(Path(folder), layered, config.layered)
     report("objects", 0.8)
+    objects = config.objects
+    if config.layered.segment.backend == "oracle":  # ground-truth instances are whole objects: nothing to join
+        objects = dataclasses.replace(objects, group_tolerance=0.0)
     extraction = extract_objects(layered.rgb, layered.depth, layered.own, layered.segmentation.ids,
-                                 layers_instances(layered), layered.depth_result.depth, config.objects,
-                                 layered.depth_result.indoor) if config.objects.enabled else None
+                                 layers_instances(layered), layered.depth_result.depth, objects,
+                                 layered.depth_result.indoor) if objects.enabled else None
     report("lift", 0.85)
     start = time.perf_counter()
     lifted = lift_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.lift)

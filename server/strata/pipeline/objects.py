@@ -7,7 +7,13 @@
    across at least ``closed_share`` of the mask's left, right and top edges the surroundings are
    farther by ``depth_step`` (relative), i.e. the object stands in front of what is behind it. The
    bottom edge is left out: that is where an object meets the floor. A rug or a painting is open
-   (flush with its surface) and stays in its layer.
+   (flush with its surface) and stays in its layer. The object's side of each edge pixel is read from
+   the estimated depth, the outside from the *completed background* (layer 0): a neighbouring asset at
+   the same depth (the armchair beside the sofa) does not make the sofa open. Before the test, the
+   superpixel segmentation's fragments are joined (``group_fragments``): touching non-background
+   instances of one layer whose depths agree along their shared boundary (``group_tolerance``). On 8
+   procedural scenes (``bench/objects_detection.py``, estimated depth + segmentation) the two changes
+   took the objects found from 15 (8 real) to 32 (21 real).
 3. The visible front: the object's pixels lifted one Gaussian per pixel (``strata.ops.lift``: the
    stretched-point filter, pixel-tight Gaussians) from its layer's RGB-D.
 4. The unseen back, completed by a stated assumption (a ``CompletionBackend``; ``COMPLETIONS`` is the
@@ -45,6 +51,8 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 
 from ..bundle.scene_bundle import write_layer_bundle
@@ -69,6 +77,9 @@ class ObjectConfig:
     max_solid_angle: float = 0.15  # ... and at most this (larger is structure, not a thing to move)
     closed_share: float = 0.5  # share of the left / right / top edge where the surroundings are farther
     depth_step: float = 0.05  # "farther": by this share of the object's depth
+    group_tolerance: float = 0.1  # fragments of one layer that touch with depths this close (share) are one candidate; 0 = off (whole instances, e.g. the oracle's)
+    group_boundary: int = 8  # ... along at least this many pixel pairs
+    closed_against: str = "background"  # the edge's outside read from "background" (layer 0, completed) or "estimate" (the depth estimate; the ablation)
     contact: float = 0.15  # metres (+ 3 % of the distance): the lowest visible point this near a plane rests on it
     mirror_percentile: float = 98.0  # mirror plane: this percentile of the visible points' distance along the view
     extrude_ratio: float = 0.6  # extrusion thickness >= this share of the visible width
@@ -84,6 +95,12 @@ class ObjectConfig:
             raise ObjectError("objects.completion", f"unknown '{self.completion}' (available: {', '.join(COMPLETIONS)})")
         if not 0 <= self.min_solid_angle < self.max_solid_angle <= 1:
             raise ObjectError("objects.min_solid_angle", "need 0 <= min_solid_angle < max_solid_angle <= 1")
+        if self.closed_against not in ("background", "estimate"):
+            raise ObjectError("objects.closed_against", f"unknown '{self.closed_against}' (background | estimate)")
+        if not 0 <= self.group_tolerance < 1:
+            raise ObjectError("objects.group_tolerance", f"{self.group_tolerance} must be within [0, 1)")
+        if self.group_boundary < 1:
+            raise ObjectError("objects.group_boundary", f"{self.group_boundary} must be >= 1")
         if not 0 < self.closed_share <= 1:
             raise ObjectError("objects.closed_share", f"{self.closed_share} must be within (0, 1]")
         if not 0 < self.mirror_percentile <= 100:
@@ -211,19 +228,51 @@ def background_points(depth0: np.ndarray) -> np.ndarray:  # [H, W] metres (layer
     return pts[np.isfinite(pts).all(1) & (np.linalg.norm(pts, axis=1) > 0)]
 
 
-def closed_share(mask: np.ndarray, depth: np.ndarray, step: float) -> float:
+def closed_share(mask: np.ndarray, depth: np.ndarray, step: float, outside: np.ndarray | None = None) -> float:
     """Share of the mask's left / right / top boundary pixels whose outside neighbour is farther by ``step``
-    (columns wrap: the ERP seam)."""
+    (columns wrap: the ERP seam). ``outside``: the depth the neighbours are read from (default ``depth``;
+    extraction passes the completed background, so a neighbouring asset does not hide what is behind)."""
+    outside = depth if outside is None else outside
     pairs = closed = 0
     for dr, dc in ((0, 1), (0, -1), (-1, 0)):
         neighbour = np.roll(mask, (-dr, -dc), axis=(0, 1))  # neighbour[r, c] = mask[r + dr, c + dc]
-        nd = np.roll(depth, (-dr, -dc), axis=(0, 1))
+        nd = np.roll(outside, (-dr, -dc), axis=(0, 1))
         edge = mask & ~neighbour
         if dr == -1:
             edge[0] = False  # no row above the top one
         pairs += int(edge.sum())
         closed += int((edge & (nd > depth * (1 + step))).sum())
     return closed / pairs if pairs else 0.0
+
+
+def group_fragments(ids: np.ndarray, depth: np.ndarray, instances: list[dict], tolerance: float,
+                    min_boundary: int) -> tuple[np.ndarray, list[dict]]:
+    """Superpixel segmentation splits a sofa into cushions, arms and shadowed sides: non-background instances
+    of one layer that touch (4-neighbours, across the seam) along >= ``min_boundary`` pixel pairs whose depths
+    differ by <= ``tolerance`` of the nearer are joined into one candidate (union-find over the pairs).
+    -> (ids with each group relabelled to its smallest id, the instance rows of the groups' representatives)."""
+    n = int(ids.max()) + 1
+    layer_of = np.full(n, -1, np.int64)
+    for row in instances:
+        if not row["background"] and row.get("layer") and row["id"] < n:
+            layer_of[row["id"]] = int(row["layer"])
+    pairs = []
+    for a, b, da, db in ((ids[:, :], np.roll(ids, -1, axis=1), depth, np.roll(depth, -1, axis=1)),  # right (wraps)
+                         (ids[:-1], ids[1:], depth[:-1], depth[1:])):  # down
+        touch = (a != b) & (layer_of[a] >= 1) & (layer_of[a] == layer_of[b])
+        touch &= np.abs(da - db) <= tolerance * np.minimum(da, db)
+        pairs.append(np.stack([np.minimum(a[touch], b[touch]), np.maximum(a[touch], b[touch])], 1))
+    pairs = np.concatenate(pairs)
+    parent = np.arange(n)
+    if len(pairs):
+        unique, counts = np.unique(pairs, axis=0, return_counts=True)
+        graph = coo_matrix((np.ones(int((counts >= min_boundary).sum())), tuple(unique[counts >= min_boundary].T)), shape=(n, n))
+        _, component = connected_components(graph, directed=False)
+        first = np.full(n, n, np.int64)
+        np.minimum.at(first, component, np.arange(n))  # the smallest id of each component
+        parent = np.where(layer_of >= 1, first[component], np.arange(n))
+    keep = [row for row in instances if row["id"] >= n or parent[row["id"]] == row["id"]]
+    return parent[ids], keep
 
 
 def _solid_angle_weights(h: int) -> np.ndarray:  # [H] share of the sphere of one pixel per row (times W)
@@ -242,6 +291,8 @@ def extract_objects(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np
     plane_config = config.planes if indoor else PlaneFitConfig(**{**config.planes.__dict__, "outdoor": True})
     planes = fit_planes(background_points(depth[0]), plane_config)
     own = [m.copy() for m in own]
+    if config.group_tolerance > 0:
+        ids, instances = group_fragments(ids, reference_depth, instances, config.group_tolerance, config.group_boundary)
     row_share = _solid_angle_weights(h) / w
     dirs = erp_pixel_directions(w, h)
     candidates, found = [], []
@@ -256,7 +307,8 @@ def extract_objects(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np
         mask = ids == row["id"]
         rows_in = np.flatnonzero(mask.any(axis=1))
         r0, r1 = max(int(rows_in[0]) - 1, 0), min(int(rows_in[-1]) + 2, h)  # its rows (and one either side): all columns, so the seam wraps
-        closed = closed_share(mask[r0:r1], reference_depth[r0:r1], config.depth_step)
+        outside = depth[0] if config.closed_against == "background" else reference_depth
+        closed = closed_share(mask[r0:r1], reference_depth[r0:r1], config.depth_step, outside[r0:r1])
         ok = closed >= config.closed_share
         candidates.append({"instance": int(row["id"]), "solid_angle": round(share, 5), "closed": round(closed, 3), "object": ok})
         if ok:
