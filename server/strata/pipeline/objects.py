@@ -24,9 +24,9 @@
      height, so a sofa, a table or a plant shows its top) that is the object's middle;
    - ``extrude`` (the default): the silhouette swept back to a thickness estimated from the footprint,
      max(visible depth extent, ``extrude_ratio`` x visible width), with a flat back face and side walls.
-     bench/objects.py (8 scenes, 60 objects, true depth and instances): it covers more of the true
-     surface in every scene and places the base better for 44 of 60 objects; the Chamfer distance
-     is close to a tie (mirror is lower for 29 of 60; lower in the rooms, higher outdoors);
+     bench/objects.py (8 scenes, true depth and instances, 49 objects both completions produced): it
+     covers more of the true surface in every scene and places the base better for 36 of 49; the
+     Chamfer distance is close to a tie (mirror is lower for 24 of 49; lower in the rooms);
    - ``front_only``: no completion (the ablation);
    - ``image_to_3d``: the slot for an image-to-3D model (multi-view diffusion + reconstruction); not
      bundled: it raises a clear error naming the setting.
