@@ -103,6 +103,16 @@ def _rotation(qx, qy, qz, qw, out):  # normalised quaternion -> out [3, 3]
     out[2, 2] = 1 - 2 * (qx * qx + qy * qy)
 
 
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _mul_abt(a, b, out):  # out = a b^T, all [3, 3]
+    for r in range(3):
+        for c in range(3):
+            s = 0.0
+            for k in range(3):
+                s += a[r, k] * b[c, k]
+            out[r, c] = s
+
+
 @njit(cache=True, error_model="numpy", fastmath=False)
 def _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc):
     """Sigma_cam = Wc R S S^T R^T Wc^T for Gaussian i into sigc (rot, m, sig, tmp: scratch)."""
@@ -112,24 +122,9 @@ def _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc):
     for r in range(3):
         for c in range(3):
             m[r, c] = rot[r, c] * np.exp(log_scales[i, c])
-    for r in range(3):
-        for c in range(3):
-            s = 0.0
-            for k in range(3):
-                s += m[r, k] * m[c, k]
-            sig[r, c] = s
-    for r in range(3):
-        for c in range(3):
-            s = 0.0
-            for k in range(3):
-                s += wc[r, k] * sig[k, c]
-            tmp[r, c] = s
-    for r in range(3):
-        for c in range(3):
-            s = 0.0
-            for k in range(3):
-                s += tmp[r, k] * wc[c, k]
-            sigc[r, c] = s
+    _mul_abt(m, m, sig)  # Sigma = M M^T (exactly symmetric: the same products in the same order)
+    _mul_abt(wc, sig, tmp)  # Wc Sigma = Wc Sigma^T
+    _mul_abt(tmp, wc, sigc)
 
 
 @njit(**JIT)
