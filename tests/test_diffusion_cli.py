@@ -100,27 +100,25 @@ def test_gpu_check_skips_cleanly_without_cuda(capsys):
 
 
 def test_models_file_selects_the_learned_layered_backends(tmp_path):
-    import argparse
-
+    from strata.backends.diffusion.models_file import layered_config, read_models
     from strata.backends.onnx.session import ModelError
-    from strata.cli import _learned_layered
 
     file = tmp_path / "models.json"
     file.write_text(json.dumps({"depth": {"model": "/m/depth-anything", "device": "cpu"},
                                 "segment": {"model": "/m/mask2former", "background_classes": ["wall", "sky"]},
                                 "complete": {"model": "/m/sd-inpaint", "steps": 20}}))
-    layered = _learned_layered(argparse.Namespace(models=str(file)))
+    layered = layered_config(read_models(file))
     assert layered.depth.backend == "transformers" and layered.depth.transformers.model == "/m/depth-anything"
     assert layered.segment.backend == "transformers" and layered.segment.background_classes == ("wall", "sky")
     assert layered.complete.method == "diffusion" and layered.complete.diffusion.steps == 20
     assert layered.complete.diffusion.prompt == "empty scene, nothing"
-    assert _learned_layered(argparse.Namespace(models=None)).depth.backend == "geometric"
+    assert layered_config({}).depth.backend == "geometric"
     file.write_text(json.dumps({"depth": {"modle": "x"}}))
     with pytest.raises(ModelError, match="models.depth.modle: unknown field"):
-        _learned_layered(argparse.Namespace(models=str(file)))
+        layered_config(read_models(file))
     file.write_text(json.dumps({"normals": {}}))
     with pytest.raises(ModelError, match="models.normals: unknown stage"):
-        _learned_layered(argparse.Namespace(models=str(file)))
+        layered_config(read_models(file))
 
 
 async def test_a_server_with_a_models_file_runs_diffusion_jobs(aiohttp_client, models, tmp_path):

@@ -85,8 +85,14 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from .pipeline.build import BuildConfig, build_scene, scene_id_for
     from .pipeline.fit import FitConfig
     from .pipeline.lift import LiftConfig
+    from .backends.diffusion.models_file import layered_config, panorama_fields
     from .pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
+    try:
+        models = _models(args)  # read once: the panorama and the layered stages take their sections
+    except ValueError as exc:  # ModelError: the file, or the field, that is wrong
+        print(f"strata: error: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     if (args.image is None) == (not args.prompt):
         print("strata: error: give --prompt TEXT or --image PANORAMA.png (one of them)", file=sys.stderr)
@@ -114,7 +120,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     else:
         try:
             config = PanoramaConfig(backend=args.backend, width=args.width, supersample=args.supersample,
-                                    **_learned_panorama(args))
+                                    **panorama_fields(args.backend, models))
             result = generate_panorama(args.prompt, args.seed, config)
         except ValueError as exc:  # includes ModelError: the config field and the path that is missing
             print(f"strata: error: {exc}", file=sys.stderr)
@@ -140,7 +146,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         fit.validate()  # before the slow stages
         summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
                               BuildConfig(lift=LiftConfig() if args.detail is None else LiftConfig(detail=args.detail), fit=fit,
-                                          layered=_learned_layered(args)))
+                                          layered=layered_config(models)))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -157,18 +163,6 @@ def _models(args: argparse.Namespace) -> dict:
     from .backends.diffusion.models_file import read_models
 
     return read_models(args.models)
-
-
-def _learned_panorama(args: argparse.Namespace) -> dict:
-    from .backends.diffusion.models_file import panorama_fields
-
-    return panorama_fields(args.backend, _models(args))
-
-
-def _learned_layered(args: argparse.Namespace):
-    from .backends.diffusion.models_file import layered_config
-
-    return layered_config(_models(args))
 
 
 def cmd_layers(args: argparse.Namespace) -> int:
