@@ -63,8 +63,25 @@ def test_generate_from_a_users_panorama_and_score_its_centre_view(generated, tmp
     r = strata("eval", str(out), "--json", "--view-size", "64", "--no-sheet")
     assert r.returncode == 0, r.stderr
     report = json.loads(r.stdout)
-    assert report["offcentre"] is None and "centre-view fidelity" in report["note"]
-    assert report["centre"]["psnr"] > 18
+    assert report["offcentre"] is None and "capture point only" in report["note"]
+    fidelity = report["input"]
+    assert fidelity["views"] == 14 and len(fidelity["per_view"]) == 14  # cube faces + 8 oblique: poles and seam included
+    assert fidelity["holes"] < 0.01, "no sector of the sphere comes out empty"
+    # the JPEG round trip is the only difference between the input and the scene's own panorama
+    assert fidelity["psnr"] > 24 and fidelity["psnr_min"] > 20
+    assert fidelity["lpips"] is not None and 0 <= fidelity["lpips"] < 0.5
+    manifest = read_manifest(out / "scene.json")
+    for stage in ("lift", "fit", "capture", "bundle"):  # the build recorded the invariant after every stage
+        assert f"capture.{stage}.psnr" in manifest["metrics"], stage
+    assert manifest["metrics"]["capture.bundle.psnr"] >= manifest["metrics"]["capture.lift.psnr"] - 0.2
+
+
+def test_eval_of_a_generated_scene_has_the_input_block(generated):
+    r = strata("eval", str(generated), "--json", "--view-size", "64", "--views", "1", "--baseline-width", "256", "--no-sheet")
+    report = json.loads(r.stdout)
+    assert r.returncode == 0, r.stderr
+    assert set(report["input"]) >= {"psnr", "psnr_min", "ssim", "lpips", "views"}
+    assert report["input"]["psnr_min"] <= report["input"]["psnr"] and report["input"]["holes"] < 0.01
 
 
 @pytest.mark.parametrize("args,message", [

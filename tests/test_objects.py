@@ -1,6 +1,6 @@
 """Object extraction on a small procedural room (ground-truth depth and instances, so the test measures
 this stage, not the depth estimate): the sofa and the armchair become objects near their true
-positions, resting on the floor with a contact shadow, cut out of their layer; the rug stays."""
+positions, resting on the floor (a contact shadow once moved), cut out of their layer; the rug stays."""
 
 from __future__ import annotations
 
@@ -57,8 +57,22 @@ def test_the_sofa_like_objects_are_found_near_their_true_place(room: Path) -> No
     assert f"obj-{rug.id}" not in found, "a rug is flush with the floor (no closed depth region): it stays in its layer"
 
 
-def test_objects_rest_on_the_floor_plane_with_a_shadow(room: Path) -> None:
-    manifest = read_manifest(room / "scene.json")
+def test_objects_rest_on_the_floor_plane_and_get_a_shadow_when_moved(room: Path, tmp_path: Path) -> None:
+    """At revision 1 no contact shadow is added (the panorama already holds the real one: an added one would
+    darken the capture view); the first move gives the object its shadow on its plane."""
+    import shutil
+
+    from strata.pipeline.compose import edit_folder
+
+    folder = tmp_path / "room"
+    shutil.copytree(room, folder)
+    manifest = read_manifest(folder / "scene.json")
+    assert all(o["shadow"] is None for o in manifest["objects"]), "no shadow added at revision 1"
+    for obj in manifest["objects"]:
+        t = obj["transform"]["translation"]
+        edit_folder(folder, {"object": obj["id"], "transform": {"translation": [t[0] + 0.3, t[1], t[2]]}})
+    room = folder
+    manifest = read_manifest(folder / "scene.json")
     floors = [p for p in manifest["planes"] if p["kind"] == "floor"]
     assert len(floors) == 1 and abs(floors[0]["offset"] / floors[0]["normal"][1] + 1.6) < 0.02
     resting = [o for o in manifest["objects"] if o["support_plane"] is not None]

@@ -57,7 +57,7 @@ def current_revision(store: Store, scene_id: str, base: dict) -> int:
 def recompose(folder: Path, base: dict, edits: list, revision: int):
     """Compose the revision and write its files (blocking: shadow baking and fsync; run off the loop)."""
     composition = compose(base, edits, revision)
-    writes = rebake_shadows(composition.manifest, folder)
+    writes = rebake_shadows(composition.manifest, folder, base=base)
     write_revision(folder, composition.manifest, writes, MANIFEST)
     return composition
 

@@ -24,6 +24,7 @@ from ..bundle.splats import Splats
 from ..ops.rasterize_reference import rasterize
 from ..pipeline.panorama import read_ground_truth
 from .baseline import lift_erp_pixels
+from .capture import CaptureConfig, capture_fidelity
 from .report import contact_sheet
 
 OFFSETS = (0.25, 0.5, 1.0)
@@ -154,34 +155,32 @@ def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, c
     return out
 
 
-def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> dict:
-    """No ground truth (a user's panorama): the bundle seen from the capture point against the
-    input panorama resampled to the same six cube faces -- centre-view fidelity only."""
-    from ..ops.tangent import TangentView, erp_to_view
+def input_fidelity(folder: Path, splats: Splats | None = None) -> dict:
+    """The capture-point invariant for any scene (``strata.eval.capture``): the composed bundle at its
+    current revision from the capture point against views resampled from its own ``panorama.png``."""
+    with Image.open(folder / "panorama.png") as im:
+        pano = np.asarray(im.convert("RGB"))
+    if splats is None:
+        _, splats = load_bundle_splats(folder)
+    return capture_fidelity(splats, pano, CaptureConfig())
 
+
+def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> dict:
+    """No ground truth (a user's panorama): only the capture-point fidelity to the input panorama."""
     start = time.perf_counter()
     if not (folder / MANIFEST).exists():
         raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
+    manifest, splats = load_bundle_splats(folder)
     with Image.open(folder / "panorama.png") as im:
         pano = np.asarray(im.convert("RGB"))
-    manifest, splats = load_bundle_splats(folder)
-    views = [View("centre", Camera((0.0, 0.0, 0.0), yaw, pitch, config.fov)) for yaw, pitch in CUBE_FACES]
-    scores, images = [], []
-    nothing = np.full((config.view_size, config.view_size), np.inf, np.float32)
-    for view in views:
-        gt = erp_to_view(pano.astype(np.float32), TangentView(view.camera.yaw, view.camera.pitch, config.fov), config.view_size)
-        gt = np.clip(gt + 0.5, 0, 255).astype(np.uint8)
-        out = rasterize(splats.positions, splats.scales, splats.rotations, splats.colors, splats.alphas, splats.sh,
-                        view.camera.rotation(), np.asarray(view.camera.position), config.fov, config.view_size, config.view_size)
-        scores.append(score(gt, nothing, out.rgb, out.alpha, out.depth))
-        images.append((gt, np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8)))
-    summary = summarise({"centre": scores})
+    fidelity = capture_fidelity(splats, pano, CaptureConfig(), keep_images=sheet)
+    images = fidelity.pop("images", None)
     report = {"folder": str(folder), "prompt": manifest.get("prompt", ""), "scene_type": "(user panorama)",
-              "config": config.__dict__, "bundle": {**summary, "splats": splats.count}, "centre": summary["centre"],
-              "offcentre": None, "note": "no ground truth: centre-view fidelity to the input panorama only",
-              "views": [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views],
+              "config": config.__dict__, "input": fidelity, "bundle": {"splats": splats.count}, "centre": None,
+              "offcentre": None, "note": "no ground truth: fidelity to the input panorama at the capture point only",
               "seconds": round(time.perf_counter() - start, 2)}
-    if sheet:
+    if sheet and images:
+        views = [View("input", Camera((0.0, 0.0, 0.0), r["yaw"], r["pitch"], fidelity["fov"])) for r in fidelity["per_view"]]
         contact_sheet(folder / "eval_contact_sheet.png", views, {"bundle": images})
     return report
 
@@ -212,6 +211,7 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
         report["note"] = "no scene.json in the folder: only the baseline was scored"
     else:
         report["centre"], report["offcentre"] = report["bundle"]["centre"], report["bundle"]["offcentre"]
+        report["input"] = input_fidelity(folder)
     report["views"] = [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views]
     report["seconds"] = round(time.perf_counter() - start, 2)
     if sheet:

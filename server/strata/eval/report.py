@@ -49,6 +49,8 @@ def format_table(report: dict) -> str:
         if name not in report:
             continue
         sub = report[name]
+        if "centre" not in sub:
+            continue
         rows = [("centre", sub["centre"])] + [(f"{k} m", v) for k, v in sub["offcentre"].items()]
         for label, m in rows:
             if m is None:
@@ -56,6 +58,12 @@ def format_table(report: dict) -> str:
             rel = "-" if m["depth_absrel"] is None else f"{m['depth_absrel']:.4f}"
             psnr = "-" if m["psnr"] is None else f"{m['psnr']:.2f}"
             lines.append(f"{name:10s} {label:10s} {psnr:>7s} {m['ssim']:7.4f} {m['hole_fraction']:8.4f} {rel:>8s}")
+    if report.get("input"):
+        m = report["input"]
+        lpips = "-" if m.get("lpips") is None else f"{m['lpips']:.4f}"
+        lines.append(f"input fidelity (capture point vs panorama.png, {m['views']} views of {m['size']} px): PSNR {m['psnr']:.2f} dB "
+                     f"mean, {m['psnr_min']:.2f} worst, SSIM {m['ssim']:.4f}, LPIPS {lpips}, holes {m['holes']:.4f}, "
+                     f"{m['gaussians_per_pixel']:.3f} Gaussians per pixel")
     if "note" in report:
         lines.append(report["note"])
     return "\n".join(lines)

@@ -22,10 +22,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .erp import erp_pixel_directions
+from scipy.spatial.transform import Rotation
+
+from .erp import erp_angles, erp_pixel_directions
 
 FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the capture view has no cracks
-THICKNESS = 0.15  # sigma along the normal, relative to the smaller tangential sigma
+THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
 BLOCK_SIGMA = FOOTPRINT * np.sqrt(12.0)  # a uniform square's std is side / sqrt(12): the same overlap for blocks
 GRAZING = 4.0  # a pixel's footprint on a grazing surface is capped at this many camera-facing footprints
 
@@ -72,21 +74,64 @@ def stretched_points(depth: np.ndarray, mask: np.ndarray, beta1: float = 4.0, be
 
 def _frame_quaternions(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
     """Rotation with columns x, y, z (orthonormal, right-handed) -> xyzw quaternions."""
-    from ..eval.baseline import _matrix_to_quat
-
-    return _matrix_to_quat(np.stack([x, y, z], axis=-1))
+    return Rotation.from_matrix(np.stack([x, y, z], axis=-1)).as_quat()
 
 
-def _orthonormal_frame(normal: np.ndarray, hint: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    n = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
-    x = hint - (hint * n).sum(-1, keepdims=True) * n
-    bad = np.linalg.norm(x, axis=-1) < 1e-6
-    if bad.any():
-        alt = np.where(np.abs(n[bad, 1:2]) < 0.9, np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
-        x[bad] = alt - (alt * n[bad]).sum(-1, keepdims=True) * n[bad]
-    x /= np.linalg.norm(x, axis=-1, keepdims=True)
-    y = np.cross(n, x)
-    return x, y, n
+def _erp_tangents(rows: np.ndarray, cols: np.ndarray, h: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """-> (ray, east, down) [M, 3] unit: a pixel's direction and the directions of growing column and row."""
+    theta, phi = erp_angles(cols, rows, w, h)
+    ray = np.stack([np.cos(phi) * np.sin(theta), np.sin(phi), -np.cos(phi) * np.cos(theta)], -1)
+    east = np.stack([np.cos(theta), np.zeros_like(theta), np.sin(theta)], -1)
+    down = np.stack([np.sin(phi) * np.sin(theta), -np.cos(phi), -np.sin(phi) * np.cos(theta)], -1)
+    return ray, east, down
+
+
+def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
+                    rows: np.ndarray, cols: np.ndarray,  # [M] int: the pixels to make Gaussians for
+                    h: int, w: int, facing: bool = False) -> tuple[np.ndarray, np.ndarray]:  # scales [M, 3] (linear sigmas), xyzw [M, 4]
+    """One Gaussian per pixel that lies on the pixel's surface and, seen from the capture point, covers
+    exactly the pixel's footprint: sigma = FOOTPRINT x the pixel's angular width and height (the
+    ERP pixel is 2 pi / W cos(latitude) wide, pi / H high) at its distance, whatever the surface's tilt.
+
+    The surface normal comes from the one-sided differences to the neighbouring pixels' points (the
+    smaller of forward and backward, so a depth edge does not tilt it). A footprint offset e in the
+    plane facing the camera lands on the surface at M e, M = I - r n^T / (r . n) (the ray through the
+    offset met with the tangent plane), so the Gaussian's covariance is M E S^2 E^T M^T (E: the pixel's
+    east / down directions, S their sigmas) plus a thin extent THICKNESS min(S) along the normal.
+    Seen from the origin this projects back to E S^2 E^T: the capture view is the same as for a disc
+    facing the camera, while off-centre views see a surface. Past GRAZING (|r . n| < 1 / GRAZING: a
+    depth edge, a floor at the horizon), or with ``facing``, the Gaussian faces the camera instead, so
+    nothing streaks."""
+    centre = pts[rows, cols]
+    ray, east, down = _erp_tangents(rows, cols, h, w)
+
+    def side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        fwd, back = a - centre, centre - b
+        return np.where((np.linalg.norm(fwd, axis=1) < np.linalg.norm(back, axis=1))[:, None], fwd, back)
+    pu = side(pts[rows, (cols + 1) % w], pts[rows, (cols - 1) % w])
+    pv = side(pts[np.minimum(rows + 1, h - 1), cols], pts[np.maximum(rows - 1, 0), cols])
+    d = np.linalg.norm(centre, axis=1)
+    lat = np.pi / 2 - np.pi * (rows + 0.5) / h
+    sig_v = FOOTPRINT * d * np.pi / h
+    sig_h = FOOTPRINT * d * np.maximum(2 * np.pi / w * np.cos(lat), 0.05 * np.pi / h)
+    normal = np.cross(pv, pu)
+    nlen = np.linalg.norm(normal, axis=1)
+    n = normal / np.maximum(nlen, 1e-12)[:, None]
+    rn = (n * ray).sum(1)
+    use = (nlen > 0) & (np.abs(rn) > 1.0 / GRAZING) & (not facing)
+    n = np.where(use[:, None], n, -ray)
+    rn = np.where(use, rn, -1.0)
+
+    def onto_surface(e: np.ndarray) -> np.ndarray:  # M e for offsets e facing the camera
+        return e - ray * ((n * e).sum(1) / rn)[:, None]
+    a = onto_surface(east) * sig_h[:, None]
+    b = onto_surface(down) * sig_v[:, None]
+    thick = THICKNESS * np.minimum(sig_h, sig_v)
+    cov = a[:, :, None] * a[:, None, :] + b[:, :, None] * b[:, None, :] + (thick**2)[:, None, None] * n[:, :, None] * n[:, None, :]
+    evals, evecs = np.linalg.eigh(cov)  # ascending: the normal first
+    evecs[:, :, 0] *= np.sign(np.linalg.det(evecs))[:, None]  # a proper rotation
+    scales = np.sqrt(np.maximum(evals, (1e-3 * thick)[:, None] ** 2))
+    return scales, Rotation.from_matrix(evecs).as_quat()
 
 
 @dataclass
@@ -141,34 +186,8 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         centre = cells_p.mean(axis=1)
         colour = cells_c.mean(axis=1) / 255.0
         if level == 0:
-            # one pixel: its footprint on the surface. The one-sided differences to the neighbours
-            # (the smaller of forward / backward, so a depth edge does not tilt it) are the pixel's
-            # sides on the surface; the normal is their cross product.
-            rr, cc = bi, bj
-
-            def side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-                fwd, back = a - centre, centre - b
-                return np.where((np.linalg.norm(fwd, axis=1) < np.linalg.norm(back, axis=1))[:, None], fwd, back)
-            pu = side(pts[rr, (cc + 1) % w], pts[rr, (cc - 1) % w])
-            pv = side(pts[np.minimum(rr + 1, h - 1), cc], pts[np.maximum(rr - 1, 0), cc])
-            d = np.linalg.norm(centre, axis=1)
-            ray = centre / np.maximum(d, 1e-9)[:, None]
-            lat = np.pi / 2 - np.pi * (rr + 0.5) / h
-            facing = d * pixel_angle(h)  # camera-facing pixel height; width is facing * cos(lat)
-            normal = np.cross(pv, pu)
-            nlen = np.linalg.norm(normal, axis=1)
-            cosang = np.abs((normal * ray).sum(1)) / np.maximum(nlen, 1e-12)
-            use = (nlen > 0) & (cosang > 1.0 / GRAZING)  # past the cap (a depth edge, a grazing view): face the camera
-            x_hint = np.where(use[:, None], pu, np.cross(np.array([0.0, 1.0, 0.0]), ray) + 1e-9)
-            x, y, n = _orthonormal_frame(np.where(use[:, None], normal, -ray), x_hint)
-            width = np.maximum(facing * np.cos(lat), facing * 0.05)
-            sx = np.where(use, np.linalg.norm(pu, axis=1), width)
-            sy = np.where(use, np.abs((pv * y).sum(1)), facing)
-            cap = GRAZING * facing
-            sx = FOOTPRINT * np.clip(sx, 0.05 * facing, cap)
-            sy = FOOTPRINT * np.clip(sy, 0.05 * facing, cap)
-            sz = THICKNESS * np.minimum(sx, sy)
-            out.append((centre, np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n), colour, np.ones(len(bi))))
+            g = pixel_gaussians(pts, bi, bj, h, w)
+            out.append((centre, g[0], g[1], colour, np.ones(len(bi))))
         else:
             q = cells_p - centre[:, None]
             cov = np.einsum("mki,mkj->mij", q, q) / (s * s)

@@ -14,10 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..bundle.manifest import write_manifest
+from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
+from ..eval.capture import CaptureConfig, capture_fidelity
+from .capture import CaptureSolveConfig, ScenePart, merged, solve_parts
 from .fit import FitConfig, fit_lifted
 from .layered import LayeredConfig, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
+
+
+REVERT_DB = 0.05  # a fit or a colour solve that lowers the capture-point PSNR by more than this is undone
 
 
 @dataclass(frozen=True)
@@ -26,6 +33,13 @@ class BuildConfig:
     lift: LiftConfig = field(default_factory=LiftConfig)
     objects: ObjectConfig = field(default_factory=ObjectConfig)
     fit: FitConfig = field(default_factory=FitConfig)
+    capture: CaptureSolveConfig = field(default_factory=CaptureSolveConfig)
+    check: str = "stages"  # the capture-point check: "stages" (after lift, fit, capture solve and on the written bundle), "final" (the bundle only), "off"
+
+    def validate(self) -> None:
+        if self.check not in ("stages", "final", "off"):
+            raise ValueError(f"build.check: {self.check!r} must be 'stages', 'final' or 'off'")
+        self.capture.validate()
 
 
 def scene_id_for(folder: Path) -> str:
@@ -42,6 +56,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         if progress is not None:
             progress(stage, fraction)
 
+    config.validate()
     layered = build_layered_panorama(rgb, config.layered, oracle, progress=lambda s, f: report(s, 0.8 * f))
     write_layered(Path(folder), layered, config.layered)
     report("objects", 0.8)
@@ -56,17 +71,88 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     lifted = lift_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.lift)
     lift_s = time.perf_counter() - start
     seconds = {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "lift": round(lift_s, 3)}
+    # the capture-point invariant, checked after every stage against the panorama the stages started from
+    reference = layered.rgb[-1]
+    checks: dict[str, dict] = {}
+    stage_check = CaptureConfig(lpips=False, max_size=256)
+
+    def check(stage: str) -> None:
+        if config.check == "stages":
+            start = time.perf_counter()
+            score = capture_fidelity(merged(scene_parts(lifted, extraction)), reference, stage_check)
+            checks[stage] = {k: score[k] for k in ("psnr", "psnr_min", "ssim", "holes", "gaussians_per_pixel")}
+            seconds[f"check_{stage}"] = round(time.perf_counter() - start, 3)
+    check("lift")
     if config.fit.enabled and config.fit.iterations:
         report("fit", 0.88)
         start = time.perf_counter()
+        unfitted = [x.splats for x in lifted]
         fit_scene(lifted, layered, extraction, config.fit)
         seconds["fit"] = round(time.perf_counter() - start, 3)
+        check("fit")
+        if "fit" in checks and checks["fit"]["psnr"] < checks["lift"]["psnr"] - REVERT_DB:
+            # a stage that breaks the capture-point invariant is not kept: the fit (its views are coarser
+            # than the panorama) can trade the capture view for its own loss, outdoors by up to 2 dB
+            for x, s in zip(lifted, unfitted):
+                x.splats = s
+            checks["fit"]["reverted"] = 1
+    capture_report = None
+    if config.capture.enabled:
+        report("capture", 0.93)
+        start = time.perf_counter()
+        before = scene_parts(lifted, extraction)
+        parts, capture_report = solve_parts(before, reference, config.capture)
+        set_scene_parts(lifted, extraction, parts)
+        seconds["capture"] = round(time.perf_counter() - start, 3)
+        check("capture")
+        last = checks.get("fit") if "fit" in checks and not checks["fit"].get("reverted") else checks.get("lift")
+        if "capture" in checks and last is not None and checks["capture"]["psnr"] < last["psnr"] - REVERT_DB:
+            # the held-out views inside the solve accepted a step the capture check does not: undo it
+            set_scene_parts(lifted, extraction, before)
+            checks["capture"]["reverted"] = 1
     report("bundle", 0.95)
-    write_scene_bundle(Path(folder), scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
-                                                         "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
-                       lifted, extraction, config.objects)
+    folder = Path(folder)
+    manifest = write_scene_bundle(folder, scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
+                                                             "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
+                                  lifted, extraction, config.objects)
+    if config.check != "off":
+        start = time.perf_counter()
+        _, stored = load_bundle_splats(folder)
+        final = capture_fidelity(stored, reference, CaptureConfig())
+        checks["bundle"] = {k: v for k, v in final.items() if k != "per_view"}
+        seconds["check_bundle"] = round(time.perf_counter() - start, 3)
+        manifest["metrics"].update(flat_metrics("capture", checks))
+        if capture_report is not None:
+            manifest["metrics"].update(flat_metrics("capture_solve", capture_report))
+        write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
-            "objects": len(extraction.objects) if extraction else 0, "seconds": seconds}
+            "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}
+
+
+def flat_metrics(prefix: str, values: dict) -> dict:
+    """scene.json metrics are flat scalars: {"bundle": {"psnr": 31.2}} -> {"capture.bundle.psnr": 31.2}."""
+    out = {}
+    for k, v in values.items():
+        if isinstance(v, dict):
+            out.update(flat_metrics(f"{prefix}.{k}", v))
+        elif v is None or isinstance(v, (int, float, str)):
+            out[f"{prefix}.{k}"] = v
+    return out
+
+
+def scene_parts(lifted, extraction) -> list[ScenePart]:
+    """The layers (world frame) and the objects (local frame + transform), as the bundle will hold them."""
+    parts = [ScenePart(x.splats) for x in lifted]
+    for obj in (extraction.objects if extraction else []):
+        parts.append(ScenePart(obj.splats, obj.transform))
+    return parts
+
+
+def set_scene_parts(lifted, extraction, parts: list[ScenePart]) -> None:
+    for x, p in zip(lifted, parts):
+        x.splats = p.splats
+    for obj, p in zip(extraction.objects if extraction else [], parts[len(lifted):]):
+        obj.splats = p.splats
 
 
 def fit_scene(lifted, layered, extraction, config: FitConfig) -> None:

@@ -273,13 +273,21 @@ def shadow_splats(local: Splats, entry: dict, config: ShadowConfig) -> Splats:
 
 
 def rebake_shadows(manifest: dict, folder: Path, config: ShadowConfig = ShadowConfig(),
-                   local: dict[str, Splats] | None = None) -> dict[str, Splats]:
+                   local: dict[str, Splats] | None = None, base: dict | None = None) -> dict[str, Splats]:
     """Point each object's ``shadow`` at the file for where it stands now; -> the files that must be
     written (name -> splats). Objects without a ``shadow`` key, or without a support plane, get none.
-    ``local``: object Gaussians already in memory (id -> local splats), read from ``folder`` otherwise."""
+    ``local``: object Gaussians already in memory (id -> local splats), read from ``folder`` otherwise.
+    ``base``: the scene's first manifest; an object still where it was made (its base transform) keeps its
+    base entry's shadow. A generated scene's is null: the panorama's pixels around the object already
+    hold its real shadow (a second, added one would darken the capture view); it gets one once moved."""
     writes: dict[str, Splats] = {}
+    unmoved = {o["id"]: o for o in base["objects"]} if base is not None else {}
     for entry in manifest["objects"]:
         if "shadow" not in entry:
+            continue
+        first = unmoved.get(entry["id"])
+        if first is not None and first["transform"] == entry["transform"] and (first.get("shadow") is None or (folder / first["shadow"]["file"]).is_file()):
+            entry["shadow"] = copy.deepcopy(first.get("shadow"))
             continue
         if entry["support_plane"] is None:
             entry["shadow"] = None
@@ -379,5 +387,5 @@ def edit_folder(folder: Path, raw_edit: dict | None, config: ComposeConfig = Com
     write_bytes_atomic(folder / EDIT_LOG, (json.dumps(log, indent=1) + "\n").encode())
     edits = active_edits(records)
     composition = compose(base, edits, base["revision"] + len(records), config)
-    write_revision(folder, composition.manifest, rebake_shadows(composition.manifest, folder, config.shadow))
+    write_revision(folder, composition.manifest, rebake_shadows(composition.manifest, folder, config.shadow, base=base))
     return composition, (composition.results[-1] if raw_edit is not None else None)

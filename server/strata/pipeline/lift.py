@@ -1,8 +1,10 @@
 """Stage "lift": the layered RGB-D panorama -> initial 3D Gaussians per layer -> a scene bundle.
 
 Layer 0 lifts the whole completed background, layer l > 0 only its own pixels (P_l inside M_l at
-D_l). Stretched points are removed first (``strata.ops.lift.stretched_points``; the counts are
-reported), then the adaptive quadtree builds the Gaussians: one knob, ``detail`` (the colour
+D_l). Stretched points (``strata.ops.lift.stretched_points``; the counts are reported) are kept out
+of the quadtree and lifted as camera-facing discs of their own pixel (a dropped pixel would be a hole
+or a crack at the capture point; a disc on its own ray streaks in no view), then the adaptive
+quadtree builds the Gaussians: one knob, ``detail`` (the colour
 tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (large), so flat
 walls and sky become a few large Gaussians and textured or curved places many small ones.
 The default (3) is adaptive: unfitted, merged blocks leave their edges partly transparent, but
@@ -27,7 +29,7 @@ import numpy as np
 
 from ..bundle.scene_bundle import write_layer_bundle
 from ..bundle.splats import Splats
-from ..ops.lift import quadtree_gaussians, stretched_points
+from ..ops.lift import erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
 from ..ops.selector import blocking_gaussians
 
 
@@ -74,12 +76,23 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
         start = time.perf_counter()
         keep = mask & np.isfinite(d) & (d > 0)
         report: dict = {"pixels": int(keep.sum())}
+        stretched = np.zeros_like(keep)
         if config.filter and keep.any():
-            keep, removed = stretched_points(d, keep, config.beta1, config.beta2)
+            kept, removed = stretched_points(d, keep, config.beta1, config.beta2)
+            stretched = keep & ~kept
+            keep = kept
             report["removed_nearest_neighbour"] = removed.nearest_neighbour
             report["removed_sparse_cell"] = removed.sparse_cell
         g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
         splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
+        if stretched.any():
+            # a stretched point is not dropped (its pixel would be a hole at the capture point) but lifted as a
+            # disc of its own footprint facing the camera: on its ray, so it streaks in no view
+            rows, cols = np.nonzero(stretched)
+            pts = erp_points(d)
+            sc, q = pixel_gaussians(pts, rows, cols, *d.shape, facing=True)
+            splats = _concat(splats, Splats(pts[rows, cols], sc, q, image[rows, cols] / 255.0, np.full(len(rows), config.opacity)))
+            report["stretched_as_discs"] = int(len(rows))
         dists = np.linalg.norm(g.positions, axis=1) if len(g.positions) else np.array([0.0, 0.0])
         if layer > 0 and out:
             # the selector: earlier Gaussians that reach in front of this layer's points (to re-activate when fitting)
@@ -90,6 +103,10 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
         out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
                                (float(dists.min()), float(dists.max())), report))
     return out
+
+
+def _concat(a: Splats, b: Splats) -> Splats:
+    return Splats(*(np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("positions", "scales", "rotations", "colors", "alphas")))
 
 
 def write_bundle(folder: Path, scene_id: str, prompt: str, settings: dict, lifted: list[LiftedLayer]) -> dict:

@@ -14,8 +14,9 @@
    instances of one layer whose depths agree along their shared boundary (``group_tolerance``). On 8
    procedural scenes (``bench/objects_detection.py``, estimated depth + segmentation) the two changes
    took the objects found from 15 (8 real) to 32 (21 real).
-3. The visible front: the object's pixels lifted one Gaussian per pixel (``strata.ops.lift``: the
-   stretched-point filter, pixel-tight Gaussians) from its layer's RGB-D.
+3. The visible front: every one of the object's pixels lifted to one Gaussian (``strata.ops.lift``:
+   pixel-tight Gaussians) from its layer's RGB-D; exactly those pixels leave the layer, so at
+   revision 1 the object covers its own pixels and nothing else (the capture-point invariant).
 4. The unseen back, completed by a stated assumption (a ``CompletionBackend``; ``COMPLETIONS`` is the
    registry):
    - ``mirror``: mirror symmetry about the object's vertical mid-plane facing the camera: halfway between
@@ -30,6 +31,8 @@
    - ``front_only``: no completion (the ablation);
    - ``image_to_3d``: the slot for an image-to-3D model (multi-view diffusion + reconstruction); not
      bundled: it raises a clear error naming the setting.
+   Whatever completion adds is kept only where the capture point cannot see it
+   (``hidden_from_capture``: behind the visible surface along each ray).
 5. Pose: the local frame's up is the support plane's normal, its +Z faces the camera (horizontally),
    its origin is the base centre: the middle of the completed footprint, on the plane. The
    DreamAnywhere estimate (the mask centroid's ray at the object's 75th-percentile depth, dropped
@@ -57,11 +60,10 @@ from scipy.spatial.transform import Rotation
 
 from ..bundle.scene_bundle import write_layer_bundle
 from ..bundle.splats import Splats
-from ..ops.erp import erp_pixel_directions
-from ..ops.lift import erp_points, quadtree_gaussians, stretched_points
+from ..ops.erp import directions_to_erp, erp_pixel_directions
+from ..ops.lift import erp_points, quadtree_gaussians
 from ..ops.planes import UP, Plane, PlaneFitConfig, fit_planes, support_under
 from ..ops.shadows import ShadowConfig
-from .compose import shadow_file, shadow_splats
 from .errors import StageError
 
 
@@ -275,6 +277,30 @@ def group_fragments(ids: np.ndarray, depth: np.ndarray, instances: list[dict], t
     return parent[ids], keep
 
 
+def hidden_from_capture(whole: Splats, front_count: int, pixels: np.ndarray,  # [F, 2] (row, column) of the front's Gaussians
+                        depth: np.ndarray,  # [H, W] the layer's depth, metres
+                        ) -> Splats:
+    """The completed object less every added Gaussian the capture point could see: the first
+    ``front_count`` Gaussians (the visible surface) stay; an added one is kept only where its centre's
+    ray meets one of the object's own pixels and it lies behind that pixel's surface by more than its own
+    3-sigma extent (+ 2 % of the depth). Completion then never shows at revision 1 (an extruded TV has no
+    top face from where the panorama was taken); it is what a moved or walked-around object reveals."""
+    h, w = depth.shape
+    if whole.count <= front_count:
+        return whole
+    front_depth = np.full((h, w), np.nan)
+    front_depth[pixels[:, 0], pixels[:, 1]] = depth[pixels[:, 0], pixels[:, 1]]
+    added = whole.positions[front_count:].astype(np.float64)
+    dist = np.linalg.norm(added, axis=1)
+    u, v = directions_to_erp(added, w, h)
+    col = np.floor(u + 0.5).astype(np.int64) % w
+    row = np.clip(np.floor(v + 0.5).astype(np.int64), 0, h - 1)
+    surface = front_depth[row, col]
+    margin = 3.0 * whole.scales[front_count:].max(axis=1) + 0.02 * dist
+    keep = np.concatenate([np.ones(front_count, bool), np.isfinite(surface) & (dist > surface + margin)])
+    return Splats(whole.positions[keep], whole.scales[keep], whole.rotations[keep], whole.colors[keep], whole.alphas[keep])
+
+
 def _solid_angle_weights(h: int) -> np.ndarray:  # [H] share of the sphere of one pixel per row (times W)
     lat = np.pi / 2 - np.pi * (np.arange(h) + 0.5) / h
     return np.cos(lat) / (np.cos(lat).sum())
@@ -321,7 +347,7 @@ def extract_objects(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np
         if obj is None:
             continue
         objects.append(obj)
-        own[layer] &= ~mask
+        own[layer] &= ~obj.mask  # exactly the pixels the object's Gaussians stand on: nothing else leaves the layer
     return Extraction(planes, objects, own, candidates, round(time.perf_counter() - start, 3))
 
 
@@ -331,9 +357,8 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
     keep = mask & np.isfinite(depth) & (depth > 0)
     if keep.sum() < 8:
         return None
-    keep, _ = stretched_points(depth, keep)
-    if keep.sum() < 8:
-        return None
+    # every pixel of the mask is lifted (no stretched-point removal: a pixel taken out of the layer and
+    # not given to the object would be a hole at the capture point); strays are handled below
     g = quadtree_gaussians(rgb, depth, keep, color_tol=0.0)  # one per pixel, in row-major order of ``keep``
     pixels = np.argwhere(keep)
     p = g.positions.astype(np.float64)
@@ -355,6 +380,9 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
     view = centre - (centre @ up) * up
     view /= max(np.linalg.norm(view), 1e-9)
     whole = COMPLETIONS[config.completion].complete(FrontSurface(front, pixels, view, up, h), config)
+    whole = hidden_from_capture(whole, front.count, pixels, depth)
+    own_pixels = np.zeros(mask.shape, bool)
+    own_pixels[pixels[:, 0], pixels[:, 1]] = True
     # local frame: y = up, z towards the camera, x = y cross z; origin at the footprint's middle, on the plane
     z_axis = -view
     x_axis = np.cross(up, z_axis)
@@ -380,7 +408,7 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
     if support is not None:
         ray_point = ray_point + (support.offset - ray_point @ up) * up
     transform = {"translation": [float(round(v, 6)) for v in origin], "rotation": [float(round(v, 9)) for v in quat], "scale": 1.0}
-    return SceneObjectAsset(f"obj-{int(row['id'])}", int(row["id"]), str(row.get("label", "object")), layer, mask, local,
+    return SceneObjectAsset(f"obj-{int(row['id'])}", int(row["id"]), str(row.get("label", "object")), layer, own_pixels, local,
                             transform, support, [float(v) for v in ray_point],
                             {"front": int(front.count), "completed": int(local.count), "support": support.id if support else None})
 
@@ -388,20 +416,18 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
 def write_scene_bundle(folder: Path, scene_id: str, prompt: str, settings: dict, lifted: list, extraction: Extraction | None,
                        config: ObjectConfig = ObjectConfig()) -> dict:
     """The bundle: the lifted layers (empty ones left out), the objects (their layer ids follow the kept
-    layers; an object whose layer became empty names the nearest kept layer below), the planes, and
-    each resting object's contact shadow."""
+    layers; an object whose layer became empty names the nearest kept layer below) and the planes.
+    Contact shadows come with the first move (``strata.pipeline.compose.rebake_shadows``)."""
     kept = [k for k, x in enumerate(lifted) if x.splats.count]
     layer_id = {k: f"layer-{order}" for order, k in enumerate(kept)}
     objects = []
     for obj in (extraction.objects if extraction else []):
         below = max(k for k in kept if k <= obj.layer) if any(k <= obj.layer for k in kept) else kept[0]
+        # "shadow": null until the object is moved (``compose.rebake_shadows``): at revision 1 the
+        # panorama's pixels around it already hold its real shadow
         entry = {"id": obj.id, "label": obj.label, "layer": layer_id[below], "splats": obj.splats,
-                 "transform": obj.transform, "support_plane": obj.support.support_json() if obj.support else None}
-        if obj.support is not None:
-            manifest_like = {**entry, "file": f"objects/{obj.id}.spz", "splat_count": obj.splats.count}
-            entry["shadow"] = (shadow_file(manifest_like, config.shadow), shadow_splats(obj.splats, manifest_like, config.shadow))
-        else:
-            entry["shadow"] = None
+                 "transform": obj.transform, "support_plane": obj.support.support_json() if obj.support else None,
+                 "shadow": None}
         objects.append(entry)
     metrics = {"gaussians": int(sum(x.splats.count for x in lifted)),
                "lift_seconds": round(sum(x.report["seconds"] for x in lifted), 3),

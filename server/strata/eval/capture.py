@@ -1,0 +1,131 @@
+"""The capture-point invariant, measured: a scene drawn from its capture point against its own panorama.
+
+From the capture point depth does not matter (a Gaussian on its own pixel's ray reproduces that pixel
+at any depth), so every stage must leave the composed scene reproducing the input panorama. The views
+cover the whole sphere: the six cube faces (the back face holds the ERP seam, up and down the poles)
+and eight oblique views between them (yaw 45 + 90 k, pitch +-40), square, 90 degrees, at about the
+panorama's own angular resolution (``size_for``: a quarter of its width, so a view pixel at the centre
+spans what an ERP pixel spans at the equator). The reference is the panorama resampled bilinearly into
+each view (``strata.ops.tangent.erp_to_view``); the render is the fast rasteriser
+(``strata.ops.raster_fast``, checked against the reference rasteriser by its tests) on a black
+background, so anything the scene leaves empty counts against it.
+
+Per view: PSNR, SSIM, holes (accumulated alpha < 0.5), LPIPS when the weights are installed
+(``strata.eval.lpips``); the summary is the mean and the worst view.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+from skimage.metrics import structural_similarity
+
+from ..bundle.splats import Splats
+from ..ops import raster_fast as rf
+from ..ops.tangent import TangentView, erp_to_view, view_rotation
+
+OBLIQUE_PITCH = 40.0  # degrees: halfway between the horizon ring and the poles' faces
+
+
+@dataclass(frozen=True)
+class CaptureConfig:
+    size: int = 0  # view side in pixels; 0 = from the panorama's width (``size_for``)
+    max_size: int = 512  # ... at most this (2048 px panoramas: 512 px views)
+    fov: float = 90.0  # degrees, every view
+    lpips: bool = True  # score LPIPS too where the weights are installed (``make setup``)
+
+    def validate(self) -> None:
+        if self.size and not 32 <= self.size <= 2048:
+            raise ValueError(f"capture.size: {self.size} must be 0 (automatic) or within 32..2048")
+        if not 32 <= self.max_size <= 2048:
+            raise ValueError(f"capture.max_size: {self.max_size} must be within 32..2048")
+        if not 30 <= self.fov <= 120:
+            raise ValueError(f"capture.fov: {self.fov} must be within 30..120 degrees")
+
+
+def capture_views(fov: float = 90.0) -> list[TangentView]:
+    """14 views: the cube faces, then the oblique ones."""
+    faces = [TangentView(0, 0, fov), TangentView(90, 0, fov), TangentView(180, 0, fov), TangentView(-90, 0, fov),
+             TangentView(0, 90, fov), TangentView(0, -90, fov)]
+    oblique = [TangentView(yaw, pitch, fov) for pitch in (OBLIQUE_PITCH, -OBLIQUE_PITCH) for yaw in (45, 135, -135, -45)]
+    return faces + oblique
+
+
+def size_for(width: int, config: CaptureConfig = CaptureConfig()) -> int:
+    if config.size:
+        return config.size
+    return int(min(config.max_size, max(64, width // 4)))
+
+
+def reference_views(panorama: np.ndarray,  # [H, W, 3] uint8
+                    views: list[TangentView], size: int) -> list[np.ndarray]:  # [size, size, 3] uint8 each
+    pano = panorama.astype(np.float32)
+    return [np.clip(erp_to_view(pano, view, size) + 0.5, 0, 255).astype(np.uint8) for view in views]
+
+
+def render_views(splats: Splats, views: list[TangentView], size: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """-> per view (rgb uint8 [size, size, 3], accumulated alpha [size, size])."""
+    out = []
+    if splats.count == 0:
+        return [(np.zeros((size, size, 3), np.uint8), np.zeros((size, size))) for _ in views]
+    params = rf.GaussianParams.from_linear(splats.positions, np.maximum(splats.scales, 1e-9), splats.rotations,
+                                           splats.colors, splats.alphas)
+    for view in views:
+        cam = rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), view.fov, size, size)
+        r = rf.render(params, cam)
+        out.append((np.clip(r.rgb * 255.0 + 0.5, 0, 255).astype(np.uint8), r.alpha))
+    return out
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return 100.0 if mse == 0 else min(100.0, float(10 * np.log10(255.0**2 / mse)))  # identical: 100 dB (JSON has no infinity)
+
+
+@functools.lru_cache(maxsize=1)
+def _lpips_model():
+    """-> (the LPIPS model, None) or (None, why not): loaded once, on first use."""
+    from .lpips import Lpips, load_lpips
+
+    try:
+        return Lpips(load_lpips()), None
+    except (FileNotFoundError, ValueError) as err:
+        return None, str(err)
+
+
+def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig = CaptureConfig(),
+                     references: list[np.ndarray] | None = None, keep_images: bool = False) -> dict:
+    """-> {"psnr", "psnr_min", "ssim", "holes", "lpips", "views", "size", ...}: ``splats`` (world space,
+    everything visible at the current revision) from the origin against ``panorama`` [H, W, 3] uint8.
+    ``references``: the reference views already made for this panorama (the build scores one panorama
+    after every stage). With ``keep_images`` the result carries ``images``: (reference, render) pairs."""
+    config.validate()
+    views = capture_views(config.fov)
+    size = size_for(panorama.shape[1], config)
+    refs = references if references is not None else reference_views(panorama, views, size)
+    renders = render_views(splats, views, size)
+    model, why = _lpips_model() if config.lpips else (None, "off")
+    rows = []
+    for view, ref, (img, alpha) in zip(views, refs, renders):
+        row = {"yaw": view.yaw, "pitch": view.pitch, "psnr": round(psnr(ref, img), 3),
+               "ssim": round(float(structural_similarity(ref, img, channel_axis=2, data_range=255)), 4),
+               "holes": round(float((alpha < 0.5).mean()), 5)}
+        if model is not None:
+            row["lpips"] = round(float(model.distance(ref, img)), 4)
+        rows.append(row)
+    finite = [r["psnr"] for r in rows if np.isfinite(r["psnr"])]
+    out = {"psnr": round(float(np.mean(finite)), 3) if finite else float("inf"),
+           "psnr_min": round(float(min(r["psnr"] for r in rows)), 3),
+           "ssim": round(float(np.mean([r["ssim"] for r in rows])), 4),
+           "holes": round(float(np.mean([r["holes"] for r in rows])), 5),
+           "lpips": round(float(np.mean([r["lpips"] for r in rows])), 4) if model is not None else None,
+           "views": len(rows), "size": size, "fov": config.fov, "gaussians": int(splats.count),
+           "gaussians_per_pixel": round(splats.count / float(panorama.shape[0] * panorama.shape[1]), 4),
+           "per_view": rows}
+    if model is None:
+        out["lpips_note"] = why
+    if keep_images:
+        out["images"] = [(ref, img) for ref, (img, _) in zip(refs, renders)]
+    return out

@@ -1,0 +1,216 @@
+"""Stage "capture solve": the Gaussians' colours solved so the scene, seen from its capture point, is its panorama.
+
+The capture-point invariant (DESIGN.md): from the capture point depth does not matter, so the composed
+scene must reproduce the input panorama there. Overlapping Gaussians blur (each spans ~0.6 px sigma,
+plus the rasteriser's 0.3 px^2 low-pass), merged blocks carry one colour, and a layer's or an object's
+edge pixels blend with what lies behind: colours copied from the pixels cannot be the colours that
+render back to the pixels. For fixed geometry and opacities the render is linear in the colours
+(``strata.ops.raster_weights``), so this stage solves
+
+    min_c  sum_views || W_v c - y_v ||^2 + lambda || D^(1/2) (c - c0) ||^2
+
+for every Gaussian the capture views see (D = the diagonal of W^T W: each Gaussian is held to its
+lifted colour in proportion to how much it is seen; Gaussians nothing sees keep theirs), by
+Jacobi-preconditioned conjugate gradients on the normal equations, the three channels at once.
+The views are a cube rotated off the axes (so they are not the evaluation's views,
+``strata.eval.capture``), at the panorama's angular resolution; y is the panorama resampled into them.
+Colours are then clipped to [0, 1] (the renderers clamp at 0; SPZ stores about -0.44..1.44).
+
+Geometry is what the bundle will store: positions, scales, rotations and opacities go through the SPZ
+quantisation first, so the solved colours are the right ones for the file the viewer reads.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..bundle.io import decode_splats, encode_splats
+from ..bundle.splats import Splats
+from ..ops import raster_fast as rf
+from ..ops.raster_weights import render_weights
+from ..ops.tangent import TangentView, erp_to_view, view_rotation
+
+CLIP_LO, CLIP_HI = 0.0, 1.0  # the renderers clamp colours at 0; above 1 is clipped by the display
+HELD_OUT_TILT = (-19.0, -23.0, 41.0)  # the held-out cube (yaw, pitch, roll degrees): neither the solve's nor the evaluation's views
+
+
+@dataclass(frozen=True)
+class CaptureSolveConfig:
+    enabled: bool = True
+    scale: float = 0.42  # view side per panorama width: at fov 96 a face centre pixel is then 0.85 of an ERP pixel at the equator (finer everywhere else)
+    max_size: int = 900  # ... at most this many pixels a side
+    fov: float = 96.0  # degrees; a little past 90 so the cube's faces overlap at their edges
+    tilt: tuple[float, float, float] = (27.0, 31.0, 13.0)  # the cube's rotation (yaw, pitch, roll degrees): off the evaluation's views
+    regularization: float = 0.5  # lambda: the pull towards the lifted colours, relative to how much a Gaussian is seen (0.01 / 0.1 / 0.5: 30.2 / 30.6 / 30.9 dB on the living room, less ringing)
+    iterations: int = 80  # most conjugate-gradient iterations
+    tolerance: float = 1e-4  # stop when the residual norm falls below this share of the right-hand side's
+    held_out_scale: float = 0.278  # the held-out views' side per panorama width: at fov 96 the evaluation's angular resolution (W / 4 per 90 degrees)
+
+    def validate(self) -> None:
+        if not 0.05 <= self.scale <= 1.0:
+            raise ValueError(f"capture.scale: {self.scale} must be within 0.05..1")
+        if not 32 <= self.max_size <= 2048:
+            raise ValueError(f"capture.max_size: {self.max_size} must be within 32..2048")
+        if not 90 <= self.fov <= 120:
+            raise ValueError(f"capture.fov: {self.fov} must be within 90..120 degrees (the cube must cover the sphere)")
+        if not self.regularization > 0:
+            raise ValueError(f"capture.regularization: {self.regularization} must be > 0")
+        if self.iterations < 1:
+            raise ValueError(f"capture.iterations: {self.iterations} must be >= 1")
+
+
+def solve_cameras(width: int, config: CaptureSolveConfig) -> list[rf.RasterCamera]:
+    size = int(min(config.max_size, max(32, round(config.scale * width))))
+    tilt = Rotation.from_euler("YXZ", config.tilt, degrees=True).as_matrix()
+    faces = [TangentView(0, 0, config.fov), TangentView(90, 0, config.fov), TangentView(180, 0, config.fov),
+             TangentView(-90, 0, config.fov), TangentView(0, 90, config.fov), TangentView(0, -90, config.fov)]
+    return [rf.RasterCamera.from_fov(tilt @ view_rotation(f), np.zeros(3), config.fov, size, size) for f in faces]
+
+
+def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world unit directions of the pixel centres
+    xs = (np.arange(cam.width) + 0.5 - cam.width / 2) / cam.focal
+    ys = (np.arange(cam.height) + 0.5 - cam.height / 2) / cam.focal
+    x, y = np.meshgrid(xs, -ys)
+    d = np.stack([x, y, -np.ones_like(x)], -1) @ cam.rotation.T
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def quantised(s: Splats) -> Splats:
+    """``s`` as the bundle will store it (SPZ round trip)."""
+    return decode_splats(encode_splats(s, "spz"), "capture.spz")
+
+
+def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
+                 config: CaptureSolveConfig = CaptureSolveConfig()) -> tuple[np.ndarray, dict]:
+    """-> (colours [N, 3] in [0, 1] for ``splats`` (world space, everything the capture point shows),
+    a report). Geometry is used as given: quantise it first (``quantised``) to solve for the file."""
+    from ..ops.tangent import sample_erp
+
+    config.validate()
+    start = time.perf_counter()
+    n = splats.count
+    c0 = np.clip(splats.colors.astype(np.float64), 0, 1)
+    if n == 0:
+        return c0, {"solved": 0, "seconds": 0.0}
+    params = rf.GaussianParams.from_linear(splats.positions, np.maximum(splats.scales, 1e-9), splats.rotations, c0, splats.alphas)
+    pano = panorama.astype(np.float32) / 255.0
+    mats, targets = [], []
+    for cam in solve_cameras(panorama.shape[1], config):
+        w, _ = render_weights(params, cam)
+        mats.append(w)
+        targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
+    import scipy.sparse as sp
+
+    a = sp.vstack(mats).tocsr()
+    y = np.concatenate(targets)
+    diag = np.asarray(a.multiply(a).sum(axis=0)).ravel()
+    seen = diag > 1e-8
+    a = a[:, seen].tocsc().tocsr()
+    d = diag[seen]
+    lam = config.regularization * d
+    x0 = c0[seen]
+    b = a.T @ y + lam[:, None] * x0
+    precond = 1.0 / (d + lam)
+
+    def apply(x: np.ndarray) -> np.ndarray:
+        return a.T @ (a @ x) + lam[:, None] * x
+
+    x = x0.copy()
+    r = b - apply(x)
+    z = precond[:, None] * r
+    p = z.copy()
+    rz = (r * z).sum(0)
+    bnorm = np.linalg.norm(b, axis=0)
+    it = 0
+    for it in range(1, config.iterations + 1):
+        ap = apply(p)
+        alpha = rz / np.maximum((p * ap).sum(0), 1e-30)
+        x += alpha * p
+        r -= alpha * ap
+        if np.all(np.linalg.norm(r, axis=0) <= config.tolerance * np.maximum(bnorm, 1e-30)):
+            break
+        z = precond[:, None] * r
+        rz_new = (r * z).sum(0)
+        p = z + (rz_new / np.maximum(rz, 1e-30)) * p
+        rz = rz_new
+    solved = np.clip(x, CLIP_LO, CLIP_HI)
+    # A solution that fits these views need not fit others (the rasteriser's 0.3 px^2 dilation and its
+    # depth order depend on the view): the step from the lifted colours is taken only as far as it helps
+    # a second, held-out cube of views at the evaluation's resolution (closed form: the residual is
+    # linear in the step), so the solve never makes the capture view worse than the lift.
+    step, held_before, held_after = _held_out_step(params, seen, x0, solved, pano, config)
+    out = c0.copy()
+    out[seen] = x0 + step * (solved - x0)
+    residual = a @ out[seen] - y
+    report = {"solved": int(seen.sum()), "pixels": int(a.shape[0]), "weights": int(a.nnz), "iterations": it,
+              "rms_before": round(float(np.sqrt(np.mean((a @ x0 - y) ** 2))) * 255, 3),
+              "rms_after": round(float(np.sqrt(np.mean(residual**2))) * 255, 3),
+              "held_out_rms_before": round(held_before * 255, 3), "held_out_rms_after": round(held_after * 255, 3),
+              "step": round(step, 4), "clipped": round(float(np.mean((x < CLIP_LO) | (x > CLIP_HI))), 5),
+              "seconds": round(time.perf_counter() - start, 3)}
+    return out, report
+
+
+def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, solved: np.ndarray, pano: np.ndarray,
+                   config: CaptureSolveConfig) -> tuple[float, float, float]:
+    """-> (the step t in [0, 1] along solved - x0 that best fits the held-out views, their rms before, after)."""
+    from ..ops.tangent import sample_erp
+    import scipy.sparse as sp
+
+    held = replace(config, tilt=HELD_OUT_TILT, scale=config.held_out_scale)
+    mats, targets = [], []
+    for cam in solve_cameras(pano.shape[1], held):
+        w, _ = render_weights(params, cam)
+        mats.append(w)
+        targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
+    a = sp.vstack(mats).tocsr()[:, seen]
+    y = np.concatenate(targets)
+    r0 = a @ x0 - y
+    dr = a @ (solved - x0)
+    denom = float((dr * dr).sum())
+    step = float(np.clip(-(r0 * dr).sum() / denom, 0.0, 1.0)) if denom > 0 else 0.0
+    return step, float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean((r0 + step * dr) ** 2)))
+
+
+@dataclass
+class ScenePart:
+    """One splat set of the scene as the bundle stores it: a layer (world frame) or an object (local
+    frame + ``transform``)."""
+    splats: Splats
+    transform: dict | None = None  # translation, rotation (xyzw), scale; None: world frame
+
+
+def world(part: ScenePart) -> Splats:
+    s = part.splats
+    if part.transform is None:
+        return s
+    t = part.transform
+    rot = Rotation.from_quat(np.asarray(t["rotation"], np.float64))
+    return Splats(rot.apply(s.positions.astype(np.float64)) * t["scale"] + np.asarray(t["translation"], np.float64),
+                  s.scales * t["scale"], (rot * Rotation.from_quat(s.rotations.astype(np.float64))).as_quat(), s.colors, s.alphas)
+
+
+def merged(parts: list[ScenePart]) -> Splats:
+    ws = [world(p) for p in parts if p.splats.count]
+    if not ws:
+        z = np.zeros((0, 3))
+        return Splats(z, z, np.zeros((0, 4)), z, np.zeros(0))
+    return Splats(*(np.concatenate([getattr(s, k) for s in ws]) for k in ("positions", "scales", "rotations", "colors", "alphas")))
+
+
+def solve_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureSolveConfig = CaptureSolveConfig()) -> tuple[list[ScenePart], dict]:
+    """Quantise every part as the bundle will store it, solve the colours of the whole scene at once
+    (``solve_colors``), and give each part its own. -> (new parts, the report)."""
+    stored = [ScenePart(quantised(p.splats) if p.splats.count else p.splats, p.transform) for p in parts]
+    colors, report = solve_colors(merged(stored), panorama, config)
+    out, at = [], 0
+    for p in stored:
+        n = p.splats.count
+        s = p.splats
+        out.append(ScenePart(Splats(s.positions, s.scales, s.rotations, colors[at:at + n], s.alphas), p.transform))
+        at += n
+    return out, report

@@ -1,0 +1,236 @@
+"""The capture-point invariant: the compositing weights (fast path) against the rasteriser, the colour
+solve, completion that the capture point never sees, and every scene type / real panorama built end to
+end reproducing its own panorama from the capture point, stage by stage."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from strata.bundle.splats import Splats
+from strata.eval.capture import CaptureConfig, capture_fidelity, capture_views
+from strata.ops import raster_fast as rf
+from strata.ops.lift import pixel_gaussians, erp_points
+from strata.ops.rasterize_reference import rasterize
+from strata.ops.raster_weights import render_weights
+from strata.ops.tangent import TangentView, view_rotation
+from strata.pipeline.capture import CaptureSolveConfig, ScenePart, merged, quantised, solve_colors, solve_parts
+from strata.pipeline.objects import COMPLETIONS, FrontSurface, ObjectConfig, hidden_from_capture
+
+PANORAMAS = Path(__file__).resolve().parents[2] / "shared" / "panoramas"
+
+
+def _cloud(n: int, seed: int) -> rf.GaussianParams:
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(size=(n, 3)) * 0.5 + np.array([0.0, 0.0, -3.0])
+    return rf.GaussianParams.from_linear(pos, np.exp(rng.normal(size=(n, 3)) * 0.5 - 3.5), rng.normal(size=(n, 4)),
+                                         rng.uniform(size=(n, 3)), rng.uniform(0.1, 0.99, n))
+
+
+def test_the_weights_reproduce_the_fast_rasteriser_and_the_reference() -> None:
+    params = _cloud(2500, 0)
+    cam = rf.RasterCamera.from_fov(view_rotation(TangentView(10, -5, 80)), np.array([0.05, 0.0, 0.1]), 80, 71, 53)
+    weights, transmittance = render_weights(params, cam)
+    fast = rf.render(params, cam)
+    assert np.abs((weights @ params.colors).reshape(53, 71, 3) - fast.rgb).max() < 1e-12
+    assert np.abs(1 - transmittance - fast.alpha).max() < 1e-12
+    ref = rasterize(params.means, np.exp(params.log_scales), params.quats, params.colors, 1 / (1 + np.exp(-params.opacity_logits)),
+                    None, cam.rotation, cam.position, 80, 71, 53)
+    assert np.abs((weights @ params.colors).reshape(53, 71, 3) - ref.rgb).max() < 1e-6
+    # linear in the colours: other colours through the same weights are the rasteriser's answer too
+    other = dataclasses.replace(params, colors=np.random.default_rng(1).uniform(size=params.colors.shape))
+    assert np.abs((weights @ other.colors).reshape(53, 71, 3) - rf.render(other, cam).rgb).max() < 1e-12
+
+
+def test_pixel_gaussians_cover_their_pixel_from_the_capture_point_whatever_the_tilt() -> None:
+    """A tilted plane's surfels project back to the footprint a camera-facing disc would have."""
+    h, w = 32, 64
+    rows, cols = np.meshgrid(np.arange(10, 22), np.arange(20, 44), indexing="ij")
+    rows, cols = rows.ravel(), cols.ravel()
+    from strata.ops.erp import erp_pixel_directions
+    dirs = erp_pixel_directions(w, h)
+    for normal in (np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.0, 0.8]), np.array([0.0, 0.7, 0.71])):
+        normal = normal / np.linalg.norm(normal)
+        depth = 3.0 / np.abs(dirs @ -normal).clip(0.05)  # the plane n . p = -3
+        pts = erp_points(depth)
+        scales, quats = pixel_gaussians(pts, rows, cols, h, w)
+        from scipy.spatial.transform import Rotation
+        r = Rotation.from_quat(quats).as_matrix()
+        cov = np.einsum("nij,nj,nkj->nik", r, scales**2, r)
+        ray = dirs[rows, cols]
+        proj = np.eye(3)[None] - ray[:, :, None] * ray[:, None, :]  # onto the plane facing the camera
+        image_cov = np.einsum("nij,njk,nlk->nil", proj, cov, proj) / depth[rows, cols][:, None, None] ** 2
+        # its two non-zero eigenvalues: the ERP pixel's angular sigmas (FOOTPRINT x pi / H high, 2 pi / W cos(lat) wide)
+        ev = np.sort(np.linalg.eigvalsh(image_cov), axis=1)[:, 1:]
+        lat = np.pi / 2 - np.pi * (rows + 0.5) / h
+        want = np.sort(np.stack([(0.6 * np.pi / h) ** 2 * np.ones_like(lat), (0.6 * 2 * np.pi / w * np.cos(lat)) ** 2], 1), axis=1)
+        tilted = np.abs(ray @ normal) > 0.25  # past GRAZING the Gaussian faces the camera: the same footprint
+        assert np.allclose(ev[tilted], want[tilted], rtol=0.05), normal
+
+
+def _room_panorama(h: int, w: int) -> np.ndarray:
+    """Smooth shading (walls lit by a lamp) with sharp-edged things on it: what merged blocks blur."""
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    base = 150 + 60 * np.cos(2 * np.pi * u / w) * np.sin(np.pi * v / h)
+    img = np.stack([base, base * 0.95, base * 0.85], -1)
+    for r0, c0, size, colour in ((40, 30, 14, (200, 60, 40)), (70, 150, 20, (40, 90, 200)), (20, 200, 10, (30, 30, 30))):
+        img[r0:r0 + size, c0:c0 + size] = colour
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_the_colour_solve_sharpens_merged_gaussians() -> None:
+    from strata.ops.lift import quadtree_gaussians
+
+    h, w = 128, 256
+    pano = _room_panorama(h, w)
+    depth = np.full((h, w), 4.0)
+    g = quadtree_gaussians(pano, depth, np.ones((h, w), bool), color_tol=3.0)  # flat places merged into blocks
+    front = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), 0.99))
+    from strata.eval.baseline import lift_erp_pixels
+    hidden = lift_erp_pixels(np.full_like(pano, 255), np.full((h, w), 8.0))  # a layer wholly behind: never seen
+    scene = quantised(Splats(*(np.concatenate([getattr(front, k), getattr(hidden, k)]) for k in ("positions", "scales", "rotations", "colors", "alphas"))))
+    before = capture_fidelity(scene, pano, CaptureConfig(lpips=False))
+    colors, report = solve_colors(scene, pano, CaptureSolveConfig())
+    after = capture_fidelity(dataclasses.replace(scene, colors=colors), pano, CaptureConfig(lpips=False))
+    assert after["psnr"] > before["psnr"] + 0.3 and after["psnr_min"] > before["psnr_min"]
+    assert report["rms_after"] < report["rms_before"] and report["held_out_rms_after"] < report["held_out_rms_before"]
+    assert report["step"] > 0.2
+    assert colors.min() >= 0 and colors.max() <= 1
+    n = front.count
+    # the layer behind shows only through the blocks' soft edges: most of it keeps its colour
+
+
+def test_the_colour_solve_never_makes_the_capture_view_worse() -> None:
+    """One camera-facing Gaussian per pixel at one depth is already near the best these Gaussians can do; a
+    solution that only fits the solve's own views is refused by the held-out views (step 0)."""
+    rng = np.random.default_rng(3)
+    h, w = 128, 256
+    pano = np.clip(rng.normal(128, 60, (h // 4, w // 4, 3)), 0, 255).astype(np.uint8)
+    pano = np.asarray(Image.fromarray(pano).resize((w, h), Image.Resampling.BICUBIC))
+    from strata.eval.baseline import lift_erp_pixels
+    scene = quantised(lift_erp_pixels(pano, np.full((h, w), 4.0)))
+    before = capture_fidelity(scene, pano, CaptureConfig(lpips=False))
+    colors, report = solve_colors(scene, pano, CaptureSolveConfig())
+    after = capture_fidelity(dataclasses.replace(scene, colors=colors), pano, CaptureConfig(lpips=False))
+    assert report["held_out_rms_after"] <= report["held_out_rms_before"]
+    assert after["psnr"] >= before["psnr"] - 0.1
+
+
+def test_solve_parts_keeps_objects_in_their_frame() -> None:
+    rng = np.random.default_rng(5)
+    n = 400
+    local = Splats(rng.normal(size=(n, 3)) * 0.2, np.full((n, 3), 0.02), np.tile([0, 0, 0, 1.0], (n, 1)), rng.uniform(size=(n, 3)), np.full(n, 0.9))
+    t = {"translation": [0.0, -1.0, -3.0], "rotation": [0.0, 0.38268343, 0.0, 0.92387953], "scale": 1.0}
+    pano = np.full((32, 64, 3), 100, np.uint8)
+    parts, _ = solve_parts([ScenePart(local, t)], pano, CaptureSolveConfig(iterations=5))
+    assert parts[0].transform == t
+    assert np.abs(parts[0].splats.positions - local.positions).max() < 1e-3, "geometry as stored (quantised), still local"
+    world = merged(parts)
+    assert np.abs(world.positions.mean(0) - (np.asarray(t["translation"]) + 0)).max() < 0.1
+
+
+def test_completion_is_only_kept_where_the_capture_point_cannot_see_it() -> None:
+    """The extruded box's back face, sides and top (seen from eye height the extrusion pokes out above
+    the front's silhouette) never show at the capture point: the render equals the front alone."""
+    h, w = 128, 256
+    depth = np.full((h, w), np.inf)
+    rows, cols = np.meshgrid(np.arange(70, 90), np.arange(118, 138), indexing="ij")
+    depth[rows, cols] = 3.0
+    pts = erp_points(np.where(np.isfinite(depth), depth, 1.0))
+    scales, quats = pixel_gaussians(pts, rows.ravel(), cols.ravel(), h, w)
+    n = rows.size
+    front = Splats(pts[rows, cols].reshape(-1, 3), scales, quats, np.full((n, 3), 0.8), np.full(n, 0.99))
+    pixels = np.stack([rows.ravel(), cols.ravel()], 1)
+    surface = FrontSurface(front, pixels, np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]), h)
+    whole = COMPLETIONS["extrude"].complete(surface, ObjectConfig())
+    dark = Splats(whole.positions, whole.scales, whole.rotations, np.concatenate([front.colors, np.zeros((whole.count - n, 3))]), whole.alphas)
+    kept = hidden_from_capture(dark, n, pixels, depth)
+    assert whole.count > kept.count > n, "some of the completion is hidden and stays, the rest goes"
+    view = TangentView(0, -20, 60)
+    def draw(s):
+        return rf.render(rf.GaussianParams.from_linear(s.positions, s.scales, s.rotations, s.colors, s.alphas),
+                         rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), 60, 96, 96)).rgb
+    assert np.abs(draw(kept) - draw(front)).max() < 0.02
+    assert np.abs(draw(dark) - draw(front)).max() > 0.05, "unfiltered, the completion shows"
+
+
+def test_the_capture_views_cover_the_sphere() -> None:
+    views = capture_views()
+    from strata.ops.tangent import view_directions
+    from strata.ops.erp import erp_pixel_directions
+    dirs = erp_pixel_directions(64, 32).reshape(-1, 3)
+    seen = np.zeros(len(dirs), bool)
+    for v in views:
+        fwd = -view_rotation(v)[:, 2]
+        r = view_rotation(v)
+        local = dirs @ r
+        inside = (local[:, 2] < 0) & (np.abs(local[:, 0] / -local[:, 2]) <= 1) & (np.abs(local[:, 1] / -local[:, 2]) <= 1)
+        seen |= inside
+        assert fwd.shape == (3,)
+    assert seen.all(), "poles and seam included"
+
+
+SCENES = [("living_room", "a cozy living room with a sofa and a lamp"), ("bedroom", "a bedroom with a bed and a wardrobe"),
+          ("kitchen", "a kitchen with a fridge and a table"), ("office", "an office with a desk and a shelf"),
+          ("street", "a city street with cars"), ("forest", "a forest with trees and rocks"), ("beach", "a beach with palms"),
+          ("mountains", "mountains with pines"), ("desert", "a desert with cacti"), ("snowy_village", "a snowy village with houses")]
+
+
+def _build(tmp_path: Path, rgb: np.ndarray, prompt: str) -> dict:
+    from strata.bundle.manifest import read_manifest
+    from strata.pipeline.build import BuildConfig, build_scene
+    from strata.pipeline.fit import FitConfig
+
+    folder = tmp_path / "scene"
+    folder.mkdir(parents=True)
+    Image.fromarray(rgb).save(folder / "panorama.png")
+    build_scene(folder, rgb, "scene", prompt, {}, BuildConfig(fit=FitConfig(iterations=6)))
+    return read_manifest(folder / "scene.json")["metrics"]
+
+
+def _assert_invariant(m: dict, floor: float) -> None:
+    stages = ("lift", "fit", "capture", "bundle")
+    assert all(f"capture.{s}.psnr" in m for s in stages), "every stage is checked"
+    assert m["capture.bundle.holes"] < 0.01, "no sector of the sphere comes out empty"
+    kept_fit = m["capture.fit.psnr"] if not m.get("capture.fit.reverted") else m["capture.lift.psnr"]
+    assert kept_fit >= m["capture.lift.psnr"] - 0.05, "a fit that breaks the invariant is undone"
+    kept = kept_fit if m.get("capture.capture.reverted") else m["capture.capture.psnr"]
+    assert kept >= kept_fit - 0.1, "a colour solve that breaks the invariant is undone"
+    if not m.get("capture.capture.reverted"):  # the solve works on the quantised geometry: the file costs little
+        assert m["capture.bundle.psnr"] >= kept - 0.2, "the bundle's quantisation costs little"
+    assert m["capture.bundle.psnr"] >= floor and m["capture.bundle.psnr_min"] >= floor - 8
+    assert m["capture.bundle.gaussians_per_pixel"] <= 1.2
+
+
+@pytest.mark.parametrize("kind,prompt", SCENES, ids=[k for k, _ in SCENES])
+def test_every_procedural_scene_type_reproduces_its_panorama(tmp_path: Path, kind: str, prompt: str) -> None:
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama
+
+    result = generate_panorama(prompt, 3, PanoramaConfig(width=256))
+    assert result.description.scene_type == kind
+    _assert_invariant(_build(tmp_path, result.rgb, prompt), floor=24.0)
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in PANORAMAS.glob("*") if p.suffix in (".png", ".jpg") and ".depth." not in p.name)
+                         if PANORAMAS.is_dir() else [])
+def test_every_real_panorama_reproduces_itself(tmp_path: Path, name: str) -> None:
+    with Image.open(PANORAMAS / name) as im:
+        rgb = np.asarray(im.convert("RGB").resize((256, 128), Image.Resampling.BOX))
+    _assert_invariant(_build(tmp_path, rgb, name), floor=21.0)
+
+
+def test_degenerate_panoramas_keep_the_invariant(tmp_path: Path) -> None:
+    """A flat grey sphere, a black night sky over a lit ground: nothing comes out empty."""
+    flat = np.full((128, 256, 3), 128, np.uint8)
+    m = _build(tmp_path / "flat", flat, "flat")
+    assert m["capture.bundle.psnr"] > 35 and m["capture.bundle.holes"] < 0.002
+    night = np.zeros((128, 256, 3), np.uint8)
+    night[80:] = np.linspace(20, 90, 48)[:, None, None].astype(np.uint8)
+    night[20:22, ::17] = 255  # stars
+    m = _build(tmp_path / "night", night, "night")
+    assert m["capture.bundle.holes"] < 0.002, "a dark sky keeps its Gaussians"
+    assert m["capture.bundle.psnr"] > 25
