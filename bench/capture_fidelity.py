@@ -92,7 +92,14 @@ def run_one(name: str, kind: str, source, width: int) -> dict:
         manifest, splats = load_bundle_splats(folder)
         score = capture_fidelity(splats, rgb, CaptureConfig())
     score.pop("per_view", None)
-    return {"name": name, "class": kind, "width": width, "capture": score, "stages": manifest.get("metrics", {}).get("capture"),
+    metrics = manifest.get("metrics", {})
+    stages: dict[str, dict] = {}
+    for key, value in metrics.items():  # scene.json keeps them flat: capture.<stage>.<field>
+        parts = key.split(".")
+        if len(parts) == 3 and parts[0] == "capture":
+            stages.setdefault(parts[1], {})[parts[2]] = value
+    return {"name": name, "class": kind, "width": width, "capture": score, "stages": stages,
+            "solve": {k.split(".", 1)[1]: v for k, v in metrics.items() if k.startswith("capture_solve.")},
             "seconds": {"panorama": round(panorama_s, 2), **summary["seconds"], "build_total": round(build_s, 2)},
             "layers": summary["layers"], "objects": summary["objects"]}
 

@@ -142,7 +142,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         return 0
     try:
         given = {"iterations": args.fit_iterations, "view_size": args.fit_view_size}
-        fit = FitConfig(enabled=not args.no_fit, **{k: v for k, v in given.items() if v is not None})
+        fit = FitConfig(enabled=args.fit and not args.no_fit, **{k: v for k, v in given.items() if v is not None})
         fit.validate()  # before the slow stages
         summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
                               BuildConfig(lift=LiftConfig() if args.detail is None else LiftConfig(detail=args.detail), fit=fit,
@@ -319,7 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="most fitting iterations per layer, one view each (default: strata.pipeline.fit.FitConfig's); 0 = no fitting")
     gen.add_argument("--fit-view-size", type=int, default=None,
                      help="side of the square views the Gaussians are fitted to, pixels (default: FitConfig's)")
-    gen.add_argument("--no-fit", action="store_true", help="write the lifted Gaussians unfitted")
+    gen.add_argument("--fit", action="store_true", help="run the Gaussian fit (off by default: on the capture-point "
+                     "check it costs 1-3 dB after the colour solve; a fit that lowers the check is undone anyway)")
+    gen.add_argument("--no-fit", action="store_true", help="no Gaussian fit (the default; overrides --fit)")
     gen.add_argument("--panorama-only", action="store_true", help="stop after the panorama (no layers, no bundle)")
     gen.set_defaults(func=cmd_generate)
 

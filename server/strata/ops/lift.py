@@ -91,7 +91,8 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
                     h: int, w: int, facing: bool = False) -> tuple[np.ndarray, np.ndarray]:  # scales [M, 3] (linear sigmas), xyzw [M, 4]
     """One Gaussian per pixel that lies on the pixel's surface and, seen from the capture point, covers
     exactly the pixel's footprint: sigma = FOOTPRINT x the pixel's angular width and height (the
-    ERP pixel is 2 pi / W cos(latitude) wide, pi / H high) at its distance, whatever the surface's tilt.
+    ERP pixel is pi / H high and 2 pi / W cos(latitude) wide, but never narrower than high) at its
+    distance, whatever the surface's tilt.
 
     The surface normal comes from the one-sided differences to the neighbouring pixels' points (the
     smaller of forward and backward, so a depth edge does not tilt it). A footprint offset e in the
@@ -113,7 +114,10 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     d = np.linalg.norm(centre, axis=1)
     lat = np.pi / 2 - np.pi * (rows + 0.5) / h
     sig_v = FOOTPRINT * d * np.pi / h
-    sig_h = FOOTPRINT * d * np.maximum(2 * np.pi / w * np.cos(lat), 0.05 * np.pi / h)
+    # as wide as high, in angle: towards the poles a row's pixels crowd together (2 pi / W cos(latitude)
+    # apart) and a footprint that narrow would be a sliver, which the rasterisers' 0.3 px^2 low-pass
+    # turns into a view-dependent smear (the starburst at the zenith)
+    sig_h = FOOTPRINT * d * np.maximum(2 * np.pi / w * np.cos(lat), np.pi / h)
     normal = np.cross(pv, pu)
     nlen = np.linalg.norm(normal, axis=1)
     n = normal / np.maximum(nlen, 1e-12)[:, None]
@@ -173,11 +177,15 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             mean_p = p.mean(axis=2, keepdims=True)
             q = p - mean_p
             cov = np.einsum("abki,abkj->abij", q, q) / (s * s)
-            evals = np.linalg.eigvalsh(cov)
+            evals, evecs = np.linalg.eigh(cov)
             dist = np.linalg.norm(mean_p[:, :, 0], axis=-1)
             planar = np.sqrt(np.maximum(evals[..., 0], 0)) <= plane_tol * dist
+            # a block seen at a grazing angle (the ground towards the horizon) would be a Gaussian long along
+            # the ray: the rasterisers' linearised projection smears such a Gaussian across the view
+            ray = mean_p[:, :, 0] / np.maximum(dist, 1e-12)[..., None]
+            facing = np.abs((evecs[..., 0] * ray).sum(-1)) > 1.0 / GRAZING
             cdev = np.abs(c - c.mean(axis=2, keepdims=True)).max(axis=(2, 3))  # one odd pixel (a road marking) keeps a block apart
-            ok = free & (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar
+            ok = free & (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing
         if not ok.any():
             continue
         bi, bj = np.nonzero(ok)

@@ -32,7 +32,9 @@ class BuildConfig:
     layered: LayeredConfig = field(default_factory=LayeredConfig)
     lift: LiftConfig = field(default_factory=LiftConfig)
     objects: ObjectConfig = field(default_factory=ObjectConfig)
-    fit: FitConfig = field(default_factory=FitConfig)
+    # the fit is off by default: after the colour solve it costs the capture view 1-3 dB (street 33.9 -> 30.7,
+    # living room 30.9 -> 30.4 at 1024) and gains nothing measurable off-centre; BuildConfig(fit=FitConfig()) runs it
+    fit: FitConfig = field(default_factory=lambda: FitConfig(enabled=False))
     capture: CaptureSolveConfig = field(default_factory=CaptureSolveConfig)
     check: str = "stages"  # the capture-point check: "stages" (after lift, fit, capture solve and on the written bundle), "final" (the bundle only), "off"
 

@@ -10,7 +10,8 @@ render back to the pixels. For fixed geometry and opacities the render is linear
     min_c  sum_views || W_v c - y_v ||^2 + lambda || D^(1/2) (c - c0) ||^2
 
 for every Gaussian the capture views see (D = the diagonal of W^T W: each Gaussian is held to its
-lifted colour in proportion to how much it is seen; Gaussians nothing sees keep theirs), by
+lifted colour corrected by the mean residual over the pixels it makes, in proportion to how much it is
+seen; Gaussians nothing sees keep theirs), by
 Jacobi-preconditioned conjugate gradients on the normal equations, the three channels at once.
 The views are a cube rotated off the axes (so they are not the evaluation's views,
 ``strata.eval.capture``), at the panorama's angular resolution; y is the panorama resampled into them.
@@ -113,13 +114,18 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     d = diag[seen]
     lam = config.regularization * d
     x0 = c0[seen]
-    b = a.T @ y + lam[:, None] * x0
+    # the prior each colour is held to: its lifted colour plus the mean residual over the pixels it makes
+    # (weighted as it makes them), so an offset (a removed shadow, an inpainted patch the capture point
+    # still sees) is corrected in full while the pull keeps the deconvolution from ringing
+    colsum = np.asarray(a.sum(axis=0)).ravel()
+    prior = np.clip(x0 + (a.T @ (y - a @ x0)) / np.maximum(colsum, 1e-12)[:, None], CLIP_LO, CLIP_HI)
+    b = a.T @ y + lam[:, None] * prior
     precond = 1.0 / (d + lam)
 
     def apply(x: np.ndarray) -> np.ndarray:
         return a.T @ (a @ x) + lam[:, None] * x
 
-    x = x0.copy()
+    x = prior.copy()
     r = b - apply(x)
     z = precond[:, None] * r
     p = z.copy()

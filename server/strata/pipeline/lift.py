@@ -42,6 +42,7 @@ class LiftConfig:
     beta1: float = 4.0  # nearest neighbour farther than this many pixel footprints: removed
     beta2: int = 2  # fewer points than this in the point's grid cell: removed
     opacity: float = 0.99
+    block_opacity: float = 0.99  # merged blocks' opacity (lower: neighbouring blocks blend instead of the nearest hiding the rest)
     max_width: int = 2048  # wider panoramas are lifted at this width (4096 px would be ~4x the Gaussians for detail a viewer cannot resolve)
 
     def validate(self) -> None:
@@ -53,6 +54,8 @@ class LiftConfig:
             raise ValueError(f"lift.max_width: {self.max_width} must be 0 (no limit) or even and >= 64")
         if not 0 < self.opacity < 1:
             raise ValueError(f"lift.opacity: {self.opacity} must be within (0, 1)")
+        if not 0 < self.block_opacity < 1:
+            raise ValueError(f"lift.block_opacity: {self.block_opacity} must be within (0, 1)")
 
 
 @dataclass
@@ -84,7 +87,7 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
             report["removed_nearest_neighbour"] = removed.nearest_neighbour
             report["removed_sparse_cell"] = removed.sparse_cell
         g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
-        splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
+        splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.where(g.pixels > 1, config.block_opacity, config.opacity))
         if stretched.any():
             # a stretched point is not dropped (its pixel would be a hole at the capture point) but lifted as a
             # disc of its own footprint facing the camera: on its ray, so it streaks in no view
