@@ -11,6 +11,7 @@ from the build's summary.
 Usage:
   python bench/capture_fidelity.py [--width 1024] [--out bench/results/capture_fidelity.json] [--only NAME ...]
   python bench/capture_fidelity.py --chart BEFORE.json AFTER.json [--png bench/results/capture_fidelity.png]
+  python bench/capture_fidelity.py --table BEFORE.json AFTER.json      # the README's table
 """
 
 from __future__ import annotations
@@ -139,6 +140,31 @@ def chart(before_path: Path, after_path: Path, png: Path) -> None:
     fig.savefig(png, dpi=110)
 
 
+def table(before_path: Path, after_path: Path) -> str:
+    """The README's before / after table: per input class, means over its inputs."""
+    before = {r["name"]: r for r in json.loads(before_path.read_text())["rows"]}
+    after = {r["name"]: r for r in json.loads(after_path.read_text())["rows"]}
+    classes: dict[str, list[str]] = {}
+    for name, row in after.items():
+        if name in before:
+            classes.setdefault(row["class"], []).append(name)
+    lines = ["| input class (n) | PSNR mean, before → after | worst view | LPIPS | Gaussians / pixel | build s (lift / solve / checks) |",
+             "|---|---|---|---|---|---|"]
+
+    def avg(rows, f):
+        return float(np.mean([f(r) for r in rows]))
+    for kind, names in classes.items():
+        b, a = [before[n] for n in names], [after[n] for n in names]
+        checks = avg(a, lambda r: sum(v for k, v in r["seconds"].items() if k.startswith("check_")))
+        lines.append(f"| {kind} ({len(names)}) | {avg(b, lambda r: r['capture']['psnr']):.1f} → **{avg(a, lambda r: r['capture']['psnr']):.1f}** dB "
+                     f"| {avg(b, lambda r: r['capture']['psnr_min']):.1f} → {avg(a, lambda r: r['capture']['psnr_min']):.1f} "
+                     f"| {avg(b, lambda r: r['capture']['lpips']):.3f} → {avg(a, lambda r: r['capture']['lpips']):.3f} "
+                     f"| {avg(b, lambda r: r['capture']['gaussians_per_pixel']):.2f} → {avg(a, lambda r: r['capture']['gaussians_per_pixel']):.2f} "
+                     f"| {avg(b, lambda r: r['seconds']['build_total']):.0f} → {avg(a, lambda r: r['seconds']['build_total']):.0f} "
+                     f"({avg(a, lambda r: r['seconds'].get('lift', 0)):.1f} / {avg(a, lambda r: r['seconds'].get('capture', 0)):.1f} / {checks:.1f}) |")
+    return "\n".join(lines)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--width", type=int, default=1024)
@@ -146,7 +172,11 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", help="names (or substrings) of the inputs to run")
     ap.add_argument("--chart", nargs=2, type=Path, metavar=("BEFORE", "AFTER"))
     ap.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "capture_fidelity.png")
+    ap.add_argument("--table", nargs=2, type=Path, metavar=("BEFORE", "AFTER"), help="print the README's markdown table")
     args = ap.parse_args()
+    if args.table:
+        print(table(*args.table))
+        return 0
     if args.chart:
         chart(*args.chart, args.png)
         print(f"wrote {args.png}")

@@ -122,6 +122,9 @@ def test_completion_backends() -> None:
     with pytest.raises(ObjectError) as err:
         COMPLETIONS["image_to_3d"].complete(front, ObjectConfig())
     assert err.value.field == "objects.completion"
+    with pytest.raises(ObjectError) as err:  # and refused at validation, before any stage has run
+        ObjectConfig(completion="image_to_3d").validate()
+    assert err.value.field == "objects.completion" and "not bundle" in str(err.value)
     with pytest.raises(ObjectError) as err:
         ObjectConfig(completion="nerf").validate()
     assert err.value.field == "objects.completion"

@@ -95,6 +95,8 @@ class ObjectConfig:
     def validate(self) -> None:
         if self.completion not in COMPLETIONS:
             raise ObjectError("objects.completion", f"unknown '{self.completion}' (available: {', '.join(COMPLETIONS)})")
+        if self.completion in UNBUNDLED:  # refused before any stage runs, not after the layered panorama
+            raise ObjectError("objects.completion", UNBUNDLED[self.completion])
         if not 0 <= self.min_solid_angle < self.max_solid_angle <= 1:
             raise ObjectError("objects.min_solid_angle", "need 0 <= min_solid_angle < max_solid_angle <= 1")
         if self.closed_against not in ("background", "estimate"):
@@ -192,10 +194,15 @@ class FrontOnly:
         return front.splats
 
 
+UNBUNDLED = {"image_to_3d": "'image_to_3d' needs an image-to-3D model (multi-view diffusion + reconstruction), which "
+                            "this build does not bundle; use 'extrude' or 'mirror'"}
+
+
 class ImageTo3DCompletion:
+    """The slot for an image-to-3D model behind the CompletionBackend interface; no such weights install
+    from the registries, so ``ObjectConfig.validate`` refuses it up front."""
     def complete(self, front: FrontSurface, config: ObjectConfig) -> Splats:
-        raise ObjectError("objects.completion", "'image_to_3d' needs an image-to-3D model (multi-view diffusion + "
-                          "reconstruction), which this build does not bundle; use 'extrude' or 'mirror'")
+        raise ObjectError("objects.completion", UNBUNDLED["image_to_3d"])
 
 
 COMPLETIONS: dict[str, CompletionBackend] = {"mirror": MirrorCompletion(), "extrude": ExtrudeCompletion(),
