@@ -104,16 +104,33 @@ def cmd_generate(args: argparse.Namespace) -> int:
         except (OSError, UnidentifiedImageError) as exc:
             print(f"strata: error: --image: {exc}", file=sys.stderr)
             return 2
-        h, w = rgb.shape[:2]
-        if w != 2 * h or w < 64 or w > 8192:
-            print(f"strata: error: --image: an equirectangular panorama is 2:1 and 64..8192 wide; this one is {w}x{h}", file=sys.stderr)
+        from .ops.panorama_input import PanoramaInputError, normalise_panorama, panorama_size
+
+        original = rgb
+        try:
+            w, h = panorama_size(original.shape[1], original.shape[0])  # refused before any work on the pixels
+            if w < 64 or w > 8192:
+                raise PanoramaInputError(f"an equirectangular panorama is 2:1 and 64..8192 wide; "
+                                         f"this one is {original.shape[1]}x{original.shape[0]}")
+            rgb, unknown, notes = normalise_panorama(original)
+        except PanoramaInputError as exc:
+            print(f"strata: error: --image: {exc}", file=sys.stderr)
             return 2
+        for note in notes:
+            print(f"strata: note: {note}")
         import io
 
-        buf = io.BytesIO()
-        Image.fromarray(rgb).save(buf, format="PNG")
-        write_bytes_atomic(out / "panorama.png", buf.getvalue())
-        meta = {"prompt": args.prompt, "source": str(args.image), "width": w, "height": h, "backend": "image"}
+        def png(pixels: np.ndarray) -> bytes:
+            buf = io.BytesIO()
+            Image.fromarray(pixels).save(buf, format="PNG")
+            return buf.getvalue()
+
+        meta = {"prompt": args.prompt, "source": str(args.image), "width": w, "height": h, "backend": "image",
+                "input_notes": notes}
+        if rgb.shape != original.shape or unknown.any():  # keep what was given beside what is built from
+            write_bytes_atomic(out / "panorama.original.png", png(original))
+            meta["original_size"] = [int(original.shape[1]), int(original.shape[0])]
+        write_bytes_atomic(out / "panorama.png", png(rgb))
         write_bytes_atomic(out / "panorama.json", (_json.dumps(meta, indent=1) + "\n").encode())
         print(f"strata: {w}x{h} panorama from {args.image}")
         settings = {"backend": "image", "width": w}
@@ -309,7 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--backend", default="procedural", help="panorama backend: procedural (default, offline) | diffusion (LayerPano3D Stage I; needs --models)")
     gen.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends: panorama (with --backend diffusion), depth, segment, complete (see strata.backends.diffusion.models_file)")
     gen.add_argument("--prompt", default="", help="what to build, e.g. 'a cozy living room with a sofa and a lamp'")
-    gen.add_argument("--image", default=None, help="your own 2:1 equirectangular PNG / JPEG instead of a prompt")
+    gen.add_argument("--image", default=None, help="your own equirectangular PNG / JPEG instead of a prompt (within 2 %% of 2:1 is "
+                     "resampled to it; black unscanned poles and a flat nadir patch are filled)")
     gen.add_argument("--seed", type=int, default=0, help="layout seed, 0..2^32-1 (same prompt + seed = same scene)")
     gen.add_argument("--width", type=int, default=2048, help="panorama width in pixels, even, 64..4096 (height = width/2)")
     gen.add_argument("--supersample", type=int, default=2, help="anti-aliasing rays per pixel per axis, 1..4 (default 2)")

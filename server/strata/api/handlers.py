@@ -8,7 +8,9 @@ import io
 import json
 import re
 import shutil
+from dataclasses import dataclass
 
+import numpy as np
 from aiohttp import web
 
 from ..pipeline.panorama import BACKENDS, LEARNED_BACKENDS, MAX_PROMPT
@@ -124,6 +126,7 @@ async def list_backends(request: web.Request) -> web.Response:
     """What a New scene form can offer: the panorama backends this server runs, the learned ones it
     cannot run here and why (weights, libraries, CUDA), and the limits an uploaded panorama must meet."""
     from ..backends.diffusion.availability import LABELS, cuda_available
+    from ..ops.panorama_input import InputConfig
 
     panorama = [{"id": b, "label": BACKEND_LABELS.get(b, (b, False))[0], "offline": BACKEND_LABELS.get(b, (b, False))[1]}
                 for b in BACKENDS]
@@ -134,8 +137,8 @@ async def list_backends(request: web.Request) -> web.Response:
             unavailable.append({"id": backend, "label": LABELS[backend], "missing": missing})
         else:
             panorama.append({"id": backend, "label": LABELS[backend], "offline": False})
-    upload = {"formats": ["image/png", "image/jpeg"], "aspect": 2, "min_width": UPLOAD_WIDTHS[0],
-              "max_width": UPLOAD_WIDTHS[1], "max_bytes": MAX_UPLOAD_BYTES}
+    upload = {"formats": ["image/png", "image/jpeg"], "aspect": 2, "aspect_tolerance": InputConfig().aspect_tolerance,
+              "min_width": UPLOAD_WIDTHS[0], "max_width": UPLOAD_WIDTHS[1], "max_bytes": MAX_UPLOAD_BYTES}
     return web.json_response({"panorama": panorama, "default": BACKENDS[0], "upload": upload, "unavailable": unavailable,
                               "cuda": await asyncio.to_thread(cuda_available)})
 
@@ -226,7 +229,8 @@ async def job_events(request: web.Request) -> web.StreamResponse:
 
 
 async def upload_panorama(request: web.Request) -> web.Response:
-    """multipart/form-data with an ``image`` part (PNG or JPEG, 2:1) and an optional ``prompt`` part."""
+    """multipart/form-data with an ``image`` part (PNG or JPEG, 2:1 or within 2 % of it) and an optional
+    ``prompt`` part; the panorama is normalised (strata.ops.panorama_input) before the job starts."""
     reader = await request.multipart()
     image: bytes | None = None
     prompt = ""
@@ -247,14 +251,15 @@ async def upload_panorama(request: web.Request) -> web.Response:
             raise ApiError(400, "unknown_field", f"unknown form field '{str(part.name)[:40]}' (known: image, prompt)", str(part.name)[:40])
     if image is None:
         raise ApiError(400, "missing_field", "the form needs an 'image' file", "image")
-    rgb = await asyncio.to_thread(_validated_panorama, image)
+    upload = await asyncio.to_thread(_validated_panorama, image)
     store, runner = request.app[STORE], request.app[RUNNER]
-    settings = {"backend": "upload", "width": int(rgb.size[0])}
+    width = int(upload.rgb.shape[1])
+    settings = {"backend": "upload", "width": width}
     scene_id, job_id = store.create_scene_and_job(prompt, 0, settings)
     folder = request.app[CONFIG].data_dir / "scenes" / scene_id
-    await asyncio.to_thread(_store_upload, folder, rgb, prompt)
+    await asyncio.to_thread(_store_upload, folder, upload, prompt)
     try:
-        runner.submit_import(GenerateSpec(job_id, scene_id, prompt, 0, int(rgb.size[0]), "upload", str(folder),
+        runner.submit_import(GenerateSpec(job_id, scene_id, prompt, 0, width, "upload", str(folder),
                                           models=request.app[CONFIG].models))
     except QueueFull:
         store.delete_scene(scene_id)
@@ -263,32 +268,59 @@ async def upload_panorama(request: web.Request) -> web.Response:
     return web.json_response({"job_id": job_id, "scene_id": scene_id}, status=202, headers={"Location": f"/api/jobs/{job_id}"})
 
 
-def _validated_panorama(data: bytes):
+@dataclass(frozen=True)
+class _Upload:
+    rgb: np.ndarray  # [H, 2H, 3] uint8: the normalised panorama the job starts from
+    original: np.ndarray | None  # [h, w, 3] uint8 as uploaded, when normalising changed it
+    notes: list[str]  # what normalising did (strata.ops.panorama_input)
+
+
+def _validated_panorama(data: bytes) -> _Upload:
     from PIL import Image, UnidentifiedImageError
+
+    from ..ops.panorama_input import PanoramaInputError, normalise_panorama, panorama_size
 
     if not (data[:8] == b"\x89PNG\r\n\x1a\n" or data[:3] == b"\xff\xd8\xff"):
         raise ApiError(415, "unsupported_media_type", "the image must be a PNG or JPEG file", "image")
     try:
         with Image.open(io.BytesIO(data)) as probe:
             width, height = probe.size
-            if width != 2 * height:
-                raise ApiError(400, "bad_image", f"an equirectangular panorama is 2:1; this one is {width}x{height}", "image")
-            if not UPLOAD_WIDTHS[0] <= width <= UPLOAD_WIDTHS[1]:
-                raise ApiError(400, "bad_image", f"width {width} must be within {UPLOAD_WIDTHS[0]}..{UPLOAD_WIDTHS[1]}", "image")
+            try:
+                size = panorama_size(width, height)  # refused before decoding
+            except PanoramaInputError as exc:
+                raise ApiError(400, "bad_image", str(exc), exc.field) from None
+            if not UPLOAD_WIDTHS[0] <= size[0] <= UPLOAD_WIDTHS[1]:
+                made = "" if size == (width, height) else f" ({width}x{height} made 2:1)"
+                raise ApiError(400, "bad_image", f"width {size[0]}{made} must be within {UPLOAD_WIDTHS[0]}..{UPLOAD_WIDTHS[1]}", "image")
             probe.verify()
         with Image.open(io.BytesIO(data)) as img:
-            return img.convert("RGB")
+            original = np.asarray(img.convert("RGB"))
     except (UnidentifiedImageError, OSError, Image.DecompressionBombError, SyntaxError) as exc:
         raise ApiError(400, "bad_image", f"the image cannot be decoded ({exc})", "image") from None
+    try:
+        rgb, unknown, notes = normalise_panorama(original)
+    except PanoramaInputError as exc:
+        raise ApiError(400, "bad_image", str(exc), exc.field) from None
+    changed = rgb.shape != original.shape or bool(unknown.any())
+    return _Upload(rgb, original if changed else None, notes)
 
 
-def _store_upload(folder, rgb, prompt: str) -> None:
+def _store_upload(folder, upload: _Upload, prompt: str) -> None:
+    from PIL import Image
+
     from ..bundle.atomic import write_bytes_atomic
 
-    buf = io.BytesIO()
-    rgb.save(buf, format="PNG")
-    write_bytes_atomic(folder / "panorama.png", buf.getvalue())
-    meta = {"prompt": prompt, "source": "upload", "width": rgb.size[0], "height": rgb.size[1]}
+    def png(pixels: np.ndarray) -> bytes:
+        buf = io.BytesIO()
+        Image.fromarray(pixels).save(buf, format="PNG")
+        return buf.getvalue()
+
+    height, width = upload.rgb.shape[:2]
+    meta = {"prompt": prompt, "source": "upload", "width": width, "height": height, "input_notes": upload.notes}
+    if upload.original is not None:  # keep what was given beside what is built from
+        write_bytes_atomic(folder / "panorama.original.png", png(upload.original))
+        meta["original_size"] = [int(upload.original.shape[1]), int(upload.original.shape[0])]
+    write_bytes_atomic(folder / "panorama.png", png(upload.rgb))
     write_bytes_atomic(folder / "panorama.json", (json.dumps(meta, indent=1) + "\n").encode())
 
 
