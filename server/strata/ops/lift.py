@@ -29,6 +29,8 @@ from .erp import erp_angles, erp_pixel_directions
 FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the capture view has no cracks
 THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
 BLOCK_SIGMA = FOOTPRINT * np.sqrt(12.0)  # a uniform square's std is side / sqrt(12): the same overlap for blocks
+MIN_ASPECT = 1.0  # a pixel Gaussian's angular width is at least this share of its height (towards the poles)
+BLOCK_GRAZING = 4.0  # the same bound for merged blocks (their extent along the ray against across it)
 GRAZING = 4.0  # a pixel's footprint on a grazing surface is capped at this many camera-facing footprints
 
 
@@ -117,7 +119,7 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     # as wide as high, in angle: towards the poles a row's pixels crowd together (2 pi / W cos(latitude)
     # apart) and a footprint that narrow would be a sliver, which the rasterisers' 0.3 px^2 low-pass
     # turns into a view-dependent smear (the starburst at the zenith)
-    sig_h = FOOTPRINT * d * np.maximum(2 * np.pi / w * np.cos(lat), np.pi / h)
+    sig_h = FOOTPRINT * d * np.maximum(2 * np.pi / w * np.cos(lat), MIN_ASPECT * np.pi / h)
     normal = np.cross(pv, pu)
     nlen = np.linalg.norm(normal, axis=1)
     n = normal / np.maximum(nlen, 1e-12)[:, None]
@@ -177,13 +179,17 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             mean_p = p.mean(axis=2, keepdims=True)
             q = p - mean_p
             cov = np.einsum("abki,abkj->abij", q, q) / (s * s)
-            evals, evecs = np.linalg.eigh(cov)
+            evals = np.linalg.eigvalsh(cov)
             dist = np.linalg.norm(mean_p[:, :, 0], axis=-1)
             planar = np.sqrt(np.maximum(evals[..., 0], 0)) <= plane_tol * dist
             # a block seen at a grazing angle (the ground towards the horizon) would be a Gaussian long along
-            # the ray: the rasterisers' linearised projection smears such a Gaussian across the view
+            # the ray, which the rasterisers' linearised projection smears across the view: its extent along
+            # the ray may be at most tan(arccos(1 / BLOCK_GRAZING)) times its extent across (the pixel
+            # Gaussians' bound), measured on its point covariance
             ray = mean_p[:, :, 0] / np.maximum(dist, 1e-12)[..., None]
-            facing = np.abs((evecs[..., 0] * ray).sum(-1)) > 1.0 / GRAZING
+            along = np.einsum("abi,abij,abj->ab", ray, cov, ray)
+            across = 0.5 * (np.trace(cov, axis1=-2, axis2=-1) - along)
+            facing = along <= (BLOCK_GRAZING**2 - 1.0) * across
             cdev = np.abs(c - c.mean(axis=2, keepdims=True)).max(axis=(2, 3))  # one odd pixel (a road marking) keeps a block apart
             ok = free & (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing
         if not ok.any():
