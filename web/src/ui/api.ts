@@ -35,7 +35,7 @@ export interface Backend {
 export interface Backends {
   panorama: Backend[];
   default: string;
-  upload: { formats: string[]; aspect: number; min_width: number; max_width: number; max_bytes: number };
+  upload: { formats: string[]; aspect: number; aspect_tolerance?: number; min_width: number; max_width: number; max_bytes: number };
 }
 
 export class ServerError extends Error {

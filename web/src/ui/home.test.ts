@@ -1,5 +1,5 @@
 import { describe, expect, it } from 'vitest';
-import { failureAdvice, formatElapsed, panoramaProblem, sniffImage, stageLabel } from './home';
+import { DEFAULT_UPLOAD, failureAdvice, formatElapsed, panoramaProblem, sniffImage, stageLabel } from './home';
 
 const png = (width: number, height: number, bytes = 1000) => ({ name: 'p.png', bytes, format: 'image/png', width, height });
 
@@ -11,6 +11,9 @@ describe('home page helpers', () => {
 
   it('refuses what the server would refuse, saying what to change', () => {
     expect(panoramaProblem(png(300, 200))).toMatch(/300 × 200 px.*twice as wide as it is tall.*2:1.*300 × 150/);
+    // a pixel off 2:1 (as some exporters write) is taken: the server resamples it with a note
+    expect(panoramaProblem(png(1181, 591))).toBeNull();
+    expect(panoramaProblem(png(1181, 591), { ...DEFAULT_UPLOAD, aspect_tolerance: 0 })).toMatch(/1181 × 591 px/);
     expect(panoramaProblem(png(128, 64))).toMatch(/at least 256 × 128/);
     expect(panoramaProblem(png(16384, 8192))).toMatch(/at most 8192 × 4096/);
     expect(panoramaProblem({ ...png(256, 128), format: null })).toMatch(/not a PNG or JPEG/);

@@ -10,6 +10,7 @@ const PRESETS: Record<string, number> = { draft: 512, standard: 2048, high: 4096
 export const DEFAULT_UPLOAD: Backends['upload'] = {
   formats: ['image/png', 'image/jpeg'],
   aspect: 2,
+  aspect_tolerance: 0.02,
   min_width: 256,
   max_width: 8192,
   max_bytes: 64 * 1024 * 1024,
@@ -71,13 +72,16 @@ export function panoramaProblem(
   if (file.width === null || file.height === null || file.width < 1 || file.height < 1)
     return `${name} could not be read as an image (the file may be damaged). Export it again as PNG or JPEG.`;
   const { width, height } = file;
-  if (width !== limits.aspect * height) {
+  // within the tolerance of 2:1 the server resamples it (e.g. 1181 × 591 from some exporters) and says so
+  const tolerance = limits.aspect_tolerance ?? 0;
+  if (Math.abs(width / height / limits.aspect - 1) > tolerance + 1e-9) {
     const fix = width % 2 === 0 ? ` (this one would be ${width} × ${width / 2})` : '';
     return `${name} is ${width} × ${height} px, but an equirectangular 360° panorama is exactly twice as wide as it is tall (2:1, e.g. 4096 × 2048). Choose a full 360° panorama, or crop or resize this one to 2:1${fix}.`;
   }
-  if (width < limits.min_width)
+  const made = limits.aspect * height; // the width once resampled to 2:1 (the server keeps the height)
+  if (made < limits.min_width)
     return `${name} is only ${width} × ${height} px; a panorama needs to be at least ${limits.min_width} × ${limits.min_width / 2}. Choose a larger one.`;
-  if (width > limits.max_width)
+  if (made > limits.max_width)
     return `${name} is ${width} × ${height} px; the server takes at most ${limits.max_width} × ${limits.max_width / 2}. Resize it to that and choose it again.`;
   return null;
 }
