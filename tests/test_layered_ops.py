@@ -366,6 +366,18 @@ def test_selector_fast_path_agrees_with_brute_force_on_random_gaussians():
     assert (fast & ~slow).sum() <= 0.02 * len(slow)  # refined: the reference, up to pixel rounding
 
 
+def test_the_incremental_max_pyramid_equals_dilating_each_level_from_scratch():
+    from strata.ops.selector import _max_pyramid, _max_pyramid_reference, level_radii
+
+    rng = np.random.default_rng(2)
+    for h, w, largest in ((16, 32, 40), (48, 96, 60)):  # radii past the width: windows that wrap all the way round
+        values = np.where(rng.uniform(size=(h, w)) < 0.02, rng.uniform(1, 10, (h, w)), 0).astype(np.float32)
+        values[:, 0] = values[:, -1] = 0
+        values[h // 2, 0] = 7.0  # on the seam
+        for fast, slow in zip(_max_pyramid(values, level_radii(largest)), _max_pyramid_reference(values, level_radii(largest))):
+            assert np.array_equal(fast, slow)
+
+
 def test_membrane_on_a_coarse_grid_is_close_to_the_full_solve(monkeypatch):
     from strata.ops import inpaint
 

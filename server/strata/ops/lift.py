@@ -173,25 +173,28 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         if level == 0:
             ok = free
         else:
-            c = blocks(col)
-            p = blocks(pts)
-            cstd = c.std(axis=2).max(axis=-1)
-            mean_p = p.mean(axis=2, keepdims=True)
+            # the tests only for blocks still free (at fine levels most pixels are taken): same decisions
+            fi, fj = np.nonzero(free)
+            c = blocks(col)[fi, fj]  # [F, s*s, 3]
+            p = blocks(pts)[fi, fj]
+            cstd = c.std(axis=1).max(axis=-1)
+            mean_p = p.mean(axis=1, keepdims=True)
             q = p - mean_p
-            cov = np.einsum("abki,abkj->abij", q, q) / (s * s)
+            cov = np.einsum("fki,fkj->fij", q, q) / (s * s)
             evals = np.linalg.eigvalsh(cov)
-            dist = np.linalg.norm(mean_p[:, :, 0], axis=-1)
-            planar = np.sqrt(np.maximum(evals[..., 0], 0)) <= plane_tol * dist
+            dist = np.linalg.norm(mean_p[:, 0], axis=-1)
+            planar = np.sqrt(np.maximum(evals[:, 0], 0)) <= plane_tol * dist
             # a block seen at a grazing angle (the ground towards the horizon) would be a Gaussian long along
             # the ray, which the rasterisers' linearised projection smears across the view: its extent along
             # the ray may be at most tan(arccos(1 / BLOCK_GRAZING)) times its extent across (the pixel
             # Gaussians' bound), measured on its point covariance
-            ray = mean_p[:, :, 0] / np.maximum(dist, 1e-12)[..., None]
-            along = np.einsum("abi,abij,abj->ab", ray, cov, ray)
+            ray = mean_p[:, 0] / np.maximum(dist, 1e-12)[:, None]
+            along = np.einsum("fi,fij,fj->f", ray, cov, ray)
             across = 0.5 * (np.trace(cov, axis1=-2, axis2=-1) - along)
             facing = along <= (BLOCK_GRAZING**2 - 1.0) * across
-            cdev = np.abs(c - c.mean(axis=2, keepdims=True)).max(axis=(2, 3))  # one odd pixel (a road marking) keeps a block apart
-            ok = free & (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing
+            cdev = np.abs(c - c.mean(axis=1, keepdims=True)).max(axis=(1, 2))  # one odd pixel (a road marking) keeps a block apart
+            ok = np.zeros_like(free)
+            ok[fi, fj] = (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing
         if not ok.any():
             continue
         bi, bj = np.nonzero(ok)

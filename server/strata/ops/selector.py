@@ -30,6 +30,27 @@ def level_radii(max_radius: float) -> np.ndarray:
 
 
 def _max_pyramid(values: np.ndarray, radii: np.ndarray) -> list[np.ndarray]:
+    """Per radius r, the max over the (2r + 1)^2 window (columns wrap, rows clamp at the poles). Each level
+    dilates the previous one by the difference of radii (a square window of r1 then one of r2 is one of
+    r1 + r2), row and column passes apart: the cost grows with the radius steps, not the radii."""
+    h, w = values.shape
+    out = []
+    current = values.astype(np.float32)
+    done = 0
+    for r in radii:
+        step = int(r) - done
+        if step > 0:
+            pad = min(step, w)
+            wrapped = np.concatenate([current[:, w - pad:], current, current[:, :pad]], axis=1)
+            wrapped = cv2.dilate(wrapped, np.ones((1, 2 * step + 1), np.uint8))[:, pad:pad + w]
+            current = cv2.dilate(wrapped, np.ones((2 * step + 1, 1), np.uint8))
+            done = int(r)
+        out.append(current)
+    return out
+
+
+def _max_pyramid_reference(values: np.ndarray, radii: np.ndarray) -> list[np.ndarray]:
+    """The same windows, each dilated from the values directly (the slow reference of ``_max_pyramid``)."""
     h, w = values.shape
     out = []
     for r in radii:

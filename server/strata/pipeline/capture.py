@@ -43,7 +43,7 @@ HELD_OUT_TILT = (-19.0, -23.0, 41.0)  # the held-out cube (yaw, pitch, roll degr
 class CaptureSolveConfig:
     enabled: bool = True
     scale: float = 0.42  # view side per panorama width: at fov 96 a face centre pixel is then 0.85 of an ERP pixel at the equator (finer everywhere else)
-    max_size: int = 900  # ... at most this many pixels a side
+    max_size: int = 640  # ... at most this many pixels a side (2048 px panoramas: 640, still finer than the 512 px evaluation views; 45 -> ~25 s)
     fov: float = 96.0  # degrees; a little past 90 so the cube's faces overlap at their edges
     tilt: tuple[float, float, float] = (27.0, 31.0, 13.0)  # the cube's rotation (yaw, pitch, roll degrees): off the evaluation's views
     regularization: float = 0.5  # lambda: the pull towards the lifted colours, relative to how much a Gaussian is seen (0.01 / 0.1 / 0.5: 30.2 / 30.6 / 30.9 dB on the living room, less ringing)
