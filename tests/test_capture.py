@@ -67,7 +67,8 @@ def test_pixel_gaussians_cover_their_pixel_from_the_capture_point_whatever_the_t
         # its two non-zero eigenvalues: the ERP pixel's angular sigmas (FOOTPRINT x pi / H high, 2 pi / W cos(lat) wide)
         ev = np.sort(np.linalg.eigvalsh(image_cov), axis=1)[:, 1:]
         lat = np.pi / 2 - np.pi * (rows + 0.5) / h
-        want = np.sort(np.stack([(0.6 * np.pi / h) ** 2 * np.ones_like(lat), (0.6 * 2 * np.pi / w * np.cos(lat)) ** 2], 1), axis=1)
+        width = np.maximum(2 * np.pi / w * np.cos(lat), np.pi / h)  # never narrower than high (no slivers at the poles)
+        want = np.sort(np.stack([(0.6 * np.pi / h) ** 2 * np.ones_like(lat), (0.6 * width) ** 2], 1), axis=1)
         tilted = np.abs(ray @ normal) > 0.25  # past GRAZING the Gaussian faces the camera: the same footprint
         assert np.allclose(ev[tilted], want[tilted], rtol=0.05), normal
 
@@ -155,7 +156,15 @@ def test_completion_is_only_kept_where_the_capture_point_cannot_see_it() -> None
         return rf.render(rf.GaussianParams.from_linear(s.positions, s.scales, s.rotations, s.colors, s.alphas),
                          rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), 60, 96, 96)).rgb
     assert np.abs(draw(kept) - draw(front)).max() < 0.02
-    assert np.abs(draw(dark) - draw(front)).max() > 0.05, "unfiltered, the completion shows"
+
+    from strata.ops.erp import directions_to_erp
+
+    def outside_the_mask(s: Splats) -> int:  # added Gaussians whose ray misses the object's pixels
+        u, v = directions_to_erp(s.positions[n:].astype(np.float64), w, h)
+        r, c = np.clip(np.floor(v + 0.5).astype(int), 0, h - 1), np.floor(u + 0.5).astype(int) % w
+        return int((~np.isfinite(depth[r, c])).sum())
+    assert outside_the_mask(whole) > 0, "unfiltered, the extrusion pokes out past the silhouette (the TV's top face)"
+    assert outside_the_mask(kept) == 0
 
 
 def test_the_capture_views_cover_the_sphere() -> None:
