@@ -30,6 +30,7 @@ describe('home page helpers', () => {
   it('formats elapsed time and names stages', () => {
     expect([formatElapsed(0), formatElapsed(7.9), formatElapsed(65), formatElapsed(3725)]).toEqual(['0:00', '0:07', '1:05', '1:02:05']);
     expect(stageLabel('lift')).toBe('turning layers into Gaussians');
+    expect(stageLabel('capture')).toBe('matching the panorama');
     expect(stageLabel('new_stage')).toBe('new stage');
   });
 
