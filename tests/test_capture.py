@@ -92,7 +92,7 @@ def test_the_colour_solve_sharpens_merged_gaussians() -> None:
     g = quadtree_gaussians(pano, depth, np.ones((h, w), bool), color_tol=3.0)  # flat places merged into blocks
     front = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), 0.99))
     from strata.eval.baseline import lift_erp_pixels
-    hidden = lift_erp_pixels(np.full_like(pano, 255), np.full((h, w), 8.0))  # a layer wholly behind: never seen
+    hidden = lift_erp_pixels(np.full_like(pano, 255), np.full((h, w), 8.0))  # a white layer behind, seen through the blocks' soft edges
     scene = quantised(Splats(*(np.concatenate([getattr(front, k), getattr(hidden, k)]) for k in ("positions", "scales", "rotations", "colors", "alphas"))))
     before = capture_fidelity(scene, pano, CaptureConfig(lpips=False))
     colors, report = solve_colors(scene, pano, CaptureSolveConfig())
@@ -101,8 +101,6 @@ def test_the_colour_solve_sharpens_merged_gaussians() -> None:
     assert report["rms_after"] < report["rms_before"] and report["held_out_rms_after"] < report["held_out_rms_before"]
     assert report["step"] > 0.2
     assert colors.min() >= 0 and colors.max() <= 1
-    n = front.count
-    # the layer behind shows only through the blocks' soft edges: most of it keeps its colour
 
 
 def test_the_colour_solve_never_makes_the_capture_view_worse() -> None:
@@ -168,18 +166,13 @@ def test_completion_is_only_kept_where_the_capture_point_cannot_see_it() -> None
 
 
 def test_the_capture_views_cover_the_sphere() -> None:
-    views = capture_views()
-    from strata.ops.tangent import view_directions
     from strata.ops.erp import erp_pixel_directions
+
     dirs = erp_pixel_directions(64, 32).reshape(-1, 3)
     seen = np.zeros(len(dirs), bool)
-    for v in views:
-        fwd = -view_rotation(v)[:, 2]
-        r = view_rotation(v)
-        local = dirs @ r
-        inside = (local[:, 2] < 0) & (np.abs(local[:, 0] / -local[:, 2]) <= 1) & (np.abs(local[:, 1] / -local[:, 2]) <= 1)
-        seen |= inside
-        assert fwd.shape == (3,)
+    for v in capture_views():
+        local = dirs @ view_rotation(v)  # camera coordinates: the view looks down -Z
+        seen |= (local[:, 2] < 0) & (np.abs(local[:, 0] / -local[:, 2]) <= 1) & (np.abs(local[:, 1] / -local[:, 2]) <= 1)
     assert seen.all(), "poles and seam included"
 
 

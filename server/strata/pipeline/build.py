@@ -18,6 +18,7 @@ from ..bundle.manifest import write_manifest
 from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
 from ..eval.capture import CaptureConfig, capture_fidelity
 from .capture import CaptureSolveConfig, ScenePart, merged, solve_parts
+from .errors import StageError
 from .fit import FitConfig, fit_lifted
 from .layered import LayeredConfig, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
@@ -40,7 +41,7 @@ class BuildConfig:
 
     def validate(self) -> None:
         if self.check not in ("stages", "final", "off"):
-            raise ValueError(f"build.check: {self.check!r} must be 'stages', 'final' or 'off'")
+            raise StageError("build.check", f"{self.check!r} must be 'stages', 'final' or 'off'")
         self.capture.validate()
 
 

@@ -27,13 +27,15 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from ..bundle.io import decode_splats, encode_splats
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.raster_weights import render_weights
-from ..ops.tangent import TangentView, erp_to_view, view_rotation
+from ..ops.tangent import TangentView, sample_erp, view_rotation
+from .errors import StageError
 
 CLIP_LO, CLIP_HI = 0.0, 1.0  # the renderers clamp colours at 0; above 1 is clipped by the display
 HELD_OUT_TILT = (-19.0, -23.0, 41.0)  # the held-out cube (yaw, pitch, roll degrees): neither the solve's nor the evaluation's views
@@ -53,15 +55,15 @@ class CaptureSolveConfig:
 
     def validate(self) -> None:
         if not 0.05 <= self.scale <= 1.0:
-            raise ValueError(f"capture.scale: {self.scale} must be within 0.05..1")
+            raise StageError("capture.scale", f"{self.scale} must be within 0.05..1")
         if not 32 <= self.max_size <= 2048:
-            raise ValueError(f"capture.max_size: {self.max_size} must be within 32..2048")
+            raise StageError("capture.max_size", f"{self.max_size} must be within 32..2048")
         if not 90 <= self.fov <= 120:
-            raise ValueError(f"capture.fov: {self.fov} must be within 90..120 degrees (the cube must cover the sphere)")
+            raise StageError("capture.fov", f"{self.fov} must be within 90..120 degrees (the cube must cover the sphere)")
         if not self.regularization > 0:
-            raise ValueError(f"capture.regularization: {self.regularization} must be > 0")
+            raise StageError("capture.regularization", f"{self.regularization} must be > 0")
         if self.iterations < 1:
-            raise ValueError(f"capture.iterations: {self.iterations} must be >= 1")
+            raise StageError("capture.iterations", f"{self.iterations} must be >= 1")
 
 
 def solve_cameras(width: int, config: CaptureSolveConfig) -> list[rf.RasterCamera]:
@@ -89,8 +91,6 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
                  config: CaptureSolveConfig = CaptureSolveConfig()) -> tuple[np.ndarray, dict]:
     """-> (colours [N, 3] in [0, 1] for ``splats`` (world space, everything the capture point shows),
     a report). Geometry is used as given: quantise it first (``quantised``) to solve for the file."""
-    from ..ops.tangent import sample_erp
-
     config.validate()
     start = time.perf_counter()
     n = splats.count
@@ -104,8 +104,6 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
         w, _ = render_weights(params, cam)
         mats.append(w)
         targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
-    import scipy.sparse as sp
-
     a = sp.vstack(mats).tocsr()
     y = np.concatenate(targets)
     diag = np.asarray(a.multiply(a).sum(axis=0)).ravel()
@@ -164,9 +162,6 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
 def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, solved: np.ndarray, pano: np.ndarray,
                    config: CaptureSolveConfig) -> tuple[float, float, float]:
     """-> (the step t in [0, 1] along solved - x0 that best fits the held-out views, their rms before, after)."""
-    from ..ops.tangent import sample_erp
-    import scipy.sparse as sp
-
     held = replace(config, tilt=HELD_OUT_TILT, scale=config.held_out_scale)
     mats, targets = [], []
     for cam in solve_cameras(pano.shape[1], held):
