@@ -236,3 +236,4 @@ def test_degenerate_panoramas_keep_the_invariant(tmp_path: Path) -> None:
     m = _build(tmp_path / "night", night, "night")
     assert m["capture.bundle.holes"] < 0.002, "a dark sky keeps its Gaussians"
     assert m["capture.bundle.psnr"] > 25
+

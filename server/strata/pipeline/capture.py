@@ -106,22 +106,24 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
         targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
     a = sp.vstack(mats).tocsr()
     y = np.concatenate(targets)
-    diag = np.asarray(a.multiply(a).sum(axis=0)).ravel()
-    seen = diag > 1e-8
-    a = a[:, seen].tocsc().tocsr()
-    d = diag[seen]
+    # only the Gaussians some view sees are unknowns: their columns, renumbered (every stored weight is > 0)
+    seen = np.bincount(a.indices, minlength=n) > 0
+    renumber = np.cumsum(seen) - 1
+    a = sp.csr_matrix((a.data, renumber[a.indices], a.indptr), shape=(a.shape[0], int(seen.sum())))
+    d = np.bincount(a.indices, weights=a.data * a.data, minlength=a.shape[1])  # diag(W^T W)
+    colsum = np.bincount(a.indices, weights=a.data, minlength=a.shape[1])
+    at = a.T.tocsr()  # once: each iteration multiplies by both
     lam = config.regularization * d
     x0 = c0[seen]
     # the prior each colour is held to: its lifted colour plus the mean residual over the pixels it makes
     # (weighted as it makes them), so an offset (a removed shadow, an inpainted patch the capture point
     # still sees) is corrected in full while the pull keeps the deconvolution from ringing
-    colsum = np.asarray(a.sum(axis=0)).ravel()
-    prior = np.clip(x0 + (a.T @ (y - a @ x0)) / np.maximum(colsum, 1e-12)[:, None], CLIP_LO, CLIP_HI)
-    b = a.T @ y + lam[:, None] * prior
+    prior = np.clip(x0 + at @ (y - a @ x0) / np.maximum(colsum, 1e-12)[:, None], CLIP_LO, CLIP_HI)
+    b = at @ y + lam[:, None] * prior
     precond = 1.0 / (d + lam)
 
     def apply(x: np.ndarray) -> np.ndarray:
-        return a.T @ (a @ x) + lam[:, None] * x
+        return at @ (a @ x) + lam[:, None] * x
 
     x = prior.copy()
     r = b - apply(x)
@@ -168,10 +170,12 @@ def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, 
         w, _ = render_weights(params, cam)
         mats.append(w)
         targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
-    a = sp.vstack(mats).tocsr()[:, seen]
+    a = sp.vstack(mats).tocsr()  # every Gaussian's column: what only these views see counts too
     y = np.concatenate(targets)
-    r0 = a @ x0 - y
-    dr = a @ (solved - x0)
+    r0 = a @ params.colors - y
+    delta = np.zeros_like(params.colors)
+    delta[seen] = solved - x0
+    dr = a @ delta
     denom = float((dr * dr).sum())
     step = float(np.clip(-(r0 * dr).sum() / denom, 0.0, 1.0)) if denom > 0 else 0.0
     return step, float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean((r0 + step * dr) ** 2)))
