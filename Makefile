@@ -107,6 +107,7 @@ bench: $(STAMPS)/venv
 	$(VENV)/bin/python bench/layered_panorama.py
 	$(VENV)/bin/python bench/lift_gaussians.py
 	$(VENV)/bin/python bench/fit_gaussians.py
+	$(VENV)/bin/python bench/capture_fidelity.py
 
 # Viewer frame time vs splat count in headless Chromium (SwiftShader; minutes, needs the browser)
 bench-viewer: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
