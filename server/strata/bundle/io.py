@@ -43,6 +43,11 @@ def encode_splats(splats: Splats, fmt: str, spz_options: SpzWriteOptions = SpzWr
     raise BundleFormatError("file", "format", f"unknown format '{fmt}' (one of {', '.join(FORMATS)})")
 
 
+def as_stored(splats: Splats, fmt: str = "spz") -> Splats:
+    """``splats`` as a file of ``fmt`` will hold them (encoded and decoded again: the quantisation applied)."""
+    return decode_splats(encode_splats(splats, fmt), f"stored.{fmt}")
+
+
 def read_splats(path: str | os.PathLike[str]) -> Splats:
     path = Path(path)
     return decode_splats(path.read_bytes(), path.name)

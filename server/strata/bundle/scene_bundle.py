@@ -68,6 +68,16 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # xyzw, a [4] times 
                      aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz], 1)
 
 
+def object_to_world(s: Splats, t: dict) -> Splats:
+    """An object's Gaussians (its local frame) in world space under ``t`` (translation, rotation xyzw, scale)."""
+    rot = quaternion_to_matrix(np.asarray([t["rotation"]], np.float64))[0]
+    sh = rotate_sh(s.sh, rot).astype(np.float32) if s.sh is not None and s.sh.shape[1] else s.sh  # view-dependent colour turns with it
+    return Splats((s.positions.astype(np.float64) @ rot.T * t["scale"] + np.asarray(t["translation"])).astype(np.float32),
+                  (s.scales * t["scale"]).astype(np.float32),
+                  _quat_mul(np.asarray(t["rotation"], np.float64), s.rotations.astype(np.float64)).astype(np.float32),
+                  s.colors, s.alphas, sh, s.antialiased)
+
+
 def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tuple[dict, Splats]:
     """All visible layers and objects (object transforms applied, with their contact shadows) merged into one world-space Splats."""
     folder = Path(folder)
@@ -79,15 +89,7 @@ def load_bundle_splats(folder: str | Path, include_hidden: bool = False) -> tupl
     for obj in manifest["objects"]:
         if not (include_hidden or obj.get("visible", True)):
             continue
-        s = read_splats(folder / obj["file"])
-        t = obj["transform"]
-        rot = quaternion_to_matrix(np.asarray([t["rotation"]], np.float64))[0]
-        s.positions = (s.positions.astype(np.float64) @ rot.T * t["scale"] + np.asarray(t["translation"])).astype(np.float32)
-        s.scales = (s.scales * t["scale"]).astype(np.float32)
-        s.rotations = _quat_mul(np.asarray(t["rotation"], np.float64), s.rotations.astype(np.float64)).astype(np.float32)
-        if s.sh is not None and s.sh.shape[1]:  # view-dependent colour turns with the object
-            s.sh = rotate_sh(s.sh, rot).astype(np.float32)
-        parts.append(s)
+        parts.append(object_to_world(read_splats(folder / obj["file"]), obj["transform"]))
         if obj.get("shadow"):  # world space already: shown with its object
             parts.append(read_splats(folder / obj["shadow"]["file"]))
     if not parts:

@@ -75,6 +75,14 @@ class Splats:
             index = int(np.argwhere(norms < 1e-8)[0][0])
             raise BundleFormatError(fmt, f"rotations[{index}]", "quaternion has zero length")
 
+    @staticmethod
+    def concat(parts: "list[Splats]") -> "Splats":
+        """The Gaussians of ``parts`` in order, one set (view-dependent colour left out: degree 0)."""
+        if not parts:
+            z = np.zeros((0, 3))
+            return Splats(z, z, np.zeros((0, 4)), z, np.zeros(0))
+        return Splats(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("positions", "scales", "rotations", "colors", "alphas")))
+
     def subset(self, index: np.ndarray) -> "Splats":
         return Splats(
             self.positions[index], self.scales[index], self.rotations[index], self.colors[index],

@@ -115,8 +115,7 @@ def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig
         if model is not None:
             row["lpips"] = round(float(model.distance(ref, img)), 4)
         rows.append(row)
-    finite = [r["psnr"] for r in rows if np.isfinite(r["psnr"])]
-    out = {"psnr": round(float(np.mean(finite)), 3) if finite else float("inf"),
+    out = {"psnr": round(float(np.mean([r["psnr"] for r in rows])), 3),
            "psnr_min": round(float(min(r["psnr"] for r in rows)), 3),
            "ssim": round(float(np.mean([r["ssim"] for r in rows])), 4),
            "holes": round(float(np.mean([r["holes"] for r in rows])), 5),

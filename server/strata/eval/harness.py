@@ -19,6 +19,7 @@ from skimage.metrics import structural_similarity
 
 from ..backends.procedural.render import Camera, SceneArrays, pack_scene, render
 from ..backends.procedural.scene import SceneDescription
+from ..bundle.manifest import read_manifest
 from ..bundle.scene_bundle import MANIFEST, load_bundle_splats, write_layer_bundle
 from ..bundle.splats import Splats
 from ..ops.rasterize_reference import rasterize
@@ -155,14 +156,13 @@ def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, c
     return out
 
 
-def input_fidelity(folder: Path, splats: Splats | None = None) -> dict:
+def input_fidelity(folder: Path, keep_images: bool = False) -> dict:
     """The capture-point invariant for any scene (``strata.eval.capture``): the composed bundle at its
     current revision from the capture point against views resampled from its own ``panorama.png``."""
     with Image.open(folder / "panorama.png") as im:
         pano = np.asarray(im.convert("RGB"))
-    if splats is None:
-        _, splats = load_bundle_splats(folder)
-    return capture_fidelity(splats, pano, CaptureConfig())
+    _, splats = load_bundle_splats(folder)
+    return capture_fidelity(splats, pano, CaptureConfig(), keep_images=keep_images)
 
 
 def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> dict:
@@ -170,13 +170,10 @@ def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> di
     start = time.perf_counter()
     if not (folder / MANIFEST).exists():
         raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
-    manifest, splats = load_bundle_splats(folder)
-    with Image.open(folder / "panorama.png") as im:
-        pano = np.asarray(im.convert("RGB"))
-    fidelity = capture_fidelity(splats, pano, CaptureConfig(), keep_images=sheet)
+    fidelity = input_fidelity(folder, keep_images=sheet)
     images = fidelity.pop("images", None)
-    report = {"folder": str(folder), "prompt": manifest.get("prompt", ""), "scene_type": "(user panorama)",
-              "config": config.__dict__, "input": fidelity, "bundle": {"splats": splats.count}, "centre": None,
+    report = {"folder": str(folder), "prompt": read_manifest(folder / MANIFEST).get("prompt", ""), "scene_type": "(user panorama)",
+              "config": config.__dict__, "input": fidelity, "bundle": {"splats": fidelity["gaussians"]}, "centre": None,
               "offcentre": None, "note": "no ground truth: fidelity to the input panorama at the capture point only",
               "seconds": round(time.perf_counter() - start, 2)}
     if sheet and images:

@@ -30,8 +30,7 @@ FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the 
 THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
 BLOCK_SIGMA = FOOTPRINT * np.sqrt(12.0)  # a uniform square's std is side / sqrt(12): the same overlap for blocks
 MIN_ASPECT = 1.0  # a pixel Gaussian's angular width is at least this share of its height (towards the poles)
-BLOCK_GRAZING = 4.0  # the same bound for merged blocks (their extent along the ray against across it)
-GRAZING = 4.0  # a pixel's footprint on a grazing surface is capped at this many camera-facing footprints
+GRAZING = 4.0  # a pixel's footprint on a grazing surface is capped at this many camera-facing footprints (blocks: their extent along the ray)
 
 
 def erp_points(depth: np.ndarray) -> np.ndarray:  # [H, W] metres -> [H, W, 3]
@@ -79,13 +78,14 @@ def _frame_quaternions(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarra
     return Rotation.from_matrix(np.stack([x, y, z], axis=-1)).as_quat()
 
 
-def _erp_tangents(rows: np.ndarray, cols: np.ndarray, h: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """-> (ray, east, down) [M, 3] unit: a pixel's direction and the directions of growing column and row."""
+def _erp_tangents(rows: np.ndarray, cols: np.ndarray, h: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """-> (ray, east, down) [M, 3] unit: a pixel's direction and the directions of growing column and row;
+    and the latitude [M]."""
     theta, phi = erp_angles(cols, rows, w, h)
     ray = np.stack([np.cos(phi) * np.sin(theta), np.sin(phi), -np.cos(phi) * np.cos(theta)], -1)
     east = np.stack([np.cos(theta), np.zeros_like(theta), np.sin(theta)], -1)
     down = np.stack([np.sin(phi) * np.sin(theta), -np.cos(phi), -np.sin(phi) * np.cos(theta)], -1)
-    return ray, east, down
+    return ray, east, down, phi
 
 
 def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
@@ -106,7 +106,7 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     depth edge, a floor at the horizon), or with ``facing``, the Gaussian faces the camera instead, so
     nothing streaks."""
     centre = pts[rows, cols]
-    ray, east, down = _erp_tangents(rows, cols, h, w)
+    ray, east, down, lat = _erp_tangents(rows, cols, h, w)
 
     def side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         fwd, back = a - centre, centre - b
@@ -114,7 +114,6 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     pu = side(pts[rows, (cols + 1) % w], pts[rows, (cols - 1) % w])
     pv = side(pts[np.minimum(rows + 1, h - 1), cols], pts[np.maximum(rows - 1, 0), cols])
     d = np.linalg.norm(centre, axis=1)
-    lat = np.pi / 2 - np.pi * (rows + 0.5) / h
     sig_v = FOOTPRINT * d * np.pi / h
     # as wide as high, in angle: towards the poles a row's pixels crowd together (2 pi / W cos(latitude)
     # apart) and a footprint that narrow would be a sliver, which the rasterisers' 0.3 px^2 low-pass
@@ -186,12 +185,12 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             planar = np.sqrt(np.maximum(evals[:, 0], 0)) <= plane_tol * dist
             # a block seen at a grazing angle (the ground towards the horizon) would be a Gaussian long along
             # the ray, which the rasterisers' linearised projection smears across the view: its extent along
-            # the ray may be at most tan(arccos(1 / BLOCK_GRAZING)) times its extent across (the pixel
+            # the ray may be at most tan(arccos(1 / GRAZING)) times its extent across (the pixel
             # Gaussians' bound), measured on its point covariance
             ray = mean_p[:, 0] / np.maximum(dist, 1e-12)[:, None]
             along = np.einsum("fi,fij,fj->f", ray, cov, ray)
             across = 0.5 * (np.trace(cov, axis1=-2, axis2=-1) - along)
-            facing = along <= (BLOCK_GRAZING**2 - 1.0) * across
+            facing = along <= (GRAZING**2 - 1.0) * across
             cdev = np.abs(c - c.mean(axis=1, keepdims=True)).max(axis=(1, 2))  # one odd pixel (a road marking) keeps a block apart
             ok = np.zeros_like(free)
             ok[fi, fj] = (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing

@@ -30,7 +30,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
-from ..bundle.io import decode_splats, encode_splats
+from ..bundle.io import as_stored
+from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.raster_weights import render_weights
@@ -84,7 +85,7 @@ def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world u
 
 def quantised(s: Splats) -> Splats:
     """``s`` as the bundle will store it (SPZ round trip)."""
-    return decode_splats(encode_splats(s, "spz"), "capture.spz")
+    return as_stored(s, "spz")
 
 
 def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
@@ -190,21 +191,11 @@ class ScenePart:
 
 
 def world(part: ScenePart) -> Splats:
-    s = part.splats
-    if part.transform is None:
-        return s
-    t = part.transform
-    rot = Rotation.from_quat(np.asarray(t["rotation"], np.float64))
-    return Splats(rot.apply(s.positions.astype(np.float64)) * t["scale"] + np.asarray(t["translation"], np.float64),
-                  s.scales * t["scale"], (rot * Rotation.from_quat(s.rotations.astype(np.float64))).as_quat(), s.colors, s.alphas)
+    return part.splats if part.transform is None else object_to_world(part.splats, part.transform)
 
 
 def merged(parts: list[ScenePart]) -> Splats:
-    ws = [world(p) for p in parts if p.splats.count]
-    if not ws:
-        z = np.zeros((0, 3))
-        return Splats(z, z, np.zeros((0, 4)), z, np.zeros(0))
-    return Splats(*(np.concatenate([getattr(s, k) for s in ws]) for k in ("positions", "scales", "rotations", "colors", "alphas")))
+    return Splats.concat([world(p) for p in parts if p.splats.count])
 
 
 def solve_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureSolveConfig = CaptureSolveConfig()) -> tuple[list[ScenePart], dict]:

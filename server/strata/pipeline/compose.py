@@ -35,7 +35,7 @@ from scipy.spatial.transform import Rotation
 
 from ..bundle.atomic import write_bytes_atomic
 from ..bundle.errors import BundleFormatError
-from ..bundle.io import decode_splats, encode_splats, read_splats
+from ..bundle.io import as_stored, encode_splats, read_splats
 from ..bundle.manifest import dump_manifest, read_manifest
 from ..bundle.splats import Splats
 from ..ops.planes import Plane, clamp_out_of_walls, nearest_support, rotation_between, support_under
@@ -266,7 +266,7 @@ def world_points(local: Splats, transform: dict) -> np.ndarray:  # -> [N, 3] wor
 def shadow_splats(local: Splats, entry: dict, config: ShadowConfig) -> Splats:
     """The contact shadow of the object ``entry`` describes. ``local`` goes through the SPZ encoding first,
     so a shadow made from the Gaussians in memory (at build time) is the one made from the file later."""
-    local = decode_splats(encode_splats(local, "spz"), "object.spz")
+    local = as_stored(local)
     plane = entry["support_plane"]
     s = contact_shadow(world_points(local, entry["transform"]), np.asarray(plane["normal"]), plane["offset"], config)
     return Splats(s.positions, s.scales, s.rotations, s.colors, s.alphas)

@@ -42,7 +42,6 @@ class LiftConfig:
     beta1: float = 4.0  # nearest neighbour farther than this many pixel footprints: removed
     beta2: int = 2  # fewer points than this in the point's grid cell: removed
     opacity: float = 0.99
-    block_opacity: float = 0.99  # merged blocks' opacity (lower: neighbouring blocks blend instead of the nearest hiding the rest)
     max_width: int = 2048  # wider panoramas are lifted at this width (4096 px would be ~4x the Gaussians for detail a viewer cannot resolve)
 
     def validate(self) -> None:
@@ -54,8 +53,6 @@ class LiftConfig:
             raise ValueError(f"lift.max_width: {self.max_width} must be 0 (no limit) or even and >= 64")
         if not 0 < self.opacity < 1:
             raise ValueError(f"lift.opacity: {self.opacity} must be within (0, 1)")
-        if not 0 < self.block_opacity < 1:
-            raise ValueError(f"lift.block_opacity: {self.block_opacity} must be within (0, 1)")
 
 
 @dataclass
@@ -87,14 +84,14 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
             report["removed_nearest_neighbour"] = removed.nearest_neighbour
             report["removed_sparse_cell"] = removed.sparse_cell
         g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
-        splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.where(g.pixels > 1, config.block_opacity, config.opacity))
+        splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
         if stretched.any():
             # a stretched point is not dropped (its pixel would be a hole at the capture point) but lifted as a
             # disc of its own footprint facing the camera: on its ray, so it streaks in no view
             rows, cols = np.nonzero(stretched)
             pts = erp_points(d)
             sc, q = pixel_gaussians(pts, rows, cols, *d.shape, facing=True)
-            splats = _concat(splats, Splats(pts[rows, cols], sc, q, image[rows, cols] / 255.0, np.full(len(rows), config.opacity)))
+            splats = Splats.concat([splats, Splats(pts[rows, cols], sc, q, image[rows, cols] / 255.0, np.full(len(rows), config.opacity))])
             report["stretched_as_discs"] = int(len(rows))
         dists = np.linalg.norm(g.positions, axis=1) if len(g.positions) else np.array([0.0, 0.0])
         if layer > 0 and out:
@@ -106,10 +103,6 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
         out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
                                (float(dists.min()), float(dists.max())), report))
     return out
-
-
-def _concat(a: Splats, b: Splats) -> Splats:
-    return Splats(*(np.concatenate([getattr(a, k), getattr(b, k)]) for k in ("positions", "scales", "rotations", "colors", "alphas")))
 
 
 def write_bundle(folder: Path, scene_id: str, prompt: str, settings: dict, lifted: list[LiftedLayer]) -> dict:

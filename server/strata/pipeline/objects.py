@@ -130,12 +130,6 @@ class CompletionBackend(Protocol):
     def complete(self, front: FrontSurface, config: ObjectConfig) -> Splats: ...
 
 
-def _concat(a: Splats, b: Splats) -> Splats:
-    return Splats(np.concatenate([a.positions, b.positions]), np.concatenate([a.scales, b.scales]),
-                  np.concatenate([a.rotations, b.rotations]), np.concatenate([a.colors, b.colors]),
-                  np.concatenate([a.alphas, b.alphas]))
-
-
 class MirrorCompletion:
     def complete(self, front: FrontSurface, config: ObjectConfig) -> Splats:
         s = front.splats
@@ -150,7 +144,7 @@ class MirrorCompletion:
         rot = Rotation.from_quat(s.rotations[back].astype(np.float64)).as_matrix()
         rot = mirror @ rot @ np.diag([-1.0, 1.0, 1.0])
         mirrored = Splats(pos, s.scales[back], Rotation.from_matrix(rot).as_quat(), s.colors[back], s.alphas[back])
-        return _concat(s, mirrored)
+        return Splats.concat([s, mirrored])
 
 
 class ExtrudeCompletion:
@@ -182,10 +176,7 @@ class ExtrudeCompletion:
             t = (np.arange(1, n + 1) / (n + 1) * gap)[:, None]
             parts.append(Splats(p[k] + t * d, np.tile(s.scales[k], (n, 1)), np.tile(s.rotations[k], (n, 1)),
                                 np.tile(s.colors[k], (n, 1)), np.full(n, s.alphas[k])))
-        out = parts[0]
-        for part in parts[1:]:
-            out = _concat(out, part)
-        return out
+        return Splats.concat(parts)
 
 
 class FrontOnly:
