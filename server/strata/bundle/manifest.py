@@ -17,6 +17,7 @@ import jsonschema
 
 from .atomic import write_bytes_atomic
 from .errors import BundleFormatError
+from .walkable import check_walkable
 
 FORMAT_VERSION = 1
 MAX_MANIFEST_BYTES = 4 * 1024 * 1024
@@ -99,6 +100,8 @@ def validate_manifest(manifest: Any) -> dict:
         _rule(abs(norm - 1) <= UNIT_TOLERANCE, f"planes[{i}].normal", f"length {norm:.6f} is not 1")
         _check_aabb(plane["extent"], f"planes[{i}].extent")
         plane_ids.add(plane["id"])
+    if "walkable" in manifest:
+        check_walkable(manifest["walkable"])
     return manifest
 
 

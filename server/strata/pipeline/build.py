@@ -23,6 +23,7 @@ from .fit import FitConfig, fit_lifted
 from .layered import LayeredConfig, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
+from .walkable import WalkableConfig, scene_walkable
 
 
 REVERT_DB = 0.05  # a fit or a colour solve that lowers the capture-point PSNR by more than this is undone
@@ -37,6 +38,7 @@ class BuildConfig:
     # living room 30.9 -> 30.4 at 1024) and gains nothing measurable off-centre; BuildConfig(fit=FitConfig()) runs it
     fit: FitConfig = field(default_factory=lambda: FitConfig(enabled=False))
     capture: CaptureSolveConfig = field(default_factory=CaptureSolveConfig)
+    walkable: WalkableConfig = field(default_factory=WalkableConfig)  # scene.json "walkable" (strata.ops.walkable)
     check: str = "stages"  # the capture-point check: "stages" (after lift, fit, capture solve and on the written bundle), "final" (the bundle only), "off"
 
     def validate(self) -> None:
@@ -118,6 +120,10 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     manifest = write_scene_bundle(folder, scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
                                                              "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
                                   lifted, extraction, config.objects)
+    walkable, seconds["walkable"] = scene_walkable(layered, config.layered.depth, config.walkable)
+    if walkable is not None:
+        manifest["walkable"] = walkable
+        write_manifest(folder / MANIFEST, manifest)
     if config.check != "off":
         start = time.perf_counter()
         _, stored = load_bundle_splats(folder)
