@@ -35,12 +35,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
         layered_config(models)  # a bad field fails here, at start-up, not in the first job
         if "panorama" in models:
             panorama_fields("diffusion", models)
+        _depth_choice(args, models)  # likewise a missing FastDepth
     except ValueError as exc:  # ModelError: names the models file's field
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
     config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist,
                           workers=args.workers, max_queue=args.max_queue, job_time_limit_s=args.job_time_limit,
-                          edit_token=token, models=models or None)
+                          edit_token=token, models=models or None, depth=args.depth or "")
     app = create_app(config)
     # run_app calls `print` once the socket is bound, so this line never claims more than is true
     ready = f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})"
@@ -90,6 +91,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     try:
         models = _models(args)  # read once: the panorama and the layered stages take their sections
+        depth = _depth_choice(args, models)  # before the panorama: a missing model fails in a second, not minutes
     except ValueError as exc:  # ModelError: the file, or the field, that is wrong
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -163,7 +165,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         fit.validate()  # before the slow stages
         summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
                               BuildConfig(lift=LiftConfig() if args.detail is None else LiftConfig(detail=args.detail), fit=fit,
-                                          layered=layered_config(models)))
+                                          layered=_with_depth(layered_config(models), depth)))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -171,6 +173,24 @@ def cmd_generate(args: argparse.Namespace) -> int:
     print(f"strata: {summary['layers']} layers, {sum(summary['gaussians']):,} Gaussians "
           f"({', '.join(f'{g:,}' for g in summary['gaussians'])}) in {total:.1f} s -> {out / 'scene.json'}")
     return 0
+
+
+def _depth_choice(args: argparse.Namespace, models: dict):
+    """``--depth NAME`` as the depth stage's config (strata.pipeline.depth.depth_preset), checked now;
+    None without the flag (the models file's depth model, else the default)."""
+    if not args.depth:
+        return None
+    if "depth" in models:
+        raise ValueError("--depth: the models file names a depth model too; give one of them")
+    from .pipeline.depth import depth_preset
+
+    return depth_preset(args.depth)
+
+
+def _with_depth(layered, depth):
+    from dataclasses import replace
+
+    return layered if depth is None else replace(layered, depth=depth)
 
 
 def _models(args: argparse.Namespace) -> dict:
@@ -207,12 +227,20 @@ def cmd_layers(args: argparse.Namespace) -> int:
     if unknown:
         print(f"error: --oracle: unknown stage(s) {', '.join(sorted(unknown))} (depth, segment, complete)", file=sys.stderr)
         return 2
+    try:
+        depth = _depth_choice(args, {})
+    except ValueError as exc:  # DepthError / ModelError: the field and what to do
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if depth is not None and "depth" in oracle_parts:
+        print("error: --depth and --oracle depth: give one of them", file=sys.stderr)
+        return 2
     oracle = Oracle()
     if oracle_parts:
         from .eval.layered import oracle_for
         oracle = oracle_for(folder, oracle_parts)
     config = LayeredConfig(
-        depth=DepthConfig(backend="oracle" if "depth" in oracle_parts else "geometric"),
+        depth=depth or DepthConfig(backend="oracle" if "depth" in oracle_parts else "geometric"),
         segment=SegmentConfig(backend="oracle" if "segment" in oracle_parts else "superpixel"),
         layers=LayerConfig(max_layers=args.max_layers),
         complete=CompleteConfig(method="oracle" if "complete" in oracle_parts else args.method))
@@ -302,6 +330,10 @@ def cmd_edit(args: argparse.Namespace) -> int:
     return 0
 
 
+DEPTH_HELP = ("depth preset: geometric (default; the offline priors) | fastdepth (FastDepth ONNX, installed by "
+              "`make setup`, on tangent views fused with the priors as the metric anchor)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="strata", description="Strata: prompt / panorama -> layered 3D Gaussian scene")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -317,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "(default: none on loopback, a random one printed at start otherwise)")
     serve.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends "
                        "(panorama: offers 'diffusion' to clients; depth, segment, complete: used by every job)")
+    serve.add_argument("--depth", default=None, help="depth preset every job uses: " + DEPTH_HELP)
     serve.add_argument("--workers", type=int, default=1, help="generation jobs run at once, one process each (default 1)")
     serve.add_argument("--max-queue", type=int, default=8, help="queued jobs before new ones get 503 (default 8)")
     serve.add_argument("--job-time-limit", type=float, default=1800.0, help="seconds before a running job is stopped (default 1800)")
@@ -325,6 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")
     gen.add_argument("--backend", default="procedural", help="panorama backend: procedural (default, offline) | diffusion (LayerPano3D Stage I; needs --models)")
     gen.add_argument("--models", default=None, help="JSON file naming the local weights of the learned backends: panorama (with --backend diffusion), depth, segment, complete (see strata.backends.diffusion.models_file)")
+    gen.add_argument("--depth", default=None, help=DEPTH_HELP)
     gen.add_argument("--prompt", default="", help="what to build, e.g. 'a cozy living room with a sofa and a lamp'")
     gen.add_argument("--image", default=None, help="your own equirectangular PNG / JPEG instead of a prompt (within 2 %% of 2:1 is "
                      "resampled to it; black unscanned poles and a flat nadir patch are filled)")
@@ -346,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     lay = sub.add_parser("layers", help="panorama -> layered RGB-D panorama (depth, segmentation, layers, completion)")
     lay.add_argument("folder", help="scene folder holding panorama.png")
     lay.add_argument("--method", default="membrane", choices=["membrane", "fsr", "telea"], help="hole filling (default membrane)")
+    lay.add_argument("--depth", default=None, help=DEPTH_HELP)
     lay.add_argument("--max-layers", type=int, default=4, help="at most this many asset layers (N is chosen from the data)")
     lay.add_argument("--oracle", default="", help="ablation: comma list of stages fed the generator's ground truth (depth,segment,complete)")
     lay.add_argument("--json", action="store_true", help="print the layer choice and timings as JSON")

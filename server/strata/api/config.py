@@ -18,3 +18,4 @@ class ServerConfig:
     max_width: int = 4096  # largest panorama width a client may ask for
     edit_token: str | None = None  # when set, editing and deleting need "Authorization: Bearer <token>"
     models: dict | None = None  # the models file's sections (strata.backends.diffusion.models_file): the learned backends' local weights
+    depth: str = ""  # depth preset every job uses (strata.pipeline.depth.depth_preset: geometric | fastdepth); "": the models file's depth model, else geometric

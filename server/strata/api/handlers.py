@@ -104,7 +104,8 @@ async def create_scene(request: web.Request) -> web.Response:
     scene_id, job_id = store.create_scene_and_job(prompt, seed, settings)
     folder = request.app[CONFIG].data_dir / "scenes" / scene_id
     try:
-        runner.submit(GenerateSpec(job_id, scene_id, prompt, seed, width, backend, str(folder), models=request.app[CONFIG].models))
+        runner.submit(GenerateSpec(job_id, scene_id, prompt, seed, width, backend, str(folder), models=request.app[CONFIG].models,
+                                   depth=request.app[CONFIG].depth))
     except QueueFull:
         store.delete_scene(scene_id)
         raise ApiError(503, "queue_full", "too many scenes are being generated; try again in a minute") from None
@@ -139,7 +140,10 @@ async def list_backends(request: web.Request) -> web.Response:
             panorama.append({"id": backend, "label": LABELS[backend], "offline": False})
     upload = {"formats": ["image/png", "image/jpeg"], "aspect": 2, "aspect_tolerance": InputConfig().aspect_tolerance,
               "min_width": UPLOAD_WIDTHS[0], "max_width": UPLOAD_WIDTHS[1], "max_bytes": MAX_UPLOAD_BYTES}
+    config = request.app[CONFIG]
+    depth = config.depth or ("transformers" if config.models and "depth" in config.models else "geometric")
     return web.json_response({"panorama": panorama, "default": BACKENDS[0], "upload": upload, "unavailable": unavailable,
+                              "depth": depth,
                               "cuda": await asyncio.to_thread(cuda_available)})
 
 
@@ -260,7 +264,7 @@ async def upload_panorama(request: web.Request) -> web.Response:
     await asyncio.to_thread(_store_upload, folder, upload, prompt)
     try:
         runner.submit_import(GenerateSpec(job_id, scene_id, prompt, 0, width, "upload", str(folder),
-                                          models=request.app[CONFIG].models))
+                                          models=request.app[CONFIG].models, depth=request.app[CONFIG].depth))
     except QueueFull:
         store.delete_scene(scene_id)
         await asyncio.to_thread(shutil.rmtree, folder, True)

@@ -34,6 +34,7 @@ class GenerateSpec:
     folder: str
     parent_pid: int = 0  # the server's pid (set by the runner)
     models: dict | None = None  # the server's models file (learned backends' local weights); None = offline backends only
+    depth: str = ""  # the server's depth preset (ServerConfig.depth); "": the models file's, else the default
 
 
 def _die_with_parent(parent_pid: int) -> None:
@@ -82,8 +83,14 @@ def run_generate(spec: GenerateSpec, conn) -> None:
         # the layered RGB-D panorama and its Gaussians, from the image alone (ground truth stays for evaluation)
         def progress(stage: str, fraction: float) -> None:
             conn.send(("progress", stage, 0.55 + 0.4 * fraction))
+        layered = layered_config(models)
+        if spec.depth:
+            from dataclasses import replace
+
+            from ..pipeline.depth import depth_preset
+            layered = replace(layered, depth=depth_preset(spec.depth, layered.depth))
         summary = build_scene(folder, rgb, spec.scene_id, spec.prompt, {"backend": spec.backend, "width": int(rgb.shape[1])},
-                              BuildConfig(layered=layered_config(models)), progress=progress)
+                              BuildConfig(layered=layered), progress=progress)
         conn.send(("done", {**result_info, "layers": summary["layers"], "gaussians": int(sum(summary["gaussians"])),
                             "seconds": round(seconds + sum(summary["seconds"].values()), 3)}))
     except Exception as exc:  # reported to the client as the job's error

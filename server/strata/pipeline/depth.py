@@ -12,16 +12,17 @@ Backends:
 
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..backends.onnx.depth import OnnxDepthConfig, OnnxDepthModel
+from ..backends.onnx.depth import OnnxDepthConfig, OnnxDepthModel, check_model_file, fastdepth_config
 from ..backends.transformers.depth import TransformersDepthConfig, TransformersDepthModel
 from ..ops import depth_prior
 from ..ops.depth_fusion import blend_views, solve_view_alignment
-from ..ops.tangent import blend_weight, cube_views, erp_footprint, erp_to_view, view_to_erp
+from ..ops.tangent import TangentView, blend_weight, cube_views, erp_footprint, erp_to_view, view_to_erp
 from .errors import StageError
 
 BACKENDS = ("geometric", "onnx", "transformers", "oracle")
@@ -40,7 +41,7 @@ class DepthConfig:
     smoothing_sigma: float = 8.0  # fgs colour sigma (0..255 scale)
     onnx: OnnxDepthConfig = field(default_factory=OnnxDepthConfig)
     transformers: TransformersDepthConfig = field(default_factory=TransformersDepthConfig)  # backend "transformers"
-    view_fov: float = 100.0  # degrees; cube faces wider than 90 overlap, which the alignment needs
+    view_fov: float = 100.0  # degrees; > 90: the six cube faces (they overlap); 45..90: rings of narrower views (tangent_view_set)
     view_size: int = 0  # pixels per tangent view; 0: width / 4
     anchor: str = "prior"  # onnx: "prior" aligns views to the geometric prior (metric) | "none" (relative, up to scale)
 
@@ -51,10 +52,21 @@ class DepthConfig:
             raise DepthError("depth.smoothing", f"'{self.smoothing}' must be 'fgs' or 'none'")
         if self.prior.scene not in ("auto", "indoor", "outdoor"):
             raise DepthError("depth.prior.scene", f"'{self.prior.scene}' must be auto, indoor or outdoor")
-        if not 0.1 <= self.prior.camera_height <= 100:
+        if self.prior.camera_height is not None and not 0.1 <= self.prior.camera_height <= 100:
             raise DepthError("depth.prior.camera_height", f"{self.prior.camera_height} m is outside 0.1..100")
-        if not 90.0 < self.view_fov < 150.0:
-            raise DepthError("depth.view_fov", f"{self.view_fov} must be within (90, 150) degrees so cube faces overlap")
+        if not 0.1 <= self.prior.default_camera_height <= 100:
+            raise DepthError("depth.prior.default_camera_height", f"{self.prior.default_camera_height} m is outside 0.1..100")
+        if not 1.5 <= self.prior.default_room_height <= 20:
+            raise DepthError("depth.prior.default_room_height", f"{self.prior.default_room_height} m is outside 1.5..20")
+        if self.prior.walls not in ("polygon", "box"):
+            raise DepthError("depth.prior.walls", f"'{self.prior.walls}' must be 'polygon' or 'box'")
+        if not 45.0 <= self.view_fov < 150.0:
+            raise DepthError("depth.view_fov", f"{self.view_fov} must be within [45, 150) degrees")
+        if self.backend == "onnx":
+            try:
+                check_model_file(self.onnx)
+            except ValueError as exc:  # ModelError: the same field and message, as this stage's error
+                raise DepthError("depth.onnx.model", str(exc).split(": ", 1)[1]) from None
         if self.anchor not in ("prior", "none"):
             raise DepthError("depth.anchor", f"'{self.anchor}' must be 'prior' or 'none'")
 
@@ -68,6 +80,9 @@ class DepthResult:
     indoor: bool
     backend: str
     seconds: float
+    camera_height: float = 1.6  # metres above the floor / ground: measured (floor-ceiling ratio), given or the default
+    cues: list = field(default_factory=list)  # how the camera height and the room were decided, with confidences and notes
+    room: dict | None = None  # indoors: the walls (lines), ceiling planes and kind (strata.ops.room_layout)
 
 
 def check_depth(depth: np.ndarray, name: str = "depth", max_distance: float = 1e4) -> np.ndarray:
@@ -93,11 +108,46 @@ def check_rgb(rgb: np.ndarray) -> np.ndarray:
     return a
 
 
+DEPTH_PRESETS = ("geometric", "fastdepth")  # what `--depth NAME` (CLI) and ServerConfig.depth accept
+FASTDEPTH_VIEW_FOV = 100.0  # degrees; chosen by bench/depth_backends.py (FastDepth was trained on ~58 degree NYUv2 crops)
+
+
+def depth_preset(name: str, base: "DepthConfig | None" = None) -> "DepthConfig":
+    """A named depth setup: "geometric" (the offline priors, default) or "fastdepth" (the ONNX backend on
+    the FastDepth graph `make setup` installs, fused over tangent views with the priors as metric anchor)."""
+    base = base or DepthConfig()
+    if name == "geometric":
+        return replace(base, backend="geometric")
+    if name == "fastdepth":
+        config = replace(base, backend="onnx", onnx=fastdepth_config(), view_fov=FASTDEPTH_VIEW_FOV, anchor="prior")
+        config.validate()  # a missing model fails here, naming depth.onnx.model and `make setup`
+        return config
+    raise DepthError("depth", f"unknown preset '{name}' (available: {', '.join(DEPTH_PRESETS)})")
+
+
+def tangent_view_set(fov: float, overlap: float = 0.3) -> list[TangentView]:
+    """Views covering the sphere with overlaps: the six cube faces when fov > 90, else rings of views
+    at most ``fov * (1 - overlap)`` apart (the equator, evenly spaced +-pitch rings with fewer views as
+    they shrink) and one view per pole."""
+    if fov > 90.0:
+        return cube_views(fov)
+    step = fov * (1.0 - overlap)
+    rings = math.ceil(90.0 / step) - 1  # rings per hemisphere between the equator and the pole, evenly spaced
+    spacing = 90.0 / (rings + 1)
+    pitches = [0.0] + [s * j * spacing for j in range(1, rings + 1) for s in (1.0, -1.0)]
+    views = []
+    for p in pitches:
+        n = max(3, math.ceil(360.0 * math.cos(math.radians(p)) / step))
+        offset = 0.0 if p == 0 else 180.0 / n  # stagger the rings so their gaps do not line up
+        views += [TangentView((offset + 360.0 * i / n + 180.0) % 360.0 - 180.0, p, fov) for i in range(n)]
+    return views + [TangentView(0.0, 90.0, fov), TangentView(0.0, -90.0, fov)]
+
+
 def _onnx_depth(rgb: np.ndarray, prior: depth_prior.PriorResult, config: DepthConfig) -> np.ndarray:
     h, w = rgb.shape[:2]
     model = TransformersDepthModel(config.transformers) if config.backend == "transformers" else OnnxDepthModel(config.onnx)
     size = config.view_size or max(64, w // 4)
-    views = cube_views(config.view_fov)
+    views = tangent_view_set(config.view_fov)
     images = np.stack([erp_to_view(rgb, v, size) for v in views])
     disp = model.predict_disparity(images)
     preds, weights = [], []
@@ -135,4 +185,5 @@ def estimate_depth(rgb: np.ndarray, config: DepthConfig = DepthConfig(), ground_
             depth = depth_prior.refine_edge_aware(depth, rgb, keep=analytic, lam=config.smoothing_lambda,
                                                   sigma_color=config.smoothing_sigma)
     depth = check_depth(depth, "depth", max(config.prior.sky_distance, config.prior.max_distance))
-    return DepthResult(depth, prior.layout, prior.surfaces, prior.classes, prior.indoor, config.backend, time.perf_counter() - start)
+    return DepthResult(depth, prior.layout, prior.surfaces, prior.classes, prior.indoor, config.backend, time.perf_counter() - start,
+                       prior.camera_height, prior.cues, prior.room)
