@@ -2,9 +2,13 @@
  * Free-fly navigation: WASD / arrows move along the view, Q / E down / up, shift goes faster, the
  * wheel changes speed; mouse drag looks (or pointer lock after a double-click, Esc to leave); touch:
  * one finger looks, two fingers move (pinch forward / back, drag sideways / up). Movement is in metres
- * per second times the frame time, so it does not depend on the frame rate. Call destroy().
+ * per second times the frame time, so it does not depend on the frame rate. G toggles walk mode
+ * (walk.ts: on the horizontal plane, inside the scene's walkable region when it has one). Call destroy().
  */
 import { cameraRotation, type CameraPose } from './camera';
+import { enterWalk, walkStep, type WalkableGrid } from './walk';
+
+export type MoveMode = 'fly' | 'walk';
 
 export interface FlyInput {
   /** -1..1 along the view (forward +), the camera's right, and world up */
@@ -51,6 +55,11 @@ const KEYS: Record<string, [keyof Pick<FlyInput, 'forward' | 'right' | 'up'>, nu
 
 export class FlyControls {
   readonly settings: FlySettings = { ...DEFAULT_FLY };
+  /** the scene's walkable region (scene.json "walkable"); null: walk mode walks anywhere */
+  walkable: WalkableGrid | null = null;
+  /** called after the mode changes (G or setMode) */
+  onModeChange: ((mode: MoveMode) => void) | null = null;
+  private moveMode: MoveMode = 'fly';
   private readonly held = new Set<string>();
   private lookX = 0;
   private lookY = 0;
@@ -73,6 +82,7 @@ export class FlyControls {
     on(window, 'keydown', (e) => {
       if (e.target instanceof HTMLInputElement || e.target instanceof HTMLTextAreaElement || e.target instanceof HTMLSelectElement) return;
       this.fast = e.shiftKey;
+      if (e.code === 'KeyG' && !e.repeat) this.setMode(this.moveMode === 'fly' ? 'walk' : 'fly');
       if (KEYS[e.code]) {
         this.held.add(e.code);
         e.preventDefault();
@@ -119,6 +129,21 @@ export class FlyControls {
     element.style.touchAction = 'none';
   }
 
+  get mode(): MoveMode {
+    return this.moveMode;
+  }
+
+  /** Walking starts over the nearest walkable cell at the capture eye height; flying starts where walking was. */
+  setMode(mode: MoveMode): void {
+    this.moveMode = mode;
+    if (mode === 'walk') this.setPose(enterWalk(this.getPose(), this.walkable));
+    this.onModeChange?.(mode);
+  }
+
+  private step(pose: CameraPose, input: FlyInput, dt: number): CameraPose {
+    return this.moveMode === 'walk' ? walkStep(pose, input, dt, this.settings, this.walkable) : stepPose(pose, input, dt, this.settings);
+  }
+
   /** Apply the input since the last call; true when the pose changed. */
   update(dt: number): boolean {
     const keys: FlyInput = { forward: 0, right: 0, up: 0, fast: this.fast, lookX: this.lookX, lookY: this.lookY };
@@ -134,8 +159,8 @@ export class FlyControls {
     const touchMove = touch.forward !== 0 || touch.right !== 0 || touch.up !== 0;
     if (!keysMove && !touchMove) return false;
     let pose = this.getPose();
-    if (keysMove) pose = stepPose(pose, keys, dt, this.settings);
-    if (touchMove) pose = stepPose(pose, touch, 1, this.settings);
+    if (keysMove) pose = this.step(pose, keys, dt);
+    if (touchMove) pose = this.step(pose, touch, 1);
     this.setPose(pose);
     return true;
   }

@@ -6,6 +6,9 @@
 import Ajv2020, { type ErrorObject, type ValidateFunction } from 'ajv/dist/2020';
 import schema from '../../../shared-formats/scene.schema.json';
 import { FormatError } from './errors';
+import { checkWalkable, type WalkableEntry } from './walkable';
+
+export type { WalkableEntry } from './walkable';
 
 export type Vec3 = [number, number, number];
 export interface Aabb { min: Vec3; max: Vec3 }
@@ -47,6 +50,8 @@ export interface SceneManifest {
   layers: LayerEntry[];
   objects: ObjectEntry[];
   planes?: ScenePlane[];
+  /** where a person can stand (SPEC.md "scene.json"); absent in bundles written before it */
+  walkable?: WalkableEntry;
   metrics: Record<string, number | string | null>;
 }
 
@@ -126,6 +131,7 @@ export function validateManifest(manifest: unknown): SceneManifest {
     rule(plane.extent.min.every((v, a) => v <= plane.extent.max[a]), `planes[${i}].extent`, 'min must be <= max on every axis');
     planeIds.add(plane.id);
   });
+  if (m.walkable !== undefined) checkWalkable(m.walkable);
   return m;
 }
 

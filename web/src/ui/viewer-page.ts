@@ -5,7 +5,8 @@
  * Exposes window.strata.viewer for the browser tests.
  */
 import type { CameraPose } from '../camera/camera';
-import { FlyControls } from '../camera/fly-controls';
+import { FlyControls, type MoveMode } from '../camera/fly-controls';
+import { walkableGrid } from '../camera/walk';
 import { framingPose } from '../camera/framing';
 import { FragmentWriter, readViewFragment } from '../camera/view-fragment';
 import { parseManifest } from '../format/manifest';
@@ -24,8 +25,10 @@ import { factList, summaryFacts } from './file-summary';
 export type ViewerSource = { kind: 'scene'; id: string } | { kind: 'url'; url: string };
 
 export interface ViewerHandle {
-  state(): { status: string; renderer: 'webgpu' | 'webgl2'; pose: CameraPose; splatsDrawn: number; splatsLoaded: number; fps: number; gpuPreprocessMs: number | null; gpuSortMs: number | null; gpuDrawMs: number | null; gpuFrameMs: number | null; error: string | null };
+  state(): { status: string; renderer: 'webgpu' | 'webgl2'; pose: CameraPose; mode: MoveMode; walkable: boolean; splatsDrawn: number; splatsLoaded: number; fps: number; gpuPreprocessMs: number | null; gpuSortMs: number | null; gpuDrawMs: number | null; gpuFrameMs: number | null; error: string | null };
   setPose(pose: CameraPose): Promise<{ splatsDrawn: number }>;
+  /** fly (free) or walk (horizontal, inside scene.json "walkable" when the scene has it) */
+  setMode(mode: MoveMode): Promise<{ splatsDrawn: number }>;
   frame(): Promise<{ splatsDrawn: number }>;
   readPixels(): Promise<{ width: number; height: number; base64: string; splatsDrawn: number }>;
   setVisible(id: string, visible: boolean): Promise<{ splatsDrawn: number }>;
@@ -61,10 +64,11 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
         <div class="panel load" id="load"><progress id="load-progress" max="1" value="0"></progress><span id="load-text">Starting…</span></div>
         <aside class="panel side">
           <h2 id="viewer-title"></h2>
-          <p class="hint"><a href="/">Strata</a> · drag to look · WASD move · Q/E down/up · shift faster · wheel speed</p>
+          <p class="hint"><a href="/">Strata</a> · drag to look · WASD move · Q/E down/up · shift faster · wheel speed · G walk / fly</p>
           <section id="layer-panel" hidden><h3>Layers</h3><ul id="layers" class="toggles"></ul></section>
           <section id="object-panel" hidden><h3>Objects</h3><ul id="objects" class="toggles"></ul></section>
           <section id="summary" hidden><h3>File</h3><dl id="summary-facts"></dl></section>
+          <button id="walk-mode" type="button" aria-pressed="false" title="G: walk on the floor inside the walkable region, or fly freely">Walk</button>
           <button id="reset-view" type="button">Reset to capture point</button>
         </aside>
         <div class="panel stats" id="stats"></div>
@@ -85,7 +89,7 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     const e = err instanceof MissingBundle ? { title: err.title, detail: err.message, kind: 'network' } : explain(err);
     showError(e.title, e.detail, e.kind);
     // nothing to look at: only the title and the message stay
-    for (const sel of ['#load', '#stats', '#reset-view', '.hint']) $<HTMLElement>(root, sel).hidden = true;
+    for (const sel of ['#load', '#stats', '#reset-view', '#walk-mode', '.hint']) $<HTMLElement>(root, sel).hidden = true;
   };
 
   title.textContent = source.kind === 'url' ? decodeURIComponent(source.url.split('/').pop() || source.url) : source.id;
@@ -132,6 +136,13 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     writer.write(pose);
   });
   renderer.onTick = (dt) => controls.update(dt);
+  const walkButton = $<HTMLButtonElement>(root, '#walk-mode');
+  if (scene.manifest?.walkable) controls.walkable = walkableGrid(scene.manifest.walkable); // validated with the manifest
+  controls.onModeChange = (mode) => {
+    walkButton.setAttribute('aria-pressed', String(mode === 'walk'));
+    walkButton.textContent = mode === 'walk' ? 'Fly' : 'Walk';
+  };
+  walkButton.onclick = () => controls.setMode(controls.mode === 'walk' ? 'fly' : 'walk');
   // a pasted / edited #cam=… or ui= applies at once (our own replaceState writes fire no hashchange)
   const onHash = () => {
     const next = readViewFragment(location.hash);
@@ -213,6 +224,8 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
       status: viewer.dataset.state ?? '',
       renderer: chosen.kind,
       pose: renderer.cameraPose,
+      mode: controls.mode,
+      walkable: controls.walkable !== null,
       splatsDrawn: renderer.stats.splatsDrawn,
       splatsLoaded: renderer.stats.splatsLoaded,
       fps: renderer.stats.fps,
@@ -224,6 +237,10 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
     }),
     setPose: (pose) => {
       renderer.setPose(pose);
+      return frame();
+    },
+    setMode: (mode) => {
+      controls.setMode(mode);
       return frame();
     },
     frame,

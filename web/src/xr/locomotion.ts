@@ -1,8 +1,11 @@
 /**
  * Thumbstick locomotion, pure: the left stick moves smoothly on the horizontal plane along where the head
  * faces (forward = stick up, whose axis value is negative on xr-standard gamepads), the right stick snap-
- * turns by SNAP_DEGREES once per push past SNAP_ON (re-armed below SNAP_OFF), about the head.
+ * turns by SNAP_DEGREES once per push past SNAP_ON (re-armed below SNAP_OFF), about the head. With the
+ * scene's walkable region set, the stick moves the head only over walkable cells (sliding along the
+ * boundary, camera/walk.ts) and keeps its height in the walker's band; the user's own steps are not held back.
  */
+import { constrainEye, type WalkableGrid } from '../camera/walk';
 import { turnAbout, type Rig, type Vec3 } from './xr-math';
 
 export interface LocomotionSettings {
@@ -25,6 +28,8 @@ export interface Sticks {
 
 export class Locomotion {
   private armed = true;
+  /** scene.json "walkable" of the scene walked through; null: the stick moves anywhere */
+  walkable: WalkableGrid | null = null;
 
   constructor(readonly settings: LocomotionSettings = DEFAULT_LOCOMOTION) {}
 
@@ -40,7 +45,11 @@ export class Locomotion {
       const h = (heading * Math.PI) / 180;
       const forward = [Math.sin(h), 0, -Math.cos(h)];
       const right = [Math.cos(h), 0, Math.sin(h)];
-      const d = [0, 1, 2].map((i) => k * (-y * forward[i] + x * right[i]));
+      let d = [0, 1, 2].map((i) => k * (-y * forward[i] + x * right[i]));
+      if (this.walkable) {
+        const to = constrainEye(this.walkable, headWorld, [headWorld[0] + d[0], headWorld[1] + d[1], headWorld[2] + d[2]]);
+        d = [0, 1, 2].map((i) => to[i] - headWorld[i]);
+      }
       next = { position: [rig.position[0] + d[0], rig.position[1] + d[1], rig.position[2] + d[2]], yaw: rig.yaw };
       headWorld = [headWorld[0] + d[0], headWorld[1] + d[1], headWorld[2] + d[2]];
     }

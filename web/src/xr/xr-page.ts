@@ -10,6 +10,7 @@ import { pick, pickBounds, type Aabb, type Pickable, type Ray } from '../edit/pi
 import type { AnyRenderer } from '../render/choose-renderer';
 import { WebGl2Renderer } from '../render/webgl2/webgl2-renderer';
 import type { Scene } from '../scene/scene';
+import { walkableGrid } from '../camera/walk';
 import { XrWalkthrough, type XrFrameInfo, type XrSelectionListener } from './xr-walkthrough';
 
 export interface XrHandle {
@@ -61,6 +62,8 @@ export function mountXr(host: XrHost): XrHandle {
     button.disabled = true;
     try {
       walk = await XrWalkthrough.start(renderer, host.pose(), (ray) => picker.pick(ray));
+      const walkable = host.scene.manifest?.walkable;
+      walk.locomotion.walkable = walkable ? walkableGrid(walkable) : null;
       walk.listener = {
         onSelect: (id, ray, hit) => {
           handle.selections.push({ id, ray });
