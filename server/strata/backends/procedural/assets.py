@@ -308,3 +308,18 @@ KINDS: dict[str, Callable] = {
     "umbrella": umbrella, "cactus": cactus, "snowman": snowman, "tent": tent, "barrel": barrel, "crate": crate,
     "fountain": fountain, "mailbox": mailbox, "statue": statue,
 }
+
+
+def local_bounds(prims: list[Primitive]) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned bounds (min, max) of an object's primitives in its own frame (rotations included)."""
+    from .render import _euler  # the renderer's rotation convention, one definition
+
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    corners = np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float64)
+    for p in prims:
+        if p.shape in ("plane", "terrain", "dome"):
+            continue
+        half = np.array(p.size if p.shape != "torus" else (p.size[0] + p.size[1], p.size[1], p.size[0] + p.size[1]))
+        pts = (corners * half) @ _euler(*p.rotation).T + np.asarray(p.center)
+        lo, hi = np.minimum(lo, pts.min(0)), np.maximum(hi, pts.max(0))
+    return lo, hi

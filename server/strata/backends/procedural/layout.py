@@ -13,10 +13,13 @@ import numpy as np
 
 from . import assets
 from .scene import Lighting, Material, Primitive, SceneDescription, SceneObject
+from .room import Room, convex_overlap, edge_distance, make_room
+from .room import edges as room_edges
+from .room import inside as room_inside
+from .scene import default_layout
 from .terrain import TerrainParams, terrain_height
 from .vocabulary import SCENE_TYPES, parse_prompt
 
-CAMERA_HEIGHT = 1.6
 SKY_RADIUS = 1500.0
 DEPTH_BANDS = ((1.1, 1.8), (2.8, 9.0), (1.8, 2.8))  # metres from the camera, free-standing indoor objects
 TABLE_LIKE = {"table": 0.765, "desk": 0.78, "nightstand": 0.56, "coffee_table": 0.45, "counter": 0.925}
@@ -110,6 +113,17 @@ class _Placer:
         self.taken.append((x, z, r))
 
 
+# camera height ranges (metres above the floor / ground) by the prompt's camera class (vocabulary.CAMERA_PHRASES)
+CAMERA_RANGES = {None: (1.0, 2.0), "low": (0.9, 1.2), "standing": (1.55, 1.75), "elevated": (3.5, 6.0)}
+INDOOR_ELEVATED = (2.0, 2.2)  # indoors "elevated" is as high as a room allows (the ceiling >= 0.4 m above)
+CAMERA_CLEARANCE = 0.9  # metres: no indoor object's footprint comes nearer the camera
+
+
+def sample_camera_height(rng: np.random.Generator, camera: str | None, indoor: bool) -> float:
+    lo, hi = INDOOR_ELEVATED if indoor and camera == "elevated" else CAMERA_RANGES[camera]
+    return float(rng.uniform(lo, hi))
+
+
 def build_scene(prompt: str, seed: int) -> SceneDescription:
     parsed = parse_prompt(prompt)
     rng = _rng(prompt, seed)
@@ -119,6 +133,7 @@ def build_scene(prompt: str, seed: int) -> SceneDescription:
         styles.append("snowy")
     lighting = make_lighting(rng, styles, spec["indoor"])
     palette_name, palette = make_palette(rng, styles, lighting.time_of_day == "night")
+    camera_height = sample_camera_height(rng, parsed.camera, spec["indoor"])
     kinds = list(parsed.objects)
     want = int(rng.integers(7, 11)) if spec["indoor"] else int(rng.integers(12, 20))
     defaults = list(spec["defaults"])
@@ -131,43 +146,68 @@ def build_scene(prompt: str, seed: int) -> SceneDescription:
     while len(kinds) < want:  # outdoor scenes repeat their vegetation / props
         kinds.append(str(rng.choice(spec["defaults"])))
     notes = list(parsed.notes)
+    layout = default_layout(camera_height, spec["indoor"])
+    layout["camera_word"] = parsed.camera
     if spec["indoor"]:
-        objects = _indoor(rng, kinds, palette, styles, lighting, notes)
+        objects = _indoor(rng, kinds, palette, styles, lighting, notes, camera_height, layout)
     else:
-        objects = _outdoor(rng, parsed.scene_type, kinds, palette, styles, lighting, notes)
+        objects = _outdoor(rng, parsed.scene_type, kinds, palette, styles, lighting, notes, camera_height, layout)
     return SceneDescription(prompt=prompt, seed=seed, scene_type=parsed.scene_type, indoor=spec["indoor"], styles=styles,
-                            palette=palette_name, lighting=lighting, objects=objects, camera_height=CAMERA_HEIGHT, notes=notes)
+                            palette=palette_name, lighting=lighting, objects=objects, camera_height=camera_height, notes=notes,
+                            layout=layout)
 
 
-def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
-    w, d, h = rng.uniform(5.0, 7.5), rng.uniform(5.0, 7.5), rng.uniform(2.6, 3.1)
-    ox, oz = rng.uniform(-w / 6, w / 6), rng.uniform(-d / 6, d / 6)
-    x0, x1, z0, z1 = ox - w / 2, ox + w / 2, oz - d / 2, oz + d / 2
-    floor_y, ceil_y = -CAMERA_HEIGHT, h - CAMERA_HEIGHT
+def _footprint(bounds, x: float, z: float, yaw: float) -> np.ndarray:
+    """[4, 2] corners of an object's local bounds' footprint, posed at (x, z) with yaw (degrees), room frame."""
+    lo, hi = bounds
+    c, s = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
+    pts = np.array([(lo[0], lo[2]), (hi[0], lo[2]), (hi[0], hi[2]), (lo[0], hi[2])])
+    return np.stack([pts[:, 0] * c + pts[:, 1] * s + x, -pts[:, 0] * s + pts[:, 1] * c + z], axis=1)
+
+
+def _fits(room: Room, foot: np.ndarray, margin: float, flat: bool) -> bool:
+    """Inside the floor polygon (no L cut-out, no slanted wall crossed), clear of the camera and the doorway."""
+    if not all(room_inside(room.polygon, p, margin) for p in foot):
+        return False
+    if any(room_inside(foot, v, 1e-6) for v in room.polygon):  # a reflex corner poking into the footprint
+        return False
+    if flat:  # a rug blocks neither the camera nor the doorway
+        return True
+    if room_inside(foot, (0.0, 0.0)) or edge_distance(foot, (0.0, 0.0)) < CAMERA_CLEARANCE:
+        return False
+    return not any(convex_overlap(foot, k) for k in room.keep_out)
+
+
+def _indoor(rng, kinds, palette, styles, lighting, notes, camera_height, layout) -> list[SceneObject]:
     floor_tex = Material("tiles", (0.7, 0.68, 0.64), (0.5, 0.48, 0.45), 1.5) if "modern" in styles or rng.random() < 0.3 else \
         Material("wood", (0.55, 0.36, 0.2), (0.35, 0.22, 0.12), 3.0)
     wall_color = tuple(rng.choice([[0.8, 0.78, 0.72], [0.72, 0.75, 0.7], [0.78, 0.7, 0.62], [0.65, 0.7, 0.78]]))
     wall = Material("brick" if "warm" in styles and rng.random() < 0.5 else "plaster", wall_color, tuple(np.asarray(wall_color) * 0.8), 3.0)
-    t = 0.1
-    cy, cz, cxm = (floor_y + ceil_y) / 2, (z0 + z1) / 2, (x0 + x1) / 2
-    objects = [
-        _background(1, "floor", "floor", [Primitive("box", (cxm, floor_y - t, cz), (w / 2 + t, t, d / 2 + t), floor_tex)]),
-        _background(2, "ceiling", "ceiling", [Primitive("box", (cxm, ceil_y + t, cz), (w / 2 + t, t, d / 2 + t), Material("plaster", (0.85, 0.85, 0.83), (0.75, 0.75, 0.73), 2.0))]),
-        _background(3, "wall", "wall", [Primitive("box", (cxm, cy, z0 - t), (w / 2 + t, h / 2 + t, t), wall)]),
-        _background(4, "wall", "wall", [Primitive("box", (cxm, cy, z1 + t), (w / 2 + t, h / 2 + t, t), wall)]),
-        _background(5, "wall", "wall", [Primitive("box", (x0 - t, cy, cz), (t, h / 2 + t, d / 2 + t), wall)]),
-        _background(6, "wall", "wall", [Primitive("box", (x1 + t, cy, cz), (t, h / 2 + t, d / 2 + t), wall)]),
-    ]
-    walls = [("-z", z0), ("+z", z1), ("-x", x0), ("+x", x1)]
-    placer = _Placer(rng, 0.9)
+    room = make_room(rng, camera_height, wall, floor_tex)
+    floor_y, poly = room.floor_y, room.polygon
+    objects = list(room.objects)
+    for lx, ly, lz, *rest in room.lamps:
+        wx, wz = room.to_world(lx, lz)
+        lighting.lamps.append((wx, ly, wz, *rest))
+    lo_ceil, hi_ceil = room.ceiling_range()
+    layout.update({"room_yaw_deg": round(room.yaw, 4), "room_shape": room.shape, "ceiling": room.ceiling,
+                   "room_polygon": [[round(c, 4) for c in room.to_world(x, z)] for x, z in poly],
+                   "ceiling_height_range": [round(lo_ceil, 4), round(hi_ceil, 4)], "doorway": room.door is not None})
+    if room.door is not None:  # the opening's two jambs on the wall's inner face, world (x, z)
+        p, u, _, _ = list(room_edges(poly))[room.door.edge]
+        layout["doorway_jambs"] = [[round(c, 4) for c in room.to_world(*(p + u * s))] for s in (room.door.s0, room.door.s1)]
+    walls = [(i, p, u, n, length) for i, (p, u, n, length) in enumerate(room_edges(poly))]
+    lo, hi = poly.min(0), poly.max(0)
+    placer = _Placer(rng, CAMERA_CLEARANCE)
     placed: dict[str, list[SceneObject]] = {}
-    # the ceiling light: the key light (it casts soft shadows), plus the lamps' own glow
-    lighting.lamps.append((cxm, ceil_y - 0.2, cz, 2.4, 2.2, 1.9, 0.0))
     order = sorted(kinds, key=lambda k: {"wall": 0, "floor": 1, "table": 2}[_support_of(k)])
-    next_id = 7
+    next_id = max(o.id for o in objects) + 1
     band = int(rng.integers(3))
+    lengths = np.array([w[4] for w in walls])
     for kind in order:
         prims, radius, support = assets.KINDS[kind](rng, palette)
+        bounds = assets.local_bounds(prims)
+        support = "floor" if support == "ground" else support  # crates and the like stand on the floor indoors
         pose = None
         if support == "table":
             hosts = [o for k, os in placed.items() if k in TABLE_LIKE for o in os]
@@ -179,18 +219,19 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
             else:
                 support = "floor"
         if support == "wall":
+            half_w = max(-bounds[0][0], bounds[1][0])
             for _ in range(40):
-                side, coord = walls[int(rng.integers(4))]
-                along = rng.uniform(-0.5, 0.5)
-                depth = 0.33 if kind in ("shelf", "wardrobe", "fridge", "stove", "counter", "tv") else 0.02
-                if side in ("-z", "+z"):
-                    x = cxm + along * (w - 2 * radius)
-                    z = coord + (depth if side == "-z" else -depth)
-                    yaw = 0.0 if side == "-z" else 180.0
-                else:
-                    z = cz + along * (d - 2 * radius)
-                    x = coord + (depth if side == "-x" else -depth)
-                    yaw = 90.0 if side == "-x" else -90.0
+                i, p, u, n, length = walls[int(rng.choice(len(walls), p=lengths / lengths.sum()))]
+                if length < 2 * half_w + 0.1:
+                    continue
+                s = rng.uniform(half_w + 0.05, length - half_w - 0.05)
+                if room.door is not None and room.door.edge == i and s + half_w > room.door.s0 - 0.15 and s - half_w < room.door.s1 + 0.15:
+                    continue
+                inward = -n
+                x, z = p + u * s + inward * (0.003 - bounds[0][2])  # the object's back flush against the wall
+                yaw = float(np.degrees(np.arctan2(inward[0], inward[1])))
+                if not _fits(room, _footprint(bounds, x, z, yaw), 0.0, False):
+                    continue
                 if kind == "painting" or placer.free(x, z, radius * 0.6):
                     if kind != "painting":
                         placer.take(x, z, radius * 0.6)
@@ -199,7 +240,7 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
         if support == "floor":
             band += 1
             front_of = [o for k in ("sofa", "bed", "desk", "tv") for o in placed.get(k, [])]
-            for attempt in range(60):
+            for attempt in range(100):
                 if kind in ("coffee_table", "rug", "chair", "armchair") and front_of and attempt < 20:
                     host = front_of[int(rng.integers(len(front_of)))]
                     to_cam = -np.asarray(host.position)[[0, 2]]
@@ -207,12 +248,15 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
                     dist = rng.uniform(0.9, 1.6)
                     x, z = host.position[0] + to_cam[0] * dist, host.position[2] + to_cam[1] * dist
                     yaw = host.yaw
-                else:
-                    x, z = rng.uniform(x0 + radius + 0.2, x1 - radius - 0.2), rng.uniform(z0 + radius + 0.2, z1 - radius - 0.2)
-                    near, far = DEPTH_BANDS[band % len(DEPTH_BANDS)]
-                    if attempt < 40 and not near <= np.hypot(x, z) < far:
-                        continue  # spread free-standing objects over near, middle and far bands
+                elif attempt < 60:  # spread free-standing objects over near, middle and far bands
+                    dist, ang = rng.uniform(*DEPTH_BANDS[band % len(DEPTH_BANDS)]), rng.uniform(0, 2 * np.pi)
+                    x, z = dist * np.sin(ang), -dist * np.cos(ang)
                     yaw = float(np.degrees(np.arctan2(-x, -z)) + rng.uniform(-30, 30))  # roughly face the camera
+                else:
+                    x, z = rng.uniform(lo[0] + radius + 0.2, hi[0] - radius - 0.2), rng.uniform(lo[1] + radius + 0.2, hi[1] - radius - 0.2)
+                    yaw = float(np.degrees(np.arctan2(-x, -z)) + rng.uniform(-30, 30))  # roughly face the camera
+                if not _fits(room, _footprint(bounds, x, z, yaw), 0.05, kind == "rug"):
+                    continue
                 r_eff = radius * (0.3 if kind == "rug" else 0.8)
                 if kind == "rug" or placer.free(x, z, r_eff):
                     if kind != "rug":
@@ -227,7 +271,12 @@ def _indoor(rng, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
         placed.setdefault(kind, []).append(obj)
         objects.append(obj)
         next_id += 1
-        _add_lamp_light(obj, lighting)
+    for obj in objects:  # room frame -> world: the poses rotate with the room
+        if not obj.background:
+            wx, wz = room.to_world(obj.position[0], obj.position[2])
+            obj.position = (wx, obj.position[1], wz)
+            obj.yaw = float(obj.yaw + room.yaw)
+            _add_lamp_light(obj, lighting)
     return objects
 
 
@@ -256,11 +305,31 @@ GROUND = {
 }
 
 
-def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[SceneObject]:
+def _ground_slope(rng: np.random.Generator, scene_type: str, params: TerrainParams) -> TerrainParams:
+    """Tilt the ground for part of the seeds (beaches always: they slope into the water), in any direction."""
+    if GROUND[scene_type][0] != "terrain":
+        return params
+    if scene_type == "beach":
+        grade = rng.uniform(0.05, 0.1)
+    elif rng.random() < 0.5:
+        grade = rng.uniform(0.02, 0.1)  # up to ~5.7 degrees
+    else:
+        return params
+    azimuth = rng.uniform(0.0, 2 * np.pi)
+    return params._replace(slope_x=float(grade * np.sin(azimuth)), slope_z=float(grade * np.cos(azimuth)))
+
+
+def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes, camera_height, layout) -> list[SceneObject]:
     shape, ground_mat, params = GROUND[scene_type]
+    params = _ground_slope(rng, scene_type, params)
+    grade = float(np.hypot(params.slope_x, params.slope_z))
+    # the height field is relative to a plane through the camera's feet; its relief there is not zero,
+    # so the plane drops by it and the ground under the camera is exactly camera_height below it
+    base_y = -camera_height - (terrain_height(0.0, 0.0, params) if shape == "terrain" else 0.0)
+    layout["ground_slope_deg"] = round(float(np.degrees(np.arctan(grade))), 4)
     if "snowy" in styles and scene_type != "street":
         ground_mat = GROUND["snowy_village"][1]
-    ground_prims = [Primitive("plane" if shape == "plane" else "terrain", (0.0, -CAMERA_HEIGHT, 0.0),
+    ground_prims = [Primitive("plane" if shape == "plane" else "terrain", (0.0, base_y, 0.0),
                               (params.wavelength, params.amplitude, params.flat_radius) if shape == "terrain" else (0.0, 0.0, 0.0),
                               ground_mat, (params.slope_x, 0.0, params.slope_z))]
     objects = [_background(1, "terrain" if shape == "terrain" else "road", "terrain" if shape == "terrain" else "road", ground_prims),
@@ -268,7 +337,7 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[S
     next_id = 3
     if scene_type == "beach":
         water = Material("water", (0.03, 0.12, 0.2), (0.1, 0.3, 0.4), 0.6)
-        objects.append(_background(next_id, "water", "water", [Primitive("plane", (0.0, -CAMERA_HEIGHT - 0.35, 0.0), (0.0, 0.0, 0.0), water)]))
+        objects.append(_background(next_id, "water", "water", [Primitive("plane", (0.0, -camera_height - 0.35, 0.0), (0.0, 0.0, 0.0), water)]))
         next_id += 1
     if scene_type in ("mountains", "desert", "snowy_village", "forest"):  # far ranges on the horizon
         for a in np.linspace(0, 2 * np.pi, int(rng.integers(5, 9)), endpoint=False):
@@ -278,13 +347,16 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[S
             mat = Material("rock", (0.32, 0.3, 0.32), (0.9, 0.92, 0.95) if scene_type != "desert" else (0.6, 0.42, 0.3), 0.01)
             # base radii below the distance, so the camera never stands inside a mountain
             rx, rz = (min(height * rng.uniform(1.2, 2.0), 0.7 * dist) for _ in range(2))
-            prim = Primitive("cone", (float(np.sin(a) * dist), float(height - CAMERA_HEIGHT - 20), float(-np.cos(a) * dist)),
+            mx, mz = float(np.sin(a) * dist), float(-np.cos(a) * dist)
+            # sunk into the tilted ground far enough that its downhill base has no gap
+            base = params.slope_x * mx + params.slope_z * mz - grade * max(rx, rz) - 20
+            prim = Primitive("cone", (mx, float(height + base_y + base), mz),
                              (float(rx), float(height), float(rz)), mat)
             objects.append(_background(next_id, "mountain", "mountain", [prim]))
             next_id += 1
     if scene_type == "street":  # sidewalks either side of the road, houses beyond
         for side in (-1, 1):
-            objects.append(_background(next_id, "sidewalk", "sidewalk", [Primitive("box", (side * 6.5, -CAMERA_HEIGHT + 0.06, 0.0), (2.5, 0.06, 200.0),
+            objects.append(_background(next_id, "sidewalk", "sidewalk", [Primitive("box", (side * 6.5, -camera_height + 0.06, 0.0), (2.5, 0.06, 200.0),
                                                                                      Material("tiles", (0.45, 0.44, 0.42), (0.3, 0.3, 0.3), 1.0))]))
             next_id += 1
     placer = _Placer(rng, 1.6)
@@ -305,8 +377,8 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[S
                 elif kind == "car":
                     x = float(np.sign(x or 1) * 2.0)
             if scene_type == "beach":
-                y_ground = float(terrain_height(x, z, params)) - CAMERA_HEIGHT
-                water_y = -CAMERA_HEIGHT - 0.35
+                y_ground = float(terrain_height(x, z, params)) + base_y
+                water_y = -camera_height - 0.35
                 if (kind == "boat") != (y_ground < water_y):
                     continue
             if placer.free(x, z, radius * 0.9):
@@ -318,11 +390,11 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes) -> list[S
             continue
         x, z = pose
         if kind == "boat":
-            y, support = -CAMERA_HEIGHT - 0.35 - 0.1, "water"
+            y, support = -camera_height - 0.35 - 0.1, "water"
         elif shape == "terrain":
-            y = float(terrain_height(x, z, params)) - CAMERA_HEIGHT - 0.05  # sink slightly: no gap on slopes
+            y = float(terrain_height(x, z, params)) + base_y - 0.05  # sink slightly: no gap on slopes
         else:
-            y = -CAMERA_HEIGHT + (0.12 if scene_type == "street" and abs(x) > 4.0 else 0.0)
+            y = -camera_height + (0.12 if scene_type == "street" and abs(x) > 4.0 else 0.0)
         yaw = float(np.degrees(np.arctan2(-x, -z)) + rng.uniform(-40, 40))
         if scene_type == "street" and kind in ("house", "tower"):
             yaw = -90.0 if x > 0 else 90.0

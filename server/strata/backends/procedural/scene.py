@@ -8,12 +8,13 @@ below it at y = -camera_height. An object's primitives are in its local frame
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field
 
 SHAPES = ("box", "sphere", "cylinder", "cone", "torus", "plane", "terrain", "dome")
 TEXTURES = ("plain", "wood", "brick", "grass", "water", "fabric", "marble", "tiles", "sand", "snow", "rock",
             "metal", "leaves", "bark", "asphalt", "plaster", "emissive", "glass", "stars")
-DESCRIPTION_VERSION = 1
+DESCRIPTION_VERSION = 2  # 2: camera height, room shape / yaw / ceiling / doorway and ground slope vary, see ``layout``
 
 
 @dataclass
@@ -80,9 +81,17 @@ class SceneDescription:
     palette: str
     lighting: Lighting
     objects: list[SceneObject]
-    camera_height: float = 1.6
+    camera_height: float = 1.6  # metres: the floor / ground at the camera's feet is at y = -camera_height
     notes: list[str] = field(default_factory=list)
     version: int = DESCRIPTION_VERSION
+    layout: dict = field(default_factory=dict)
+    """what the generator sampled (JSON values; benches group scenes by it):
+    camera_height (m), camera_word ("low" / "standing" / "elevated" from the prompt, or None),
+    room_yaw_deg, room_shape ("rectangle" / "l_shape" / "polygon"), room_polygon ([[x, z], ...] floor
+    polygon, world metres, positive signed area in (x, z)), ceiling
+    ("flat" / "sloped" / "vaulted"), ceiling_height_range ([min, max] m above the floor), doorway (bool),
+    doorway_jambs ([[x, z], [x, z]] the opening's edges on the wall's inner face, world metres, or None),
+    ground_slope_deg (outdoor ground tilt); the room keys are None outdoors"""
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=1)
@@ -90,19 +99,50 @@ class SceneDescription:
     @staticmethod
     def from_json(text: str) -> "SceneDescription":
         raw = json.loads(text)
+        version = raw.get("version", 1)
+        if version not in (1, DESCRIPTION_VERSION):
+            raise ValueError(f"scene description version: {version!r} is not 1..{DESCRIPTION_VERSION}")
         light = Lighting(**{**raw["lighting"], "lamps": [tuple(x) for x in raw["lighting"]["lamps"]]})
         objects = []
         for o in raw["objects"]:
             prims = [Primitive(p["shape"], tuple(p["center"]), tuple(p["size"]), _material(p["material"]),
                                tuple(p["rotation"])) for p in o["primitives"]]
             objects.append(SceneObject(**{**o, "position": tuple(o["position"]), "primitives": prims}))
-        return SceneDescription(**{**raw, "lighting": light, "objects": objects})
+        desc = SceneDescription(**{**raw, "lighting": light, "objects": objects})
+        if "layout" not in raw:  # version 1: the fixed layout (axis-aligned box room, flat ceiling), read off the surfaces
+            desc.layout = _v1_layout(desc)
+        return desc
 
     def instance(self, instance_id: int) -> SceneObject:
         for obj in self.objects:
             if obj.id == instance_id:
                 return obj
         raise KeyError(instance_id)
+
+
+def default_layout(camera_height: float, indoor: bool) -> dict:
+    return {"camera_height": float(camera_height), "camera_word": None, "room_yaw_deg": 0.0 if indoor else None,
+            "room_shape": "rectangle" if indoor else None, "room_polygon": None, "ceiling": "flat" if indoor else None,
+            "ceiling_height_range": None, "doorway": False, "doorway_jambs": None, "ground_slope_deg": 0.0}
+
+
+def _v1_layout(desc: SceneDescription) -> dict:
+    layout = default_layout(desc.camera_height, desc.indoor)
+    by_kind = {o.kind: o for o in desc.objects if o.background}
+    floor, ceiling = by_kind.get("floor"), by_kind.get("ceiling")
+    if desc.indoor and floor and ceiling and floor.primitives and ceiling.primitives:
+        f, c = floor.primitives[0], ceiling.primitives[0]
+        t = f.size[1]  # version 1 floor boxes overhang the walls' inner faces by their half thickness
+        hx, hz = f.size[0] - t, f.size[2] - t
+        x, z = f.center[0], f.center[2]
+        layout["room_polygon"] = [[x - hx, z - hz], [x + hx, z - hz], [x + hx, z + hz], [x - hx, z + hz]]
+        height = c.center[1] - c.size[1] + desc.camera_height
+        layout["ceiling_height_range"] = [height, height]
+    ground = by_kind.get("terrain")
+    if ground and ground.primitives and ground.primitives[0].shape == "terrain":
+        sx, _, sz = ground.primitives[0].rotation
+        layout["ground_slope_deg"] = float(math.degrees(math.atan(math.hypot(sx, sz))))
+    return layout
 
 
 def _material(m: dict) -> Material:

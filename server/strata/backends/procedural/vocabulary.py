@@ -63,6 +63,13 @@ STYLES: dict[str, list[str]] = {
     "modern": ["modern", "minimal", "minimalist", "scandinavian", "white", "clean"],
 }
 
+# camera-height phrases (word sequences) -> height class; the sampled range per class is the layout's business
+CAMERA_PHRASES: dict[str, list[tuple[str, ...]]] = {
+    "low": [("low", "angle"), ("child", "s", "view"), ("from", "the", "floor"), ("seated",), ("low",)],
+    "standing": [("eye", "level"), ("standing",)],
+    "elevated": [("from", "a", "balcony"), ("from", "the", "balcony"), ("bird", "s", "eye"), ("from", "above"), ("elevated",)],
+}
+
 STOPWORDS = set("""a an the and or with without of in on at by to for from into near next beside behind under over
 some many few lots lot several two three four five one big small large little tall tiny huge old new very my our their
 this that there is are be full filled inside outside room area scene view place where which while""".split())
@@ -74,6 +81,18 @@ class ParsedPrompt:
     objects: list[str] = field(default_factory=list)  # kinds asked for, in prompt order, repeats kept
     styles: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    camera: str | None = None  # camera-height class from CAMERA_PHRASES ("low", "standing", "elevated"), None: unspecified
+    camera_phrase: str | None = None  # the words that decided it
+
+
+def _camera_phrase(words: list[str]) -> tuple[str | None, str | None, set[int]]:
+    """The first camera phrase in prompt order (longest at a position wins): class, phrase, its word indices."""
+    phrases = sorted(((ph, cls) for cls, phs in CAMERA_PHRASES.items() for ph in phs), key=lambda x: -len(x[0]))
+    for i in range(len(words)):
+        for ph, cls in phrases:
+            if tuple(words[i:i + len(ph)]) == ph:
+                return cls, " ".join(ph).replace(" s ", "'s "), set(range(i, i + len(ph)))
+    return None, None, set()
 
 
 def parse_prompt(prompt: str) -> ParsedPrompt:
@@ -85,8 +104,9 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
     word_to_kind = {w: k for k, ws in OBJECT_WORDS.items() for w in ws}
     word_to_style = {w: s for s, ws in STYLES.items() for w in ws}
     word_to_scene = {w: t for t, spec in SCENE_TYPES.items() for w in spec["words"]}
+    camera, camera_phrase, camera_words = _camera_phrase(words)
     for i, word in enumerate(words):
-        known = False
+        known = i in camera_words
         if word in word_to_scene:
             scene_scores[word_to_scene[word]] = scene_scores.get(word_to_scene[word], 0) + 2
             known = True
@@ -123,4 +143,6 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
     notes = [f"ignored words: {', '.join(dict.fromkeys(unknown))}"] if unknown else []
     if not words:
         notes.append(f"empty prompt: default scene '{DEFAULT_SCENE}'")
-    return ParsedPrompt(scene_type, objects, styles, notes)
+    if camera is not None:
+        notes.append(f"camera height: '{camera_phrase}' -> {camera}")
+    return ParsedPrompt(scene_type, objects, styles, notes, camera, camera_phrase)
