@@ -3,14 +3,19 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 from manifest_example import example_manifest
+from PIL import Image
 
-from strata.backends.procedural.render import _euler
+from strata.backends.procedural.render import Camera, pack_scene, render
 from strata.bundle import BundleFormatError, read_manifest, validate_manifest, write_manifest
+from strata.eval.harness import EvalConfig, evaluate_folder, make_views, walk_positions
+from strata.eval.report import format_table
+from strata.pipeline.build import BuildConfig, build_scene
 from strata.bundle.walkable import pack_cells, region_from_json, region_to_json, unpack_cells
 from strata.ops.depth_prior import GROUND, SKY, VERTICAL, PriorParams
 from strata.ops.erp import erp_pixel_directions
@@ -34,48 +39,28 @@ def _cell_centres(region) -> tuple[np.ndarray, np.ndarray]:
     return region.origin[0] + (i + 0.5) * region.cell, region.origin[1] + (j + 0.5) * region.cell
 
 
-def _inner_walls(desc) -> tuple[float, float, float, float]:
-    xs, zs = [], []
-    for obj in desc.objects:
-        if obj.kind != "wall":
-            continue
-        (p,) = obj.primitives
-        assert p.rotation == (0.0, 0.0, 0.0) and obj.yaw == 0.0
-        if p.size[0] < 0.2:  # a wall across x: its face towards the camera
-            xs.append(p.center[0] - np.sign(p.center[0]) * p.size[0])
-        else:
-            zs.append(p.center[2] - np.sign(p.center[2]) * p.size[2])
-    return min(xs), max(xs), min(zs), max(zs)
-
-
-def test_the_region_lies_inside_the_walls_and_holds_the_camera(room) -> None:
+def test_the_region_holds_the_camera_and_most_of_the_floor(room) -> None:
     desc, region = room
-    x, z = _cell_centres(region)
-    x0, x1, z0, z1 = _inner_walls(desc)
-    margin = region.cell / 2  # a cell centre is at least the body radius minus half a cell from the wall
-    assert x.min() > x0 + margin and x.max() < x1 - margin and z.min() > z0 + margin and z.max() < z1 - margin
     assert region.contains(np.array(0.0), np.array(0.0)), "the capture point is walkable"
-    assert region.area_m2 > 0.3 * (x1 - x0) * (z1 - z0), "most of the seen floor is walkable"
+    assert region.area_m2 > 8.0, "most of the seen floor is walkable"
     assert region.plane_y == pytest.approx(-desc.camera_height) and region.note is None
 
 
-def test_the_region_keeps_off_the_furniture(room) -> None:
+def test_the_region_lies_inside_the_walls_and_off_the_furniture(room) -> None:
+    """Ray-cast from walkable cells (ground truth): floor right below, the ceiling (not an object) above, and
+    nothing within the body radius (less half a cell of quantisation) around at any height a body occupies."""
     desc, region = room
-    checked = 0
-    for obj in desc.objects:
-        if obj.background or obj.support != "floor":
-            continue
-        yaw = _euler(0.0, obj.yaw, 0.0)
-        for p in obj.primitives:
-            bottom, top = (p.center[1] - p.size[1]) * obj.scale, (p.center[1] + p.size[1]) * obj.scale
-            if p.shape not in ("box", "cylinder") or top < 0.3 or bottom > 1.0:
-                continue  # rugs and table tops' thin legs' tips are stepped over / under
-            a, b = np.meshgrid(np.linspace(-0.7, 0.7, 7), np.linspace(-0.7, 0.7, 7))
-            local = np.stack([p.center[0] + a.ravel() * p.size[0], np.zeros(a.size), p.center[2] + b.ravel() * p.size[2]], 1)
-            world = np.asarray(obj.position) + (local * obj.scale) @ yaw.T
-            assert not region.contains(world[:, 0], world[:, 2]).any(), f"{obj.kind} footprint is walkable"
-            checked += 1
-    assert checked >= 3
+    arrays = pack_scene(desc)
+    x, z = _cell_centres(region)
+    pick = np.random.default_rng(0).choice(len(x), size=min(120, len(x)), replace=False)
+    floor_y = -desc.camera_height
+    for k in pick:
+        for above in (0.3, 1.0):
+            r = render(arrays, Camera((float(x[k]), floor_y + above, float(z[k]))), 32, 16, erp=True, supersample=1).depth
+            assert abs(float(r[-1].min()) - above) < 0.05, f"no floor under the walkable cell ({x[k]:.2f}, {z[k]:.2f})"
+            assert float(r[0].min()) > desc.camera_height + 0.2 - above - 0.05, f"something overhead at ({x[k]:.2f}, {z[k]:.2f})"
+            side = r[5:11].min()  # rays within ~30 degrees of level
+            assert side > WalkableConfig().body_radius - region.cell, f"a surface {side:.2f} m from ({x[k]:.2f}, {z[k]:.2f})"
 
 
 def test_the_region_round_trips_through_scene_json(room, tmp_path: Path) -> None:
@@ -141,3 +126,33 @@ def test_deterministic_and_config_checked(room) -> None:
     a = walkable_region(floor, floor, classes, 1.6, True)
     b = walkable_region(floor.copy(), floor.copy(), classes.copy(), 1.6, True)
     assert np.array_equal(a.cells, b.cells) and a.outline == b.outline and a.area_m2 > 10
+
+
+def test_eval_picks_off_centre_cameras_inside_the_region(room) -> None:
+    desc, region = room
+    views = make_views(pack_scene(desc), EvalConfig(views_per_offset=3), walkable=region)
+    off = [v for v in views if v.group != "centre"]
+    assert len(off) >= 6
+    for v in off:
+        assert region.contains(np.array(v.camera.position[0]), np.array(v.camera.position[2]))
+    for offset in (0.5, 1.0):
+        points = walk_positions(region, offset, 4)
+        assert len(points) == 4 and all(region.contains(np.array(p[0]), np.array(p[2])) for p in points)
+        assert all(abs(np.hypot(p[0], p[2]) - offset) < 1e-9 and p[1] == 0.0 for p in points)
+
+
+def test_the_build_writes_it_and_the_eval_scores_it(tmp_path: Path) -> None:
+    """A user panorama (no ground truth) through the whole build: scene.json carries the region, the
+    eval reports the off-centre holes inside it, the report's table shows them."""
+    result = generate_panorama("a bedroom with a bed and a wardrobe", 5, PanoramaConfig(width=256, supersample=1))
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    Image.fromarray(result.rgb).save(folder / "panorama.png")  # no ground_truth/: scored as a user panorama
+    build_scene(folder, result.rgb, "scene", "bedroom", {}, dataclasses.replace(BuildConfig(), check="off"))
+    walkable = read_manifest(folder / "scene.json")["walkable"]
+    assert walkable["source"] == "estimated" and walkable["area_m2"] > 0 and walkable["outline"]
+    report = evaluate_folder(folder, EvalConfig(walk_positions=2, walk_view_size=48), sheet=False)
+    walk = report["walkable"]
+    assert walk["area_m2"] == walkable["area_m2"] and walk["positions"] >= 1
+    assert all(v is None or 0.0 <= v <= 1.0 for v in walk["offcentre_holes"].values())
+    assert "walkable region" in format_table(report)

@@ -2,7 +2,7 @@
 
 Camera sets: "centre" — the capture point, the 6 cube faces; "offcentre" — at 0.25 m, 0.5 m and
 1.0 m from it in random directions inside the free space (never inside an object), looking in
-random directions. Metrics per view: PSNR, SSIM (scikit-image), hole fraction (accumulated
+random directions (when scene.json has a ``walkable`` region, only points inside it). Metrics per view: PSNR, SSIM (scikit-image), hole fraction (accumulated
 alpha < 0.5) and depth AbsRel where the render has depth; a set reports the mean over its views.
 """
 
@@ -22,6 +22,7 @@ from ..backends.procedural.scene import SceneDescription
 from ..bundle.manifest import read_manifest
 from ..bundle.scene_bundle import MANIFEST, load_bundle_splats, write_layer_bundle
 from ..bundle.splats import Splats
+from ..bundle.walkable import region_from_json
 from ..ops.rasterize_reference import rasterize
 from ..pipeline.panorama import read_ground_truth
 from .baseline import lift_erp_pixels
@@ -29,6 +30,8 @@ from .capture import CaptureConfig, capture_fidelity
 from .report import contact_sheet
 
 OFFSETS = (0.25, 0.5, 1.0)
+WALK_OFFSETS = (0.5, 1.0)  # metres from the capture point, inside the walkable region, at capture height
+WALK_DIRECTIONS = 16  # candidate directions per offset; the positions are spread evenly over those inside
 CUBE_FACES = ((0.0, 0.0), (90.0, 0.0), (180.0, 0.0), (-90.0, 0.0), (0.0, 90.0), (0.0, -90.0))
 
 
@@ -40,6 +43,8 @@ class EvalConfig:
     baseline_width: int = 768  # ERP width the baseline is lifted at (~ the views' angular resolution)
     gt_supersample: int = 2  # anti-aliasing of the ground-truth renders
     seed: int = 0  # camera placement
+    walk_positions: int = 4  # off-centre positions per WALK_OFFSETS distance inside the walkable region
+    walk_view_size: int = 128  # pixels of each of their views (4 yaws, 90 degrees, level)
 
 
 @dataclass
@@ -79,7 +84,8 @@ def point_is_free(arrays: SceneArrays, p: np.ndarray, clearance: float = 0.2) ->
     return len(fg) > 1
 
 
-def make_views(arrays: SceneArrays, config: EvalConfig) -> list[View]:
+def make_views(arrays: SceneArrays, config: EvalConfig, walkable=None) -> list[View]:
+    """``walkable``: a ``strata.ops.walkable.WalkableRegion``; off-centre points then also lie inside it."""
     rng = np.random.default_rng(config.seed)
     views = [View("centre", Camera((0.0, 0.0, 0.0), yaw, pitch, config.fov)) for yaw, pitch in CUBE_FACES]
     for offset in OFFSETS:
@@ -90,6 +96,8 @@ def make_views(arrays: SceneArrays, config: EvalConfig) -> list[View]:
             d[1] *= 0.4  # mostly sideways: a person steps, rarely jumps
             d /= np.linalg.norm(d)
             p = d * offset
+            if walkable is not None and not walkable.contains(p[0], p[2]):
+                continue
             if not point_is_free(arrays, p):
                 continue
             views.append(View(str(offset), Camera(tuple(p), float(rng.uniform(-180, 180)), float(rng.uniform(-30, 30)), config.fov)))
@@ -165,6 +173,40 @@ def input_fidelity(folder: Path, keep_images: bool = False) -> dict:
     return capture_fidelity(splats, pano, CaptureConfig(), keep_images=keep_images)
 
 
+def walk_positions(region, offset: float, count: int) -> list[tuple[float, float, float]]:
+    """``count`` points ``offset`` m from the capture point at capture height inside ``region``, spread evenly
+    over the WALK_DIRECTIONS azimuths that land inside (fewer when fewer do)."""
+    az = 2 * np.pi * np.arange(WALK_DIRECTIONS) / WALK_DIRECTIONS
+    x, z = offset * np.sin(az), -offset * np.cos(az)
+    inside = np.nonzero(region.contains(x, z))[0]
+    if not len(inside):
+        return []
+    pick = inside[np.unique(np.floor(np.arange(min(count, len(inside))) * len(inside) / min(count, len(inside))).astype(int))]
+    return [(float(x[k]), 0.0, float(z[k])) for k in pick]
+
+
+def walkable_offcentre(manifest: dict, splats: Splats, config: EvalConfig) -> dict | None:
+    """Hole fraction (accumulated alpha < 0.5, as ``score``) of level views at 4 yaws from points inside the
+    walkable region: what a walker sees where the viewer lets them stand. None without a region."""
+    if "walkable" not in manifest:
+        return None
+    region = region_from_json(manifest["walkable"])
+    holes: dict[str, float | None] = {}
+    positions = 0
+    for offset in WALK_OFFSETS:
+        fractions = []
+        for p in walk_positions(region, offset, config.walk_positions):
+            positions += 1
+            for yaw in (0.0, 90.0, 180.0, -90.0):
+                cam = Camera(p, yaw, 0.0, 90.0)
+                out = rasterize(splats.positions, splats.scales, splats.rotations, splats.colors, splats.alphas, splats.sh,
+                                cam.rotation(), np.asarray(p), 90.0, config.walk_view_size, config.walk_view_size)
+                fractions.append(float((out.alpha < 0.5).mean()))
+        holes[str(offset)] = round(float(np.mean(fractions)), 5) if fractions else None
+    return {"area_m2": manifest["walkable"]["area_m2"], "offcentre_holes": holes, "positions": positions,
+            "note": manifest["walkable"].get("note")}
+
+
 def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> dict:
     """No ground truth (a user's panorama): only the capture-point fidelity to the input panorama."""
     start = time.perf_counter()
@@ -172,7 +214,8 @@ def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> di
         raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
     fidelity = input_fidelity(folder, keep_images=sheet)
     images = fidelity.pop("images", None)
-    report = {"folder": str(folder), "prompt": read_manifest(folder / MANIFEST).get("prompt", ""), "scene_type": "(user panorama)",
+    manifest, splats = load_bundle_splats(folder)
+    report = {"walkable": walkable_offcentre(manifest, splats, config), "folder": str(folder), "prompt": read_manifest(folder / MANIFEST).get("prompt", ""), "scene_type": "(user panorama)",
               "config": config.__dict__, "input": fidelity, "bundle": {"splats": fidelity["gaussians"]}, "centre": None,
               "offcentre": None, "note": "no ground truth: fidelity to the input panorama at the capture point only",
               "seconds": round(time.perf_counter() - start, 2)}
@@ -189,7 +232,8 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
     start = time.perf_counter()
     desc, _, _ = read_ground_truth(folder)
     arrays = pack_scene(desc)
-    views = make_views(arrays, config)
+    manifest = read_manifest(folder / MANIFEST) if (folder / MANIFEST).exists() else {}
+    views = make_views(arrays, config, region_from_json(manifest["walkable"]) if "walkable" in manifest else None)
     gt_cache: dict = {}
     report: dict = {"folder": str(folder), "prompt": desc.prompt, "scene_type": desc.scene_type, "config": config.__dict__}
     subjects = []
@@ -209,6 +253,8 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
     else:
         report["centre"], report["offcentre"] = report["bundle"]["centre"], report["bundle"]["offcentre"]
         report["input"] = input_fidelity(folder)
+        _, splats = load_bundle_splats(folder)
+        report["walkable"] = walkable_offcentre(manifest, splats, config)
     report["views"] = [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views]
     report["seconds"] = round(time.perf_counter() - start, 2)
     if sheet:

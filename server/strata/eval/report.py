@@ -64,6 +64,12 @@ def format_table(report: dict) -> str:
         lines.append(f"input fidelity (capture point vs panorama.png, {m['views']} views of {m['size']} px): PSNR {m['psnr']:.2f} dB "
                      f"mean, {m['psnr_min']:.2f} worst, SSIM {m['ssim']:.4f}, LPIPS {lpips}, holes {m['holes']:.4f}, "
                      f"{m['gaussians_per_pixel']:.3f} Gaussians per pixel")
+    walk = report.get("walkable")
+    if walk:
+        holes = ", ".join(f"{k} m {v:.4f}" if v is not None else f"{k} m -" for k, v in walk["offcentre_holes"].items())
+        lines.append(f"walkable region: {walk['area_m2']:.2f} m^2; holes off-centre inside it ({walk['positions']} positions x 4 yaws): {holes}")
+        if walk.get("note"):
+            lines.append(walk["note"])
     if "note" in report:
         lines.append(report["note"])
     return "\n".join(lines)

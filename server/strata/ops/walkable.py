@@ -35,6 +35,8 @@ class WalkableConfig:
     ground_slope: float = 0.05  # estimated floors tilt: a GROUND pixel counts as floor up to this x its horizontal distance
     close_radius: float = 0.15  # metres: seen floor is closed morphologically (gaps behind chair legs, thin poles)
     min_area: float = 1.0  # square metres; a smaller region comes with a note
+    speckle_fraction: float = 3e-4  # of the image's pixels: a smaller blocking blob that also ...
+    speckle_rise: float = 0.3  # ... spans less height than this (metres) is texture the depth stage mistook for an object
 
     def validate(self) -> None:
         checks = {"cell": 0.01 <= self.cell <= 1.0, "body_radius": 0.0 <= self.body_radius <= 2.0,
@@ -42,7 +44,8 @@ class WalkableConfig:
                   "max_extent_outdoor": self.cell * 3 <= self.max_extent_outdoor <= 500.0,
                   "block_low": 0.0 <= self.block_low <= 2.0, "block_high": -2.0 <= self.block_high <= 5.0,
                   "floor_tolerance": 0.0 <= self.floor_tolerance <= 1.0, "ground_slope": 0.0 <= self.ground_slope <= 1.0,
-                  "close_radius": 0.0 <= self.close_radius <= 2.0, "min_area": self.min_area >= 0.0}
+                  "close_radius": 0.0 <= self.close_radius <= 2.0, "min_area": self.min_area >= 0.0,
+                  "speckle_fraction": 0.0 <= self.speckle_fraction <= 0.01, "speckle_rise": 0.0 <= self.speckle_rise <= 5.0}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"walkable.{name}: {getattr(self, name)} is out of range")
@@ -127,6 +130,7 @@ def walkable_region(background_depth: np.ndarray,  # [H, W] float32 radial metre
         low = np.where(ground, np.maximum(config.block_low, config.ground_slope * hr + config.floor_tolerance), config.block_low)
         # nothing stands where the photographer stood: points that close are the tripod or the camera's own body
         mask = not_over & (height >= low) & (height <= cam_h + config.block_high) & (hr > config.body_radius)
+        mask = _without_speckles(mask, height, config)
         ix = np.floor((hx[mask] - x0) / config.cell).astype(np.int64)
         iz = np.floor((hz[mask] - z0) / config.cell).astype(np.int64)
         keep = (ix >= 0) & (ix < n) & (iz >= 0) & (iz < n)
@@ -163,6 +167,25 @@ def walkable_region(background_depth: np.ndarray,  # [H, W] float32 radial metre
     return WalkableRegion(-cam_h, config.cell, (round(float(origin[0]), 6), round(float(origin[1]), 6)), crop,
                           region_outline(crop, origin, config.cell), cam_h, note,
                           {"seen": seen, "blocked": blocked, "region": region, "origin": (x0, z0)})
+
+
+def _without_speckles(mask: np.ndarray,  # [H, W] bool, blocking pixels
+                      height: np.ndarray,  # [H, W] float64 metres above the floor
+                      config: WalkableConfig) -> np.ndarray:
+    """Drop blobs that are both small in the image and flat in height: patterned rugs and floor texture
+    that the depth stage lifted a few centimetres (they would wall the camera in)."""
+    if config.speckle_fraction <= 0 or not mask.any():
+        return mask
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    flat = labels.ravel()
+    hi = np.full(count, -np.inf)
+    lo = np.full(count, np.inf)
+    np.maximum.at(hi, flat, height.ravel())
+    np.minimum.at(lo, flat, height.ravel())
+    small = stats[:, cv2.CC_STAT_AREA] < config.speckle_fraction * mask.size
+    drop = small & (hi - lo < config.speckle_rise)
+    drop[0] = False  # the background label (not blocking anyway)
+    return mask & ~drop[labels]
 
 
 def region_outline(cells: np.ndarray, origin: tuple[float, float], cell: float, epsilon_cells: float = 0.75) -> list[list[list[float]]]:
