@@ -16,6 +16,7 @@ from strata.bundle import BundleFormatError, read_manifest, validate_manifest, w
 from strata.eval.harness import EvalConfig, evaluate_folder, make_views, walk_positions
 from strata.eval.report import format_table
 from strata.pipeline.build import BuildConfig, build_scene
+from strata.pipeline.compose import Edit, compose, write_revision
 from strata.bundle.walkable import pack_cells, region_from_json, region_to_json, unpack_cells
 from strata.ops.depth_prior import GROUND, SKY, VERTICAL, PriorParams
 from strata.ops.erp import erp_pixel_directions
@@ -156,3 +157,15 @@ def test_the_build_writes_it_and_the_eval_scores_it(tmp_path: Path) -> None:
     assert walk["area_m2"] == walkable["area_m2"] and walk["positions"] >= 1
     assert all(v is None or 0.0 <= v <= 1.0 for v in walk["offcentre_holes"].values())
     assert "walkable region" in format_table(report)
+
+
+def test_edits_carry_the_region_unchanged(tmp_path: Path) -> None:
+    """v1: moving an object does not change the background's walkable region; every revision keeps it."""
+    base = example_manifest()
+    obj = base["objects"][0]
+    moved = [obj["transform"]["translation"][0] + 0.5, obj["transform"]["translation"][1], obj["transform"]["translation"][2]]
+    edits = [Edit("object", obj["id"], translation=tuple(moved)), Edit("layer", base["layers"][1]["id"], visible=False)]
+    composition = compose(base, edits, base["revision"] + 1)
+    assert composition.manifest["walkable"] == base["walkable"]
+    write_revision(tmp_path, composition.manifest, {})
+    assert read_manifest(tmp_path / "scene.json")["walkable"] == base["walkable"]

@@ -222,7 +222,9 @@ def place_object(entry: dict, planes: list[Plane], config: ComposeConfig = Compo
 
 def compose(base: dict, edits: list[Edit], revision: int, config: ComposeConfig = ComposeConfig()) -> Composition:
     """The manifest of ``revision``: ``base`` with ``edits`` applied in order and each moved object
-    placed (``place_object``); base is not modified. Shadow entries are updated by ``rebake_shadows``."""
+    placed (``place_object``); base is not modified. Shadow entries are updated by ``rebake_shadows``.
+    The ``walkable`` region passes through unchanged: it is the background's (v1 does not recompute it when
+    objects move or hide; a moved object's new footprint is not blocked)."""
     manifest = copy.deepcopy(base)
     objects = {o["id"]: o for o in manifest["objects"]}
     layers = {layer["id"]: layer for layer in manifest["layers"]}
