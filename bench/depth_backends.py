@@ -3,10 +3,12 @@ backend, on procedural scenes (exact depth) and on the one shared real panorama 
 
     python bench/depth_backends.py [--width W] [--only NAME] [--fovs 100,65] [--seeds 0,1]
 
-Methods: ``geometric`` (DepthConfig()), ``fastdepth@F`` (the ``fastdepth`` preset with tangent views of
-F degrees; F > 90 is the six cube faces, narrower is rings of views, strata.pipeline.depth.tangent_view_set),
-and ``fastdepth-raw@F`` (the same network fused without the prior: relative depth, so only its
-scale-invariant score means anything -- how good the network is before the prior anchors it).
+Methods: ``geometric`` (DepthConfig()); FastDepth through the ``fastdepth`` preset with tangent views of
+F degrees (F > 90: the six cube faces; narrower: rings of views, strata.pipeline.depth.tangent_view_set),
+fused three ways (DepthConfig.anchor): ``fastdepth@F`` each view's disparity scale / shift solved against
+the geometric prior ("prior"), ``fastdepth-scale@F`` views aligned to each other and one global scale from
+the prior ("scale"), ``fastdepth-raw@F`` no prior at all ("none": relative depth, so only its
+scale-invariant score means anything -- how good the network is before the prior touches it).
 
 Scores on non-sky pixels: AbsRel and delta<1.25 of the metric output, and the same after one global
 scale fitted by the median ratio (``si_*``: what the real panorama, whose depth has no metric scale, can
@@ -77,12 +79,13 @@ def methods(fovs: list[float]) -> dict[str, DepthConfig]:
     out = {"geometric": DepthConfig()}
     for f in fovs:
         tag = f"{f:g}"
-        out[f"fastdepth@{tag}"] = replace(depth_preset("fastdepth"), view_fov=f)
+        out[f"fastdepth@{tag}"] = replace(depth_preset("fastdepth"), view_fov=f, anchor="prior")
+        out[f"fastdepth-scale@{tag}"] = replace(depth_preset("fastdepth"), view_fov=f, anchor="scale")
         out[f"fastdepth-raw@{tag}"] = replace(depth_preset("fastdepth"), view_fov=f, anchor="none")
     return out
 
 
-def scenes(width: int, seeds: list[int], only: str | None):
+def scenes(width: int, seeds: list[int], only: str | None, shared: Path = SHARED):
     """(name, class, seed, rgb [H, W, 3] uint8, gt [H, W] float32, valid [H, W] bool, metric) per scene."""
     for name, (kind, prompt) in PROMPTS.items():
         if only and only != name:
@@ -94,12 +97,12 @@ def scenes(width: int, seeds: list[int], only: str | None):
     for name, (image, depth) in REAL.items():
         if only and only != name:
             continue
-        if not (SHARED / image).is_file():
-            print(f"skipping {name}: {SHARED / image} not found", file=sys.stderr)
+        if not (shared / image).is_file():
+            print(f"skipping {name}: {shared / image} not found", file=sys.stderr)
             continue
-        with Image.open(SHARED / image) as im:
+        with Image.open(shared / image) as im:
             rgb = np.asarray(im.convert("RGB").resize((width, width // 2), Image.LANCZOS))
-        with Image.open(SHARED / depth) as im:
+        with Image.open(shared / depth) as im:
             raw = np.asarray(im).astype(np.float32)
         gt = cv2.resize(raw, (width, width // 2), interpolation=cv2.INTER_NEAREST)
         gt = gt / np.median(gt[gt > 0])  # unknown units: median 1, so the sky cut-off (SKY_DEPTH) never applies
@@ -138,13 +141,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=None, help="one scene: " + ", ".join([*PROMPTS, *REAL]))
     ap.add_argument("--fovs", default="100,65", help="FastDepth tangent-view fovs to try, degrees (default 100,65)")
     ap.add_argument("--seeds", default="0,1", help="procedural seeds per prompt (default 0,1)")
+    ap.add_argument("--out", default=None, help="results file (default bench/results/depth_backends[_<only>].json)")
+    ap.add_argument("--panoramas", default=str(SHARED), help=f"folder of the shared panoramas (default {SHARED})")
+    ap.add_argument("--note", default="", help="recorded in the results, e.g. which tree was measured")
     args = ap.parse_args(argv)
     if args.only and args.only not in PROMPTS and args.only not in REAL:
         ap.error(f"--only: unknown scene '{args.only}' (known: {', '.join([*PROMPTS, *REAL])})")
     configs = methods([float(f) for f in args.fovs.split(",") if f])
     estimate_depth(np.zeros((64, 128, 3), np.uint8) + 128, configs[next(k for k in configs if k != "geometric")])  # warm-up
     rows = []
-    for name, kind, seed, rgb, gt, valid, metric in scenes(args.width, [int(s) for s in args.seeds.split(",")], args.only):
+    for name, kind, seed, rgb, gt, valid, metric in scenes(args.width, [int(s) for s in args.seeds.split(",")], args.only,
+                                                             Path(args.panoramas)):
         for method, config in configs.items():
             start = time.perf_counter()
             result = estimate_depth(rgb, config)
@@ -159,10 +166,12 @@ def main(argv: list[str] | None = None) -> int:
                   f"si {row['si_absrel']:.3f} ({seconds:.1f} s)", flush=True)
     means = class_means(rows)
     out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0]},
-           **git_commit(), "width": args.width, "fovs": args.fovs, "seeds": args.seeds,
+           **git_commit(), "note": args.note, "width": args.width, "fovs": args.fovs, "seeds": args.seeds,
            "means": means, "rows": rows}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / ("depth_backends.json" if not args.only else f"depth_backends_{args.only.replace(' ', '_')}.json")
+    Path(args.out or RESULTS).parent.mkdir(parents=True, exist_ok=True)
+    path = Path(args.out) if args.out else RESULTS / (
+        "depth_backends.json" if not args.only else f"depth_backends_{args.only.replace(' ', '_')}.json")
     path.write_text(json.dumps(out, indent=1) + "\n")
     print(table(means))
     print(f"-> {path}")

@@ -190,3 +190,26 @@ async def test_the_server_reports_its_depth_preset(aiohttp_client, tmp_path):
     assert (await (await client.get("/api/backends")).json())["depth"] == "fastdepth"
     client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path / "b")))
     assert (await (await client.get("/api/backends")).json())["depth"] == "geometric"
+
+
+def test_scale_anchor_keeps_the_networks_shape_and_takes_one_scale_from_the_prior(tmp_path):
+    from test_layered_ops import room_depth, tiny_depth_model
+
+    from strata.backends.onnx.depth import OnnxDepthConfig
+    from strata.ops import depth_prior
+
+    model = tmp_path / "depth.onnx"
+    tiny_depth_model(model)
+    depth = room_depth(256, 128)
+    grey = np.clip(255 * (0.4 / depth), 0, 255).astype(np.uint8)
+    rgb = np.repeat(grey[..., None], 3, axis=2)
+    base = DepthConfig(backend="onnx", view_size=64, onnx=OnnxDepthConfig(model=str(model), input_size=32, mean=(0, 0, 0), std=(1, 1, 1)))
+    relative = estimate_depth(rgb, replace(base, anchor="none"))
+    scaled = estimate_depth(rgb, replace(base, anchor="scale"))
+    prior = depth_prior.estimate_prior_depth(rgb, base.prior)
+    off_sky = (scaled.classes != depth_prior.SKY) & (scaled.depth < 0.9 * base.prior.max_distance)
+    ratio = scaled.depth[off_sky] / relative.depth[off_sky]
+    assert np.ptp(ratio) < 1e-3 * np.median(ratio)  # one global factor: the network's shape is untouched
+    assert abs(np.median(prior.depth[off_sky] / scaled.depth[off_sky]) - 1.0) < 0.05  # the prior's metric size
+    sky = scaled.classes == depth_prior.SKY
+    np.testing.assert_allclose(scaled.depth[sky], np.clip(prior.depth[sky], 0.05, None), rtol=1e-5)

@@ -43,7 +43,8 @@ class DepthConfig:
     transformers: TransformersDepthConfig = field(default_factory=TransformersDepthConfig)  # backend "transformers"
     view_fov: float = 100.0  # degrees; > 90: the six cube faces (they overlap); 45..90: rings of narrower views (tangent_view_set)
     view_size: int = 0  # pixels per tangent view; 0: width / 4
-    anchor: str = "prior"  # onnx: "prior" aligns views to the geometric prior (metric) | "none" (relative, up to scale)
+    anchor: str = "prior"  # onnx: "prior" aligns each view to the geometric prior (metric) | "scale": views aligned to
+    # each other only, then one global scale from the prior (the network's shape kept; the prior's sky kept) | "none" (relative)
 
     def validate(self) -> None:
         if self.backend not in BACKENDS:
@@ -67,8 +68,8 @@ class DepthConfig:
                 check_model_file(self.onnx)
             except ValueError as exc:  # ModelError: the same field and message, as this stage's error
                 raise DepthError("depth.onnx.model", str(exc).split(": ", 1)[1]) from None
-        if self.anchor not in ("prior", "none"):
-            raise DepthError("depth.anchor", f"'{self.anchor}' must be 'prior' or 'none'")
+        if self.anchor not in ("prior", "scale", "none"):
+            raise DepthError("depth.anchor", f"'{self.anchor}' must be 'prior', 'scale' or 'none'")
 
 
 @dataclass
@@ -162,6 +163,14 @@ def _onnx_depth(rgb: np.ndarray, prior: depth_prior.PriorResult, config: DepthCo
     scales, shifts = solve_view_alignment(preds, weights, reference, stride=stride)
     fused = blend_views(preds, weights, scales, shifts)
     max_d = max(config.prior.sky_distance, config.prior.max_distance)
+    if config.anchor == "scale":
+        # one scale for the whole map, by the median ratio to the prior off the sky: the metric size of the
+        # room comes from the prior (camera height), its shape from the network
+        sky = prior.classes == depth_prior.SKY
+        keep = ~sky & (fused > 0)
+        if keep.sum() > 0.01 * fused.size:
+            fused = fused * float(np.median((1.0 / prior.depth[keep]) / fused[keep]))
+        fused = np.where(sky, 1.0 / prior.depth, fused)
     return np.clip(1.0 / np.maximum(fused, 1.0 / max_d), 0.05, max_d).astype(np.float32)
 
 
