@@ -11,6 +11,10 @@ export interface Pose {
 export interface ViewerState {
   status: string;
   pose: Pose;
+  /** 'fly' (free) or 'walk' (inside scene.json "walkable") */
+  mode: 'fly' | 'walk';
+  /** the scene has a walkable region */
+  walkable: boolean;
   splatsDrawn: number;
   splatsLoaded: number;
   fps: number;
@@ -31,6 +35,7 @@ type Strata = {
     frame(): Promise<{ splatsDrawn: number }>;
     readPixels(): Promise<{ width: number; height: number; base64: string; splatsDrawn: number }>;
     setVisible(id: string, v: boolean): Promise<{ splatsDrawn: number }>;
+    setMode(mode: 'fly' | 'walk'): Promise<{ splatsDrawn: number }>;
     loaded: Promise<void>;
   } | null;
   viewerReady: Promise<unknown>;

@@ -242,6 +242,64 @@ describe('navigation', () => {
   });
 });
 
+describe('walking inside scene.json "walkable"', () => {
+  // the reference bundle's scene.json with a 1 m x 1 m walkable square around the capture point (0.1 m cells)
+  const square = () => {
+    const bytes = new Uint8Array(Math.ceil(100 / 8));
+    for (let k = 0; k < 100; k++) bytes[k >> 3] |= 0x80 >> (k & 7);
+    return { plane_y: -1.6, cell: 0.1, origin: [-0.5, -0.5], size: [10, 10], cells: Buffer.from(bytes).toString('base64'),
+      outline: [[[-0.45, -0.45], [0.45, -0.45], [0.45, 0.45], [-0.45, 0.45]]], area_m2: 1, camera_height: 1.6, source: 'estimated' };
+  };
+
+  /** hold `keys` until the pose is the same over 3 frames in a row (or 8 s pass): frame by frame, since
+   * software rendering draws a few frames a second and the controls move by each frame's time */
+  const holdUntilStill = async (keys: string[]) => {
+    for (const k of keys) await page.keyboard.down(k);
+    let last = '';
+    let same = 0;
+    const deadline = Date.now() + 8000;
+    while (same < 3 && Date.now() < deadline) {
+      await page.evaluate(() => (window as unknown as { strata: { viewer: { frame(): Promise<unknown> } } }).strata.viewer.frame());
+      const now = JSON.stringify((await viewerState(page)).pose.position);
+      same = now === last ? same + 1 : 0;
+      last = now;
+    }
+    for (const k of keys) await page.keyboard.up(k);
+    return (await viewerState(page)).pose;
+  };
+
+  it('G walks: W stops at the boundary, a push into it slides along, E stops at the eye band; flying is free again', async () => {
+    await page.route('**/viewer-ref/scene.json', async (route) => {
+      const manifest = await (await route.fetch()).json();
+      await route.fulfill({ json: { ...manifest, walkable: square() } });
+    });
+    try {
+      const state = await openViewer(page, `${base}/scenes/viewer-ref#cam=0,0,0,0,0,60&ui=0`);
+      expect(state.walkable).toBe(true);
+      await page.click('#view');
+      await page.keyboard.press('KeyG');
+      expect((await viewerState(page)).mode).toBe('walk');
+      let pose = await holdUntilStill(['KeyW']); // stops: the region ends 0.5 m ahead
+      expect(pose.position[2]).toBeLessThan(-0.45);
+      expect(pose.position[2]).toBeGreaterThanOrEqual(-0.5);
+      expect(pose.position[0]).toBeCloseTo(0, 6);
+      pose = await holdUntilStill(['KeyW', 'KeyD']); // pushing diagonally into the edge slides along it to the corner
+      expect(pose.position[0]).toBeGreaterThan(0.45);
+      expect(pose.position[0]).toBeLessThan(0.5);
+      expect(pose.position[2]).toBeGreaterThanOrEqual(-0.5);
+      pose = await holdUntilStill(['KeyE']);
+      expect(pose.position[1]).toBeCloseTo(0.5, 6); // camera height + 0.5 m above the floor
+      await page.keyboard.press('KeyG');
+      expect((await viewerState(page)).mode).toBe('fly');
+      await page.keyboard.down('KeyW');
+      await page.waitForFunction(() => (window as unknown as { strata: { viewer: { state(): { pose: { position: number[] } } } } }).strata.viewer.state().pose.position[2] < -0.8, undefined, { timeout: 6000 });
+      await page.keyboard.up('KeyW'); // flying ignores the region
+    } finally {
+      await page.unroute('**/viewer-ref/scene.json');
+    }
+  });
+});
+
 describe('touch and the reset button', () => {
   it('one finger looks (the view follows the finger), two fingers pinching apart fly forward', async () => {
     const touch = await launchPage({ viewport: { width: WIDTH, height: HEIGHT }, hasTouch: true });
