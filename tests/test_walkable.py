@@ -169,3 +169,9 @@ def test_edits_carry_the_region_unchanged(tmp_path: Path) -> None:
     assert composition.manifest["walkable"] == base["walkable"]
     write_revision(tmp_path, composition.manifest, {})
     assert read_manifest(tmp_path / "scene.json")["walkable"] == base["walkable"]
+
+
+def test_the_shared_example_decodes_as_the_viewer_decodes_it() -> None:
+    """examples/scene.json's walkable is the shared vector: web/src/camera/walk.test.ts expects the same bits."""
+    cells = region_from_json(example_manifest()["walkable"]).cells
+    assert "".join("1" if b else "0" for b in cells.ravel()) == "01110111111111101110"
