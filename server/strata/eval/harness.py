@@ -164,12 +164,14 @@ def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, c
     return out
 
 
-def input_fidelity(folder: Path, keep_images: bool = False) -> dict:
+def input_fidelity(folder: Path, keep_images: bool = False, splats: Splats | None = None) -> dict:
     """The capture-point invariant for any scene (``strata.eval.capture``): the composed bundle at its
-    current revision from the capture point against views resampled from its own ``panorama.png``."""
+    current revision (``splats`` when already loaded) from the capture point against views resampled
+    from its own ``panorama.png``."""
     with Image.open(folder / "panorama.png") as im:
         pano = np.asarray(im.convert("RGB"))
-    _, splats = load_bundle_splats(folder)
+    if splats is None:
+        _, splats = load_bundle_splats(folder)
     return capture_fidelity(splats, pano, CaptureConfig(), keep_images=keep_images)
 
 
@@ -212,9 +214,9 @@ def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> di
     start = time.perf_counter()
     if not (folder / MANIFEST).exists():
         raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
-    fidelity = input_fidelity(folder, keep_images=sheet)
-    images = fidelity.pop("images", None)
     manifest, splats = load_bundle_splats(folder)
+    fidelity = input_fidelity(folder, keep_images=sheet, splats=splats)
+    images = fidelity.pop("images", None)
     report = {"walkable": walkable_offcentre(manifest, splats, config), "folder": str(folder), "prompt": read_manifest(folder / MANIFEST).get("prompt", ""), "scene_type": "(user panorama)",
               "config": config.__dict__, "input": fidelity, "bundle": {"splats": fidelity["gaussians"]}, "centre": None,
               "offcentre": None, "note": "no ground truth: fidelity to the input panorama at the capture point only",
@@ -252,9 +254,9 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
         report["note"] = "no scene.json in the folder: only the baseline was scored"
     else:
         report["centre"], report["offcentre"] = report["bundle"]["centre"], report["bundle"]["offcentre"]
-        report["input"] = input_fidelity(folder)
-        _, splats = load_bundle_splats(folder)
-        report["walkable"] = walkable_offcentre(manifest, splats, config)
+        bundle_manifest, splats = load_bundle_splats(folder)
+        report["input"] = input_fidelity(folder, splats=splats)
+        report["walkable"] = walkable_offcentre(bundle_manifest, splats, config)
     report["views"] = [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views]
     report["seconds"] = round(time.perf_counter() - start, 2)
     if sheet:
