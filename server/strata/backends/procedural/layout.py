@@ -2,7 +2,10 @@
 
 Layouts make the layered problem real: objects at several distinct depths, some
 in front of others (a coffee table before the sofa, trees in bands), resting on
-the floor or ground, some against walls; the camera at eye height.
+the floor or ground, some against walls. The capture varies so no estimator can
+lean on one fixed setup: the camera height (1-2 m, or what the prompt's words ask),
+the room's yaw, floor shape, ceiling and doorway (room.py), the outdoor ground's
+tilt; ``SceneDescription.layout`` records what was drawn.
 """
 
 from __future__ import annotations
