@@ -19,11 +19,12 @@ so later stages (segmentation, layer completion) can use the layout as the backg
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
+from . import room_layout
 from .superpixels import RegionStats, UnionFind, adjacency, region_stats, slic_labels
 
 SKY, GROUND, CEILING, WALL, VERTICAL = 0, 1, 2, 3, 4
@@ -32,7 +33,8 @@ CLASS_NAMES = ("sky", "ground", "ceiling", "wall", "vertical")
 
 @dataclass(frozen=True)
 class PriorParams:
-    camera_height: float = 1.6  # metres above the floor / ground
+    camera_height: float | None = None  # metres above the floor / ground; None: measured indoors (room_layout), else the default
+    default_camera_height: float = 1.6  # metres, when nothing in the image says otherwise (outdoors, a room with no ceiling edge)
     sky_distance: float = 1500.0  # metres given to sky pixels (the viewer's sky dome radius)
     max_distance: float = 500.0  # metres; nothing but sky is placed farther
     scene: str = "auto"  # "auto" | "indoor" | "outdoor"
@@ -40,8 +42,9 @@ class PriorParams:
     grow_delta_e: float = 7.0  # CIELAB distance between neighbouring regions that keeps a grown surface together
     grow_texture: float = 14.0  # regions rougher than this (RMS Lab) do not join the sky / ceiling
     outdoor_horizon_deg: float = 12.0  # outdoors if the upper region reaches below this latitude in most columns
-    default_room_height: float = 2.7  # metres, when no ceiling-wall boundary is found
+    default_room_height: float = 2.75  # metres: the room-height prior that turns the measured floor-ceiling ratio into metres
     max_room_size: float = 30.0  # metres; floor contacts farther than this are not walls of a room
+    walls: str = "polygon"  # "polygon": walls at any angles and the ceiling's planes (room_layout) | "box": one Manhattan box
 
 
 @dataclass
@@ -52,7 +55,9 @@ class PriorResult:
     classes: np.ndarray  # [H, W] uint8, one of SKY..VERTICAL
     labels: np.ndarray  # [H, W] int32 superpixels used
     indoor: bool
-    room: tuple[float, float, float, float, float, float] | None  # x0, x1, z0, z1 in the rotated frame, angle, ceiling y
+    room: dict | None  # the room's walls, ceiling planes and cues (room_layout.RoomLayout.describe), indoors
+    camera_height: float = 1.6  # metres above the floor / ground, as used
+    cues: list[dict] = field(default_factory=list)  # how the camera height (and the room) were decided, with confidences
 
 
 def latitudes(height: int) -> np.ndarray:
@@ -151,6 +156,13 @@ def _box_exits(directions: np.ndarray, room: tuple[float, float, float, float, f
                          np.where(dz < 0, z0 / dz, big), np.where(dz > 0, z1 / dz, big)])
 
 
+def _box_lines(box: tuple[float, float, float, float, float], cam_h: float) -> np.ndarray:
+    """The box's four walls as room_layout lines (nx, nz, rho) in camera heights."""
+    x0, x1, z0, z1, angle = box
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[-c, -s, -x0], [c, s, x1], [s, -c, -z0], [-s, c, z1]]) / np.array([1.0, 1.0, cam_h])
+
+
 def box_depth(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
     """Exit distance of rays from the origin through the room box (origin inside)."""
     return _box_exits(directions, room, floor_y, ceiling_y).min(axis=0)
@@ -201,11 +213,51 @@ def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndar
     return region_r
 
 
+def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats,
+                  delta_e: float, min_cover: float = 0.4) -> np.ndarray:
+    """The floor beyond a rug: a rug under the camera (or a floor of two materials) stops the grown
+    floor at its edge, which would read as walls a metre away. A surface of one colour lying wholly
+    below the horizon, touching the floor found so far and running round at least ``min_cover`` of
+    the azimuth is more floor, not furniture (a table or a bed covers a narrow arc)."""
+    h, w = labels.shape
+    n = len(stats.count)
+    for _ in range(2):  # a rug on a rug
+        rest = ~upper & ~lower
+        uf = UnionFind(n)
+        for a, b in pairs:
+            if rest[a] and rest[b] and np.linalg.norm(stats.lab[a] - stats.lab[b]) < delta_e:
+                uf.union(int(a), int(b))
+        comp = uf.labels()
+        # a surface that runs on up past the horizon in one colour is a wall, not floor
+        reaches_up = np.zeros(n, bool)
+        reaches_up[comp[rest & (stats.row_min <= h // 2 + max(1, h // 90))]] = True
+        cand = rest & ~reaches_up[comp]
+        touching = np.zeros(n, bool)
+        for a, b in pairs:
+            if lower[a] and cand[b]:
+                touching[comp[b]] = True
+            elif lower[b] and cand[a]:
+                touching[comp[a]] = True
+        keep = cand & touching[comp]
+        if not keep.any():
+            break
+        px = keep[labels]
+        px_comp = np.where(px, comp[labels], -1)
+        cols = np.zeros(n, np.int64)
+        for c in np.unique(px_comp[px_comp >= 0]):
+            cols[c] = int((px_comp == c).any(axis=0).sum())
+        wide = keep & (cols[comp] >= min_cover * w)
+        if not wide.any():
+            break
+        lower = lower | wide
+    return lower
+
+
 def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
     h, w = rgb.shape[:2]
     lat = latitudes(h)
     lon = longitudes(w)
-    cam_h = params.camera_height
+    cam_h = params.camera_height if params.camera_height is not None else params.default_camera_height
     region = params.region_size or max(6, w // 96)
     labels = slic_labels(rgb, region)
     stats = region_stats(labels, rgb)
@@ -224,6 +276,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     band = np.abs(centre_lat) <= np.radians(3.0)
     upper = _grow(upper, pairs, stats, upper | (band & ~lower & (centre_lat >= 0)), params.grow_delta_e, params.grow_texture)
     lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
+    lower = _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
 
     upper_px = upper[labels]
     lower_px = lower[labels]
@@ -258,14 +311,38 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     dirs = erp_pixel_directions(w, h)
     sin_lat = np.sin(lat)[:, None]
     cos_lat = np.maximum(np.cos(lat), 1e-6)[:, None]
+    classes = np.full((h, w), VERTICAL, np.uint8)
+    room = None
+    cues: list[dict] = []
+    layout_room = None
+    if indoor and params.walls == "polygon":
+        layout_room = room_layout.estimate_room(
+            np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
+            room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
+            max_room=params.max_room_size, box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None,
+            edges=np.abs(cv2.Sobel(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32), cv2.CV_32F, 0, 1, ksize=3)))
+    if layout_room is not None:
+        cam_h = layout_room.camera_height
+        cues = layout_room.cues
+        with np.errstate(divide="ignore"):
+            contact_r = np.minimum(np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf), params.max_distance)
+    elif indoor:
+        why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if box_from_ceiling else \
+            "no room box was found" if box is None else "box walls were asked for"
+        cues = [{"cue": "default", "camera_height": cam_h, "note": f"{why}: the camera height is not measured; assumed {cam_h} m"},
+                {"decided": "given" if params.camera_height is not None else "default", "camera_height": cam_h}]
+    else:
+        cues = [{"cue": "default", "camera_height": cam_h,
+                 "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m"},
+                {"decided": "given" if params.camera_height is not None else "default", "camera_height": cam_h}]
     with np.errstate(divide="ignore"):
         ground_plane = np.where(sin_lat < -1e-6, cam_h / -sin_lat, np.inf) * np.ones((1, w))
     ground_plane = np.minimum(ground_plane, params.max_distance)
-
-    classes = np.full((h, w), VERTICAL, np.uint8)
-    room = None
     if indoor:
-        if box is not None:
+        if layout_room is not None:
+            layout, surfaces = room_layout.layout_depth(layout_room, dirs)
+            room = {"walls_from": "polygon", **layout_room.describe()}
+        elif box is not None:
             # ceiling height: where the upper region meets the walls, the wall's horizontal distance times tan(latitude)
             col_dirs = np.stack([np.sin(lon), np.zeros(w), -np.cos(lon)], axis=1)
             wall_r = box_depth(col_dirs, box, -1e9, 1e9)
@@ -274,7 +351,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
             ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 and not box_from_ceiling else params.default_room_height - cam_h
             layout = box_depth(dirs, box, -cam_h, max(ceiling_y, 0.3))
             surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, 0.3))
-            room = (*box, ceiling_y)
+            room = {"walls_from": "box", "box": [float(v) for v in box], "ceiling_y": ceiling_y, "camera_height": cam_h, "cues": cues}
         else:
             layout = np.minimum(ground_plane, np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf))
             layout = np.where(np.isfinite(layout), layout, 10.0)
@@ -332,7 +409,8 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     else:
         depth = np.where(unknown, params.max_distance, depth)
     depth = np.clip(depth, 0.05, max(params.sky_distance, params.max_distance))
-    return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room)
+    return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room,
+                       float(cam_h), cues)
 
 
 def refine_edge_aware(depth: np.ndarray, rgb: np.ndarray, keep: np.ndarray | None = None,

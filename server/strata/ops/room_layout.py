@@ -1,0 +1,403 @@
+"""A room's layout from where its floor and ceiling meet the walls, in a panorama with no depth.
+
+Per column of the equirectangular image the depth prior finds the latitude where the floor ends
+(the floor-wall contact, or whatever stands on the floor in front of the wall) and where the ceiling
+ends. From those alone, up to the one unknown scale, this module reads:
+
+- the **walls** as a polygon of any number of corners at any angles: candidate wall lines are the
+  peaks of a Hough transform of the floor contacts seen from above (taken one at a time, each
+  removing its inliers), and every column is given the wall it sees by dynamic programming around
+  the panorama -- a wall may not stand in front of floor or ceiling edge that was seen (those costs
+  are not truncated), while contacts in front of a wall (furniture hiding the floor line) cost a
+  bounded amount; label changes cost more where they open a depth jump;
+- the **ceiling** as one flat plane, one sloped plane or two planes meeting at a ridge (the lower
+  envelope), fitted to the ceiling-wall edge lifted onto those walls; the simplest model that
+  explains the edge is kept;
+- the **camera height**: with the walls and the ceiling edge in units of the camera height, the
+  ceiling stands k camera heights above the camera, so a room ``room_height`` tall puts the camera at
+  room_height / (1 + k). The room-height prior is the assumption; the ratio is measured. A cue too
+  weak to trust falls back to the default height, and says so.
+
+Everything is in the camera frame (RUB, metres once the height is known): +x right, +y up, -z forward
+at the panorama's centre column.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
+MAX_LINES = 14
+
+
+@dataclass
+class RoomLayout:
+    wall_r: np.ndarray  # [W] horizontal distance from the camera to the wall each column sees, metres
+    wall_id: np.ndarray  # [W] int16 which wall line (index into ``lines``)
+    lines: np.ndarray  # [L, 3] wall lines (nx, nz, rho): the wall's points p (x, z) satisfy p . n = rho > 0, metres
+    ceiling: np.ndarray  # [P, 3] planes y = a + b x + c z in metres (camera frame); the ceiling is their lower envelope
+    ceiling_kind: str  # "flat" | "sloped" | "vaulted"
+    camera_height: float  # metres
+    cues: list[dict] = field(default_factory=list)  # what was measured, how sure, what decided
+
+    def describe(self) -> dict:
+        return {"walls": int(len(np.unique(self.wall_id))), "ceiling": self.ceiling_kind,
+                "camera_height": round(float(self.camera_height), 3),
+                "lines": np.round(self.lines, 4).tolist(), "ceiling_planes": np.round(self.ceiling, 4).tolist(), "cues": self.cues}
+
+
+def column_directions(width: int) -> np.ndarray:  # [W, 2] unit horizontal (x, z) of each column's centre
+    lon = 2 * np.pi * (np.arange(width) + 0.5) / width - np.pi
+    return np.stack([np.sin(lon), -np.cos(lon)], axis=1)
+
+
+def candidate_lines(points: np.ndarray, tolerance: float = LINE_TOLERANCE, max_lines: int = MAX_LINES,
+                    min_share: float = 0.02) -> np.ndarray:
+    """Wall lines (nx, nz, rho) through the floor contacts ``points`` [N, 2] seen from above: the
+    strongest Hough peak, refined by total least squares on its inliers, then the next without them."""
+    angles = np.radians(np.arange(0.0, 180.0, 0.5))
+    normals = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # [A, 2]
+    need = max(8, int(min_share * len(points)))
+    lines: list[np.ndarray] = []
+    remaining = points
+    for _ in range(max_lines):
+        if len(remaining) < need:
+            break
+        rho = remaining @ normals.T  # [N, A]
+        lo = rho.min()
+        bins = np.floor((rho - lo) / tolerance).astype(np.int64)
+        n_bins = int(bins.max()) + 2
+        idx = bins + n_bins * np.arange(len(angles))[None, :]
+        hist = np.bincount(idx.ravel(), minlength=n_bins * len(angles)).reshape(len(angles), n_bins)
+        hist = hist[:, :-1] + hist[:, 1:]  # a line between two bins keeps its full count
+        a, b = np.unravel_index(int(np.argmax(hist)), hist.shape)
+        if hist[a, b] < need:
+            break
+        centre = lo + (b + 1) * tolerance
+        inliers = remaining[np.abs(rho[:, a] - centre) <= tolerance]
+        for _ in range(2):  # total least squares, then re-collect inliers around the refined line
+            mean = inliers.mean(axis=0)
+            _, _, vt = np.linalg.svd(inliers - mean, full_matrices=False)
+            n = vt[-1]
+            r = float(mean @ n)
+            if r < 0:
+                n, r = -n, -r
+            near = np.abs(points @ n - r) <= tolerance
+            if near.sum() >= 2:
+                inliers = points[near]
+        if r > 1e-3:
+            lines.append(np.array([n[0], n[1], r]))
+        remaining = remaining[np.abs(remaining @ n - r) > 1.5 * tolerance]
+    return np.array(lines).reshape(-1, 3)
+
+
+def line_distances(lines: np.ndarray, width: int) -> np.ndarray:
+    """[W, L] horizontal distance along each column's direction to each line (inf: behind / parallel)."""
+    d = column_directions(width)
+    cos = d @ lines[:, :2].T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(cos > 1e-3, lines[None, :, 2] / cos, np.inf)
+
+
+def envelope_height(planes: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """Height of the ceiling (the planes' lower envelope) above (x, z)."""
+    return np.min([a + b * x + c * z for a, b, c in planes], axis=0)
+
+
+def edge_distance(planes: np.ndarray, ceiling_tan: np.ndarray, width: int) -> np.ndarray:
+    """[W] horizontal distance at which each column's ceiling edge meets the ceiling planes (NaN: none)."""
+    d = column_directions(width)
+    best = np.full(width, np.inf)
+    for a, b, c in planes:
+        den = ceiling_tan - b * d[:, 0] - c * d[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            best = np.minimum(best, np.where(den > 1e-6, a / den, np.inf))
+    return np.where(np.isfinite(best) & np.isfinite(ceiling_tan), best, np.nan)
+
+
+def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray,
+                 sigma: float = 0.04, sigma_ceiling: float = 0.1, occluded_cost: float = 3.0, switch_cost: float = 6.0,
+                 jump_cost: float = 3.0) -> np.ndarray:
+    """[W] the wall line each column sees: dynamic programming around the panorama.
+
+    distances [W, L] to each candidate line; floor_r [W] observed floor-contact distance (NaN: none);
+    ceiling_tan [W] tan(latitude) of the ceiling edge (NaN: none); planes the ceiling model so far.
+    A wall standing in front of floor that was seen, or so near that the ceiling edge it implies
+    falls below the ceiling, costs without bound (up to a cap for outliers); floor contacts in front
+    of a wall (furniture) and a ceiling edge nearer than the wall (soffits) cost a bounded amount."""
+    w, n = distances.shape
+    finite = np.isfinite(distances)
+    safe = np.where(finite, distances, 1e9)
+    log_d = np.log(safe)
+    unary = np.zeros((w, n))
+    have = np.isfinite(floor_r)
+    e = np.log(np.where(have, floor_r, 1.0))[:, None] - log_d  # > 0: floor seen beyond the wall
+    cost_floor = np.where(e > 0, np.minimum((e / sigma) ** 2, 200.0), np.minimum((e / sigma) ** 2, occluded_cost))
+    unary += np.where(have[:, None], cost_floor, 0.0)
+    have_c = np.isfinite(ceiling_tan)
+    if have_c.any() and len(planes):
+        d = column_directions(w)
+        implied = safe * np.where(have_c, ceiling_tan, 0.0)[:, None]  # the ceiling edge's height if it were on this wall
+        model = envelope_height(planes, safe * d[:, :1], safe * d[:, 1:])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            e_c = np.log(np.maximum(implied, 1e-9) / np.maximum(model, 1e-3))
+        cost_c = np.where(e_c < 0, np.minimum((e_c / sigma_ceiling) ** 2, 3 * occluded_cost),
+                          np.minimum((e_c / sigma_ceiling) ** 2, occluded_cost))
+        unary += np.where(have_c[:, None] & finite, cost_c, 0.0)
+    unary[~finite] = 1e6
+    # transitions: switching walls costs switch_cost plus more for a depth jump (an occluding corner)
+    back = np.zeros((w, n), np.int32)
+    total = unary[0].copy()
+    for c in range(1, w):
+        jump = np.minimum(np.abs(log_d[c][:, None] - log_d[c][None, :]) / 0.05, 10.0)  # [to, from]
+        trans = total[None, :] + switch_cost + jump_cost * jump
+        np.fill_diagonal(trans, total)
+        back[c] = np.argmin(trans, axis=1)
+        total = trans[np.arange(n), back[c]] + unary[c]
+    labels = np.zeros(w, np.int32)
+    labels[-1] = int(np.argmin(total))
+    for c in range(w - 1, 0, -1):
+        labels[c - 1] = back[c, labels[c]]
+    return labels
+
+
+def fit_ceiling(points: np.ndarray) -> tuple[np.ndarray, str, float]:
+    """Ceiling planes y = a + b x + c z through the ceiling edge ``points`` [N, 3] (x, y, z): flat,
+    one sloped plane or a ridge of two (lower envelope), the simplest that explains them.
+    -> (planes [P, 3], kind, median absolute residual)."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    design = np.stack([np.ones_like(x), x, z], axis=1)
+
+    def plane(mask: np.ndarray) -> np.ndarray:
+        beta = np.array([np.median(y[mask]), 0.0, 0.0])
+        for _ in range(6):  # iteratively reweighted least squares (Huber): the edge has outliers
+            r = y - design @ beta
+            scale = max(1.4826 * np.median(np.abs(r[mask])), 1e-3)
+            wts = np.where(mask, 1.0 / np.maximum(1.0, np.abs(r) / (1.5 * scale)), 0.0)
+            a = design * wts[:, None]
+            beta = np.linalg.lstsq(a.T @ design + 1e-6 * np.eye(3), a.T @ y, rcond=None)[0]
+        return beta
+
+    def mad(pred: np.ndarray) -> float:
+        return float(np.median(np.abs(y - pred)))
+
+    flat = np.array([[np.median(y), 0.0, 0.0]])
+    best = (flat, "flat", mad(flat[0, 0] + 0 * y))
+    if len(points) < 24:
+        return best
+    one = plane(np.ones(len(y), bool))
+    tilt = np.degrees(np.arctan(np.hypot(one[1], one[2])))
+    m1 = mad(design @ one)
+    if tilt > 2.0 and tilt < 40.0 and m1 < 0.6 * best[2] and best[2] > 0.01:
+        best = (one[None], "sloped", m1)
+    two_best = None
+    for ang in np.radians(np.arange(0.0, 180.0, 15.0)):
+        s = x * np.cos(ang) + z * np.sin(ang)
+        for q in (0.3, 0.5, 0.7):
+            side = s < np.quantile(s, q)
+            if side.sum() < 12 or (~side).sum() < 12:
+                continue
+            p1, p2 = plane(side), plane(~side)
+            for _ in range(3):  # the envelope's own split: each point to the lower plane
+                side = design @ p1 <= design @ p2
+                if side.sum() < 12 or (~side).sum() < 12:
+                    break
+                p1, p2 = plane(side), plane(~side)
+            env = np.minimum(design @ p1, design @ p2)
+            m2 = mad(env)
+            if two_best is None or m2 < two_best[1]:
+                two_best = (np.stack([p1, p2]), m2)
+    if two_best is not None and two_best[1] < 0.6 * best[2] and best[2] > 0.01:
+        planes = two_best[0]
+        tilts = np.degrees(np.arctan(np.hypot(planes[:, 1], planes[:, 2])))
+        if np.all(tilts < 45.0):
+            best = (planes, "vaulted", two_best[1])
+    return best
+
+
+def ceiling_distance(planes: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Distance along unit ``directions`` [..., 3] from the camera to the lower envelope of the planes."""
+    out = np.full(directions.shape[:-1], np.inf)
+    dx, dy, dz = directions[..., 0], directions[..., 1], directions[..., 2]
+    for a, b, c in planes:
+        den = dy - b * dx - c * dz
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where((den > 1e-6) & (a > 0), a / den, np.inf)
+        out = np.minimum(out, t)
+    return out
+
+
+def _floor_line_score(edges: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Mean edge strength along predicted floor lines: rows [..., C] at columns ``cols`` [C]."""
+    h = edges.shape[0]
+    r = np.clip(rows, 1, h - 2)
+    inside = (rows >= 1) & (rows <= h - 2)
+    hit = np.maximum.reduce([edges[r + o, cols] for o in (-1, 0, 1)])
+    return np.where(inside, hit, 0.0).mean(axis=-1)
+
+
+def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_columns: int = 480) -> tuple[np.ndarray | None, str, float]:
+    """The ceiling, in camera heights, from the floor-wall line alone.
+
+    On a wall at any distance R the ceiling edge is seen at atan(y_c / R) and the floor line at
+    -atan(1 / R) (the camera one unit above the floor), so a ceiling model predicts the floor line
+    from the ceiling edge in every column: the model whose predicted line runs along the image's
+    strongest horizontal edges (``edges`` [H, W], |d/dy| of the grey image) wins. Furniture hides some
+    columns; a rug, a tile seam or a second floor material matches the curve at one height only, the
+    floor line over a band of heights, so scores are smoothed along the height. Models: flat (y = k),
+    one tilted plane, a ridge of two (a gable), each kept only if it scores clearly better than the
+    simpler one. -> (planes [P, 3] or None, kind, confidence 0..1)."""
+    h, w = edges.shape
+    valid = np.isfinite(ceiling_lat) & (ceiling_lat > np.radians(4.0)) & (ceiling_lat < np.radians(80.0))
+    if valid.sum() < w // 4:
+        return None, "flat", 0.0
+    cols = np.flatnonzero(valid)
+    cols = cols[np.linspace(0, len(cols) - 1, min(len(cols), max_columns)).astype(np.int64)]
+    capped = np.minimum(edges, np.quantile(edges, 0.98) + 1e-6)
+    t = np.tan(ceiling_lat[cols])
+    d = column_directions(w)[cols]
+    heights = np.exp(np.linspace(np.log(0.2), np.log(5.0), 120))  # ceiling over camera, flat part a
+    kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
+    kernel /= kernel.sum()
+
+    def rows_for(u: np.ndarray) -> np.ndarray:  # u [..., C] = tan(-floor latitude) * a: the floor line's rows for each a
+        lat = -np.arctan(u[..., None, :] / heights[:, None])
+        bad = ~(u[..., None, :] > 0)
+        return np.where(bad, -1, np.round((np.pi / 2 - lat) / np.pi * h - 0.5)).astype(np.int64)
+
+    def smooth(score: np.ndarray) -> np.ndarray:
+        return np.convolve(np.pad(score, 6, mode="edge"), kernel, mode="valid")
+
+    flat = smooth(_floor_line_score(capped, rows_for(t), cols))
+    i = int(np.argmax(flat))
+    best = (np.array([[heights[i], 0.0, 0.0]]), "flat", float(flat[i]))
+    baseline = float(np.median(flat))
+    gable = None
+    for beta in np.radians(np.arange(0.0, 180.0, 15.0)):
+        n = np.array([-np.sin(beta), np.cos(beta)])
+        across = d @ n
+        for slope in (0.12, 0.2, 0.3, 0.45):
+            for offset in (-0.6, -0.3, 0.0, 0.3, 0.6):
+                # y = a - slope |n . p - offset| with p = R d on the wall: R = (a + slope*offset) / (t + slope*across)
+                # on one side and (a - slope*offset) / (t - slope*across) on the other; the nearer is the wall
+                u1, u2 = t + slope * across, t - slope * across
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    lat1 = -np.arctan(u1[None, :] / (heights[:, None] + slope * offset))
+                    lat2 = -np.arctan(u2[None, :] / (heights[:, None] - slope * offset))
+                ok1 = (u1[None, :] > 0) & (heights[:, None] + slope * offset > 0.05)
+                ok2 = (u2[None, :] > 0) & (heights[:, None] - slope * offset > 0.05)
+                # the nearer wall has the lower floor line (more negative latitude)
+                lat = np.where(ok1 & ok2, np.minimum(lat1, lat2), np.where(ok1, lat1, np.where(ok2, lat2, np.nan)))
+                rows = np.where(np.isfinite(lat), np.round((np.pi / 2 - np.nan_to_num(lat)) / np.pi * h - 0.5), -1).astype(np.int64)
+                score = smooth(_floor_line_score(capped, rows, cols))
+                j = int(np.argmax(score))
+                if gable is None or score[j] > gable[2]:
+                    a = heights[j]
+                    planes = np.array([[a + slope * offset, -slope * n[0], -slope * n[1]],
+                                       [a - slope * offset, slope * n[0], slope * n[1]]])
+                    gable = (planes, "vaulted", float(score[j]))
+    if gable is not None and gable[2] > 1.15 * best[2]:
+        best = gable
+    confidence = float(np.clip(2.0 * (best[2] - baseline) / max(best[2], 1e-9), 0.0, 1.0))
+    return best[0], best[1], confidence
+
+
+def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height: float, default_height: float,
+                  given_height: float | None = None, max_room: float = 30.0, box_lines: np.ndarray | None = None,
+                  edges: np.ndarray | None = None) -> RoomLayout | None:
+    """The room around the camera from the per-column floor and ceiling edge latitudes (radians; the
+    floor's negative, NaN where that column has none). Distances first in camera heights, then metres.
+    None when too few floor contacts are seen to place walls."""
+    w = len(floor_lat)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        floor_r = np.where(floor_lat < -np.radians(0.3), 1.0 / np.tan(-floor_lat), np.nan)  # camera heights
+    floor_r = np.where(floor_r < max_room / default_height, floor_r, np.nan)
+    dirs = column_directions(w)
+    seen = np.isfinite(floor_r)
+    lines = candidate_lines(floor_r[seen, None] * dirs[seen]) if seen.mean() >= 0.3 else np.zeros((0, 3))
+    if box_lines is not None and len(box_lines) and seen.mean() >= 0.3:
+        lines = np.concatenate([lines, box_lines])
+    ceiling_tan = np.where((ceiling_lat > np.radians(4.0)) & (ceiling_lat < np.radians(80.0)), np.tan(ceiling_lat), np.nan)
+    good = np.isfinite(ceiling_tan)
+    # the first pass places walls from the floor line (a flat ceiling k camera heights up, when the image's
+    # edges say k) or else from the floor region alone; the ceiling fitted on them then joins the second
+    planes = np.zeros((0, 3))
+    if edges is not None:
+        searched, _, searched_confidence = ceiling_from_floor_line(edges, ceiling_lat)
+        if searched is not None and searched_confidence >= 0.3:
+            planes = searched
+    if len(planes) == 0 and len(lines) < 3:
+        return None  # neither the floor region nor the floor line places walls
+    kind, residual = "flat", 0.0
+    passes = []
+    for _ in range(2):  # walls, then the ceiling on them, then walls again with the ceiling edge's own lines
+        if len(planes):
+            reach = edge_distance(planes, ceiling_tan, w)
+            ok = np.isfinite(reach) & (reach < max_room / default_height)
+            if ok.sum() >= 16:
+                lines = np.concatenate([lines, candidate_lines(reach[ok, None] * dirs[ok])])
+        if len(lines) < 3:
+            return None
+        dist = line_distances(lines, w)
+        labels = assign_walls(dist, floor_r, ceiling_tan, planes)
+        wall_r = dist[np.arange(w), labels]
+        if not np.all(np.isfinite(wall_r)):
+            return None
+        edge = np.stack([wall_r * dirs[:, 0], wall_r * ceiling_tan, wall_r * dirs[:, 1]], axis=1)[good]
+        if len(edge) < max(16, w // 10):
+            break
+        planes, kind, residual = fit_ceiling(edge)
+        relative = residual / max(float(np.median(edge[:, 1])), 1e-3)
+        passes.append((relative, lines, labels, wall_r, planes, kind, residual))
+    if passes:  # the pass whose walls carry the ceiling edge most consistently
+        _, lines, labels, wall_r, planes, kind, residual = min(passes, key=lambda p: p[0])
+    used = np.unique(labels)
+    remap = np.full(len(lines), -1, np.int32)
+    remap[used] = np.arange(len(used))
+    lines, labels = lines[used], remap[labels]
+    cues: list[dict] = []
+    if good.sum() >= max(16, w // 10) and len(planes):
+        edge = np.stack([wall_r * dirs[:, 0], wall_r * ceiling_tan, wall_r * dirs[:, 1]], axis=1)[good]
+        envelope = envelope_height(planes, edge[:, 0], edge[:, 2])
+        ratio = float(np.mean(envelope))  # the ceiling above the camera at the walls / the camera above the floor
+        share = float(good.mean())
+        spread = residual / max(ratio, 1e-3)
+        confidence = float(np.clip(share * 1.5, 0, 1) * np.clip(1.0 - 4 * spread, 0, 1))
+        measured = room_height / (1.0 + ratio) if ratio > 0.05 else None
+        cues.append({"cue": "floor-ceiling ratio", "ceiling_over_camera": round(ratio, 3), "columns": round(share, 3),
+                     "residual": round(float(residual), 4), "confidence": round(confidence, 3),
+                     "camera_height": round(measured, 3) if measured else None, "room_height_prior": room_height})
+    else:
+        planes, kind, measured, confidence = np.array([[room_height / default_height - 1.0, 0.0, 0.0]]), "flat", None, 0.0
+        cues.append({"cue": "floor-ceiling ratio", "confidence": 0.0, "camera_height": None,
+                     "note": f"the ceiling edge is seen in only {int(good.sum())} of {w} columns"})
+    if given_height is not None:
+        height, decided = given_height, "given"
+    elif measured is not None and confidence >= 0.25 and 0.3 <= measured <= 10.0:
+        height, decided = measured, "floor-ceiling ratio"
+    else:
+        height, decided = default_height, "default"
+        cues.append({"cue": "default", "camera_height": default_height,
+                     "note": f"the floor-ceiling cue was too weak (confidence {confidence:.2f}); assumed a {default_height} m camera"})
+    cues.append({"decided": decided, "camera_height": round(float(height), 3)})
+    lines_m = lines.copy()
+    lines_m[:, 2] *= height
+    planes_m = planes * np.array([height, 1.0, 1.0])[None, :]
+    return RoomLayout(wall_r * height, labels.astype(np.int16), lines_m, planes_m, kind, float(height), cues)
+
+
+def layout_depth(room: RoomLayout, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[H, W] radial distance to the room's enclosing surfaces and which one (0 floor, 1 ceiling,
+    2 + wall index) for the ERP pixel ``directions`` [H, W, 3]."""
+    dy = directions[..., 1]
+    horizontal = np.maximum(np.hypot(directions[..., 0], directions[..., 2]), 1e-9)
+    wall = room.wall_r[None, :] / horizontal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        floor = np.where(dy < -1e-9, room.camera_height / -dy, np.inf)
+    ceiling = ceiling_distance(room.ceiling, directions)
+    stack = np.stack([floor, ceiling, wall])
+    which = np.argmin(stack, axis=0)
+    surfaces = np.where(which == 2, 2 + np.broadcast_to(room.wall_id[None, :], wall.shape), which)
+    return stack.min(axis=0), np.minimum(surfaces, 255).astype(np.uint8)

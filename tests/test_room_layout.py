@@ -1,0 +1,146 @@
+"""The room layout from floor and ceiling edges: walls at any angles, ceiling planes, the camera height.
+
+Exact edges come from analytic rooms (a polygon extruded to planar ceilings); the same code on
+ray-cast panoramas (procedural rooms at camera heights the old fixed prior could not handle)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from strata.ops import room_layout
+from strata.ops.depth_prior import PriorParams, estimate_prior_depth
+from strata.ops.erp import erp_pixel_directions
+
+
+def polygon_distance(polygon: np.ndarray, width: int) -> np.ndarray:
+    """[W] horizontal distance from the origin along each column to the polygon's boundary."""
+    d = room_layout.column_directions(width)
+    best = np.full(width, np.inf)
+    for p, q in zip(polygon, np.roll(polygon, -1, axis=0)):
+        e = q - p
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (p[0] * e[1] - p[1] * e[0]) / den
+            s = (p[0] * d[:, 1] - p[1] * d[:, 0]) / den
+        hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= -1e-9) & (s <= 1 + 1e-9)
+        best = np.where(hit, np.minimum(best, t), best)
+    return best
+
+
+def edges(polygon: np.ndarray, planes: np.ndarray, height: float, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r = polygon_distance(polygon, width)
+    d = room_layout.column_directions(width)
+    y = room_layout.envelope_height(planes, r * d[:, 0], r * d[:, 1])
+    return -np.arctan(height / r), np.arctan(y / r), r
+
+
+ROOMS = {
+    "rectangle": np.array([[-2.0, -3.0], [3.0, -3.0], [3.0, 2.0], [-2.0, 2.0]]),
+    "l_shape": np.array([[-2.5, -3.0], [3.0, -3.0], [3.0, 0.8], [0.9, 0.8], [0.9, 2.5], [-2.5, 2.5]]),
+    "slanted": np.array([[-2.0, -3.2], [2.4, -2.4], [3.1, 1.5], [0.5, 2.8], [-2.6, 1.9]]),
+}
+
+
+def rotate(polygon: np.ndarray, degrees: float) -> np.ndarray:
+    a = np.radians(degrees)
+    return polygon @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+
+
+@pytest.mark.parametrize("name", sorted(ROOMS))
+@pytest.mark.parametrize("yaw", [0.0, 27.0])
+def test_walls_of_any_shape_and_rotation(name, yaw):
+    polygon = rotate(ROOMS[name], yaw)
+    height, ceiling = 1.25, 1.55  # camera 1.25 m above the floor, ceiling 1.55 m above the camera: a 2.8 m room
+    floor_lat, ceiling_lat, truth = edges(polygon, np.array([[ceiling, 0.0, 0.0]]), height, 720)
+    room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.8, default_height=1.6)
+    assert room is not None
+    rel = np.abs(room.wall_r - truth) / truth
+    assert np.quantile(rel, 0.98) < 0.03, (name, yaw, np.quantile(rel, [0.5, 0.98]))
+    assert abs(room.camera_height - height) < 0.03
+    assert room.ceiling_kind == "flat"
+    assert any(c.get("decided") == "floor-ceiling ratio" for c in room.cues)
+
+
+def test_furniture_in_front_of_a_wall_does_not_move_it():
+    polygon = ROOMS["rectangle"]
+    floor_lat, ceiling_lat, truth = edges(polygon, np.array([[1.2, 0.0, 0.0]]), 1.6, 720)
+    hidden = floor_lat.copy()
+    block = slice(300, 420)  # a long sofa 1.2 m in front of one wall: its base hides the floor line there
+    hidden[block] = -np.arctan(1.6 / (truth[block] - 1.2))
+    room = room_layout.estimate_room(hidden, ceiling_lat, room_height=2.8, default_height=1.6)
+    rel = np.abs(room.wall_r - truth) / truth
+    assert rel[block].max() < 0.03, rel[block].max()
+    # without the ceiling edge nothing says the sofa is not a wall: that is what the ceiling term adds
+    blind = room_layout.estimate_room(hidden, np.full(720, np.nan), room_height=2.8, default_height=1.6)
+    assert (np.abs(blind.wall_r - truth) / truth)[block].max() > 0.1
+
+
+@pytest.mark.parametrize("kind,planes", [
+    ("sloped", np.array([[1.3, 0.18, 0.0]])),  # about 10 degrees, rising towards +x
+    ("vaulted", np.array([[1.9, 0.25, 0.0], [1.9, -0.25, 0.0]])),  # a ridge along z above the camera
+])
+def test_ceiling_planes(kind, planes):
+    polygon = rotate(ROOMS["rectangle"], 12.0)
+    floor_lat, ceiling_lat, truth = edges(polygon, planes, 1.4, 720)
+    room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.8, default_height=1.6, given_height=1.4)
+    assert room.ceiling_kind == kind
+    dirs = erp_pixel_directions(720, 360)
+    got = room_layout.ceiling_distance(room.ceiling, dirs)
+    want = room_layout.ceiling_distance(planes, dirs)
+    up = dirs[..., 1] > 0.5
+    assert np.median(np.abs(got[up] - want[up]) / want[up]) < 0.03
+
+
+def test_weak_cue_falls_back_in_words():
+    polygon = ROOMS["rectangle"]
+    floor_lat, _, _ = edges(polygon, np.array([[1.2, 0.0, 0.0]]), 1.3, 360)
+    room = room_layout.estimate_room(floor_lat, np.full(360, np.nan), room_height=2.7, default_height=1.6)
+    assert room.camera_height == 1.6
+    notes = " ".join(c.get("note", "") for c in room.cues)
+    assert "ceiling edge" in notes and "1.6 m" in notes
+    assert room.cues[-1] == {"decided": "default", "camera_height": 1.6}
+
+
+def test_given_height_wins():
+    floor_lat, ceiling_lat, _ = edges(ROOMS["slanted"], np.array([[1.2, 0.0, 0.0]]), 1.0, 360)
+    room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.7, default_height=1.6, given_height=1.7)
+    assert room.camera_height == 1.7 and room.cues[-1]["decided"] == "given"
+
+
+def test_layout_depth_is_the_room():
+    polygon = rotate(ROOMS["l_shape"], 40.0)
+    planes = np.array([[1.5, 0.0, 0.0]])
+    floor_lat, ceiling_lat, truth = edges(polygon, planes, 1.3, 512)
+    room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.8, default_height=1.6)
+    dirs = erp_pixel_directions(512, 256)
+    depth, surfaces = room_layout.layout_depth(room, dirs)
+    horizontal = np.hypot(dirs[..., 0], dirs[..., 2])
+    exact = np.minimum.reduce([np.where(dirs[..., 1] < 0, 1.3 / np.maximum(-dirs[..., 1], 1e-9), np.inf),
+                               np.where(dirs[..., 1] > 0, 1.5 / np.maximum(dirs[..., 1], 1e-9), np.inf), truth[None, :] / horizontal])
+    assert np.median(np.abs(depth - exact) / exact) < 0.01
+    assert set(np.unique(surfaces)) >= {0, 1, 2}
+
+
+@pytest.mark.parametrize("lift", [-0.5, 0.3])
+def test_rendered_room_at_another_camera_height(lift):
+    """A ray-cast room seen from 1.1 m and 1.9 m: the measured height follows the camera (with the
+    room's true height as the prior, the ratio alone is tested), where the old fixed 1.6 m did not."""
+    from strata.backends.procedural.layout import build_scene
+    from strata.backends.procedural.render import render_erp
+    from strata.eval.layered import depth_metrics
+
+    from strata.backends.procedural.render import Camera, render
+
+    for seed in range(7, 40):  # a flat-ceilinged room: its height is then one number
+        desc = build_scene("a cozy living room with a sofa, a coffee table and a lamp", seed)
+        if (getattr(desc, "layout", None) or {}).get("ceiling", "flat") == "flat":
+            break
+    above = float(render(desc, Camera(position=(0.0, lift, 0.0), pitch=90.0, fov_y=1.0), 1, 1, erp=False, supersample=1).depth[0, 0])
+    room_height = above + desc.camera_height + lift
+    true_height = desc.camera_height + lift
+    r = render_erp(desc, 384, 2, position=(0.0, lift, 0.0))
+    measured = estimate_prior_depth(r.rgb, PriorParams(default_room_height=room_height))
+    assert abs(measured.camera_height - true_height) / true_height < 0.05, (measured.camera_height, true_height, measured.cues)
+    fixed = estimate_prior_depth(r.rgb, PriorParams(camera_height=1.6, walls="box"))
+    assert depth_metrics(measured.depth, r.depth)["absrel"] < depth_metrics(fixed.depth, r.depth)["absrel"] - 0.05
