@@ -74,7 +74,8 @@ def test_objects_rest_on_the_floor_plane_and_get_a_shadow_when_moved(room: Path,
     room = folder
     manifest = read_manifest(folder / "scene.json")
     floors = [p for p in manifest["planes"] if p["kind"] == "floor"]
-    assert len(floors) == 1 and abs(floors[0]["offset"] / floors[0]["normal"][1] + 1.6) < 0.02
+    camera_height = read_ground_truth(room)[0].camera_height
+    assert len(floors) == 1 and abs(floors[0]["offset"] / floors[0]["normal"][1] + camera_height) < 0.02
     resting = [o for o in manifest["objects"] if o["support_plane"] is not None]
     assert len(resting) >= 2
     for obj in resting:
@@ -98,7 +99,7 @@ def test_an_object_is_cut_out_of_its_layer(room: Path) -> None:
     assert layer["order"] > 0
     p = read_splats(room / layer["file"]).positions
     near = np.linalg.norm(p[:, [0, 2]] - np.asarray(sofa.position)[[0, 2]], axis=1) < 1.2
-    near &= p[:, 1] > -1.6 + 0.1  # above the rug, which shares the layer and stays in it
+    near &= p[:, 1] > -desc.camera_height + 0.1  # above the rug, which shares the layer and stays in it
     assert near.sum() < 0.02 * obj["splat_count"], f"{near.sum()} of the sofa's layer's Gaussians are still where it stood"
 
 
