@@ -121,18 +121,25 @@ def class_means(rows: list[dict]) -> dict:
                 vals = [r[key] for r in sel if r.get(key) is not None]
                 if vals:
                     entry[key] = round(float(np.mean(vals)), 4)
+                    if key.endswith("absrel"):  # one failed scene dominates a mean of AbsRel; the median says what is typical
+                        entry[key + "_median"] = round(float(np.median(vals)), 4)
             out.setdefault(kind, {})[method] = entry
     return out
 
 
 def table(means: dict) -> str:
-    lines = [f"{'class':8} {'method':20} {'AbsRel':>8} {'d1':>6} {'siAbsRel':>9} {'si d1':>6} {'s':>6}"]
+    lines = [f"{'class':8} {'method':20} {'AbsRel':>8} {'(med)':>6} {'d1':>6} {'siAbsRel':>9} {'(med)':>6} {'si d1':>6} {'s':>6}"]
     for kind, per in means.items():
         for method, e in per.items():
             f = lambda k, w, p: f"{e[k]:{w}.{p}f}" if k in e else " " * (w - 1) + "-"  # noqa: E731
-            lines.append(f"{kind:8} {method:20} {f('absrel', 8, 3)} {f('delta1', 6, 3)} {f('si_absrel', 9, 3)} "
-                         f"{f('si_delta1', 6, 3)} {e['seconds']:6.2f}")
+            lines.append(f"{kind:8} {method:20} {f('absrel', 8, 3)} {f('absrel_median', 6, 3)} {f('delta1', 6, 3)} "
+                         f"{f('si_absrel', 9, 3)} {f('si_absrel_median', 6, 3)} {f('si_delta1', 6, 3)} {e['seconds']:6.2f}")
     return "\n".join(lines)
+
+
+def rescore(path: Path) -> None:
+    """Print the table of a results file again (the per-class means recomputed from its rows)."""
+    print(table(class_means(json.loads(path.read_text())["rows"])))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -144,7 +151,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="results file (default bench/results/depth_backends[_<only>].json)")
     ap.add_argument("--panoramas", default=str(SHARED), help=f"folder of the shared panoramas (default {SHARED})")
     ap.add_argument("--note", default="", help="recorded in the results, e.g. which tree was measured")
+    ap.add_argument("--table", default=None, help="only print the table of an existing results file")
     args = ap.parse_args(argv)
+    if args.table:
+        rescore(Path(args.table))
+        return 0
     if args.only and args.only not in PROMPTS and args.only not in REAL:
         ap.error(f"--only: unknown scene '{args.only}' (known: {', '.join([*PROMPTS, *REAL])})")
     configs = methods([float(f) for f in args.fovs.split(",") if f])

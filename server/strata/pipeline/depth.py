@@ -110,7 +110,9 @@ def check_rgb(rgb: np.ndarray) -> np.ndarray:
 
 
 DEPTH_PRESETS = ("geometric", "fastdepth")  # what `--depth NAME` (CLI) and ServerConfig.depth accept
-FASTDEPTH_VIEW_FOV = 100.0  # degrees; chosen by bench/depth_backends.py (FastDepth was trained on ~58 degree NYUv2 crops)
+# degrees: rings of 22 views of 65 degrees (FastDepth was trained on ~58 degree NYUv2 crops); against the cube
+# faces of 100 degrees (bench/depth_backends.py, 1024 wide) outdoor AbsRel 0.41 vs 1.01, indoor 0.32 vs 0.31, 2x the time
+FASTDEPTH_VIEW_FOV = 65.0
 
 
 def depth_preset(name: str, base: "DepthConfig | None" = None) -> "DepthConfig":
