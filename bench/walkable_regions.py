@@ -34,10 +34,10 @@ from strata.pipeline.build import BuildConfig, build_scene  # noqa: E402
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
 
 
-def top_view(path: Path, manifest: dict, splats, px_per_m: float = 40.0) -> None:
+def top_view(path: Path, manifest: dict, splats, px_per_m: float = 25.0, max_half: float = 16.0) -> None:
     w = manifest["walkable"]
     region = region_from_json(w)
-    half = max(6.0, max(abs(v) for poly in w["outline"] for p in poly for v in p) + 1.5)
+    half = min(max_half, max(6.0, max(abs(v) for poly in w["outline"] for p in poly for v in p) + 1.5))
     size = int(2 * half * px_per_m)
     img = np.full((size, size, 3), 16, np.uint8)
     pos = splats.positions
@@ -59,7 +59,8 @@ def top_view(path: Path, manifest: dict, splats, px_per_m: float = 40.0) -> None
     c = half * px_per_m
     draw.ellipse((c - 5, c - 5, c + 5, c + 5), outline=(255, 60, 60), width=2)
     draw.line((c, c, c, c - 30), fill=(255, 60, 60), width=2)  # -Z: the panorama's centre column
-    draw.text((6, 6), f"{path.stem}: {w['area_m2']:.1f} m^2 walkable, 1 m grid", fill=(255, 255, 255))
+    draw.text((6, 6), f"{path.stem}: {w['area_m2']:.1f} m^2 walkable (yellow: outline; red circle: capture point, line: -Z); 1 m dots; "
+              f"+-{half:.0f} m shown", fill=(255, 255, 255))
     for k in range(int(-half), int(half) + 1):
         draw.point([((k + half) * px_per_m, (m + half) * px_per_m) for m in range(int(-half), int(half) + 1)], fill=(120, 120, 120))
     im.save(path)
@@ -80,7 +81,7 @@ def panorama_overlay(path: Path, pano: np.ndarray, manifest: dict) -> None:
             u, v = directions_to_erp(np.stack([x, np.full_like(x, w["plane_y"]), z], -1), w_img, h_img)
             hit[np.clip(np.rint(v).astype(int), 0, h_img - 1), np.mod(np.rint(u).astype(int), w_img)] = True
     out[hit] = 0.5 * out[hit] + 0.5 * np.array([40, 220, 90])
-    Image.fromarray(out.astype(np.uint8)).save(path)
+    Image.fromarray(out.astype(np.uint8)).save(path, quality=88)
 
 
 def main() -> int:
@@ -90,6 +91,7 @@ def main() -> int:
     ap.add_argument("--work", default="/tmp/walkable_bench")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "walkable.json"))
     ap.add_argument("--pictures", nargs="*", default=["indoor-master-bedroom", "outdoor-lake-granite"])
+    ap.add_argument("--reuse", action="store_true", help="score the bundles already in --work (no build)")
     args = ap.parse_args()
     names = sorted(p for p in PANORAMAS.glob("*") if p.suffix in (".png", ".jpg") and ".depth." not in p.name)
     if args.only:
@@ -104,7 +106,9 @@ def main() -> int:
             rgb = np.asarray(im.convert("RGB").resize((args.width, args.width // 2), Image.Resampling.BOX))
         Image.fromarray(rgb).save(folder / "panorama.png")
         start = time.perf_counter()
-        summary = build_scene(folder, rgb, "scene", src.name, {"width": args.width}, dataclasses.replace(BuildConfig(), check="off"))
+        summary = {"seconds": {}}
+        if not (args.reuse and (folder / "scene.json").exists()):
+            summary = build_scene(folder, rgb, "scene", src.name, {"width": args.width}, dataclasses.replace(BuildConfig(), check="off"))
         build_s = time.perf_counter() - start
         manifest, splats = load_bundle_splats(folder)
         walk = walkable_offcentre(manifest, splats, EvalConfig())
@@ -114,7 +118,7 @@ def main() -> int:
         print(json.dumps(row), flush=True)
         if src.stem in args.pictures:
             top_view(out.parent / f"walkable_{src.stem}_top.png", manifest, splats)
-            panorama_overlay(out.parent / f"walkable_{src.stem}_pano.png", rgb, manifest)
+            panorama_overlay(out.parent / f"walkable_{src.stem}_pano.jpg", rgb, manifest)
         out.write_text(json.dumps({"width": args.width, "rows": rows}, indent=1) + "\n")
     return 0
 
