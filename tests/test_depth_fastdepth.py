@@ -180,6 +180,32 @@ def test_cli_layers_runs_with_fastdepth(tmp_path, capsys):
     Image.fromarray(panorama(BEDROOM, 256)).save(tmp_path / "panorama.png")
     assert main(["layers", str(tmp_path), "--depth", "fastdepth", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["count"] >= 1
+    manifest = json.loads((tmp_path / "layers" / "layers.json").read_text())
+    assert manifest["backends"]["depth"] == "onnx"
+    assert manifest["config"]["depth"]["onnx"]["model"] == str(fastdepth_model_path())
+
+
+@installed
+def test_a_server_job_uses_the_servers_depth_preset(tmp_path, monkeypatch):
+    """The job entry point, in this process (its parent-death guard stubbed): ServerConfig.depth reaches the stage."""
+    import multiprocessing as mp
+
+    from strata.api import jobs
+
+    monkeypatch.setattr(jobs, "_die_with_parent", lambda pid: None)
+    ours, theirs = mp.Pipe()
+    spec = jobs.GenerateSpec("j1", "s1", "a kitchen with a table", 3, 128, "procedural", str(tmp_path / "s1"), depth="fastdepth")
+    jobs.run_generate(spec, theirs)
+    messages = []
+    while ours.poll(1):
+        try:
+            messages.append(ours.recv())
+        except EOFError:  # the job closed its end
+            break
+    assert messages[-1][0] == "done", messages[-1]
+    manifest = json.loads((tmp_path / "s1" / "layers" / "layers.json").read_text())
+    assert manifest["backends"]["depth"] == "onnx"
+    assert manifest["config"]["depth"]["view_fov"] == depth_preset("fastdepth").view_fov
 
 
 async def test_the_server_reports_its_depth_preset(aiohttp_client, tmp_path):
