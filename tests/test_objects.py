@@ -47,14 +47,17 @@ def test_the_sofa_like_objects_are_found_near_their_true_place(room: Path) -> No
     manifest = read_manifest(room / "scene.json")
     desc, _, _ = read_ground_truth(room)
     found = {o["id"]: o for o in manifest["objects"]}
-    for kind in ("sofa", "armchair"):
-        gt = next(o for o in desc.objects if o.kind == kind)
+    # the prompt asks for a sofa; the generator adds its own extras (armchair, rug) per seed
+    checked = 0
+    for gt in (o for o in desc.objects if o.kind in ("sofa", "armchair")):
         obj = found.get(f"obj-{gt.id}")
-        assert obj is not None, f"the {kind} is not an object: {sorted(found)}"
+        assert obj is not None, f"the {gt.kind} is not an object: {sorted(found)}"
         error = np.linalg.norm(np.asarray(obj["transform"]["translation"]) - np.asarray(gt.position))
-        assert error < 0.25, f"{kind}: {error:.2f} m from its true base centre"
-    rug = next(o for o in desc.objects if o.kind == "rug")
-    assert f"obj-{rug.id}" not in found, "a rug is flush with the floor (no closed depth region): it stays in its layer"
+        assert error < 0.25, f"{gt.kind}: {error:.2f} m from its true base centre"
+        checked += 1
+    assert checked >= 1, "the sofa the prompt asked for is in the scene"
+    for rug in (o for o in desc.objects if o.kind == "rug"):
+        assert f"obj-{rug.id}" not in found, "a rug is flush with the floor (no closed depth region): it stays in its layer"
 
 
 def test_objects_rest_on_the_floor_plane_and_get_a_shadow_when_moved(room: Path, tmp_path: Path) -> None:

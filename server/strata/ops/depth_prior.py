@@ -42,7 +42,7 @@ class PriorParams:
     grow_delta_e: float = 7.0  # CIELAB distance between neighbouring regions that keeps a grown surface together
     grow_texture: float = 14.0  # regions rougher than this (RMS Lab) do not join the sky / ceiling
     outdoor_horizon_deg: float = 12.0  # outdoors if the upper region reaches below this latitude in most columns
-    default_room_height: float = 2.75  # metres: the room-height prior that turns the measured floor-ceiling ratio into metres
+    default_room_height: float = 2.7  # metres: the wall-height prior (flat ceiling, or the eaves) that turns the measured floor-ceiling ratio into metres
     max_room_size: float = 30.0  # metres; floor contacts farther than this are not walls of a room
     walls: str = "polygon"  # "polygon": walls at any angles and the ceiling's planes (room_layout) | "box": one Manhattan box
 
@@ -253,6 +253,31 @@ def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pair
     return lower
 
 
+def _ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray, floor_lat: np.ndarray,
+                         floor_seen: np.ndarray, horizon_deg: float) -> np.ndarray:
+    """A room whose walls are the ceiling's colour: the region grown from the zenith runs down the
+    walls to the horizon and the room reads as sky. When the floor line predicts a ceiling edge that
+    the image's edges confirm (room_layout.ceiling_line_from_floor), standing high above the horizon,
+    the grown region is cut back to it: its regions mostly below the edge are walls."""
+    h, w = labels.shape
+    k, confidence = room_layout.ceiling_line_from_floor(edges, np.where(floor_seen, floor_lat, np.nan))
+    if k is None or confidence < 0.7:
+        return upper
+    with np.errstate(invalid="ignore"):
+        edge_lat = np.arctan(k * np.tan(-floor_lat))
+    ok = floor_seen & (floor_lat < -np.radians(2.0))
+    if ok.mean() < 0.4 or np.median(edge_lat[ok]) <= np.radians(horizon_deg):
+        return upper
+    # columns without a floor line take the edge of their neighbours (furniture hides the floor there)
+    idx = np.flatnonzero(ok)
+    filled = np.interp(np.arange(w), idx, edge_lat[idx], period=w)
+    edge_row = np.round((np.pi / 2 - filled) / np.pi * h - 0.5).astype(np.int64)
+    above = np.arange(h)[:, None] < edge_row[None, :]
+    n = int(labels.max()) + 1
+    share = np.bincount(labels.ravel(), weights=above.ravel().astype(np.float64), minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
+    return upper & (share >= 0.5)
+
+
 def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
     h, w = rgb.shape[:2]
     lat = latitudes(h)
@@ -278,12 +303,16 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
     lower = _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
 
-    upper_px = upper[labels]
+    edges = np.abs(cv2.Sobel(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32), cv2.CV_32F, 0, 1, ksize=3))
     lower_px = lower[labels]
-    upper_end = _run_from_top(upper_px)  # [W] rows 0..upper_end-1 are the upper region
     floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
-    upper_lat = np.pi / 2 - np.pi * upper_end / h  # latitude of the boundary
     floor_lat = np.pi / 2 - np.pi * floor_top / h
+    upper_end = _run_from_top(upper[labels])
+    if params.scene != "outdoor" and np.median(np.pi / 2 - np.pi * upper_end / h) <= np.radians(params.outdoor_horizon_deg):
+        upper = _ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h, params.outdoor_horizon_deg)
+    upper_px = upper[labels]
+    upper_end = _run_from_top(upper_px)  # [W] rows 0..upper_end-1 are the upper region
+    upper_lat = np.pi / 2 - np.pi * upper_end / h  # latitude of the boundary
     with np.errstate(divide="ignore"):
         contact_r = np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
     contact_r = np.minimum(contact_r, params.max_distance)
@@ -320,7 +349,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
             np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
             room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
             max_room=params.max_room_size, box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None,
-            edges=np.abs(cv2.Sobel(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32), cv2.CV_32F, 0, 1, ksize=3)))
+            edges=edges)
     if layout_room is not None:
         cam_h = layout_room.camera_height
         cues = layout_room.cues

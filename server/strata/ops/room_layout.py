@@ -15,7 +15,8 @@ ends. From those alone, up to the one unknown scale, this module reads:
   explains the edge is kept;
 - the **camera height**: with the walls and the ceiling edge in units of the camera height, the
   ceiling stands k camera heights above the camera, so a room ``room_height`` tall puts the camera at
-  room_height / (1 + k). The room-height prior is the assumption; the ratio is measured. A cue too
+  room_height / (1 + k). The wall-height prior (a flat ceiling's height, or the eaves of a sloped or
+  vaulted one) is the assumption; the ratio is measured. A cue too
   weak to trust falls back to the default height, and says so.
 
 Everything is in the camera frame (RUB, metres once the height is known): +x right, +y up, -z forward
@@ -238,6 +239,30 @@ def _floor_line_score(edges: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> 
     return np.where(inside, hit, 0.0).mean(axis=-1)
 
 
+def ceiling_line_from_floor(edges: np.ndarray, floor_lat: np.ndarray) -> tuple[float | None, float]:
+    """The other way round, for rooms whose walls are the ceiling's colour (the grown ceiling runs
+    down the walls to the horizon): the ceiling edge is the floor line's image under
+    tan(ceiling) = k tan(-floor); the flat k whose predicted edge runs along the strongest horizontal
+    edges above the horizon. -> (k or None, confidence 0..1)."""
+    h, w = edges.shape
+    valid = np.isfinite(floor_lat) & (floor_lat < -np.radians(2.0)) & (floor_lat > -np.radians(80.0))
+    if valid.sum() < w // 3:
+        return None, 0.0
+    cols = np.flatnonzero(valid)
+    capped = np.minimum(edges, np.quantile(edges, 0.98) + 1e-6)
+    heights = np.exp(np.linspace(np.log(0.25), np.log(4.0), 100))
+    lat = np.arctan(heights[:, None] * np.tan(-floor_lat[cols])[None, :])
+    rows = np.round((np.pi / 2 - lat) / np.pi * h - 0.5).astype(np.int64)
+    score = _floor_line_score(capped, rows, cols)
+    kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
+    score = np.convolve(np.pad(score, 6, mode="edge"), kernel / kernel.sum(), mode="valid")
+    best = int(np.argmax(score))
+    if best < 3 or best > len(heights) - 4:
+        return None, 0.0  # the best edge at the end of the range: the horizon's clutter or the zenith, not a ceiling
+    confidence = float(np.clip(2.0 * (score[best] - np.median(score)) / max(score[best], 1e-9), 0.0, 1.0))
+    return float(heights[best]), confidence
+
+
 def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_columns: int = 480) -> tuple[np.ndarray | None, str, float]:
     """The ceiling, in camera heights, from the floor-wall line alone.
 
@@ -361,7 +386,9 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
     if good.sum() >= max(16, w // 10) and len(planes):
         edge = np.stack([wall_r * dirs[:, 0], wall_r * ceiling_tan, wall_r * dirs[:, 1]], axis=1)[good]
         envelope = envelope_height(planes, edge[:, 0], edge[:, 2])
-        ratio = float(np.mean(envelope))  # the ceiling above the camera at the walls / the camera above the floor
+        # the ceiling above the camera at the walls / the camera above the floor; the prior is a wall height:
+        # a flat ceiling's, or the eaves of a sloped or vaulted one (the ridge of an attic is no standard)
+        ratio = float(np.mean(envelope) if kind == "flat" else np.quantile(envelope, 0.1))
         share = float(good.mean())
         spread = residual / max(ratio, 1e-3)
         confidence = float(np.clip(share * 1.5, 0, 1) * np.clip(1.0 - 4 * spread, 0, 1))

@@ -120,10 +120,11 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     manifest = write_scene_bundle(folder, scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
                                                              "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
                                   lifted, extraction, config.objects)
+    manifest["metrics"].update(depth_metrics(layered.depth_result))
     walkable, seconds["walkable"] = scene_walkable(layered, config.layered.depth, config.walkable)
     if walkable is not None:
         manifest["walkable"] = walkable
-        write_manifest(folder / MANIFEST, manifest)
+    write_manifest(folder / MANIFEST, manifest)
     if config.check != "off":
         start = time.perf_counter()
         _, stored = load_bundle_splats(folder)
@@ -136,6 +137,16 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
             "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}
+
+
+def depth_metrics(depth) -> dict:
+    """What decided the scene's scale, for scene.json: the camera height and its cue (the full cue list
+    with confidences and notes is in layers/layers.json, "geometry")."""
+    decided = next((c for c in reversed(depth.cues) if "decided" in c), {})
+    cue = next((c for c in depth.cues if c.get("cue") == decided.get("decided")), {})
+    return {"depth.camera_height": round(float(depth.camera_height), 4), "depth.camera_height_from": decided.get("decided", "default"),
+            "depth.camera_height_confidence": cue.get("confidence"), "depth.indoor": int(bool(depth.indoor)),
+            "depth.walls": len((depth.room or {}).get("lines", [])) or None, "depth.ceiling": (depth.room or {}).get("ceiling")}
 
 
 def flat_metrics(prefix: str, values: dict) -> dict:

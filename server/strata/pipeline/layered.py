@@ -175,7 +175,9 @@ def layers_manifest(layered: LayeredPanorama, config: LayeredConfig) -> dict:
                        "mask": f"layer_{layer}_mask.png"})
     instances = [{**row, "depth_m": round(plan.asset_depth[row["id"]], 3) if row["id"] in plan.asset_depth else None,
                   "layer": plan.asset_layer.get(row["id"], 0)} for row in layered.segmentation.to_json()]
+    d = layered.depth_result
     return {"format": FORMAT, "count": layered.count, "indoor": layered.depth_result.indoor,
+            "geometry": {"camera_height_m": round(float(d.camera_height), 4), "cues": d.cues, "room": d.room},
             "backends": {"depth": layered.depth_result.backend, "segment": layered.segmentation.backend,
                          "complete": config.complete.method},
             "choice": plan.choice, "layers": layers, "instances": instances, "seconds": layered.seconds,

@@ -1,0 +1,253 @@
+"""Depth on the varied procedural set: the geometric prior as it was (one Manhattan box, a 1.6 m camera)
+against the room layout (strata.ops.room_layout: walls at any angles, ceiling planes, the camera
+height from the floor-ceiling ratio), per scene class, as distributions.
+
+The generator samples what it used to hold fixed (camera height 1-2 m, room yaw, rectangle / L /
+slanted rooms, flat / sloped / vaulted ceilings, doorways, tilted ground), so each seed is a
+different capture. Two parts:
+
+- depth (every scene, fast): AbsRel and delta < 1.25 on non-sky pixels, and the camera height error,
+  for both priors; classes: indoor by room shape, by ceiling and by camera band; outdoor by ground
+  (flat or tilted) -- each with min / quartiles / max, not only a median;
+- off-centre (the first ``--builds`` scenes of each scene type; full builds): the whole build with
+  each prior (``strata.pipeline.build.build_scene``), both bundles and the single layer lifted at the
+  true depth (the ceiling of what a one-layer lift can do) drawn from the same cameras 0.5 m and 1 m
+  from the capture point in the free space of the ground truth (``strata.eval.harness.make_views``,
+  not the estimated walkable region, so every subject sees the same views); PSNR per offset.
+
+Usage:
+  python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--out bench/results/depth_varied.json]
+  python bench/depth_varied.py --chart bench/results/depth_varied.json [--png bench/results/depth_varied.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+PROMPTS = {
+    "living_room": "a cozy living room with a sofa, a coffee table and a lamp",
+    "bedroom": "a bedroom with a bed, a wardrobe and a nightstand",
+    "kitchen": "a kitchen with a fridge, a stove and a table",
+    "office": "an office with a desk, a chair and a shelf",
+    "street": "a city street with cars and street lamps",
+    "forest": "a forest with trees, bushes and rocks",
+    "beach": "a beach with palms, an umbrella and a boat",
+    "mountains": "an alpine valley with mountains and pines",
+}
+INDOOR = ("living_room", "bedroom", "kitchen", "office")
+
+
+def commit() -> str:
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return out + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def priors():
+    from strata.ops.depth_prior import PriorParams
+
+    return {"fixed": PriorParams(walls="box", camera_height=1.6), "estimated": PriorParams()}
+
+
+def classes_of(name: str, layout: dict) -> list[str]:
+    if name in INDOOR:
+        h = layout["camera_height"]
+        band = "low camera (< 1.3 m)" if h < 1.3 else "high camera (> 1.7 m)" if h > 1.7 else "camera 1.3-1.7 m"
+        out = ["indoor: all", f"indoor: {layout['room_shape']}", f"indoor: {layout['ceiling']} ceiling", f"indoor: {band}"]
+        if layout.get("doorway"):
+            out.append("indoor: doorway")
+        return out
+    tilted = abs(layout.get("ground_slope_deg", 0.0)) > 0.5
+    return ["outdoor: all", f"outdoor: {name}", f"outdoor: {'tilted' if tilted else 'flat'} ground"]
+
+
+def depth_rows(width: int, seeds: int) -> list[dict]:
+    from strata.eval.layered import depth_metrics
+    from strata.ops.depth_prior import estimate_prior_depth
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama
+
+    rows = []
+    for name, prompt in PROMPTS.items():
+        for seed in range(seeds):
+            result = generate_panorama(prompt, seed, PanoramaConfig(width=width))
+            layout = result.description.layout
+            row = {"scene": name, "seed": seed, "truth": {k: v for k, v in layout.items() if k != "room_polygon"},
+                   "classes": classes_of(name, layout)}
+            for key, params in priors().items():
+                start = time.perf_counter()
+                prior = estimate_prior_depth(result.rgb, params)
+                m = depth_metrics(prior.depth, result.ground_truth.depth)
+                row[key] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4), "indoor": prior.indoor,
+                            "camera_height": round(prior.camera_height, 3),
+                            "decided": prior.cues[-1].get("decided") if prior.cues else None,
+                            "ceiling": (prior.room or {}).get("ceiling"), "seconds": round(time.perf_counter() - start, 3)}
+            rows.append(row)
+            print(f"{name:12s} seed {seed}  h {layout['camera_height']:.2f} -> {row['estimated']['camera_height']:.2f}  "
+                  f"AbsRel fixed {row['fixed']['absrel']:.3f}  estimated {row['estimated']['absrel']:.3f}", flush=True)
+    return rows
+
+
+def offcentre_rows(width: int, builds: int) -> list[dict]:
+    from strata.backends.procedural.render import pack_scene
+    from strata.bundle.scene_bundle import load_bundle_splats
+    from strata.eval.harness import EvalConfig, baseline_bundle, evaluate_splats, make_views, summarise
+    from strata.pipeline.build import BuildConfig, build_scene
+    from strata.pipeline.depth import DepthConfig
+    from strata.pipeline.layered import LayeredConfig
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
+
+    rows = []
+    config = EvalConfig(view_size=128, views_per_offset=4, baseline_width=width)
+    for name, prompt in PROMPTS.items():
+        for seed in range(builds):
+            with tempfile.TemporaryDirectory() as tmp:
+                row: dict = {"scene": name, "seed": seed}
+                pano = PanoramaConfig(width=width)
+                result = generate_panorama(prompt, seed, pano)
+                arrays = pack_scene(result.description)
+                views = [v for v in make_views(arrays, config) if v.group in ("0.5", "1.0")]
+                row["truth"] = {k: v for k, v in result.description.layout.items() if k != "room_polygon"}
+                row["classes"] = classes_of(name, result.description.layout)
+                gt_cache: dict = {}
+                for key, params in priors().items():
+                    folder = Path(tmp) / key
+                    write_panorama(folder, result, pano, prompt, seed)
+                    build = BuildConfig(layered=LayeredConfig(depth=DepthConfig(prior=params)))
+                    start = time.perf_counter()
+                    build_scene(folder, result.rgb, "bench", prompt, {"width": width}, build)
+                    _, splats = load_bundle_splats(folder)
+                    groups, _ = evaluate_splats(splats, views, config, arrays, gt_cache)
+                    row[key] = {**summarise(groups)["offcentre"], "build_seconds": round(time.perf_counter() - start, 1)}
+                    if key == "fixed":
+                        base_folder = folder
+                _, splats = load_bundle_splats(baseline_bundle(base_folder, result.description, arrays, config))
+                groups, _ = evaluate_splats(splats, views, config, arrays, gt_cache)
+                row["true_depth_single_layer"] = summarise(groups)["offcentre"]
+                rows.append(row)
+                psnr = {k: {o: (row[k].get(o) or {}).get("psnr") for o in ("0.5", "1.0")} for k in ("fixed", "estimated", "true_depth_single_layer")}
+                print(f"{name:12s} seed {seed} off-centre PSNR 0.5 / 1.0 m: " +
+                      "  ".join(f"{k} {v['0.5']} / {v['1.0']}" for k, v in psnr.items()), flush=True)
+    return rows
+
+
+def distribution(values: list[float]) -> dict | None:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], np.float64)
+    if not len(v):
+        return None
+    q = np.quantile(v, [0.0, 0.25, 0.5, 0.75, 1.0])
+    return {"n": int(len(v)), "min": round(q[0], 4), "p25": round(q[1], 4), "median": round(q[2], 4), "p75": round(q[3], 4),
+            "max": round(q[4], 4), "mean": round(float(v.mean()), 4), "share_le_0.12": round(float(np.mean(v <= 0.12)), 3)}
+
+
+def summarise_depth(rows: list[dict]) -> dict:
+    names = sorted({c for r in rows for c in r["classes"]})
+    out = {}
+    for c in names:
+        sel = [r for r in rows if c in r["classes"]]
+        out[c] = {k: {"absrel": distribution([r[k]["absrel"] for r in sel]),
+                      "camera_height_error": distribution([abs(r[k]["camera_height"] - r["truth"]["camera_height"]) for r in sel])}
+                  for k in ("fixed", "estimated")}
+    return out
+
+
+def summarise_offcentre(rows: list[dict]) -> dict:
+    names = sorted({c for r in rows for c in r["classes"]})
+    out = {}
+    for c in names:
+        sel = [r for r in rows if c in r["classes"]]
+        out[c] = {}
+        for offset in ("0.5", "1.0"):
+            gap = {k: distribution([(r[k].get(offset) or {}).get("psnr", np.nan) - (r["true_depth_single_layer"].get(offset) or {}).get("psnr", np.nan)
+                                    for r in sel]) for k in ("fixed", "estimated")}
+            out[c][offset] = {"psnr_minus_true_depth": gap,
+                              "psnr": {k: distribution([(r[k].get(offset) or {}).get("psnr") for r in sel])
+                                       for k in ("fixed", "estimated", "true_depth_single_layer")}}
+    return out
+
+
+def chart(path: Path, png: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = json.loads(path.read_text())
+    rows = data["depth"]
+    names = sorted({c for r in rows for c in r["classes"]}, key=lambda c: (not c.startswith("indoor"), c))
+    fig, axes = plt.subplots(1, 2 if data.get("offcentre") else 1, figsize=(16, 6), squeeze=False)
+    ax = axes[0, 0]
+    for i, c in enumerate(names):
+        sel = [r for r in rows if c in r["classes"]]
+        for off, key, colour in ((-0.18, "fixed", "#c44"), (0.18, "estimated", "#36c")):
+            v = [min(r[key]["absrel"], 1.0) for r in sel]
+            ax.scatter(np.full(len(v), i + off) + np.random.default_rng(i).uniform(-0.05, 0.05, len(v)), v, s=12, color=colour, alpha=0.7,
+                       label=("box + 1.6 m (before)" if key == "fixed" else "room layout (after)") if i == 0 else None)
+            ax.plot([i + off - 0.12, i + off + 0.12], [np.median(v)] * 2, color=colour, lw=2)
+    ax.axhline(0.12, color="k", ls=":", lw=1, label="target 0.12")
+    ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
+    ax.set_ylabel("depth AbsRel (non-sky, clipped at 1)")
+    ax.set_title(f"depth per scene, per class ({data['width']} px; {data['machine']['commit']})")
+    ax.legend(fontsize=8)
+    if data.get("offcentre"):
+        ax = axes[0, 1]
+        orows = data["offcentre"]
+        onames = sorted({c for r in orows for c in r["classes"]}, key=lambda c: (not c.startswith("indoor"), c))
+        for i, c in enumerate(onames):
+            sel = [r for r in orows if c in r["classes"]]
+            for off, key, colour in ((-0.18, "fixed", "#c44"), (0.18, "estimated", "#36c")):
+                v = [(r[key].get("1.0") or {}).get("psnr", np.nan) - (r["true_depth_single_layer"].get("1.0") or {}).get("psnr", np.nan) for r in sel]
+                ax.scatter(np.full(len(v), i + off), v, s=14, color=colour, alpha=0.7)
+        ax.axhline(-1.0, color="k", ls=":", lw=1, label="target: -1 dB")
+        ax.set_xticks(range(len(onames)), onames, rotation=60, ha="right", fontsize=8)
+        ax.set_ylabel("off-centre PSNR at 1 m minus the true-depth single layer (dB)")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png, dpi=90)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--width", type=int, default=512)
+    parser.add_argument("--seeds", type=int, default=6)
+    parser.add_argument("--builds", type=int, default=2, help="full builds per scene type for the off-centre part (0: skip)")
+    parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "depth_varied.json")
+    parser.add_argument("--chart", type=Path, help="only draw the chart of an existing result")
+    parser.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "depth_varied.png")
+    args = parser.parse_args()
+    if args.chart:
+        chart(args.chart, args.png)
+        return
+    start = time.perf_counter()
+    rows = depth_rows(args.width, args.seeds)
+    orows = offcentre_rows(args.width, args.builds) if args.builds else []
+    out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0], "commit": commit()},
+           "width": args.width, "seeds": args.seeds, "priors": {"fixed": "walls='box', camera_height=1.6 (the prior before)",
+                                                                "estimated": "defaults (room layout, measured camera height)"},
+           "summary": {"depth": summarise_depth(rows), "offcentre": summarise_offcentre(orows) if orows else None},
+           "depth": rows, "offcentre": orows, "seconds": round(time.perf_counter() - start, 1)}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(out, indent=1) + "\n")
+    tmp.replace(args.out)
+    chart(args.out, args.png)
+    for c, v in out["summary"]["depth"].items():
+        f, e = v["fixed"]["absrel"], v["estimated"]["absrel"]
+        print(f"{c:34s} n={f['n']:3d}  AbsRel median fixed {f['median']:.3f} -> estimated {e['median']:.3f}  "
+              f"(max {f['max']:.2f} -> {e['max']:.2f}; <= 0.12: {f['share_le_0.12']:.2f} -> {e['share_le_0.12']:.2f})")
+
+
+if __name__ == "__main__":
+    main()
