@@ -13,6 +13,7 @@ scale-invariant score means anything -- how good the network is before the prior
 Scores on non-sky pixels: AbsRel and delta<1.25 of the metric output, and the same after one global
 scale fitted by the median ratio (``si_*``: what the real panorama, whose depth has no metric scale, can
 score). Per-scene rows and per-class means (indoor / outdoor / real) go to bench/results/depth_backends.json
+(a bar chart of per-scene AbsRel beside it, .png)
 with the machine and the git commit; --only runs one scene (a name, e.g. 'kitchen' or 'synthetic-apartment')
 and writes depth_backends_<name>.json instead, so a partial rerun never overwrites the full table.
 """
@@ -137,6 +138,31 @@ def table(means: dict) -> str:
     return "\n".join(lines)
 
 
+def chart(rows: list[dict], path: Path) -> None:
+    """Per-scene AbsRel (metric where the scene has metric truth, else scale-invariant), one bar per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes_ = list(dict.fromkeys(f"{r['scene']} {r['seed']}" if r["class"] != "real" else r["scene"] for r in rows))
+    names = list(dict.fromkeys(r["method"] for r in rows if "-raw@" not in r["method"]))
+    fig, ax = plt.subplots(figsize=(max(8, len(scenes_) * 0.9), 4))
+    width = 0.8 / max(1, len(names))
+    for k, method in enumerate(names):
+        vals = []
+        for sc in scenes_:
+            r = next((r for r in rows if r["method"] == method and (f"{r['scene']} {r['seed']}" == sc or r["scene"] == sc)), None)
+            vals.append(np.nan if r is None else r.get("absrel", r["si_absrel"]))
+        ax.bar(np.arange(len(scenes_)) + (k - (len(names) - 1) / 2) * width, np.minimum(vals, 2.0), width, label=method)
+    ax.set_xticks(np.arange(len(scenes_)), scenes_, rotation=45, ha="right", fontsize=8)
+    ax.set_ylabel("AbsRel (clipped at 2; real: scale-invariant)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def rescore(path: Path) -> None:
     """Print the table of a results file again (the per-class means recomputed from its rows)."""
     print(table(class_means(json.loads(path.read_text())["rows"])))
@@ -151,10 +177,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="results file (default bench/results/depth_backends[_<only>].json)")
     ap.add_argument("--panoramas", default=str(SHARED), help=f"folder of the shared panoramas (default {SHARED})")
     ap.add_argument("--note", default="", help="recorded in the results, e.g. which tree was measured")
-    ap.add_argument("--table", default=None, help="only print the table of an existing results file")
+    ap.add_argument("--table", default=None, help="only print the table (and redraw the chart) of an existing results file")
     args = ap.parse_args(argv)
     if args.table:
         rescore(Path(args.table))
+        chart(json.loads(Path(args.table).read_text())["rows"], Path(args.table).with_suffix(".png"))
         return 0
     if args.only and args.only not in PROMPTS and args.only not in REAL:
         ap.error(f"--only: unknown scene '{args.only}' (known: {', '.join([*PROMPTS, *REAL])})")
@@ -184,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     path = Path(args.out) if args.out else RESULTS / (
         "depth_backends.json" if not args.only else f"depth_backends_{args.only.replace(' ', '_')}.json")
     path.write_text(json.dumps(out, indent=1) + "\n")
+    chart(rows, path.with_suffix(".png"))
     print(table(means))
     print(f"-> {path}")
     return 0
