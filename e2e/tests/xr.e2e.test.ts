@@ -172,4 +172,34 @@ describe('WebXR walkthrough (iwer, Meta Quest 3)', () => {
     expect(pose.yaw).toBeCloseTo(last.head!.yaw, 3);
     expect(pose.position.map((v, i) => Math.abs(v - last.head!.position[i])).every((x) => x < 0.05)).toBe(true);
   });
+
+  it('with scene.json "walkable", the left stick keeps the head over walkable cells', async () => {
+    // a 1 m x 1 m square around the capture point (0.1 m cells); the reference pose (0.15, 0.1, 0.4) is inside it
+    const bytes = new Uint8Array(Math.ceil(100 / 8));
+    for (let k = 0; k < 100; k++) bytes[k >> 3] |= 0x80 >> (k & 7);
+    const walkable = { plane_y: -1.6, cell: 0.1, origin: [-0.5, -0.5], size: [10, 10], cells: Buffer.from(bytes).toString('base64'),
+      outline: [], area_m2: 1, camera_height: 1.6, source: 'estimated' };
+    await xr.page.route('**/viewer-ref/scene.json', async (route) => {
+      await route.fulfill({ json: { ...(await (await route.fetch()).json()), walkable } });
+    });
+    try {
+      await openViewer(xr.page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}`);
+      await xr.page.waitForSelector('#enter-vr:not([hidden])');
+      await xr.page.click('#enter-vr');
+      const start = await xrFrames(xr.page, 3);
+      await setStick(xr.page, 'left', 0, -1);
+      await xrFrames(xr.page, 40);
+      const info = await xrFrames(xr.page, 40); // >= 1.3 s of frames: 2 m at the stick's 1.5 m/s, well past the far edge
+      await setStick(xr.page, 'left', 0, 0);
+      const [x, , z] = info.head!.position;
+      expect(start.head!.position[2]).toBeCloseTo(meta.pose.position[2], 3);
+      expect(z).toBeLessThan(-0.4); // it walked to the edge ...
+      expect(z).toBeGreaterThanOrEqual(-0.5); // ... and stopped at the edge
+      expect(Math.abs(x)).toBeLessThan(0.5);
+      await xr.page.evaluate(() => (document.querySelector('#enter-vr') as HTMLButtonElement).click());
+      await xr.page.waitForFunction(() => document.querySelector('#enter-vr')?.textContent === 'Enter VR');
+    } finally {
+      await xr.page.unroute('**/viewer-ref/scene.json');
+    }
+  });
 });
