@@ -4,8 +4,10 @@ Backends:
 - ``geometric`` (default, offline): geometric priors (sky, floor plane from the camera height,
   ceiling, Manhattan walls, vertical structure standing on the ground; ``strata.ops.depth_prior``)
   refined edge-aware with ximgproc's fast global smoother;
-- ``onnx``: a monocular depth network on overlapping cube faces, per-view scale / shift solved
-  jointly (overlaps + the geometric prior as the metric anchor) and blended (``strata.ops.depth_fusion``);
+- ``onnx``: a monocular depth network on overlapping tangent views (cube faces, or rings of narrower
+  views), per-view scale / shift solved jointly (overlaps + the geometric prior as the metric anchor)
+  and blended (``strata.ops.depth_fusion``); the preset ``fastdepth`` (``depth_preset``, ``--depth``)
+  runs the FastDepth graph `make setup` installs;
 - ``transformers``: the same on a transformers depth model (DPT / Depth-Anything) from local weights;
 - ``oracle``: the generator's exact depth, for ablations only (needs ``ground_truth``).
 """
