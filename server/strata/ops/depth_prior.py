@@ -253,6 +253,20 @@ def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pair
     return lower
 
 
+EDGE_WIDTH = 1024  # the floor / ceiling line searches read edges at this resolution, whatever the input's
+
+
+def _horizontal_edges(rgb: np.ndarray) -> np.ndarray:
+    """|d/dy| of the grey image, taken at EDGE_WIDTH (so a line is as wide, in degrees, at any input
+    resolution) and resampled back to the image's size."""
+    h, w = rgb.shape[:2]
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    if w > EDGE_WIDTH:
+        grey = cv2.resize(grey, (EDGE_WIDTH, EDGE_WIDTH // 2), interpolation=cv2.INTER_AREA)
+    edges = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3))
+    return cv2.resize(edges, (w, h), interpolation=cv2.INTER_LINEAR) if w > EDGE_WIDTH else edges
+
+
 def _ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray, floor_lat: np.ndarray,
                          floor_seen: np.ndarray, horizon_deg: float) -> np.ndarray:
     """A room whose walls are the ceiling's colour: the region grown from the zenith runs down the
@@ -266,7 +280,7 @@ def _ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarra
     with np.errstate(invalid="ignore"):
         edge_lat = np.arctan(k * np.tan(-floor_lat))
     ok = floor_seen & (floor_lat < -np.radians(2.0))
-    if ok.mean() < 0.4 or np.median(edge_lat[ok]) <= np.radians(horizon_deg):
+    if ok.mean() < 0.25 or np.median(edge_lat[ok]) <= np.radians(horizon_deg):
         return upper
     # columns without a floor line take the edge of their neighbours (furniture hides the floor there)
     idx = np.flatnonzero(ok)
@@ -303,7 +317,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
     lower = _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
 
-    edges = np.abs(cv2.Sobel(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32), cv2.CV_32F, 0, 1, ksize=3))
+    edges = _horizontal_edges(rgb)
     lower_px = lower[labels]
     floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
     floor_lat = np.pi / 2 - np.pi * floor_top / h

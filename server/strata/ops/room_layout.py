@@ -31,6 +31,7 @@ import numpy as np
 
 LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
 MAX_LINES = 14
+PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this is a misread room, not a capture
 
 
 @dataclass
@@ -297,6 +298,8 @@ def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_colu
 
     flat = smooth(_floor_line_score(capped, rows_for(t), cols))
     i = int(np.argmax(flat))
+    if i < 3 or i > len(heights) - 4:
+        return None, "flat", 0.0  # the best line at the end of the range: no floor line follows the ceiling edge
     best = (np.array([[heights[i], 0.0, 0.0]]), "flat", float(flat[i]))
     baseline = float(np.median(flat))
     gable = None
@@ -363,6 +366,7 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
             ok = np.isfinite(reach) & (reach < max_room / default_height)
             if ok.sum() >= 16:
                 lines = np.concatenate([lines, candidate_lines(reach[ok, None] * dirs[ok])])
+        lines = lines[lines[:, 2] <= max_room / default_height]  # no wall farther than a room can be
         if len(lines) < 3:
             return None
         dist = line_distances(lines, w)
@@ -402,12 +406,13 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
                      "note": f"the ceiling edge is seen in only {int(good.sum())} of {w} columns"})
     if given_height is not None:
         height, decided = given_height, "given"
-    elif measured is not None and confidence >= 0.25 and 0.3 <= measured <= 10.0:
+    elif measured is not None and confidence >= 0.25 and PLAUSIBLE[0] <= measured <= PLAUSIBLE[1]:
         height, decided = measured, "floor-ceiling ratio"
     else:
         height, decided = default_height, "default"
-        cues.append({"cue": "default", "camera_height": default_height,
-                     "note": f"the floor-ceiling cue was too weak (confidence {confidence:.2f}); assumed a {default_height} m camera"})
+        why = f"the floor-ceiling cue was too weak (confidence {confidence:.2f})" if measured is None or confidence < 0.25 else \
+            f"the floor-ceiling cue gave an implausible {measured:.2f} m (outside {PLAUSIBLE[0]}..{PLAUSIBLE[1]} m)"
+        cues.append({"cue": "default", "camera_height": default_height, "note": f"{why}; assumed a {default_height} m camera"})
     cues.append({"decided": decided, "camera_height": round(float(height), 3)})
     lines_m = lines.copy()
     lines_m[:, 2] *= height
