@@ -144,3 +144,26 @@ def test_rendered_room_at_another_camera_height(lift):
     assert abs(measured.camera_height - true_height) / true_height < 0.05, (measured.camera_height, true_height, measured.cues)
     fixed = estimate_prior_depth(r.rgb, PriorParams(camera_height=1.6, walls="box"))
     assert depth_metrics(measured.depth, r.depth)["absrel"] < depth_metrics(fixed.depth, r.depth)["absrel"] - 0.05
+
+
+def test_the_prompt_camera_words_set_the_default_where_the_image_measures_none():
+    """Outdoors nothing measures the camera height: "from a balcony" in the prompt (the generator
+    obeys the same words) sets the default, and the cue says so."""
+    from strata.backends.procedural.layout import CAMERA_RANGES, build_scene
+    from strata.backends.procedural.render import render_erp
+    from strata.eval.layered import depth_metrics
+    from strata.pipeline.build import BuildConfig, with_prompt_camera
+
+    prompt = "a beach with palms seen from a balcony"
+    config = with_prompt_camera(BuildConfig(), prompt)
+    prior = config.layered.depth.prior
+    assert prior.default_camera_height == sum(CAMERA_RANGES["elevated"]) / 2
+    assert "from a balcony" in prior.default_camera_source
+    assert with_prompt_camera(BuildConfig(), "a beach with palms").layered.depth.prior.default_camera_height == 1.6
+    desc = build_scene(prompt, 3)
+    assert desc.camera_height > 3.4
+    r = render_erp(desc, 256, 1)
+    hinted = estimate_prior_depth(r.rgb, prior)
+    assert not hinted.indoor and hinted.cues[-1]["decided"] == "prompt" and "from a balcony" in hinted.cues[0]["note"]
+    plain = estimate_prior_depth(r.rgb, PriorParams())
+    assert depth_metrics(hinted.depth, r.depth)["absrel"] < depth_metrics(plain.depth, r.depth)["absrel"]

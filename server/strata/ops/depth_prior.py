@@ -35,6 +35,7 @@ CLASS_NAMES = ("sky", "ground", "ceiling", "wall", "vertical")
 class PriorParams:
     camera_height: float | None = None  # metres above the floor / ground; None: measured indoors (room_layout), else the default
     default_camera_height: float = 1.6  # metres, when nothing in the image says otherwise (outdoors, a room with no ceiling edge)
+    default_camera_source: str | None = None  # where a non-standard default came from (e.g. "the prompt says 'from a balcony'")
     sky_distance: float = 1500.0  # metres given to sky pixels (the viewer's sky dome radius)
     max_distance: float = 500.0  # metres; nothing but sky is placed farther
     scene: str = "auto"  # "auto" | "indoor" | "outdoor"
@@ -362,8 +363,10 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         layout_room = room_layout.estimate_room(
             np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
             room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
-            max_room=params.max_room_size, box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None,
+            max_room=params.max_room_size, default_source=params.default_camera_source, box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None,
             edges=edges)
+    fallback = "given" if params.camera_height is not None else "prompt" if params.default_camera_source else "default"
+    source = f" ({params.default_camera_source})" if fallback == "prompt" else ""
     if layout_room is not None:
         cam_h = layout_room.camera_height
         cues = layout_room.cues
@@ -372,12 +375,12 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     elif indoor:
         why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if box_from_ceiling else \
             "no room box was found" if box is None else "box walls were asked for"
-        cues = [{"cue": "default", "camera_height": cam_h, "note": f"{why}: the camera height is not measured; assumed {cam_h} m"},
-                {"decided": "given" if params.camera_height is not None else "default", "camera_height": cam_h}]
+        cues = [{"cue": "default", "camera_height": cam_h, "note": f"{why}: the camera height is not measured; assumed {cam_h} m{source}"},
+                {"decided": fallback, "camera_height": cam_h}]
     else:
         cues = [{"cue": "default", "camera_height": cam_h,
-                 "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m"},
-                {"decided": "given" if params.camera_height is not None else "default", "camera_height": cam_h}]
+                 "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}"},
+                {"decided": fallback, "camera_height": cam_h}]
     with np.errstate(divide="ignore"):
         ground_plane = np.where(sin_lat < -1e-6, cam_h / -sin_lat, np.inf) * np.ones((1, w))
     ground_plane = np.minimum(ground_plane, params.max_distance)

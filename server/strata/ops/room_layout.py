@@ -334,7 +334,7 @@ def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_colu
 
 def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height: float, default_height: float,
                   given_height: float | None = None, max_room: float = 30.0, box_lines: np.ndarray | None = None,
-                  edges: np.ndarray | None = None) -> RoomLayout | None:
+                  edges: np.ndarray | None = None, default_source: str | None = None) -> RoomLayout | None:
     """The room around the camera from the per-column floor and ceiling edge latitudes (radians; the
     floor's negative, NaN where that column has none). Distances first in camera heights, then metres.
     None when too few floor contacts are seen to place walls."""
@@ -409,10 +409,11 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
     elif measured is not None and confidence >= 0.25 and PLAUSIBLE[0] <= measured <= PLAUSIBLE[1]:
         height, decided = measured, "floor-ceiling ratio"
     else:
-        height, decided = default_height, "default"
+        height, decided = default_height, "prompt" if default_source else "default"
         why = f"the floor-ceiling cue was too weak (confidence {confidence:.2f})" if measured is None or confidence < 0.25 else \
             f"the floor-ceiling cue gave an implausible {measured:.2f} m (outside {PLAUSIBLE[0]}..{PLAUSIBLE[1]} m)"
-        cues.append({"cue": "default", "camera_height": default_height, "note": f"{why}; assumed a {default_height} m camera"})
+        said = f" ({default_source})" if default_source else ""
+        cues.append({"cue": decided, "camera_height": default_height, "note": f"{why}; assumed a {default_height} m camera{said}"})
     cues.append({"decided": decided, "camera_height": round(float(height), 3)})
     lines_m = lines.copy()
     lines_m[:, 2] *= height

@@ -62,6 +62,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
             progress(stage, fraction)
 
     config.validate()
+    config = with_prompt_camera(config, prompt)
     layered = build_layered_panorama(rgb, config.layered, oracle, progress=lambda s, f: report(s, 0.8 * f))
     write_layered(Path(folder), layered, config.layered)
     report("objects", 0.8)
@@ -137,6 +138,26 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
             "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}
+
+
+def with_prompt_camera(config: BuildConfig, prompt: str) -> BuildConfig:
+    """The prompt's camera words ("low angle", "from a balcony": the same phrases the generator obeys)
+    set the depth stage's default camera height -- used only where the image measures none (outdoors,
+    a room without a ceiling edge) and named as the cue that decided."""
+    from ..backends.procedural.layout import CAMERA_RANGES
+    from ..backends.procedural.vocabulary import parse_prompt
+
+    prior = config.layered.depth.prior
+    if prior.camera_height is not None or not prompt:
+        return config
+    parsed = parse_prompt(prompt)
+    if parsed.camera is None:
+        return config
+    lo, hi = CAMERA_RANGES[parsed.camera]
+    prior = dataclasses.replace(prior, default_camera_height=round((lo + hi) / 2, 3),
+                                default_camera_source=f"the prompt says '{parsed.camera_phrase}'")
+    depth = dataclasses.replace(config.layered.depth, prior=prior)
+    return dataclasses.replace(config, layered=dataclasses.replace(config.layered, depth=depth))
 
 
 def depth_metrics(depth) -> dict:
