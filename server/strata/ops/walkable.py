@@ -34,6 +34,8 @@ class WalkableConfig:
     floor_tolerance: float = 0.1  # metres: a point this close to the floor plane is seen floor, whatever its class
     ground_slope: float = 0.05  # estimated floors tilt: a GROUND pixel counts as floor up to this x its horizontal distance
     close_radius: float = 0.15  # metres: seen floor is closed morphologically (gaps behind chair legs, thin poles)
+    open_radius: float = 0.15  # metres: free corridors narrower than twice this (beyond the body radius) are cut:
+    # floor seen far through a few columns where the depth stage lost a wall, not a doorway (0.8 m doors still pass)
     min_area: float = 1.0  # square metres; a smaller region comes with a note
     speckle_fraction: float = 3e-4  # of the image's pixels: a smaller blocking blob that also ...
     speckle_rise: float = 0.3  # ... spans less height than this (metres) is texture the depth stage mistook for an object
@@ -44,7 +46,8 @@ class WalkableConfig:
                   "max_extent_outdoor": self.cell * 3 <= self.max_extent_outdoor <= 500.0,
                   "block_low": 0.0 <= self.block_low <= 2.0, "block_high": -2.0 <= self.block_high <= 5.0,
                   "floor_tolerance": 0.0 <= self.floor_tolerance <= 1.0, "ground_slope": 0.0 <= self.ground_slope <= 1.0,
-                  "close_radius": 0.0 <= self.close_radius <= 2.0, "min_area": self.min_area >= 0.0,
+                  "close_radius": 0.0 <= self.close_radius <= 2.0, "open_radius": 0.0 <= self.open_radius <= 2.0,
+                  "min_area": self.min_area >= 0.0,
                   "speckle_fraction": 0.0 <= self.speckle_fraction <= 0.01, "speckle_rise": 0.0 <= self.speckle_rise <= 5.0}
         for name, ok in checks.items():
             if not ok:
@@ -150,6 +153,11 @@ def walkable_region(background_depth: np.ndarray,  # [H, W] float32 radial metre
     else:
         free = np.ones((n, n), bool)
     allowed = seen_closed & free
+    if config.open_radius > 0:
+        pad = int(math.ceil(config.open_radius / config.cell)) + 1
+        opened = ndimage.binary_opening(np.pad(allowed, pad), structure=_disk(config.open_radius / config.cell))[pad:-pad, pad:-pad]
+        # where the photographer stood it stays open, however narrow: the walker starts there
+        allowed = opened | (allowed & (cx * cx + cz * cz <= (2 * config.body_radius) ** 2))
     allowed[k, k] = True
     labels, _ = ndimage.label(allowed)  # the default structure is 4-connected
     region = labels == labels[k, k]
