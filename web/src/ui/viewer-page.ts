@@ -137,7 +137,11 @@ export async function mountViewer(root: HTMLElement, source: ViewerSource, loade
   });
   renderer.onTick = (dt) => controls.update(dt);
   const walkButton = $<HTMLButtonElement>(root, '#walk-mode');
-  if (scene.manifest?.walkable) controls.walkable = walkableGrid(scene.manifest.walkable); // validated with the manifest
+  const walkable = scene.manifest?.walkable;
+  if (walkable) {
+    controls.walkable = walkableGrid(walkable); // validated with the manifest
+    walkButton.title = `G: walk inside the ${walkable.area_m2.toFixed(1)} m² where one can stand, or fly freely${walkable.note ? ` (${walkable.note})` : ''}`;
+  }
   controls.onModeChange = (mode) => {
     walkButton.setAttribute('aria-pressed', String(mode === 'walk'));
     walkButton.textContent = mode === 'walk' ? 'Fly' : 'Walk';
