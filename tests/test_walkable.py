@@ -175,3 +175,13 @@ def test_the_shared_example_decodes_as_the_viewer_decodes_it() -> None:
     """examples/scene.json's walkable is the shared vector: web/src/camera/walk.test.ts expects the same bits."""
     cells = region_from_json(example_manifest()["walkable"]).cells
     assert "".join("1" if b else "0" for b in cells.ravel()) == "01110111111111101110"
+
+
+def test_the_build_takes_the_depth_stages_camera_height_when_it_has_one() -> None:
+    from types import SimpleNamespace
+
+    from strata.pipeline.walkable import camera_height_of
+
+    config = DepthConfig(prior=PriorParams(camera_height=1.3))
+    assert camera_height_of(SimpleNamespace(depth_result=SimpleNamespace(camera_height=1.75)), config) == 1.75
+    assert camera_height_of(SimpleNamespace(depth_result=SimpleNamespace()), config) == 1.3  # a DepthResult without one
