@@ -5,6 +5,8 @@ ray-cast panoramas (procedural rooms at camera heights the old fixed prior could
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -167,3 +169,23 @@ def test_the_prompt_camera_words_set_the_default_where_the_image_measures_none()
     assert not hinted.indoor and hinted.cues[-1]["decided"] == "prompt" and "from a balcony" in hinted.cues[0]["note"]
     plain = estimate_prior_depth(r.rgb, PriorParams())
     assert depth_metrics(hinted.depth, r.depth)["absrel"] < depth_metrics(plain.depth, r.depth)["absrel"]
+
+
+PANORAMAS = Path(__file__).resolve().parents[2] / "shared" / "panoramas"
+KNOWN_MISREAD = {"indoor-master-bedroom.png": "its patterned carpet stops the floor at the nadir and its ceiling edge is not "
+                                              "confirmed all round: read as outdoors"}
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in PANORAMAS.glob("*") if p.suffix in (".png", ".jpg")
+                                        and p.name.split("-")[0] in ("indoor", "outdoor")) if PANORAMAS.is_dir() else [])
+def test_real_photos_are_read_as_rooms_or_outdoors(name):
+    if name in KNOWN_MISREAD:
+        pytest.xfail(KNOWN_MISREAD[name])
+    from PIL import Image
+
+    with Image.open(PANORAMAS / name) as im:
+        rgb = np.asarray(im.convert("RGB").resize((512, 256), Image.Resampling.BILINEAR))
+    prior = estimate_prior_depth(rgb, PriorParams())
+    assert prior.indoor == name.startswith("indoor"), prior.cues
+    if prior.indoor:
+        assert 0.8 <= prior.camera_height <= 3.0

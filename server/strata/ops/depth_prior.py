@@ -254,6 +254,8 @@ def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pair
     return lower
 
 
+BLUE_SKY_B = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
+CUT_HORIZON_DEG = 5.0  # a ceiling edge the image's edges confirm may stand this low (a high camera under low eaves)
 EDGE_WIDTH = 1024  # the floor / ceiling line searches read edges at this resolution, whatever the input's
 
 
@@ -276,7 +278,7 @@ def _ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarra
     the grown region is cut back to it: its regions mostly below the edge are walls."""
     h, w = labels.shape
     k, confidence = room_layout.ceiling_line_from_floor(edges, np.where(floor_seen, floor_lat, np.nan))
-    if k is None or confidence < 0.7:
+    if k is None or confidence < 0.5:
         return upper
     with np.errstate(invalid="ignore"):
         edge_lat = np.arctan(k * np.tan(-floor_lat))
@@ -291,6 +293,61 @@ def _ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarra
     n = int(labels.max()) + 1
     share = np.bincount(labels.ravel(), weights=above.ravel().astype(np.float64), minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
     return upper & (share >= 0.5)
+
+
+@dataclass
+class _Reading:
+    upper: np.ndarray  # [n] regions of the ceiling / sky
+    upper_end: np.ndarray  # [W]
+    upper_lat: np.ndarray  # [W]
+    contact_r: np.ndarray  # [W] metres at the default camera height
+    box: tuple | None
+    box_from_ceiling: bool
+    indoor: bool
+    room: room_layout.RoomLayout | None
+    plausible: bool  # the room layout stands (found, and no implausible camera height)
+
+
+def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, floor_top: np.ndarray, lon: np.ndarray,
+               edges: np.ndarray, cam_h: float, params: PriorParams, horizon_deg: float) -> _Reading:
+    """Indoors or out, and the room: a Manhattan box from the floor contacts (or the ceiling line),
+    the room layout (walls at any angles) -- a room is one whose ceiling ends high above the horizon
+    all round and where either finds walls near by."""
+    h = labels.shape[0]
+    upper_end = _run_from_top(upper[labels])  # [W] rows 0..upper_end-1 are the upper region
+    upper_lat = np.pi / 2 - np.pi * upper_end / h  # latitude of the boundary
+    with np.errstate(divide="ignore"):
+        contact_r = np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
+    contact_r = np.minimum(contact_r, params.max_distance)
+    ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
+    box = fit_room(contact_r[ok] * np.sin(lon[ok]), -contact_r[ok] * np.cos(lon[ok])) if ok.mean() > 0.5 else None
+    ceiling_high = bool(np.median(upper_lat) > np.radians(horizon_deg))
+    box_from_ceiling = False
+    if box is None and ceiling_high:
+        # the floor line is unclear (a floor the colour of the walls, clutter): the ceiling line is rarely
+        # hidden; with an assumed room height it gives the walls' distances the same way
+        ceiling_y0 = params.default_room_height - cam_h
+        with np.errstate(divide="ignore"):
+            wall_r0 = np.where(upper_lat > np.radians(2.0), ceiling_y0 / np.tan(upper_lat), np.inf)
+        ok_c = np.isfinite(wall_r0) & (wall_r0 < params.max_room_size)
+        if ok_c.mean() > 0.5:
+            box = fit_room(wall_r0[ok_c] * np.sin(lon[ok_c]), -wall_r0[ok_c] * np.cos(lon[ok_c]))
+            box_from_ceiling = box is not None
+    room = None
+    if (ceiling_high or params.scene == "indoor") and params.scene != "outdoor" and params.walls == "polygon":
+        room = room_layout.estimate_room(
+            np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
+            room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
+            max_room=params.max_room_size, default_source=params.default_camera_source,
+            box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None, edges=edges)
+    if params.scene == "auto":
+        # a room: the upper region ends high above the horizon all round, and walls are found near by
+        indoor = ceiling_high and (box is not None or room is not None)
+    else:
+        indoor = params.scene == "indoor"
+    implausible = room is not None and any("implausible" in c.get("note", "") for c in room.cues)
+    plausible = room is not None and not implausible if params.walls == "polygon" else box is not None
+    return _Reading(upper, upper_end, upper_lat, contact_r, box, box_from_ceiling, indoor, room if indoor else None, plausible)
 
 
 def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
@@ -323,33 +380,22 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
     floor_lat = np.pi / 2 - np.pi * floor_top / h
     upper_end = _run_from_top(upper[labels])
-    if params.scene != "outdoor" and np.median(np.pi / 2 - np.pi * upper_end / h) <= np.radians(params.outdoor_horizon_deg):
-        upper = _ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h, params.outdoor_horizon_deg)
-    upper_px = upper[labels]
-    upper_end = _run_from_top(upper_px)  # [W] rows 0..upper_end-1 are the upper region
-    upper_lat = np.pi / 2 - np.pi * upper_end / h  # latitude of the boundary
-    with np.errstate(divide="ignore"):
-        contact_r = np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
-    contact_r = np.minimum(contact_r, params.max_distance)
-    ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
-    box = fit_room(contact_r[ok] * np.sin(lon[ok]), -contact_r[ok] * np.cos(lon[ok])) if ok.mean() > 0.5 else None
-    ceiling_high = bool(np.median(upper_lat) > np.radians(params.outdoor_horizon_deg))
-    box_from_ceiling = False
-    if box is None and ceiling_high:
-        # the floor line is unclear (a floor the colour of the walls, clutter): the ceiling line is rarely
-        # hidden; with an assumed room height it gives the walls' distances the same way
-        ceiling_y0 = params.default_room_height - cam_h
-        with np.errstate(divide="ignore"):
-            wall_r0 = np.where(upper_lat > np.radians(2.0), ceiling_y0 / np.tan(upper_lat), np.inf)
-        ok_c = np.isfinite(wall_r0) & (wall_r0 < params.max_room_size)
-        if ok_c.mean() > 0.5:
-            box = fit_room(wall_r0[ok_c] * np.sin(lon[ok_c]), -wall_r0[ok_c] * np.cos(lon[ok_c]))
-            box_from_ceiling = box is not None
-    if params.scene == "auto":
-        # a room: the upper region ends high above the horizon all round, and the floor meets walls near by
-        indoor = ceiling_high and box is not None
-    else:
-        indoor = params.scene == "indoor"
+    cut = None
+    # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb[: max(1, h // 5)]), cv2.COLOR_RGB2LAB)
+    zenith_b = float(np.median(lab[..., 2].astype(np.float64))) - 128.0
+    blue_sky = zenith_b <= BLUE_SKY_B and params.scene == "auto"
+    if not blue_sky and params.scene != "outdoor" and np.median(np.pi / 2 - np.pi * upper_end / h) <= np.radians(params.outdoor_horizon_deg):
+        cut = _ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h, CUT_HORIZON_DEG)
+    reading = _read_room(cut if cut is not None else upper, labels, floor_lat, floor_top, lon, edges, cam_h, params,
+                         CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
+    if cut is not None and reading.indoor and params.scene == "auto" and not reading.plausible:
+        # the cut made a room of it, but not one the room layout can stand in: it was sky after all
+        reading = _read_room(upper, labels, floor_lat, floor_top, lon, edges, cam_h, params, params.outdoor_horizon_deg)
+    upper, upper_px, upper_end, upper_lat = reading.upper, reading.upper[labels], reading.upper_end, reading.upper_lat
+    contact_r, box, box_from_ceiling, indoor, layout_room = reading.contact_r, reading.box, reading.box_from_ceiling, reading.indoor, reading.room
+    if blue_sky:
+        indoor, layout_room = False, None
 
     from .erp import erp_pixel_directions
     dirs = erp_pixel_directions(w, h)
@@ -358,13 +404,6 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     classes = np.full((h, w), VERTICAL, np.uint8)
     room = None
     cues: list[dict] = []
-    layout_room = None
-    if indoor and params.walls == "polygon":
-        layout_room = room_layout.estimate_room(
-            np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
-            room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
-            max_room=params.max_room_size, default_source=params.default_camera_source, box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None,
-            edges=edges)
     fallback = "given" if params.camera_height is not None else "prompt" if params.default_camera_source else "default"
     source = f" ({params.default_camera_source})" if fallback == "prompt" else ""
     if layout_room is not None:
@@ -378,8 +417,9 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         cues = [{"cue": "default", "camera_height": cam_h, "note": f"{why}: the camera height is not measured; assumed {cam_h} m{source}"},
                 {"decided": fallback, "camera_height": cam_h}]
     else:
+        sky = f"; the zenith is sky blue (b* {zenith_b:.0f}): outdoors whatever the skyline" if blue_sky else ""
         cues = [{"cue": "default", "camera_height": cam_h,
-                 "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}"},
+                 "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}{sky}"},
                 {"decided": fallback, "camera_height": cam_h}]
     with np.errstate(divide="ignore"):
         ground_plane = np.where(sin_lat < -1e-6, cam_h / -sin_lat, np.inf) * np.ones((1, w))

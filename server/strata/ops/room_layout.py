@@ -31,7 +31,8 @@ import numpy as np
 
 LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
 MAX_LINES = 14
-PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this is a misread room, not a capture
+PLAUSIBLE = (0.8, 3.0)
+LAST_CUT: dict = {}  # metres: a measured indoor camera height outside this is a misread room, not a capture
 
 
 @dataclass
@@ -257,11 +258,21 @@ def ceiling_line_from_floor(edges: np.ndarray, floor_lat: np.ndarray) -> tuple[f
     score = _floor_line_score(capped, rows, cols)
     kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
     score = np.convolve(np.pad(score, 6, mode="edge"), kernel / kernel.sum(), mode="valid")
-    best = int(np.argmax(score))
+    # the wall-ceiling edge is the highest strong curve: below it door heads, shelf tops and window
+    # frames make lower ones, above it the ceiling is plain -- the highest local peak near the best
+    peaks = np.flatnonzero((score[1:-1] >= score[:-2]) & (score[1:-1] >= score[2:])) + 1
+    strong = peaks[score[peaks] >= 0.85 * score.max()]
+    best = int(strong.max()) if len(strong) else int(np.argmax(score))
     if best < 3 or best > len(heights) - 4:
         return None, 0.0  # the best edge at the end of the range: the horizon's clutter or the zenith, not a ceiling
     confidence = float(np.clip(2.0 * (score[best] - np.median(score)) / max(score[best], 1e-9), 0.0, 1.0))
-    return float(heights[best]), confidence
+    # walls stand all round a room: the edge must be there in most columns, not only where trees or
+    # houses break the sky (their canopies and eaves also sit at one height above the ground)
+    r = np.clip(rows[best], 1, h - 2)
+    hit = np.maximum.reduce([capped[r + o, cols] for o in (-1, 0, 1)]) >= np.quantile(capped[: h // 2], 0.9)
+    coverage = float(hit.mean())
+    LAST_CUT.update(k=float(heights[best]), confidence=confidence, coverage=coverage)
+    return float(heights[best]), confidence * float(np.clip((coverage - 0.3) / 0.3, 0.0, 1.0))
 
 
 def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_columns: int = 480) -> tuple[np.ndarray | None, str, float]:
