@@ -16,7 +16,7 @@ different capture. Two parts:
   not the estimated walkable region, so every subject sees the same views); PSNR per offset.
 
 Usage:
-  python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--out bench/results/depth_varied.json]
+  python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--before REV] [--out bench/results/depth_varied.json]
   python bench/depth_varied.py --chart bench/results/depth_varied.json [--png bench/results/depth_varied.png]
 """
 
@@ -101,6 +101,50 @@ def depth_rows(width: int, seeds: int) -> list[dict]:
     return rows
 
 
+BEFORE_SCRIPT = """
+import json, sys
+import numpy as np
+from strata.ops.depth_prior import estimate_prior_depth
+out = {}
+for path in sys.argv[1:]:
+    rgb = np.load(path)
+    prior = estimate_prior_depth(rgb)
+    np.save(path.replace('.rgb.npy', '.before.npy'), prior.depth.astype(np.float32))
+    out[path] = bool(prior.indoor)
+print(json.dumps(out))
+"""
+
+
+def add_before(rows: list[dict], width: int, rev: str) -> str:
+    """The prior as it was at ``rev`` (a git worktree, the old code in a subprocess) on the same
+    panoramas from today's generator: the honest "before" (the "fixed" variant is today's code with the
+    old assumptions switched back on, not the old code)."""
+    from strata.eval.layered import depth_metrics
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev], check=True, capture_output=True)
+        try:
+            paths, truths = [], []
+            for row in rows:
+                result = generate_panorama(PROMPTS[row["scene"]], row["seed"], PanoramaConfig(width=width))
+                path = Path(tmp) / f"{row['scene']}_{row['seed']}.rgb.npy"
+                np.save(path, result.rgb)
+                paths.append(str(path))
+                truths.append(result.ground_truth.depth)
+            env = {**os.environ, "PYTHONPATH": str(tree / "server")}
+            done = subprocess.run([sys.executable, "-c", BEFORE_SCRIPT, *paths], check=True, capture_output=True, text=True, env=env)
+            indoor = json.loads(done.stdout.strip().splitlines()[-1])
+            for row, path, truth in zip(rows, paths, truths):
+                m = depth_metrics(np.load(path.replace(".rgb.npy", ".before.npy")), truth)
+                row["before"] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4), "indoor": indoor[path], "camera_height": 1.6}
+            resolved = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
+    return resolved
+
+
 def offcentre_rows(width: int, builds: int) -> list[dict]:
     from strata.backends.procedural.render import pack_scene
     from strata.bundle.scene_bundle import load_bundle_splats
@@ -156,11 +200,13 @@ def distribution(values: list[float]) -> dict | None:
 def summarise_depth(rows: list[dict]) -> dict:
     names = sorted({c for r in rows for c in r["classes"]})
     out = {}
+    keys = [k for k in ("before", "fixed", "estimated") if all(k in r for r in rows)]
     for c in names:
         sel = [r for r in rows if c in r["classes"]]
         out[c] = {k: {"absrel": distribution([r[k]["absrel"] for r in sel]),
+                      "indoor_read_as_outdoor": round(float(np.mean([not r[k]["indoor"] for r in sel])), 3) if c.startswith("indoor") else None,
                       "camera_height_error": distribution([abs(r[k]["camera_height"] - r["truth"]["camera_height"]) for r in sel])}
-                  for k in ("fixed", "estimated")}
+                  for k in keys}
     return out
 
 
@@ -191,11 +237,14 @@ def chart(path: Path, png: Path) -> None:
     ax = axes[0, 0]
     for i, c in enumerate(names):
         sel = [r for r in rows if c in r["classes"]]
-        for off, key, colour in ((-0.18, "fixed", "#c44"), (0.18, "estimated", "#36c")):
+        variants = [(k, o, c, l) for k, o, c, l in (("before", -0.27, "#999", f"before ({data.get('before_commit')})"),
+                                                      ("fixed", 0.0, "#c44", "today, box + 1.6 m"), ("estimated", 0.27, "#36c", "today, room layout"))
+                    if all(k in r for r in rows)]
+        for key, off, colour, label in variants:
             v = [min(r[key]["absrel"], 1.0) for r in sel]
-            ax.scatter(np.full(len(v), i + off) + np.random.default_rng(i).uniform(-0.05, 0.05, len(v)), v, s=12, color=colour, alpha=0.7,
-                       label=("box + 1.6 m (before)" if key == "fixed" else "room layout (after)") if i == 0 else None)
-            ax.plot([i + off - 0.12, i + off + 0.12], [np.median(v)] * 2, color=colour, lw=2)
+            ax.scatter(np.full(len(v), i + off) + np.random.default_rng(i).uniform(-0.04, 0.04, len(v)), v, s=10, color=colour, alpha=0.7,
+                       label=label if i == 0 else None)
+            ax.plot([i + off - 0.1, i + off + 0.1], [np.median(v)] * 2, color=colour, lw=2)
     ax.axhline(0.12, color="k", ls=":", lw=1, label="target 0.12")
     ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=8)
     ax.set_ylabel("depth AbsRel (non-sky, clipped at 1)")
@@ -224,6 +273,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=6)
     parser.add_argument("--builds", type=int, default=2, help="full builds per scene type for the off-centre part (0: skip)")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "depth_varied.json")
+    parser.add_argument("--before", help="also score the depth prior of this git revision on the same panoramas (e.g. 789753a)")
     parser.add_argument("--chart", type=Path, help="only draw the chart of an existing result")
     parser.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "depth_varied.png")
     args = parser.parse_args()
@@ -232,9 +282,10 @@ def main() -> None:
         return
     start = time.perf_counter()
     rows = depth_rows(args.width, args.seeds)
+    before_commit = add_before(rows, args.width, args.before) if args.before else None
     orows = offcentre_rows(args.width, args.builds) if args.builds else []
     out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0], "commit": commit()},
-           "width": args.width, "seeds": args.seeds, "priors": {"fixed": "walls='box', camera_height=1.6 (the prior before)",
+           "width": args.width, "seeds": args.seeds, "before_commit": before_commit, "priors": {"fixed": "walls='box', camera_height=1.6 (the prior before)",
                                                                 "estimated": "defaults (room layout, measured camera height)"},
            "summary": {"depth": summarise_depth(rows), "offcentre": summarise_offcentre(orows) if orows else None},
            "depth": rows, "offcentre": orows, "seconds": round(time.perf_counter() - start, 1)}
@@ -244,9 +295,8 @@ def main() -> None:
     tmp.replace(args.out)
     chart(args.out, args.png)
     for c, v in out["summary"]["depth"].items():
-        f, e = v["fixed"]["absrel"], v["estimated"]["absrel"]
-        print(f"{c:34s} n={f['n']:3d}  AbsRel median fixed {f['median']:.3f} -> estimated {e['median']:.3f}  "
-              f"(max {f['max']:.2f} -> {e['max']:.2f}; <= 0.12: {f['share_le_0.12']:.2f} -> {e['share_le_0.12']:.2f})")
+        print(f"{c:34s} " + "  ".join(f"{k}: median {d['absrel']['median']:.3f} p75 {d['absrel']['p75']:.3f} <=0.12 {d['absrel']['share_le_0.12']:.2f}"
+                                      for k, d in v.items()))
 
 
 if __name__ == "__main__":
