@@ -255,46 +255,6 @@ def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pair
 
 
 BLUE_SKY_B = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
-CUT_HORIZON_DEG = 5.0  # a ceiling edge the image's edges confirm may stand this low (a high camera under low eaves)
-EDGE_WIDTH = 1024  # the floor / ceiling line searches read edges at this resolution, whatever the input's
-
-
-def _horizontal_edges(rgb: np.ndarray) -> np.ndarray:
-    """|d/dy| of the grey image, taken at EDGE_WIDTH (so a line is as wide, in degrees, at any input
-    resolution) and resampled back to the image's size."""
-    h, w = rgb.shape[:2]
-    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
-    if w > EDGE_WIDTH:
-        grey = cv2.resize(grey, (EDGE_WIDTH, EDGE_WIDTH // 2), interpolation=cv2.INTER_AREA)
-    edges = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3))
-    return cv2.resize(edges, (w, h), interpolation=cv2.INTER_LINEAR) if w > EDGE_WIDTH else edges
-
-
-def _ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray, floor_lat: np.ndarray,
-                         floor_seen: np.ndarray, horizon_deg: float) -> np.ndarray:
-    """A room whose walls are the ceiling's colour: the region grown from the zenith runs down the
-    walls to the horizon and the room reads as sky. When the floor line predicts a ceiling edge that
-    the image's edges confirm (room_layout.ceiling_line_from_floor), standing high above the horizon,
-    the grown region is cut back to it: its regions mostly below the edge are walls."""
-    h, w = labels.shape
-    k, confidence = room_layout.ceiling_line_from_floor(edges, np.where(floor_seen, floor_lat, np.nan))
-    if k is None or confidence < 0.5:
-        return upper
-    with np.errstate(invalid="ignore"):
-        edge_lat = np.arctan(k * np.tan(-floor_lat))
-    ok = floor_seen & (floor_lat < -np.radians(2.0))
-    if ok.mean() < 0.25 or np.median(edge_lat[ok]) <= np.radians(horizon_deg):
-        return upper
-    # columns without a floor line take the edge of their neighbours (furniture hides the floor there)
-    idx = np.flatnonzero(ok)
-    filled = np.interp(np.arange(w), idx, edge_lat[idx], period=w)
-    edge_row = np.round((np.pi / 2 - filled) / np.pi * h - 0.5).astype(np.int64)
-    above = np.arange(h)[:, None] < edge_row[None, :]
-    n = int(labels.max()) + 1
-    share = np.bincount(labels.ravel(), weights=above.ravel().astype(np.float64), minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
-    return upper & (share >= 0.5)
-
-
 @dataclass
 class _Reading:
     upper: np.ndarray  # [n] regions of the ceiling / sky
@@ -375,7 +335,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
     lower = _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
 
-    edges = _horizontal_edges(rgb)
+    edges = room_layout.horizontal_edges(rgb)
     lower_px = lower[labels]
     floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
     floor_lat = np.pi / 2 - np.pi * floor_top / h
@@ -386,9 +346,9 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     zenith_b = float(np.median(lab[..., 2].astype(np.float64))) - 128.0
     blue_sky = zenith_b <= BLUE_SKY_B and params.scene == "auto"
     if not blue_sky and params.scene != "outdoor" and np.median(np.pi / 2 - np.pi * upper_end / h) <= np.radians(params.outdoor_horizon_deg):
-        cut = _ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h, CUT_HORIZON_DEG)
+        cut = room_layout.ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h)
     reading = _read_room(cut if cut is not None else upper, labels, floor_lat, floor_top, lon, edges, cam_h, params,
-                         CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
+                         room_layout.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
     if cut is not None and reading.indoor and params.scene == "auto" and not reading.plausible:
         # the cut made a room of it, but not one the room layout can stand in: it was sky after all
         reading = _read_room(upper, labels, floor_lat, floor_top, lon, edges, cam_h, params, params.outdoor_horizon_deg)

@@ -31,8 +31,7 @@ import numpy as np
 
 LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
 MAX_LINES = 14
-PLAUSIBLE = (0.8, 3.0)
-LAST_CUT: dict = {}  # metres: a measured indoor camera height outside this is a misread room, not a capture
+PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this is a misread room, not a capture
 
 
 @dataclass
@@ -266,13 +265,7 @@ def ceiling_line_from_floor(edges: np.ndarray, floor_lat: np.ndarray) -> tuple[f
     if best < 3 or best > len(heights) - 4:
         return None, 0.0  # the best edge at the end of the range: the horizon's clutter or the zenith, not a ceiling
     confidence = float(np.clip(2.0 * (score[best] - np.median(score)) / max(score[best], 1e-9), 0.0, 1.0))
-    # walls stand all round a room: the edge must be there in most columns, not only where trees or
-    # houses break the sky (their canopies and eaves also sit at one height above the ground)
-    r = np.clip(rows[best], 1, h - 2)
-    hit = np.maximum.reduce([capped[r + o, cols] for o in (-1, 0, 1)]) >= np.quantile(capped[: h // 2], 0.9)
-    coverage = float(hit.mean())
-    LAST_CUT.update(k=float(heights[best]), confidence=confidence, coverage=coverage)
-    return float(heights[best]), confidence * float(np.clip((coverage - 0.3) / 0.3, 0.0, 1.0))
+    return float(heights[best]), confidence
 
 
 def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_columns: int = 480) -> tuple[np.ndarray | None, str, float]:
@@ -445,3 +438,47 @@ def layout_depth(room: RoomLayout, directions: np.ndarray) -> tuple[np.ndarray, 
     which = np.argmin(stack, axis=0)
     surfaces = np.where(which == 2, 2 + np.broadcast_to(room.wall_id[None, :], wall.shape), which)
     return stack.min(axis=0), np.minimum(surfaces, 255).astype(np.uint8)
+
+
+CUT_HORIZON_DEG = 5.0  # a ceiling edge the image's edges confirm may stand this low (a high camera under low eaves)
+CUT_CONFIDENCE = 0.5
+EDGE_WIDTH = 1024  # the floor / ceiling line searches read edges at this resolution, whatever the input's
+
+
+def horizontal_edges(rgb: np.ndarray) -> np.ndarray:
+    """|d/dy| of the grey image, taken at EDGE_WIDTH (so a line is as wide, in degrees, at any input
+    resolution) and resampled back to the image's size."""
+    import cv2
+
+    h, w = rgb.shape[:2]
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    if w > EDGE_WIDTH:
+        grey = cv2.resize(grey, (EDGE_WIDTH, EDGE_WIDTH // 2), interpolation=cv2.INTER_AREA)
+    edges = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3))
+    return cv2.resize(edges, (w, h), interpolation=cv2.INTER_LINEAR) if w > EDGE_WIDTH else edges
+
+
+def ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray, floor_lat: np.ndarray,
+                        floor_seen: np.ndarray) -> np.ndarray | None:
+    """A room whose walls are the ceiling's colour: the region grown from the zenith (``upper``, per
+    superpixel of ``labels``) runs down the walls to the horizon and the room reads as sky. When the
+    floor line predicts a ceiling edge that the image's edges confirm (ceiling_line_from_floor), at
+    least CUT_HORIZON_DEG up, the grown region is cut back to it: its regions mostly below the edge
+    are walls. -> the cut region, or None when nothing confirms a ceiling edge."""
+    h, w = labels.shape
+    k, confidence = ceiling_line_from_floor(edges, np.where(floor_seen, floor_lat, np.nan))
+    if k is None or confidence < CUT_CONFIDENCE:
+        return None
+    with np.errstate(invalid="ignore"):
+        edge_lat = np.arctan(k * np.tan(-floor_lat))
+    ok = floor_seen & (floor_lat < -np.radians(2.0))
+    if ok.mean() < 0.25 or np.median(edge_lat[ok]) <= np.radians(CUT_HORIZON_DEG):
+        return None
+    # columns without a floor line take the edge of their neighbours (furniture hides the floor there)
+    idx = np.flatnonzero(ok)
+    filled = np.interp(np.arange(w), idx, edge_lat[idx], period=w)
+    edge_row = np.round((np.pi / 2 - filled) / np.pi * h - 0.5).astype(np.int64)
+    above = (np.arange(h)[:, None] < edge_row[None, :]).ravel().astype(np.float64)
+    n = int(labels.max()) + 1
+    share = np.bincount(labels.ravel(), weights=above, minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
+    return upper & (share >= 0.5)
