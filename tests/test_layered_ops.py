@@ -11,7 +11,7 @@ from strata.backends.onnx import ModelError
 from strata.backends.procedural.render import Camera
 from strata.ops import fill
 from strata.ops.depth_fusion import blend_views, solve_view_alignment
-from strata.ops.depth_prior import box_depth
+from strata.ops.manhattan import box_depth
 from strata.ops.erp import erp_pixel_directions
 from strata.ops.inpaint import inpaint_erp, telea_plain
 from strata.ops.tangent import (TangentView, blend_weight, cube_views, erp_footprint, erp_to_view, sample_erp,

@@ -190,3 +190,27 @@ def test_real_photos_are_read_as_rooms_or_outdoors(name):
     assert prior.indoor == name.startswith("indoor"), prior.cues
     if prior.indoor:
         assert 0.8 <= prior.camera_height <= 3.0
+
+
+def test_wall_assignment_is_the_minimum_cost_labelling():
+    """The dynamic programme against brute force over every labelling of a small panorama."""
+    import itertools
+
+    rng = np.random.default_rng(3)
+    w, n = 7, 3
+    lines = np.array([[1.0, 0.0, 2.0], [0.0, 1.0, 1.5], [-0.7, 0.7, 2.5]])
+    for trial in range(4):
+        lines[:, :2] = rng.normal(size=(n, 2))
+        lines[:, :2] /= np.linalg.norm(lines[:, :2], axis=1, keepdims=True)
+        dist = np.where(rng.random((w, n)) < 0.15, np.inf, rng.uniform(1.0, 4.0, (w, n)))
+        floor_r = np.where(rng.random(w) < 0.3, np.nan, rng.uniform(1.0, 4.0, w))
+        ceiling_tan = np.where(rng.random(w) < 0.3, np.nan, rng.uniform(0.2, 1.0, w))
+        planes = np.array([[1.1, 0.0, 0.0]])
+        labels = room_layout.assign_walls(dist, floor_r, ceiling_tan, planes)
+        unary, pair = room_layout.wall_costs(dist, floor_r, ceiling_tan, planes)
+
+        def cost(lab):
+            return sum(unary[c, lab[c]] for c in range(w)) + sum(pair[c, lab[c], lab[c - 1]] for c in range(1, w))
+
+        best = min(itertools.product(range(n), repeat=w), key=cost)
+        assert np.isclose(cost(labels), cost(best)), (trial, labels, best)

@@ -2,18 +2,21 @@
 
 The scene is read as the classic "geometric context" of a panorama:
 - the *upper* region (grown from the zenith over smooth, similar superpixels) is sky outdoors or the
-  ceiling indoors; the *lower* region (grown from the nadir) is the floor / ground plane, whose depth
-  follows from the camera height: d = h / sin(-latitude);
-- indoors the visible floor-wall contact points, seen from above, are fitted with a Manhattan box
-  (rotation by histogram concentration, walls at the outermost well-supported positions), and the
-  ceiling height from where the ceiling meets those walls, giving the room's *layout* depth;
+  ceiling indoors; the *lower* region (grown from the nadir, carried on beyond a rug) is the floor /
+  ground plane, whose depth follows from the camera height: d = h / sin(-latitude);
+- indoors or out: a blue zenith is sky; a room is a ceiling ending high above the horizon all round
+  (cut back to the ceiling edge the floor line predicts, when walls and ceiling share a colour) with
+  walls found near by; the room's *layout* -- walls at any angles, the ceiling's planes and the
+  camera height from the floor-ceiling ratio -- comes from ``strata.ops.room_layout``, a Manhattan
+  box (``strata.ops.manhattan``) being the fallback;
 - everything else is vertical structure standing on the ground: a group of regions takes the
   horizontal distance of its contact with the floor (d = r / cos(latitude)), or, with no contact,
   that of the group it stands on; indoors, regions coloured like the walls and touching the
   ceiling are the walls themselves.
 
-Scale is metric under the stated camera height; everything is returned with the per-pixel class,
-so later stages (segmentation, layer completion) can use the layout as the background envelope.
+Scale is metric under the camera height the cues settle on (measured, given, from the prompt, or the
+default -- each said in ``PriorResult.cues``); everything is returned with the per-pixel class, so
+later stages (segmentation, layer completion) can use the layout as the background envelope.
 """
 
 from __future__ import annotations
@@ -25,7 +28,12 @@ import cv2
 import numpy as np
 
 from . import room_layout
-from .superpixels import RegionStats, UnionFind, adjacency, region_stats, slic_labels
+from .erp import edge_latitude, erp_latitudes, erp_longitudes, erp_pixel_directions
+from .manhattan import box_depth, box_lines, box_surface, fit_room
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .superpixels import RegionStats, adjacency, region_stats, slic_labels
 
 SKY, GROUND, CEILING, WALL, VERTICAL = 0, 1, 2, 3, 4
 CLASS_NAMES = ("sky", "ground", "ceiling", "wall", "vertical")
@@ -61,12 +69,7 @@ class PriorResult:
     cues: list[dict] = field(default_factory=list)  # how the camera height (and the room) were decided, with confidences
 
 
-def latitudes(height: int) -> np.ndarray:
-    return np.pi / 2 - np.pi * (np.arange(height) + 0.5) / height
-
-
-def longitudes(width: int) -> np.ndarray:
-    return 2 * np.pi * (np.arange(width) + 0.5) / width - np.pi
+latitudes, longitudes = erp_latitudes, erp_longitudes  # the prior's names for ops.erp's rows and columns
 
 
 def _grow(seeds: np.ndarray, pairs: np.ndarray, stats: RegionStats, allowed: np.ndarray, delta_e: float,
@@ -103,75 +106,6 @@ def _run_from_bottom(mask: np.ndarray) -> np.ndarray:  # [W] first row (from the
 def _run_from_top(mask: np.ndarray) -> np.ndarray:  # [W] one past the last row of the run of True touching the top
     blocked = ~mask
     return np.where(blocked.any(axis=0), blocked.argmax(axis=0), mask.shape[0])
-
-
-def fit_room(x: np.ndarray, z: np.ndarray, min_support: float = 0.015) -> tuple[float, float, float, float, float] | None:
-    """Manhattan box around the camera from floor-contact points seen from above.
-    -> (x0, x1, z0, z1, angle) in the frame rotated by ``angle`` (radians), or None if too few points."""
-    if len(x) < 16:
-        return None
-    best = (-1.0, 0.0)
-    bin_size = 0.05
-    for angle in np.radians(np.arange(0.0, 90.0, 0.5)):
-        c, s = np.cos(angle), np.sin(angle)
-        xr, zr = c * x + s * z, -s * x + c * z
-        score = 0.0
-        for coord in (xr, zr):
-            hist = np.bincount(((coord - coord.min()) / bin_size).astype(np.int64))
-            score += float((hist.astype(np.float64) ** 2).sum())
-        if score > best[0]:
-            best = (score, angle)
-    angle = best[1]
-    c, s = np.cos(angle), np.sin(angle)
-    xr, zr = c * x + s * z, -s * x + c * z
-    need = max(3, int(min_support * len(x)))
-
-    def extreme(coord: np.ndarray, sign: float) -> float | None:
-        side = coord[coord * sign > 0] * sign
-        if len(side) < need:
-            return None
-        hist = np.bincount((side / bin_size).astype(np.int64))
-        supported = np.flatnonzero(hist >= need)
-        if len(supported) == 0:
-            return None
-        return sign * (supported.max() + 0.5) * bin_size
-
-    walls = [extreme(xr, -1.0), extreme(xr, 1.0), extreme(zr, -1.0), extreme(zr, 1.0)]
-    if any(w is None for w in walls):
-        return None
-    return (*walls, angle)  # type: ignore[return-value]
-
-
-def _box_exits(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float,
-               ceiling_y: float) -> np.ndarray:
-    """[6, ...] distance along each ray to the floor, ceiling and walls x0, x1, z0, z1 (1e9 where parallel or behind)."""
-    x0, x1, z0, z1, angle = room
-    c, s = np.cos(angle), np.sin(angle)
-    dx = c * directions[..., 0] + s * directions[..., 2]
-    dz = -s * directions[..., 0] + c * directions[..., 2]
-    dy = directions[..., 1]
-    big = np.float64(1e9)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.stack([np.where(dy < 0, floor_y / dy, big), np.where(dy > 0, ceiling_y / dy, big),
-                         np.where(dx < 0, x0 / dx, big), np.where(dx > 0, x1 / dx, big),
-                         np.where(dz < 0, z0 / dz, big), np.where(dz > 0, z1 / dz, big)])
-
-
-def _box_lines(box: tuple[float, float, float, float, float], cam_h: float) -> np.ndarray:
-    """The box's four walls as room_layout lines (nx, nz, rho) in camera heights."""
-    x0, x1, z0, z1, angle = box
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[-c, -s, -x0], [c, s, x1], [s, -c, -z0], [-s, c, z1]]) / np.array([1.0, 1.0, cam_h])
-
-
-def box_depth(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
-    """Exit distance of rays from the origin through the room box (origin inside)."""
-    return _box_exits(directions, room, floor_y, ceiling_y).min(axis=0)
-
-
-def box_surface(directions: np.ndarray, room: tuple[float, float, float, float, float], floor_y: float, ceiling_y: float) -> np.ndarray:
-    """Which face of the room box each ray leaves through: 0 floor, 1 ceiling, 2..5 walls x0, x1, z0, z1."""
-    return np.argmin(_box_exits(directions, room, floor_y, ceiling_y), axis=0).astype(np.uint8)
 
 
 def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,
@@ -214,6 +148,51 @@ def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndar
     return region_r
 
 
+SEED_LAT_DEG = 1.0  # the regions grown from the zenith / nadir keep their centres this far from the horizon
+HORIZON_BAND_DEG = 3.0  # regions centred this near the horizon join whichever surface continues into them
+CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
+CEILING_LINE_MIN_DEG = 2.0  # the Manhattan box placed from the ceiling line reads edges at least this high
+BOX_CEILING_LAT_DEG = (5.0, 80.0)  # the box's ceiling height is read from ceiling edges between these latitudes
+MIN_CEILING_Y = 0.3  # metres above the camera, at least, for a ceiling read from the image
+NO_ROOM_DISTANCE = 10.0  # metres: the horizon ring of a room with no walls found
+GROUND_BELOW_DEG = 0.2  # a flat wide surface lies wholly below the horizon by this much ...
+GROUND_MIN_ARC_DEG = 20.0  # ... spans at least this much azimuth ...
+GROUND_ASPECT = 4.0  # ... and is this many times wider (in angle) than tall: water, a path, a sidewalk
+ON_WALL = 0.97  # indoors, regions standing on nothing known hang on the wall, just in front of it
+MIN_DEPTH = 0.05  # metres
+
+
+def _components(pairs: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
+    """[n] component label of each region over the neighbour ``pairs`` where ``keep`` [len(pairs)] holds."""
+    a, b = pairs[keep, 0], pairs[keep, 1]
+    graph = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def _similar(pairs: np.ndarray, stats: RegionStats, delta_e: float) -> np.ndarray:
+    """[len(pairs)] the two regions' mean CIELAB colours are within ``delta_e``."""
+    return np.linalg.norm(stats.lab[pairs[:, 0]] - stats.lab[pairs[:, 1]], axis=1) < delta_e
+
+
+def _grow_surfaces(labels: np.ndarray, stats: RegionStats, pairs: np.ndarray, centre_lat: np.ndarray,
+                   params: "PriorParams") -> tuple[np.ndarray, np.ndarray]:
+    """The upper (sky / ceiling) and lower (floor / ground) surfaces, per region: grown from the zenith
+    and the nadir over neighbours of similar colour (the upper one only over smooth ones), the horizon's
+    own regions joining whichever continues into them, the floor carried on beyond a rug."""
+    n = len(stats.count)
+    top_seeds = np.zeros(n, bool)
+    top_seeds[np.unique(labels[0])] = True
+    bottom_seeds = np.zeros(n, bool)
+    bottom_seeds[np.unique(labels[-1])] = True
+    seed_lat = np.radians(SEED_LAT_DEG)
+    upper = _grow(top_seeds, pairs, stats, centre_lat > seed_lat, params.grow_delta_e, params.grow_texture)
+    lower = _grow(bottom_seeds, pairs, stats, centre_lat < -seed_lat, params.grow_delta_e, None)
+    band = np.abs(centre_lat) <= np.radians(HORIZON_BAND_DEG)
+    upper = _grow(upper, pairs, stats, upper | (band & ~lower & (centre_lat >= 0)), params.grow_delta_e, params.grow_texture)
+    lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
+    return upper, _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
+
+
 def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats,
                   delta_e: float, min_cover: float = 0.4) -> np.ndarray:
     """The floor beyond a rug: a rug under the camera (or a floor of two materials) stops the grown
@@ -224,21 +203,15 @@ def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pair
     n = len(stats.count)
     for _ in range(2):  # a rug on a rug
         rest = ~upper & ~lower
-        uf = UnionFind(n)
-        for a, b in pairs:
-            if rest[a] and rest[b] and np.linalg.norm(stats.lab[a] - stats.lab[b]) < delta_e:
-                uf.union(int(a), int(b))
-        comp = uf.labels()
+        comp = _components(pairs, rest[pairs[:, 0]] & rest[pairs[:, 1]] & _similar(pairs, stats, delta_e), n)
         # a surface that runs on up past the horizon in one colour is a wall, not floor
         reaches_up = np.zeros(n, bool)
         reaches_up[comp[rest & (stats.row_min <= h // 2 + max(1, h // 90))]] = True
         cand = rest & ~reaches_up[comp]
         touching = np.zeros(n, bool)
-        for a, b in pairs:
-            if lower[a] and cand[b]:
-                touching[comp[b]] = True
-            elif lower[b] and cand[a]:
-                touching[comp[a]] = True
+        a, b = pairs[:, 0], pairs[:, 1]
+        touching[comp[b[lower[a] & cand[b]]]] = True
+        touching[comp[a[lower[b] & cand[a]]]] = True
         keep = cand & touching[comp]
         if not keep.any():
             break
@@ -275,9 +248,9 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
     all round and where either finds walls near by."""
     h = labels.shape[0]
     upper_end = _run_from_top(upper[labels])  # [W] rows 0..upper_end-1 are the upper region
-    upper_lat = np.pi / 2 - np.pi * upper_end / h  # latitude of the boundary
+    upper_lat = edge_latitude(upper_end, h)  # latitude of the boundary
     with np.errstate(divide="ignore"):
-        contact_r = np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
+        contact_r = np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
     contact_r = np.minimum(contact_r, params.max_distance)
     ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
     box = fit_room(contact_r[ok] * np.sin(lon[ok]), -contact_r[ok] * np.cos(lon[ok])) if ok.mean() > 0.5 else None
@@ -288,7 +261,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
         # hidden; with an assumed room height it gives the walls' distances the same way
         ceiling_y0 = params.default_room_height - cam_h
         with np.errstate(divide="ignore"):
-            wall_r0 = np.where(upper_lat > np.radians(2.0), ceiling_y0 / np.tan(upper_lat), np.inf)
+            wall_r0 = np.where(upper_lat > np.radians(CEILING_LINE_MIN_DEG), ceiling_y0 / np.tan(upper_lat), np.inf)
         ok_c = np.isfinite(wall_r0) & (wall_r0 < params.max_room_size)
         if ok_c.mean() > 0.5:
             box = fit_room(wall_r0[ok_c] * np.sin(lon[ok_c]), -wall_r0[ok_c] * np.cos(lon[ok_c]))
@@ -299,7 +272,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
             np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
             room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
             max_room=params.max_room_size, default_source=params.default_camera_source,
-            box_lines=_box_lines(box, cam_h) if box is not None and not box_from_ceiling else None, edges=edges)
+            box_lines=box_lines(box, cam_h) if box is not None and not box_from_ceiling else None, edges=edges)
     if params.scene == "auto":
         # a room: the upper region ends high above the horizon all round, and walls are found near by
         indoor = ceiling_high and (box is not None or room is not None)
@@ -308,6 +281,57 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
     implausible = room is not None and any("implausible" in c.get("note", "") for c in room.cues)
     plausible = room is not None and not implausible if params.walls == "polygon" else box is not None
     return _Reading(upper, upper_end, upper_lat, contact_r, box, box_from_ceiling, indoor, room if indoor else None, plausible)
+
+
+def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat: np.ndarray, ground_plane: np.ndarray,
+               dirs: np.ndarray, lon: np.ndarray, cam_h: float, cues: list[dict], params: "PriorParams") -> tuple[np.ndarray, np.ndarray, dict | None]:
+    """The enclosing surfaces' depth, which surface each ray meets, and the room's record: the room
+    layout's walls and ceiling planes, else the Manhattan box, else (a room with no walls found) floor
+    and ceiling planes; outdoors the ground plane and the sky."""
+    h, w = ground_plane.shape
+    sin_lat = np.sin(latitudes(h))[:, None]
+    flat = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
+    if not indoor:
+        return np.where(sin_lat < -1e-6, ground_plane, params.sky_distance) * np.ones((1, w)), flat, None
+    room = None
+    if layout_room is not None:
+        layout, surfaces = room_layout.layout_depth(layout_room, dirs)
+        room = {"walls_from": "polygon", **layout_room.describe()}
+    elif box is not None:
+        # ceiling height: where the upper region meets the walls, the wall's horizontal distance times tan(latitude)
+        col_dirs = np.stack([np.sin(lon), np.zeros(w), -np.cos(lon)], axis=1)
+        wall_r = box_depth(col_dirs, box, -1e9, 1e9)
+        heights = wall_r * np.tan(upper_lat)
+        lo, hi = np.radians(BOX_CEILING_LAT_DEG)
+        good = (upper_lat > lo) & (upper_lat < hi) & np.isfinite(heights)
+        ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 and not box_from_ceiling else params.default_room_height - cam_h
+        layout = box_depth(dirs, box, -cam_h, max(ceiling_y, MIN_CEILING_Y))
+        surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, MIN_CEILING_Y))
+        room = {"walls_from": "box", "box": [float(v) for v in box], "ceiling_y": ceiling_y, "camera_height": cam_h, "cues": cues}
+    else:
+        layout = np.minimum(ground_plane, np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf))
+        layout = np.where(np.isfinite(layout), layout, NO_ROOM_DISTANCE)
+        surfaces = flat
+    return np.minimum(layout, params.max_distance), surfaces, room
+
+
+def _flat_ground(other: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats, centre_lat: np.ndarray,
+                 delta_e: float) -> np.ndarray:
+    """[n] regions of flat, wide surfaces below the horizon (water, paths, sidewalks): ground, not structure."""
+    h, w = labels.shape
+    n = len(stats.count)
+    low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(GROUND_BELOW_DEG))
+    comp = _components(pairs, low[pairs[:, 0]] & low[pairs[:, 1]] & _similar(pairs, stats, delta_e), n)
+    out = np.zeros(n, bool)
+    for g in np.unique(comp[low]):
+        regs = np.flatnonzero(low & (comp == g))
+        mask = np.isin(labels, regs)
+        cols_covered = mask.any(axis=0).sum() / w * 2 * np.pi
+        rows = np.flatnonzero(mask.any(axis=1))
+        rows_covered = (rows.max() - rows.min() + 1) / h * np.pi
+        if cols_covered > np.radians(GROUND_MIN_ARC_DEG) and cols_covered > GROUND_ASPECT * rows_covered:
+            out[regs] = True
+    return out
 
 
 def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
@@ -321,31 +345,21 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     pairs, _ = adjacency(labels)
     n = len(stats.count)
     row_centre = np.bincount(labels.ravel(), weights=np.repeat(np.arange(h), w), minlength=n) / np.maximum(stats.count, 1)
-    centre_lat = np.pi / 2 - np.pi * (row_centre + 0.5) / h
+    centre_lat = np.pi / 2 - np.pi * (row_centre + 0.5) / h  # of each region's mean row (fractional)
 
-    top_seeds = np.zeros(n, bool)
-    top_seeds[np.unique(labels[0])] = True
-    bottom_seeds = np.zeros(n, bool)
-    bottom_seeds[np.unique(labels[-1])] = True
-    upper = _grow(top_seeds, pairs, stats, centre_lat > np.radians(1.0), params.grow_delta_e, params.grow_texture)
-    lower = _grow(bottom_seeds, pairs, stats, centre_lat < np.radians(-1.0), params.grow_delta_e, None)
-    # the regions on the horizon itself join whichever surface continues into them
-    band = np.abs(centre_lat) <= np.radians(3.0)
-    upper = _grow(upper, pairs, stats, upper | (band & ~lower & (centre_lat >= 0)), params.grow_delta_e, params.grow_texture)
-    lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
-    lower = _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
+    upper, lower = _grow_surfaces(labels, stats, pairs, centre_lat, params)
 
     edges = room_layout.horizontal_edges(rgb)
     lower_px = lower[labels]
     floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
-    floor_lat = np.pi / 2 - np.pi * floor_top / h
+    floor_lat = edge_latitude(floor_top, h)
     upper_end = _run_from_top(upper[labels])
     cut = None
     # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
     lab = cv2.cvtColor(np.ascontiguousarray(rgb[: max(1, h // 5)]), cv2.COLOR_RGB2LAB)
     zenith_b = float(np.median(lab[..., 2].astype(np.float64))) - 128.0
     blue_sky = zenith_b <= BLUE_SKY_B and params.scene == "auto"
-    if not blue_sky and params.scene != "outdoor" and np.median(np.pi / 2 - np.pi * upper_end / h) <= np.radians(params.outdoor_horizon_deg):
+    if not blue_sky and params.scene != "outdoor" and np.median(edge_latitude(upper_end, h)) <= np.radians(params.outdoor_horizon_deg):
         cut = room_layout.ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h)
     reading = _read_room(cut if cut is not None else upper, labels, floor_lat, floor_top, lon, edges, cam_h, params,
                          room_layout.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
@@ -357,7 +371,6 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     if blue_sky:
         indoor, layout_room = False, None
 
-    from .erp import erp_pixel_directions
     dirs = erp_pixel_directions(w, h)
     sin_lat = np.sin(lat)[:, None]
     cos_lat = np.maximum(np.cos(lat), 1e-6)[:, None]
@@ -370,7 +383,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         cam_h = layout_room.camera_height
         cues = layout_room.cues
         with np.errstate(divide="ignore"):
-            contact_r = np.minimum(np.where(floor_lat < -np.radians(0.3), cam_h / np.tan(-floor_lat), np.inf), params.max_distance)
+            contact_r = np.minimum(np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf), params.max_distance)
     elif indoor:
         why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if box_from_ceiling else \
             "no room box was found" if box is None else "box walls were asked for"
@@ -384,30 +397,8 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     with np.errstate(divide="ignore"):
         ground_plane = np.where(sin_lat < -1e-6, cam_h / -sin_lat, np.inf) * np.ones((1, w))
     ground_plane = np.minimum(ground_plane, params.max_distance)
-    if indoor:
-        if layout_room is not None:
-            layout, surfaces = room_layout.layout_depth(layout_room, dirs)
-            room = {"walls_from": "polygon", **layout_room.describe()}
-        elif box is not None:
-            # ceiling height: where the upper region meets the walls, the wall's horizontal distance times tan(latitude)
-            col_dirs = np.stack([np.sin(lon), np.zeros(w), -np.cos(lon)], axis=1)
-            wall_r = box_depth(col_dirs, box, -1e9, 1e9)
-            heights = wall_r * np.tan(upper_lat)
-            good = (upper_lat > np.radians(5)) & (upper_lat < np.radians(80)) & np.isfinite(heights)
-            ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 and not box_from_ceiling else params.default_room_height - cam_h
-            layout = box_depth(dirs, box, -cam_h, max(ceiling_y, 0.3))
-            surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, 0.3))
-            room = {"walls_from": "box", "box": [float(v) for v in box], "ceiling_y": ceiling_y, "camera_height": cam_h, "cues": cues}
-        else:
-            layout = np.minimum(ground_plane, np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf))
-            layout = np.where(np.isfinite(layout), layout, 10.0)
-            surfaces = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
-        layout = np.minimum(layout, params.max_distance)
-        classes[upper_px] = CEILING
-    else:
-        layout = np.where(sin_lat < -1e-6, ground_plane, params.sky_distance) * np.ones((1, w))
-        surfaces = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
-        classes[upper_px] = SKY
+    layout, surfaces, room = _enclosure(indoor, layout_room, box, box_from_ceiling, upper_lat, ground_plane, dirs, lon, cam_h, cues, params)
+    classes[upper_px] = CEILING if indoor else SKY
     classes[lower_px] = GROUND
     depth = np.where(lower_px, np.minimum(ground_plane, layout) if indoor else ground_plane, 0.0)
     if indoor:
@@ -428,20 +419,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     region_r = _standing_distance(labels, other, floor_top, contact_r, stats.row_max)
     # flat, wide surfaces below the horizon (water, paths, sidewalks) are ground, not standing structure
     if not indoor:
-        low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(0.2))
-        uf = UnionFind(n)
-        for a, b in pairs:
-            if low[a] and low[b] and np.linalg.norm(stats.lab[a] - stats.lab[b]) < params.grow_delta_e:
-                uf.union(int(a), int(b))
-        comp = uf.labels()
-        for g in np.unique(comp[low]):
-            regs = np.flatnonzero(low & (comp == g))
-            mask = np.isin(labels, regs)
-            cols_covered = mask.any(axis=0).sum() / w * 2 * np.pi
-            rows = np.flatnonzero(mask.any(axis=1))
-            rows_covered = (rows.max() - rows.min() + 1) / h * np.pi
-            if cols_covered > np.radians(20) and cols_covered > 4 * rows_covered:
-                region_r[regs] = np.inf  # marker: ground
+        region_r[_flat_ground(other, labels, pairs, stats, centre_lat, params.grow_delta_e)] = np.inf  # marker: ground
     r_px = region_r[labels]
     vertical = other[labels]
     ground_like = vertical & np.isinf(r_px)
@@ -451,10 +429,10 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     classes[ground_like] = GROUND
     depth = np.where(standing, np.minimum(np.nan_to_num(r_px, nan=1.0, posinf=1.0) / cos_lat, layout), depth)
     if indoor:
-        depth = np.where(unknown, 0.97 * layout, depth)  # on the wall (paintings, shelves above the floor line)
+        depth = np.where(unknown, ON_WALL * layout, depth)  # on the wall (paintings, shelves above the floor line)
     else:
         depth = np.where(unknown, params.max_distance, depth)
-    depth = np.clip(depth, 0.05, max(params.sky_distance, params.max_distance))
+    depth = np.clip(depth, MIN_DEPTH, max(params.sky_distance, params.max_distance))
     return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room,
                        float(cam_h), cues)
 

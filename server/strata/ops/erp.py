@@ -14,6 +14,24 @@ def erp_angles(u: np.ndarray,  # [...] float, column (pixel centre = integer)
     return theta, phi
 
 
+def erp_latitudes(height: int) -> np.ndarray:  # [H] latitude of each row's pixel centres, radians
+    return np.pi / 2 - np.pi * (np.arange(height) + 0.5) / height
+
+
+def erp_longitudes(width: int) -> np.ndarray:  # [W] longitude of each column's pixel centres, radians
+    return 2 * np.pi * (np.arange(width) + 0.5) / width - np.pi
+
+
+def edge_latitude(rows: np.ndarray, height: int) -> np.ndarray:
+    """Latitude of the boundary above row ``rows`` (between rows r - 1 and r; r = height: the bottom)."""
+    return np.pi / 2 - np.pi * np.asarray(rows) / height
+
+
+def latitude_to_row(phi: np.ndarray, height: int) -> np.ndarray:
+    """Fractional row (pixel centre = integer) at latitude ``phi``."""
+    return (np.pi / 2 - np.asarray(phi)) / np.pi * height - 0.5
+
+
 def erp_to_directions(u: np.ndarray, v: np.ndarray, width: int, height: int) -> np.ndarray:  # [..., 3] unit, RUB
     theta, phi = erp_angles(u, v, width, height)
     cos_phi = np.cos(phi)

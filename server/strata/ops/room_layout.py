@@ -29,6 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .erp import erp_longitudes, latitude_to_row
+
 LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
 MAX_LINES = 14
 PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this is a misread room, not a capture
@@ -51,7 +53,7 @@ class RoomLayout:
 
 
 def column_directions(width: int) -> np.ndarray:  # [W, 2] unit horizontal (x, z) of each column's centre
-    lon = 2 * np.pi * (np.arange(width) + 0.5) / width - np.pi
+    lon = erp_longitudes(width)
     return np.stack([np.sin(lon), -np.cos(lon)], axis=1)
 
 
@@ -119,16 +121,16 @@ def edge_distance(planes: np.ndarray, ceiling_tan: np.ndarray, width: int) -> np
     return np.where(np.isfinite(best) & np.isfinite(ceiling_tan), best, np.nan)
 
 
-def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray,
-                 sigma: float = 0.04, sigma_ceiling: float = 0.1, occluded_cost: float = 3.0, switch_cost: float = 6.0,
-                 jump_cost: float = 3.0) -> np.ndarray:
-    """[W] the wall line each column sees: dynamic programming around the panorama.
+def wall_costs(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray,
+               sigma: float = 0.04, sigma_ceiling: float = 0.1, occluded_cost: float = 3.0, switch_cost: float = 6.0,
+               jump_cost: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+    """The labelling costs of assign_walls: unary [W, L] (column c on line l) and pairwise [W, L, L]
+    ([c, to, from]: column c on line ``to`` after column c - 1 on line ``from``; row 0 unused).
 
-    distances [W, L] to each candidate line; floor_r [W] observed floor-contact distance (NaN: none);
-    ceiling_tan [W] tan(latitude) of the ceiling edge (NaN: none); planes the ceiling model so far.
     A wall standing in front of floor that was seen, or so near that the ceiling edge it implies
     falls below the ceiling, costs without bound (up to a cap for outliers); floor contacts in front
-    of a wall (furniture) and a ceiling edge nearer than the wall (soffits) cost a bounded amount."""
+    of a wall (furniture) and a ceiling edge nearer than the wall (soffits) cost a bounded amount.
+    Switching walls costs ``switch_cost`` plus more for a depth jump (an occluding corner)."""
     w, n = distances.shape
     finite = np.isfinite(distances)
     safe = np.where(finite, distances, 1e9)
@@ -149,13 +151,23 @@ def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.nda
                           np.minimum((e_c / sigma_ceiling) ** 2, occluded_cost))
         unary += np.where(have_c[:, None] & finite, cost_c, 0.0)
     unary[~finite] = 1e6
-    # transitions: switching walls costs switch_cost plus more for a depth jump (an occluding corner)
+    jump = np.minimum(np.abs(log_d[:, :, None] - log_d[:, None, :]) / 0.05, 10.0)  # [c, to, from]
+    pair = switch_cost + jump_cost * jump
+    pair[:, np.arange(n), np.arange(n)] = 0.0
+    return unary, pair
+
+
+def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """[W] the wall line each column sees: the minimum-cost labelling of wall_costs, by dynamic
+    programming along the columns (Viterbi). distances [W, L] to each candidate line; floor_r [W]
+    observed floor-contact distance (NaN: none); ceiling_tan [W] tan(latitude) of the ceiling edge
+    (NaN: none); planes the ceiling model so far."""
+    unary, pair = wall_costs(distances, floor_r, ceiling_tan, planes)
+    w, n = unary.shape
     back = np.zeros((w, n), np.int32)
     total = unary[0].copy()
     for c in range(1, w):
-        jump = np.minimum(np.abs(log_d[c][:, None] - log_d[c][None, :]) / 0.05, 10.0)  # [to, from]
-        trans = total[None, :] + switch_cost + jump_cost * jump
-        np.fill_diagonal(trans, total)
+        trans = total[None, :] + pair[c]
         back[c] = np.argmin(trans, axis=1)
         total = trans[np.arange(n), back[c]] + unary[c]
     labels = np.zeros(w, np.int32)
@@ -253,7 +265,7 @@ def ceiling_line_from_floor(edges: np.ndarray, floor_lat: np.ndarray) -> tuple[f
     capped = np.minimum(edges, np.quantile(edges, 0.98) + 1e-6)
     heights = np.exp(np.linspace(np.log(0.25), np.log(4.0), 100))
     lat = np.arctan(heights[:, None] * np.tan(-floor_lat[cols])[None, :])
-    rows = np.round((np.pi / 2 - lat) / np.pi * h - 0.5).astype(np.int64)
+    rows = np.round(latitude_to_row(lat, h)).astype(np.int64)
     score = _floor_line_score(capped, rows, cols)
     kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
     score = np.convolve(np.pad(score, 6, mode="edge"), kernel / kernel.sum(), mode="valid")
@@ -295,7 +307,7 @@ def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_colu
     def rows_for(u: np.ndarray) -> np.ndarray:  # u [..., C] = tan(-floor latitude) * a: the floor line's rows for each a
         lat = -np.arctan(u[..., None, :] / heights[:, None])
         bad = ~(u[..., None, :] > 0)
-        return np.where(bad, -1, np.round((np.pi / 2 - lat) / np.pi * h - 0.5)).astype(np.int64)
+        return np.where(bad, -1, np.round(latitude_to_row(lat, h))).astype(np.int64)
 
     def smooth(score: np.ndarray) -> np.ndarray:
         return np.convolve(np.pad(score, 6, mode="edge"), kernel, mode="valid")
@@ -322,7 +334,7 @@ def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_colu
                 ok2 = (u2[None, :] > 0) & (heights[:, None] - slope * offset > 0.05)
                 # the nearer wall has the lower floor line (more negative latitude)
                 lat = np.where(ok1 & ok2, np.minimum(lat1, lat2), np.where(ok1, lat1, np.where(ok2, lat2, np.nan)))
-                rows = np.where(np.isfinite(lat), np.round((np.pi / 2 - np.nan_to_num(lat)) / np.pi * h - 0.5), -1).astype(np.int64)
+                rows = np.where(np.isfinite(lat), np.round(latitude_to_row(np.nan_to_num(lat), h)), -1).astype(np.int64)
                 score = smooth(_floor_line_score(capped, rows, cols))
                 j = int(np.argmax(score))
                 if gable is None or score[j] > gable[2]:
@@ -477,7 +489,7 @@ def ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray
     # columns without a floor line take the edge of their neighbours (furniture hides the floor there)
     idx = np.flatnonzero(ok)
     filled = np.interp(np.arange(w), idx, edge_lat[idx], period=w)
-    edge_row = np.round((np.pi / 2 - filled) / np.pi * h - 0.5).astype(np.int64)
+    edge_row = np.round(latitude_to_row(filled, h)).astype(np.int64)
     above = (np.arange(h)[:, None] < edge_row[None, :]).ravel().astype(np.float64)
     n = int(labels.max()) + 1
     share = np.bincount(labels.ravel(), weights=above, minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
