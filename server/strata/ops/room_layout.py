@@ -33,7 +33,9 @@ from .erp import erp_longitudes, latitude_to_row
 
 LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
 MAX_LINES = 14
-PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this is a misread room, not a capture
+PLAUSIBLE = (0.8, 3.0)
+FLOOR_BEYOND_CAP = 20.0  # the most a column's seen floor beyond its wall costs (wall_costs)
+CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's  # metres: a measured indoor camera height outside this is a misread room, not a capture
 
 
 @dataclass
@@ -123,13 +125,15 @@ def edge_distance(planes: np.ndarray, ceiling_tan: np.ndarray, width: int) -> np
 
 def wall_costs(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray,
                sigma: float = 0.04, sigma_ceiling: float = 0.1, occluded_cost: float = 3.0, switch_cost: float = 6.0,
-               jump_cost: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+               jump_cost: float = 3.0, ceiling_nearer_cap: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
     """The labelling costs of assign_walls: unary [W, L] (column c on line l) and pairwise [W, L, L]
     ([c, to, from]: column c on line ``to`` after column c - 1 on line ``from``; row 0 unused).
 
     A wall standing in front of floor that was seen, or so near that the ceiling edge it implies
     falls below the ceiling, costs without bound (up to a cap for outliers); floor contacts in front
-    of a wall (furniture) and a ceiling edge nearer than the wall (soffits) cost a bounded amount.
+    of a wall (furniture) cost a bounded amount. Where the two disagree -- floor seen beyond the wall
+    the ceiling edge puts near -- the ceiling wins: a doorway is a hole in a wall that still meets the
+    ceiling, and a floor grown up a wall of its colour is the commoner misreading than a soffit.
     Switching walls costs ``switch_cost`` plus more for a depth jump (an occluding corner)."""
     w, n = distances.shape
     finite = np.isfinite(distances)
@@ -138,7 +142,7 @@ def wall_costs(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarr
     unary = np.zeros((w, n))
     have = np.isfinite(floor_r)
     e = np.log(np.where(have, floor_r, 1.0))[:, None] - log_d  # > 0: floor seen beyond the wall
-    cost_floor = np.where(e > 0, np.minimum((e / sigma) ** 2, 200.0), np.minimum((e / sigma) ** 2, occluded_cost))
+    cost_floor = np.where(e > 0, np.minimum((e / sigma) ** 2, FLOOR_BEYOND_CAP), np.minimum((e / sigma) ** 2, occluded_cost))
     unary += np.where(have[:, None], cost_floor, 0.0)
     have_c = np.isfinite(ceiling_tan)
     if have_c.any() and len(planes):
@@ -148,7 +152,7 @@ def wall_costs(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarr
         with np.errstate(divide="ignore", invalid="ignore"):
             e_c = np.log(np.maximum(implied, 1e-9) / np.maximum(model, 1e-3))
         cost_c = np.where(e_c < 0, np.minimum((e_c / sigma_ceiling) ** 2, 3 * occluded_cost),
-                          np.minimum((e_c / sigma_ceiling) ** 2, occluded_cost))
+                          np.minimum((e_c / sigma_ceiling) ** 2, ceiling_nearer_cap))
         unary += np.where(have_c[:, None] & finite, cost_c, 0.0)
     unary[~finite] = 1e6
     jump = np.minimum(np.abs(log_d[:, :, None] - log_d[:, None, :]) / 0.05, 10.0)  # [c, to, from]
@@ -157,12 +161,13 @@ def wall_costs(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarr
     return unary, pair
 
 
-def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray) -> np.ndarray:
+def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.ndarray, planes: np.ndarray,
+                 ceiling_nearer_cap: float = 3.0) -> np.ndarray:
     """[W] the wall line each column sees: the minimum-cost labelling of wall_costs, by dynamic
     programming along the columns (Viterbi). distances [W, L] to each candidate line; floor_r [W]
     observed floor-contact distance (NaN: none); ceiling_tan [W] tan(latitude) of the ceiling edge
     (NaN: none); planes the ceiling model so far."""
-    unary, pair = wall_costs(distances, floor_r, ceiling_tan, planes)
+    unary, pair = wall_costs(distances, floor_r, ceiling_tan, planes, ceiling_nearer_cap=ceiling_nearer_cap)
     w, n = unary.shape
     back = np.zeros((w, n), np.int32)
     total = unary[0].copy()
@@ -376,7 +381,7 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
         return None  # neither the floor region nor the floor line places walls
     kind, residual = "flat", 0.0
     passes = []
-    for _ in range(2):  # walls, then the ceiling on them, then walls again with the ceiling edge's own lines
+    for step in range(2):  # walls, then the ceiling on them, then walls again with the ceiling edge's own lines
         if len(planes):
             reach = edge_distance(planes, ceiling_tan, w)
             ok = np.isfinite(reach) & (reach < max_room / default_height)
@@ -385,8 +390,11 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
         lines = lines[lines[:, 2] <= max_room / default_height]  # no wall farther than a room can be
         if len(lines) < 3:
             return None
-        dist = line_distances(lines, w)
-        labels = assign_walls(dist, floor_r, ceiling_tan, planes)
+        # nor, along a column grazing a wall line, farther than that
+        dist = np.minimum(line_distances(lines, w), max_room / default_height)
+        # a ceiling edge nearer than the wall outweighs the floor only once the ceiling is fitted (the
+        # first pass's flat one would pull the walls in under the high side of a sloped ceiling)
+        labels = assign_walls(dist, floor_r, ceiling_tan, planes, CEILING_NEARER_CAP if step else 3.0)
         wall_r = dist[np.arange(w), labels]
         if not np.all(np.isfinite(wall_r)):
             return None
