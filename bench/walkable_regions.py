@@ -15,6 +15,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -84,6 +87,15 @@ def panorama_overlay(path: Path, pano: np.ndarray, manifest: dict) -> None:
     Image.fromarray(out.astype(np.uint8)).save(path, quality=88)
 
 
+def commit() -> str:
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return out + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--width", type=int, default=1024)
@@ -97,6 +109,7 @@ def main() -> int:
     if args.only:
         names = [p for p in names if p.stem in args.only]
     rows = []
+    machine = {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0], "commit": commit()}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for src in names:
@@ -119,7 +132,7 @@ def main() -> int:
         if src.stem in args.pictures:
             top_view(out.parent / f"walkable_{src.stem}_top.png", manifest, splats)
             panorama_overlay(out.parent / f"walkable_{src.stem}_pano.jpg", rgb, manifest)
-        out.write_text(json.dumps({"width": args.width, "rows": rows}, indent=1) + "\n")
+        out.write_text(json.dumps({"machine": machine, "width": args.width, "rows": rows}, indent=1) + "\n")
     return 0
 
 
