@@ -258,7 +258,8 @@ def chart(path: Path, png: Path) -> None:
             sel = [r for r in orows if c in r["classes"]]
             for off, key, colour in ((-0.18, "fixed", "#c44"), (0.18, "estimated", "#36c")):
                 v = [(r[key].get("1.0") or {}).get("psnr", np.nan) - (r["true_depth_single_layer"].get("1.0") or {}).get("psnr", np.nan) for r in sel]
-                ax.scatter(np.full(len(v), i + off), v, s=14, color=colour, alpha=0.7)
+                ax.scatter(np.full(len(v), i + off), v, s=14, color=colour, alpha=0.7,
+                           label=("today, box + 1.6 m" if key == "fixed" else "today, room layout") if i == 0 else None)
         ax.axhline(-1.0, color="k", ls=":", lw=1, label="target: -1 dB")
         ax.set_xticks(range(len(onames)), onames, rotation=60, ha="right", fontsize=8)
         ax.set_ylabel("off-centre PSNR at 1 m minus the true-depth single layer (dB)")
