@@ -118,7 +118,7 @@ lock:
 vectors: $(STAMPS)/venv $(STAMPS)/npm
 	$(VENV)/bin/python shared-formats/make_vectors.py
 
-bench: $(STAMPS)/venv
+bench: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth
 	$(VENV)/bin/python bench/bundle_sizes.py
 	$(VENV)/bin/python bench/panorama_baseline.py
 	$(VENV)/bin/python bench/server_load.py
@@ -126,6 +126,9 @@ bench: $(STAMPS)/venv
 	$(VENV)/bin/python bench/lift_gaussians.py
 	$(VENV)/bin/python bench/fit_gaussians.py
 	$(VENV)/bin/python bench/capture_fidelity.py
+	$(VENV)/bin/python bench/depth_varied.py --before 789753a
+	$(VENV)/bin/python bench/depth_backends.py
+	$(VENV)/bin/python bench/walkable_regions.py
 
 # Viewer frame time vs splat count in headless Chromium (SwiftShader; minutes, needs the browser)
 bench-viewer: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
