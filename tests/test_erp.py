@@ -40,3 +40,51 @@ def test_round_trip_pixels() -> None:
     u2, v2 = directions_to_erp(erp_to_directions(u, v, 2048, 1024), 2048, 1024)
     np.testing.assert_allclose(u2, u, atol=1e-6)
     np.testing.assert_allclose(v2, v, atol=1e-6)
+
+
+def test_seam_components_join_pieces_across_the_seam_like_a_flood_fill():
+    """Against a breadth-first flood fill on the sphere's grid (column W-1 next to column 0), on masks
+    whose holes cross the seam in several pieces (the chain that a one-step parent join left split)."""
+    from collections import deque
+
+    from strata.ops.erp import seam_components
+
+    def reference(mask):
+        h, w = mask.shape
+        out = np.zeros((h, w), np.int64)
+        label = 0
+        for r0, c0 in zip(*np.nonzero(mask)):
+            if out[r0, c0]:
+                continue
+            label += 1
+            out[r0, c0] = label
+            queue = deque([(r0, c0)])
+            while queue:
+                r, c = queue.popleft()
+                for dr in (-1, 0, 1):
+                    for dc in (-1, 0, 1):
+                        rr, cc = r + dr, (c + dc) % w
+                        if 0 <= rr < h and mask[rr, cc] and not out[rr, cc]:
+                            out[rr, cc] = label
+                            queue.append((rr, cc))
+        return label + 1, out
+
+    def canonical(labels):  # each piece named by its first pixel
+        flat = labels.ravel()
+        first = {}
+        for i, v in enumerate(flat):
+            if v and v not in first:
+                first[v] = i + 1
+        return np.array([first.get(v, 0) for v in flat])
+
+    rng = np.random.default_rng(5)
+    chain = np.zeros((12, 24), bool)  # pieces alternating either side of the seam, joined only across it
+    for k, r in enumerate(range(0, 12, 2)):
+        chain[r:r + 2, (0 if k % 2 else 21):(3 if k % 2 else 24)] = True
+    masks = [chain] + [rng.random((16, 32)) < p for p in (0.3, 0.45, 0.55) for _ in range(3)]
+    for mask in masks:
+        count, labels = seam_components(mask)
+        ref_count, ref = reference(mask)
+        assert count == ref_count
+        assert np.array_equal(canonical(labels), canonical(ref))
+    assert seam_components(chain)[0] == 2, "the chain is one hole"

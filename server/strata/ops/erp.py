@@ -53,3 +53,29 @@ def directions_to_erp(d: np.ndarray,  # [..., 3] (need not be unit), RUB
     u = width * (theta + np.pi) / (2.0 * np.pi) - 0.5
     v = height * (np.pi / 2.0 - phi) / np.pi - 0.5
     return u, v
+
+
+def seam_components(mask: np.ndarray, connectivity: int = 8) -> tuple[int, np.ndarray]:
+    """Connected components of an ERP mask with the seam closed (column W-1 touches column 0, as on
+    the sphere). -> (count including the background, [H, W] int32 labels: 0 outside the mask, pieces
+    1..count-1)."""
+    import cv2
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    m = np.asarray(mask, bool)
+    h, w = m.shape
+    count, comp = cv2.connectedComponents(m.astype(np.uint8), connectivity=connectivity)
+    left, right = [], []
+    for o in ((-1, 0, 1) if connectivity == 8 else (0,)):
+        r = np.arange(max(0, -o), min(h, h - o))
+        both = m[r, w - 1] & m[r + o, 0]
+        right.append(comp[r[both], w - 1])
+        left.append(comp[r[both] + o, 0])
+    a, b = np.concatenate(right), np.concatenate(left)
+    _, joined = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(count, count)), directed=False)
+    pieces = np.unique(joined[1:])
+    lut = np.zeros(int(joined.max()) + 1, np.int32)
+    lut[pieces] = np.arange(1, len(pieces) + 1)
+    return len(pieces) + 1, lut[joined][comp].astype(np.int32)
+

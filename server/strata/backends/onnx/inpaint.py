@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ...ops.erp import erp_pixel_directions
+from ...ops.erp import erp_pixel_directions, seam_components
 from ...ops.tangent import TangentView, erp_footprint, erp_to_view, view_to_erp
 from .session import ModelError, load_session
 
@@ -55,13 +55,7 @@ class OnnxInpaintModel:
         h, w = mask.shape
         out = rgb.copy()
         done = np.zeros_like(mask)
-        wrapped = np.concatenate([mask, mask[:, :1]], axis=1).astype(np.uint8)
-        count, comp = cv2.connectedComponents(wrapped, connectivity=8)
-        parent = list(range(count))
-        for r in np.flatnonzero(wrapped[:, 0] & wrapped[:, -1]):  # the extra column is column 0 again
-            a, b = comp[r, 0], comp[r, -1]
-            parent[max(a, b)] = min(parent[a], parent[b])
-        comp = np.array(parent)[comp[:, :w]]
+        _, comp = seam_components(mask)  # a hole crossing the seam in several pieces is one hole
         dirs = erp_pixel_directions(w, h)
         for label in np.unique(comp[mask]):
             hole = mask & (comp == label)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ...ops.erp import seam_components
 from .session import ModelError, image_batch, load_session
 
 # LayerPano3D keeps these ADE20K classes in the background layer (enclosing surfaces and far stuff).
@@ -83,21 +84,9 @@ class OnnxPanopticModel:
             if not region.any():
                 continue
             # connected pieces, joined across the seam
-            count, comp = cv2.connectedComponents(region, connectivity=8)
-            parent = list(range(count))
-
-            def find(i: int) -> int:
-                while parent[i] != i:
-                    i = parent[i]
-                return i
-            for r in np.flatnonzero(region[:, 0] & region[:, -1]):
-                a, b = find(comp[r, 0]), find(comp[r, -1])
-                parent[max(a, b)] = min(a, b)
+            count, comp = seam_components(region)
             for piece in range(1, count):
-                if find(piece) != piece:
-                    continue
-                members = [p for p in range(1, count) if find(p) == piece]
-                out[np.isin(comp, members)] = next_id
+                out[comp == piece] = next_id
                 found.append((next_id, c.classes[int(cls[keep[q]])], float(score[keep[q]])))
                 next_id += 1
         if (out == 0).any():
