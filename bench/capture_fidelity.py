@@ -20,7 +20,6 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
+
+from run_meta import commit
 
 ROOT = Path(__file__).resolve().parent.parent
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
@@ -44,14 +45,6 @@ PROMPTS = {
     "snowy_village": "a snowy village with houses and a snowman",
 }
 
-
-def commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-        return out + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def inputs(width: int) -> list[tuple[str, str, object]]:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -33,6 +32,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from run_meta import machine
 
 ROOT = Path(__file__).resolve().parent.parent
 PROMPTS = {
@@ -47,14 +48,6 @@ PROMPTS = {
 }
 INDOOR = ("living_room", "bedroom", "kitchen", "office")
 
-
-def commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-        return out + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def priors():
@@ -285,7 +278,7 @@ def main() -> None:
     rows = depth_rows(args.width, args.seeds)
     before_commit = add_before(rows, args.width, args.before) if args.before else None
     orows = offcentre_rows(args.width, args.builds) if args.builds else []
-    out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0], "commit": commit()},
+    out = {"machine": machine(),
            "width": args.width, "seeds": args.seeds, "before_commit": before_commit, "priors": {"fixed": "walls='box', camera_height=1.6 (the prior before)",
                                                                 "estimated": "defaults (room layout, measured camera height)"},
            "summary": {"depth": summarise_depth(rows), "offcentre": summarise_offcentre(orows) if orows else None},

@@ -15,9 +15,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -33,6 +30,7 @@ from strata.bundle.walkable import region_from_json  # noqa: E402
 from strata.eval.harness import EvalConfig, walkable_offcentre  # noqa: E402
 from strata.ops.erp import directions_to_erp  # noqa: E402
 from strata.pipeline.build import BuildConfig, build_scene  # noqa: E402
+from run_meta import machine as run_machine  # noqa: E402
 
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
 
@@ -87,14 +85,6 @@ def panorama_overlay(path: Path, pano: np.ndarray, manifest: dict) -> None:
     Image.fromarray(out.astype(np.uint8)).save(path, quality=88)
 
 
-def commit() -> str:
-    try:
-        out = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
-        return out + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
 
 def main() -> int:
     ap = argparse.ArgumentParser()
@@ -109,7 +99,7 @@ def main() -> int:
     if args.only:
         names = [p for p in names if p.stem in args.only]
     rows = []
-    machine = {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0], "commit": commit()}
+    machine = run_machine()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     for src in names:
