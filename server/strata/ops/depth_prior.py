@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from . import room_layout
+from . import room_edges, room_layout
 from .erp import edge_latitude, erp_latitudes, erp_longitudes, erp_pixel_directions
 from .manhattan import box_depth, box_lines, box_surface, fit_room
 from scipy.sparse import coo_matrix
@@ -150,7 +150,7 @@ def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndar
 
 SEED_LAT_DEG = 1.0  # the regions grown from the zenith / nadir keep their centres this far from the horizon
 HORIZON_BAND_DEG = 3.0  # regions centred this near the horizon join whichever surface continues into them
-CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
+CONTACT_MIN_DEG = room_layout.CONTACT_MIN_DEG  # a floor edge nearer the horizon than this is too far to place anything on
 CEILING_LINE_MIN_DEG = 2.0  # the Manhattan box placed from the ceiling line reads edges at least this high
 BOX_CEILING_LAT_DEG = (5.0, 80.0)  # the box's ceiling height is read from ceiling edges between these latitudes
 MIN_CEILING_Y = 0.3  # metres above the camera, at least, for a ceiling read from the image
@@ -160,6 +160,14 @@ GROUND_MIN_ARC_DEG = 20.0  # ... spans at least this much azimuth ...
 GROUND_ASPECT = 4.0  # ... and is this many times wider (in angle) than tall: water, a path, a sidewalk
 ON_WALL = 0.97  # indoors, regions standing on nothing known hang on the wall, just in front of it
 MIN_DEPTH = 0.05  # metres
+BLUE_SKY_B = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
+
+
+def _contact_distance(floor_lat: np.ndarray, cam_h: float, max_distance: float) -> np.ndarray:
+    """[W] horizontal metres to where each column's floor ends, for a camera ``cam_h`` up (inf: no edge)."""
+    with np.errstate(divide="ignore"):
+        r = np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf)
+    return np.minimum(r, max_distance)
 
 
 def _components(pairs: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
@@ -227,7 +235,6 @@ def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pair
     return lower
 
 
-BLUE_SKY_B = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
 @dataclass
 class _Reading:
     upper: np.ndarray  # [n] regions of the ceiling / sky
@@ -249,9 +256,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
     h = labels.shape[0]
     upper_end = _run_from_top(upper[labels])  # [W] rows 0..upper_end-1 are the upper region
     upper_lat = edge_latitude(upper_end, h)  # latitude of the boundary
-    with np.errstate(divide="ignore"):
-        contact_r = np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf)  # [W] horizontal metres
-    contact_r = np.minimum(contact_r, params.max_distance)
+    contact_r = _contact_distance(floor_lat, cam_h, params.max_distance)  # [W] horizontal metres
     ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
     box = fit_room(contact_r[ok] * np.sin(lon[ok]), -contact_r[ok] * np.cos(lon[ok])) if ok.mean() > 0.5 else None
     ceiling_high = bool(np.median(upper_lat) > np.radians(horizon_deg))
@@ -278,8 +283,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
         indoor = ceiling_high and (box is not None or room is not None)
     else:
         indoor = params.scene == "indoor"
-    implausible = room is not None and any("implausible" in c.get("note", "") for c in room.cues)
-    plausible = room is not None and not implausible if params.walls == "polygon" else box is not None
+    plausible = room is not None and room.plausible if params.walls == "polygon" else box is not None
     return _Reading(upper, upper_end, upper_lat, contact_r, box, box_from_ceiling, indoor, room if indoor else None, plausible)
 
 
@@ -349,7 +353,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
 
     upper, lower = _grow_surfaces(labels, stats, pairs, centre_lat, params)
 
-    edges = room_layout.horizontal_edges(rgb)
+    edges = room_edges.horizontal_edges(rgb)
     lower_px = lower[labels]
     floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
     floor_lat = edge_latitude(floor_top, h)
@@ -360,9 +364,9 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     zenith_b = float(np.median(lab[..., 2].astype(np.float64))) - 128.0
     blue_sky = zenith_b <= BLUE_SKY_B and params.scene == "auto"
     if not blue_sky and params.scene != "outdoor" and np.median(edge_latitude(upper_end, h)) <= np.radians(params.outdoor_horizon_deg):
-        cut = room_layout.ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h)
+        cut = room_edges.ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h)
     reading = _read_room(cut if cut is not None else upper, labels, floor_lat, floor_top, lon, edges, cam_h, params,
-                         room_layout.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
+                         room_edges.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
     if cut is not None and reading.indoor and params.scene == "auto" and not reading.plausible:
         # the cut made a room of it, but not one the room layout can stand in: it was sky after all
         reading = _read_room(upper, labels, floor_lat, floor_top, lon, edges, cam_h, params, params.outdoor_horizon_deg)
@@ -382,8 +386,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     if layout_room is not None:
         cam_h = layout_room.camera_height
         cues = layout_room.cues
-        with np.errstate(divide="ignore"):
-            contact_r = np.minimum(np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf), params.max_distance)
+        contact_r = _contact_distance(floor_lat, cam_h, params.max_distance)
     elif indoor:
         why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if box_from_ceiling else \
             "no room box was found" if box is None else "box walls were asked for"

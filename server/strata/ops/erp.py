@@ -79,3 +79,7 @@ def seam_components(mask: np.ndarray, connectivity: int = 8) -> tuple[int, np.nd
     lut[pieces] = np.arange(1, len(pieces) + 1)
     return len(pieces) + 1, lut[joined][comp].astype(np.int32)
 
+
+def column_directions(width: int) -> np.ndarray:  # [W, 2] unit horizontal (x, z) of each column's centre
+    lon = erp_longitudes(width)
+    return np.stack([np.sin(lon), -np.cos(lon)], axis=1)

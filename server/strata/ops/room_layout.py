@@ -29,13 +29,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .erp import erp_longitudes, latitude_to_row
+from .erp import column_directions
+from .room_edges import ceiling_from_floor_line, ceiling_tangents
 
 LINE_TOLERANCE = 0.03  # camera heights: contacts this close to a wall line support it (5 cm at 1.6 m)
 MAX_LINES = 14
-PLAUSIBLE = (0.8, 3.0)
+PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this is a misread room, not a capture
 FLOOR_BEYOND_CAP = 20.0  # the most a column's seen floor beyond its wall costs (wall_costs)
-CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's  # metres: a measured indoor camera height outside this is a misread room, not a capture
+CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's
+CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
 
 
 @dataclass
@@ -47,16 +49,12 @@ class RoomLayout:
     ceiling_kind: str  # "flat" | "sloped" | "vaulted"
     camera_height: float  # metres
     cues: list[dict] = field(default_factory=list)  # what was measured, how sure, what decided
+    plausible: bool = True  # False: the floor-ceiling cue measured a camera height no capture has (a misread room)
 
     def describe(self) -> dict:
         return {"walls": int(len(np.unique(self.wall_id))), "ceiling": self.ceiling_kind,
                 "camera_height": round(float(self.camera_height), 3),
                 "lines": np.round(self.lines, 4).tolist(), "ceiling_planes": np.round(self.ceiling, 4).tolist(), "cues": self.cues}
-
-
-def column_directions(width: int) -> np.ndarray:  # [W, 2] unit horizontal (x, z) of each column's centre
-    lon = erp_longitudes(width)
-    return np.stack([np.sin(lon), -np.cos(lon)], axis=1)
 
 
 def candidate_lines(points: np.ndarray, tolerance: float = LINE_TOLERANCE, max_lines: int = MAX_LINES,
@@ -248,111 +246,6 @@ def ceiling_distance(planes: np.ndarray, directions: np.ndarray) -> np.ndarray:
     return out
 
 
-def _floor_line_score(edges: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Mean edge strength along predicted floor lines: rows [..., C] at columns ``cols`` [C]."""
-    h = edges.shape[0]
-    r = np.clip(rows, 1, h - 2)
-    inside = (rows >= 1) & (rows <= h - 2)
-    hit = np.maximum.reduce([edges[r + o, cols] for o in (-1, 0, 1)])
-    return np.where(inside, hit, 0.0).mean(axis=-1)
-
-
-def ceiling_line_from_floor(edges: np.ndarray, floor_lat: np.ndarray) -> tuple[float | None, float]:
-    """The other way round, for rooms whose walls are the ceiling's colour (the grown ceiling runs
-    down the walls to the horizon): the ceiling edge is the floor line's image under
-    tan(ceiling) = k tan(-floor); the flat k whose predicted edge runs along the strongest horizontal
-    edges above the horizon. -> (k or None, confidence 0..1)."""
-    h, w = edges.shape
-    valid = np.isfinite(floor_lat) & (floor_lat < -np.radians(2.0)) & (floor_lat > -np.radians(80.0))
-    if valid.sum() < w // 3:
-        return None, 0.0
-    cols = np.flatnonzero(valid)
-    capped = np.minimum(edges, np.quantile(edges, 0.98) + 1e-6)
-    heights = np.exp(np.linspace(np.log(0.25), np.log(4.0), 100))
-    lat = np.arctan(heights[:, None] * np.tan(-floor_lat[cols])[None, :])
-    rows = np.round(latitude_to_row(lat, h)).astype(np.int64)
-    score = _floor_line_score(capped, rows, cols)
-    kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
-    score = np.convolve(np.pad(score, 6, mode="edge"), kernel / kernel.sum(), mode="valid")
-    # the wall-ceiling edge is the highest strong curve: below it door heads, shelf tops and window
-    # frames make lower ones, above it the ceiling is plain -- the highest local peak near the best
-    peaks = np.flatnonzero((score[1:-1] >= score[:-2]) & (score[1:-1] >= score[2:])) + 1
-    strong = peaks[score[peaks] >= 0.85 * score.max()]
-    best = int(strong.max()) if len(strong) else int(np.argmax(score))
-    if best < 3 or best > len(heights) - 4:
-        return None, 0.0  # the best edge at the end of the range: the horizon's clutter or the zenith, not a ceiling
-    confidence = float(np.clip(2.0 * (score[best] - np.median(score)) / max(score[best], 1e-9), 0.0, 1.0))
-    return float(heights[best]), confidence
-
-
-def ceiling_from_floor_line(edges: np.ndarray, ceiling_lat: np.ndarray, max_columns: int = 480) -> tuple[np.ndarray | None, str, float]:
-    """The ceiling, in camera heights, from the floor-wall line alone.
-
-    On a wall at any distance R the ceiling edge is seen at atan(y_c / R) and the floor line at
-    -atan(1 / R) (the camera one unit above the floor), so a ceiling model predicts the floor line
-    from the ceiling edge in every column: the model whose predicted line runs along the image's
-    strongest horizontal edges (``edges`` [H, W], |d/dy| of the grey image) wins. Furniture hides some
-    columns; a rug, a tile seam or a second floor material matches the curve at one height only, the
-    floor line over a band of heights, so scores are smoothed along the height. Models: flat (y = k),
-    one tilted plane, a ridge of two (a gable), each kept only if it scores clearly better than the
-    simpler one. -> (planes [P, 3] or None, kind, confidence 0..1)."""
-    h, w = edges.shape
-    valid = np.isfinite(ceiling_lat) & (ceiling_lat > np.radians(4.0)) & (ceiling_lat < np.radians(80.0))
-    if valid.sum() < w // 4:
-        return None, "flat", 0.0
-    cols = np.flatnonzero(valid)
-    cols = cols[np.linspace(0, len(cols) - 1, min(len(cols), max_columns)).astype(np.int64)]
-    capped = np.minimum(edges, np.quantile(edges, 0.98) + 1e-6)
-    t = np.tan(ceiling_lat[cols])
-    d = column_directions(w)[cols]
-    heights = np.exp(np.linspace(np.log(0.2), np.log(5.0), 120))  # ceiling over camera, flat part a
-    kernel = np.exp(-0.5 * (np.arange(-6, 7) / 2.5) ** 2)
-    kernel /= kernel.sum()
-
-    def rows_for(u: np.ndarray) -> np.ndarray:  # u [..., C] = tan(-floor latitude) * a: the floor line's rows for each a
-        lat = -np.arctan(u[..., None, :] / heights[:, None])
-        bad = ~(u[..., None, :] > 0)
-        return np.where(bad, -1, np.round(latitude_to_row(lat, h))).astype(np.int64)
-
-    def smooth(score: np.ndarray) -> np.ndarray:
-        return np.convolve(np.pad(score, 6, mode="edge"), kernel, mode="valid")
-
-    flat = smooth(_floor_line_score(capped, rows_for(t), cols))
-    i = int(np.argmax(flat))
-    if i < 3 or i > len(heights) - 4:
-        return None, "flat", 0.0  # the best line at the end of the range: no floor line follows the ceiling edge
-    best = (np.array([[heights[i], 0.0, 0.0]]), "flat", float(flat[i]))
-    baseline = float(np.median(flat))
-    gable = None
-    for beta in np.radians(np.arange(0.0, 180.0, 15.0)):
-        n = np.array([-np.sin(beta), np.cos(beta)])
-        across = d @ n
-        for slope in (0.12, 0.2, 0.3, 0.45):
-            for offset in (-0.6, -0.3, 0.0, 0.3, 0.6):
-                # y = a - slope |n . p - offset| with p = R d on the wall: R = (a + slope*offset) / (t + slope*across)
-                # on one side and (a - slope*offset) / (t - slope*across) on the other; the nearer is the wall
-                u1, u2 = t + slope * across, t - slope * across
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    lat1 = -np.arctan(u1[None, :] / (heights[:, None] + slope * offset))
-                    lat2 = -np.arctan(u2[None, :] / (heights[:, None] - slope * offset))
-                ok1 = (u1[None, :] > 0) & (heights[:, None] + slope * offset > 0.05)
-                ok2 = (u2[None, :] > 0) & (heights[:, None] - slope * offset > 0.05)
-                # the nearer wall has the lower floor line (more negative latitude)
-                lat = np.where(ok1 & ok2, np.minimum(lat1, lat2), np.where(ok1, lat1, np.where(ok2, lat2, np.nan)))
-                rows = np.where(np.isfinite(lat), np.round(latitude_to_row(np.nan_to_num(lat), h)), -1).astype(np.int64)
-                score = smooth(_floor_line_score(capped, rows, cols))
-                j = int(np.argmax(score))
-                if gable is None or score[j] > gable[2]:
-                    a = heights[j]
-                    planes = np.array([[a + slope * offset, -slope * n[0], -slope * n[1]],
-                                       [a - slope * offset, slope * n[0], slope * n[1]]])
-                    gable = (planes, "vaulted", float(score[j]))
-    if gable is not None and gable[2] > 1.15 * best[2]:
-        best = gable
-    confidence = float(np.clip(2.0 * (best[2] - baseline) / max(best[2], 1e-9), 0.0, 1.0))
-    return best[0], best[1], confidence
-
-
 def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height: float, default_height: float,
                   given_height: float | None = None, max_room: float = 30.0, box_lines: np.ndarray | None = None,
                   edges: np.ndarray | None = None, default_source: str | None = None) -> RoomLayout | None:
@@ -361,14 +254,14 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
     None when too few floor contacts are seen to place walls."""
     w = len(floor_lat)
     with np.errstate(divide="ignore", invalid="ignore"):
-        floor_r = np.where(floor_lat < -np.radians(0.3), 1.0 / np.tan(-floor_lat), np.nan)  # camera heights
+        floor_r = np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), 1.0 / np.tan(-floor_lat), np.nan)  # camera heights
     floor_r = np.where(floor_r < max_room / default_height, floor_r, np.nan)
     dirs = column_directions(w)
     seen = np.isfinite(floor_r)
     lines = candidate_lines(floor_r[seen, None] * dirs[seen]) if seen.mean() >= 0.3 else np.zeros((0, 3))
     if box_lines is not None and len(box_lines) and seen.mean() >= 0.3:
         lines = np.concatenate([lines, box_lines])
-    ceiling_tan = np.where((ceiling_lat > np.radians(4.0)) & (ceiling_lat < np.radians(80.0)), np.tan(ceiling_lat), np.nan)
+    ceiling_tan = ceiling_tangents(ceiling_lat)
     good = np.isfinite(ceiling_tan)
     # the first pass places walls from the floor line (a flat ceiling k camera heights up, when the image's
     # edges say k) or else from the floor region alone; the ceiling fitted on them then joins the second
@@ -439,10 +332,11 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
         said = f" ({default_source})" if default_source else ""
         cues.append({"cue": decided, "camera_height": default_height, "note": f"{why}; assumed a {default_height} m camera{said}"})
     cues.append({"decided": decided, "camera_height": round(float(height), 3)})
+    plausible = measured is None or confidence < 0.25 or PLAUSIBLE[0] <= measured <= PLAUSIBLE[1]
     lines_m = lines.copy()
     lines_m[:, 2] *= height
     planes_m = planes * np.array([height, 1.0, 1.0])[None, :]
-    return RoomLayout(wall_r * height, labels.astype(np.int16), lines_m, planes_m, kind, float(height), cues)
+    return RoomLayout(wall_r * height, labels.astype(np.int16), lines_m, planes_m, kind, float(height), cues, plausible)
 
 
 def layout_depth(room: RoomLayout, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -459,46 +353,3 @@ def layout_depth(room: RoomLayout, directions: np.ndarray) -> tuple[np.ndarray, 
     surfaces = np.where(which == 2, 2 + np.broadcast_to(room.wall_id[None, :], wall.shape), which)
     return stack.min(axis=0), np.minimum(surfaces, 255).astype(np.uint8)
 
-
-CUT_HORIZON_DEG = 5.0  # a ceiling edge the image's edges confirm may stand this low (a high camera under low eaves)
-CUT_CONFIDENCE = 0.5
-EDGE_WIDTH = 1024  # the floor / ceiling line searches read edges at this resolution, whatever the input's
-
-
-def horizontal_edges(rgb: np.ndarray) -> np.ndarray:
-    """|d/dy| of the grey image, taken at EDGE_WIDTH (so a line is as wide, in degrees, at any input
-    resolution) and resampled back to the image's size."""
-    import cv2
-
-    h, w = rgb.shape[:2]
-    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
-    if w > EDGE_WIDTH:
-        grey = cv2.resize(grey, (EDGE_WIDTH, EDGE_WIDTH // 2), interpolation=cv2.INTER_AREA)
-    edges = np.abs(cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3))
-    return cv2.resize(edges, (w, h), interpolation=cv2.INTER_LINEAR) if w > EDGE_WIDTH else edges
-
-
-def ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray, floor_lat: np.ndarray,
-                        floor_seen: np.ndarray) -> np.ndarray | None:
-    """A room whose walls are the ceiling's colour: the region grown from the zenith (``upper``, per
-    superpixel of ``labels``) runs down the walls to the horizon and the room reads as sky. When the
-    floor line predicts a ceiling edge that the image's edges confirm (ceiling_line_from_floor), at
-    least CUT_HORIZON_DEG up, the grown region is cut back to it: its regions mostly below the edge
-    are walls. -> the cut region, or None when nothing confirms a ceiling edge."""
-    h, w = labels.shape
-    k, confidence = ceiling_line_from_floor(edges, np.where(floor_seen, floor_lat, np.nan))
-    if k is None or confidence < CUT_CONFIDENCE:
-        return None
-    with np.errstate(invalid="ignore"):
-        edge_lat = np.arctan(k * np.tan(-floor_lat))
-    ok = floor_seen & (floor_lat < -np.radians(2.0))
-    if ok.mean() < 0.25 or np.median(edge_lat[ok]) <= np.radians(CUT_HORIZON_DEG):
-        return None
-    # columns without a floor line take the edge of their neighbours (furniture hides the floor there)
-    idx = np.flatnonzero(ok)
-    filled = np.interp(np.arange(w), idx, edge_lat[idx], period=w)
-    edge_row = np.round(latitude_to_row(filled, h)).astype(np.int64)
-    above = (np.arange(h)[:, None] < edge_row[None, :]).ravel().astype(np.float64)
-    n = int(labels.max()) + 1
-    share = np.bincount(labels.ravel(), weights=above, minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
-    return upper & (share >= 0.5)
