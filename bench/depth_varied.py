@@ -33,19 +33,13 @@ from pathlib import Path
 
 import numpy as np
 
+from capture_fidelity import PROMPTS as CAPTURE_PROMPTS
 from run_meta import machine
 
 ROOT = Path(__file__).resolve().parent.parent
-PROMPTS = {
-    "living_room": "a cozy living room with a sofa, a coffee table and a lamp",
-    "bedroom": "a bedroom with a bed, a wardrobe and a nightstand",
-    "kitchen": "a kitchen with a fridge, a stove and a table",
-    "office": "an office with a desk, a chair and a shelf",
-    "street": "a city street with cars and street lamps",
-    "forest": "a forest with trees, bushes and rocks",
-    "beach": "a beach with palms, an umbrella and a boat",
-    "mountains": "an alpine valley with mountains and pines",
-}
+# the capture bench's prompts, the scene types with the most room to vary (rooms, and outdoors on
+# flat, relief and tilted ground)
+PROMPTS = {k: CAPTURE_PROMPTS[k] for k in ("living_room", "bedroom", "kitchen", "office", "street", "forest", "beach", "mountains")}
 INDOOR = ("living_room", "bedroom", "kitchen", "office")
 
 
