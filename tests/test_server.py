@@ -232,9 +232,10 @@ async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path) -> None:
     assert r.status == 409 and (await r.json())["error"]["code"] == "no_bundle"
     layers = [("background", random_splats(300, 0, seed=1), (5.0, 50.0)), ("near", random_splats(200, 0, seed=2), (1.0, 5.0))]
     write_layer_bundle(tmp_path / "scenes" / ids["scene_id"], ids["scene_id"], "x", {}, layers)
-    for fmt in ("ply", "splat", "spz"):
+    for fmt in ("ply", "splat", "spz", "glb"):
         r = await client.get(f"/api/scenes/{ids['scene_id']}/export?format={fmt}")
         assert r.status == 200 and f".{fmt}" in r.headers["Content-Disposition"]
         assert decode_splats(await r.read(), f"x.{fmt}").count == 500
+    assert r.content_type == "model/gltf-binary"
     r = await client.get(f"/api/scenes/{ids['scene_id']}/export?format=obj")
     assert r.status == 400 and (await r.json())["error"]["field"] == "format"

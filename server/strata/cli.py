@@ -76,6 +76,28 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """The bundle's current revision as one file: glb keeps a node per layer / object / shadow, the others merge."""
+    from .bundle.atomic import write_bytes_atomic
+    from .bundle.gltf import export_bundle_glb
+    from .bundle.manifest import read_manifest
+    from .bundle.scene_bundle import MANIFEST, load_bundle_splats
+
+    folder = Path(args.dir)
+    if not (folder / MANIFEST).is_file():
+        print(f"strata: error: {folder}: no scene.json (make a bundle with `strata generate`)", file=sys.stderr)
+        return 2
+    manifest = read_manifest(folder / MANIFEST)
+    out = Path(args.out) if args.out else folder / f"{manifest['scene_id']}.{args.format}"
+    if args.format == "glb":
+        data = export_bundle_glb(folder, include_hidden=args.include_hidden)
+    else:
+        data = encode_splats(load_bundle_splats(folder, include_hidden=args.include_hidden)[1], args.format)
+    write_bytes_atomic(out, data)
+    print(f"strata: revision {manifest['revision']} -> {out} ({len(data):,} bytes)")
+    return 0
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     import json as _json
 
@@ -406,13 +428,21 @@ def build_parser() -> argparse.ArgumentParser:
     ed.add_argument("--json", action="store_true", help="print the revision and the placed transform as JSON")
     ed.set_defaults(func=cmd_edit)
 
+    exp = sub.add_parser("export", help="a scene folder's current revision as one .glb (KHR_gaussian_splatting), .ply, .splat or .spz")
+    exp.add_argument("dir", help="scene folder (with scene.json)")
+    exp.add_argument("--format", choices=("glb", "ply", "splat", "spz"), default="glb",
+                     help="glb: a glTF node per layer, object and shadow; the others: one merged file (default glb)")
+    exp.add_argument("--out", help="output file (default DIR/<scene_id>.<format>)")
+    exp.add_argument("--include-hidden", action="store_true", help="also the hidden layers and objects")
+    exp.set_defaults(func=cmd_export)
+
     bundle = sub.add_parser("bundle", help="inspect and convert splat files").add_subparsers(dest="bundle_cmd", required=True)
-    info = bundle.add_parser("info", help="decode a .spz / .ply / .splat file and print its facts")
+    info = bundle.add_parser("info", help="decode a .spz / .ply / .splat / .glb file and print its facts")
     info.add_argument("file", help="path of the splat file")
     info.add_argument("--json", action="store_true", help="one-line JSON")
     info.set_defaults(func=cmd_info)
-    convert = bundle.add_parser("convert", help="convert between .spz, .ply and .splat (by extension)")
-    convert.add_argument("input", help="source file (.spz v2-v4, .ply, .splat)")
+    convert = bundle.add_parser("convert", help="convert between .spz, .ply, .splat and .glb (by extension)")
+    convert.add_argument("input", help="source file (.spz v2-v4, .ply, .splat, .glb with KHR_gaussian_splatting)")
     convert.add_argument("output", help="destination file; its extension picks the format")
     convert.add_argument("--spz-version", type=int, default=3, choices=(2, 3, 4), help="SPZ version to write (default 3)")
     convert.set_defaults(func=cmd_convert)

@@ -328,11 +328,13 @@ def _store_upload(folder, upload: _Upload, prompt: str) -> None:
     write_bytes_atomic(folder / "panorama.json", (json.dumps(meta, indent=1) + "\n").encode())
 
 
-EXPORT_TYPES = {"ply": "application/octet-stream", "splat": "application/octet-stream", "spz": "application/octet-stream"}
+EXPORT_TYPES = {"ply": "application/octet-stream", "splat": "application/octet-stream", "spz": "application/octet-stream",
+                "glb": "model/gltf-binary"}
 
 
 async def export_scene(request: web.Request) -> web.Response:
-    """One merged splat file of every visible layer and object, for other tools (SuperSplat opens the PLY)."""
+    """One merged splat file of every visible layer and object, for other tools (SuperSplat opens the PLY);
+    glb keeps them apart: a glTF node per layer, object (its transform) and shadow (bundle/gltf.py)."""
     from ..bundle.errors import BundleFormatError
     from ..bundle.io import encode_splats
     from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
@@ -348,6 +350,10 @@ async def export_scene(request: web.Request) -> web.Response:
         raise ApiError(409, "no_bundle", "this scene has no 3D bundle yet (only its panorama)", "scene_id")
 
     def build() -> bytes:
+        if fmt == "glb":
+            from ..bundle.gltf import export_bundle_glb
+
+            return export_bundle_glb(folder)
         return encode_splats(load_bundle_splats(folder)[1], fmt)
 
     try:

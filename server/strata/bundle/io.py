@@ -8,28 +8,33 @@ from pathlib import Path
 from .atomic import write_bytes_atomic
 from .dot_splat import decode_splat, encode_splat
 from .errors import BundleFormatError
+from .gltf import SplatNode, decode_glb_splats, encode_glb
 from .ply import decode_ply, encode_ply
 from .splats import Splats
 from .spz import MAGIC, SpzWriteOptions, decode_spz, encode_spz
 
-FORMATS = ("spz", "ply", "splat")
+FORMATS = ("spz", "ply", "splat", "glb")
 
 
 def sniff_format(data: bytes, name: str = "") -> str:
-    """'spz' | 'ply' | 'splat' from magic bytes; .splat has none, so its extension decides."""
+    """'spz' | 'ply' | 'splat' | 'glb' from magic bytes; .splat has none, so its extension decides."""
+    if data[:4] == b"glTF":
+        return "glb"
     if data[:2] == b"\x1f\x8b" or data[:4] == MAGIC.to_bytes(4, "little"):
         return "spz"
     if data[:3] == b"ply":
         return "ply"
     if name.lower().endswith(".splat"):
         return "splat"
-    raise BundleFormatError("file", "format", f"'{name or 'data'}' is not SPZ, PLY or .splat")
+    raise BundleFormatError("file", "format", f"'{name or 'data'}' is not SPZ, PLY, .splat or .glb")
 
 
 def decode_splats(data: bytes, name: str = "") -> Splats:
     fmt = sniff_format(data, name)
     if fmt == "spz":
         return decode_spz(data)[0]
+    if fmt == "glb":  # KHR_gaussian_splatting: every splat primitive, merged in world space
+        return decode_glb_splats(data)
     return decode_ply(data) if fmt == "ply" else decode_splat(data)
 
 
@@ -40,6 +45,8 @@ def encode_splats(splats: Splats, fmt: str, spz_options: SpzWriteOptions = SpzWr
         return encode_ply(splats)
     if fmt == "splat":
         return encode_splat(splats)
+    if fmt == "glb":
+        return encode_glb([SplatNode("splats", splats)])
     raise BundleFormatError("file", "format", f"unknown format '{fmt}' (one of {', '.join(FORMATS)})")
 
 
