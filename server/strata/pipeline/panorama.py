@@ -110,7 +110,7 @@ def write_panorama(out: Path, result: PanoramaResult, config: PanoramaConfig, pr
     write_bytes_atomic(gt / "scene_description.json", (desc.to_json() + "\n").encode())
     write_bytes_atomic(out / "panorama.png", _png(result.rgb))
     meta = {"prompt": desc.prompt, "seed": desc.seed, "scene_type": desc.scene_type, "notes": desc.notes,
-            "config": asdict(config), "width": int(result.rgb.shape[1]), "height": int(result.rgb.shape[0]),
+            "interpretation": desc.interpretation, "config": asdict(config), "width": int(result.rgb.shape[1]), "height": int(result.rgb.shape[0]),
             "seconds": round(result.seconds, 3)}
     write_bytes_atomic(out / "panorama.json", (json.dumps(meta, indent=1) + "\n").encode())
 

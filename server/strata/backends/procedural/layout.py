@@ -137,27 +137,74 @@ def build_scene(prompt: str, seed: int) -> SceneDescription:
     lighting = make_lighting(rng, styles, spec["indoor"])
     palette_name, palette = make_palette(rng, styles, lighting.time_of_day == "night")
     camera_height = sample_camera_height(rng, parsed.camera, spec["indoor"])
-    kinds = list(parsed.objects)
-    want = int(rng.integers(7, 11)) if spec["indoor"] else int(rng.integers(12, 20))
-    defaults = list(spec["defaults"])
-    rng.shuffle(defaults)
-    for kind in defaults:
-        if len(kinds) >= want:
-            break
-        if kind not in kinds:
-            kinds.append(kind)
-    while len(kinds) < want:  # outdoor scenes repeat their vegetation / props
-        kinds.append(str(rng.choice(spec["defaults"])))
+    kinds, added, why = _composition(rng, parsed, spec)
     notes = list(parsed.notes)
+    if added:
+        notes.append(f"added ({why}): " + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in _tally(added)))
     layout = default_layout(camera_height, spec["indoor"])
     layout["camera_word"] = parsed.camera
     if spec["indoor"]:
         objects = _indoor(rng, kinds, palette, styles, lighting, notes, camera_height, layout)
     else:
-        objects = _outdoor(rng, parsed.scene_type, kinds, palette, styles, lighting, notes, camera_height, layout)
+        objects = _outdoor(rng, parsed.scene_type, kinds, palette, styles, lighting, notes, camera_height, layout, parsed.ground)
+    built = [o.kind for o in objects if not o.background]
+    interpretation = {**parsed.interpretation(), "added": [{"kind": k, "count": n} for k, n in _tally(added)], "added_why": why,
+                      "built": [{"kind": k, "count": n} for k, n in _tally(built)], "notes": notes}
     return SceneDescription(prompt=prompt, seed=seed, scene_type=parsed.scene_type, indoor=spec["indoor"], styles=styles,
                             palette=palette_name, lighting=lighting, objects=objects, camera_height=camera_height, notes=notes,
-                            layout=layout)
+                            layout=layout, interpretation=interpretation)
+
+
+# what a scene type needs to look like itself when the prompt names other objects: (kinds that count, at least, the kind added)
+ESSENTIALS: dict[str, list[tuple[tuple[str, ...], int, str]]] = {
+    "living_room": [(("sofa", "armchair"), 1, "sofa")], "bedroom": [(("bed",), 1, "bed")],
+    "kitchen": [(("counter", "stove", "fridge"), 1, "counter")], "office": [(("desk", "table"), 1, "desk")],
+    "street": [(("house", "tower"), 4, "house"), (("street_lamp",), 2, "street_lamp")],
+    "forest": [(("tree", "pine"), 8, "pine")], "snowy_village": [(("house",), 3, "house"), (("pine", "tree"), 2, "pine")],
+    "terrace": [(("house",), 1, "house")],
+}
+ESSENTIAL_WHY = {"living_room": "a living room has a sofa", "bedroom": "a bedroom has a bed", "kitchen": "a kitchen has a counter",
+                 "office": "an office has a desk", "street": "a street has houses and street lamps", "forest": "a forest is trees",
+                 "snowy_village": "a village has houses", "terrace": "a terrace adjoins a house"}
+
+
+def _tally(kinds: list[str]) -> list[tuple[str, int]]:
+    out: dict[str, int] = {}
+    for k in kinds:
+        out[k] = out.get(k, 0) + 1
+    return list(out.items())
+
+
+def _composition(rng: np.random.Generator, parsed, spec: dict) -> tuple[list[str], list[str], str]:
+    """The kinds to place: the prompt's (with their counts), and what is added -- nothing for an empty place,
+    the scene type's essentials when the prompt names objects, its usual furnishing when it names none
+    (a category word, e.g. "furniture", narrows that to its kinds); negated kinds never. -> (kinds, added, why)."""
+    kinds = list(parsed.objects)
+    want = int(rng.integers(7, 11)) if spec["indoor"] else int(rng.integers(12, 20))  # drawn always: the same seed, the same room
+    defaults = list(spec["defaults"])
+    rng.shuffle(defaults)
+    banned = set(parsed.excluded)
+    if parsed.empty:
+        return kinds, [], "nothing: the prompt says empty"
+    added: list[str] = []
+    if kinds:
+        for counted, least, kind in ESSENTIALS.get(parsed.scene_type, []):
+            if banned & set(counted):  # "a forest without trees" gets none
+                continue
+            have = sum(k in counted for k in kinds + added)
+            added += [kind] * max(0, least - have)
+        return kinds + added, added, ESSENTIAL_WHY.get(parsed.scene_type, "")
+    pool = [k for k in defaults if k not in banned and (not parsed.categories or k in parsed.categories)]
+    if not pool and parsed.categories:  # a category this scene type has no usual kinds of ("a beach with furniture")
+        pool = [k for k in parsed.categories if k not in banned]
+    for kind in pool:
+        if len(added) >= want:
+            break
+        if kind not in added:
+            added.append(kind)
+    while pool and len(added) < want and not spec["indoor"]:  # outdoor scenes repeat their vegetation / props
+        added.append(str(rng.choice(pool)))
+    return added, added, f"the usual {'furnishing' if spec['indoor'] else 'things'} of a {parsed.scene_type.replace('_', ' ')}"
 
 
 def _footprint(bounds, x: float, z: float, yaw: float) -> np.ndarray:
@@ -305,7 +352,10 @@ GROUND = {
     "mountains": ("terrain", Material("grass", (0.25, 0.33, 0.12), (0.4, 0.36, 0.3), 1.0), TerrainParams(35.0, 70.0, 35.0, 0.0, 0.0)),
     "desert": ("terrain", Material("sand", (0.8, 0.6, 0.35), (0.65, 0.45, 0.25), 1.0), TerrainParams(3.0, 22.0, 8.0, 0.0, 0.0)),
     "snowy_village": ("terrain", Material("snow", (0.9, 0.92, 0.96), (0.75, 0.8, 0.88), 1.0), TerrainParams(2.0, 30.0, 14.0, 0.0, 0.0)),
+    "terrace": ("plane", Material("tiles", (0.3, 0.22, 0.17), (0.2, 0.15, 0.12), 1.2), TerrainParams(0, 1, 1, 0, 0)),
+    "plain": ("terrain", Material("grass", (0.3, 0.36, 0.12), (0.42, 0.38, 0.2), 1.0), TerrainParams(0.4, 40.0, 12.0, 0.0, 0.0)),
 }
+GROUND_VARIANTS = {"salt": Material("sand", (0.86, 0.85, 0.82), (0.74, 0.73, 0.7), 0.7)}  # parsed.ground -> the ground's material
 
 
 def _ground_slope(rng: np.random.Generator, scene_type: str, params: TerrainParams) -> TerrainParams:
@@ -322,8 +372,11 @@ def _ground_slope(rng: np.random.Generator, scene_type: str, params: TerrainPara
     return params._replace(slope_x=float(grade * np.sin(azimuth)), slope_z=float(grade * np.cos(azimuth)))
 
 
-def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes, camera_height, layout) -> list[SceneObject]:
+def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes, camera_height, layout, ground=None) -> list[SceneObject]:
     shape, ground_mat, params = GROUND[scene_type]
+    if ground in GROUND_VARIANTS:
+        ground_mat = GROUND_VARIANTS[ground]
+        params = params._replace(amplitude=params.amplitude * 0.1)  # a salt flat is flat
     params = _ground_slope(rng, scene_type, params)
     grade = float(np.hypot(params.slope_x, params.slope_z))
     # the height field is relative to a plane through the camera's feet; its relief there is not zero,
@@ -342,7 +395,7 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes, camera_he
         water = Material("water", (0.03, 0.12, 0.2), (0.1, 0.3, 0.4), 0.6)
         objects.append(_background(next_id, "water", "water", [Primitive("plane", (0.0, -camera_height - 0.35, 0.0), (0.0, 0.0, 0.0), water)]))
         next_id += 1
-    if scene_type in ("mountains", "desert", "snowy_village", "forest"):  # far ranges on the horizon
+    if scene_type in ("mountains", "desert", "snowy_village", "forest", "plain"):  # far ranges on the horizon
         for a in np.linspace(0, 2 * np.pi, int(rng.integers(5, 9)), endpoint=False):
             a += rng.uniform(-0.3, 0.3)
             dist = rng.uniform(450, 900)
@@ -367,7 +420,10 @@ def _outdoor(rng, scene_type, kinds, palette, styles, lighting, notes, camera_he
              "fountain": (6, 14), "car": (4, 16), "tent": (4, 12)}
     for kind in kinds:
         prims, radius, support = assets.KINDS[kind](rng, palette)
+        support = "ground" if support in ("floor", "table", "wall") else support  # a table or chair outdoors stands on the ground
         lo, hi = bands.get(kind, (2.5, 12.0))
+        if scene_type == "terrace":  # a patio: its house near, the furniture around the camera
+            lo, hi = (7.0, 11.0) if kind in ("house", "tower") else (min(lo, 2.0), min(hi, 7.0))
         pose = None
         for _ in range(60):
             dist, ang = rng.uniform(lo, hi), rng.uniform(0, 2 * np.pi)

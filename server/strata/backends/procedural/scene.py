@@ -93,6 +93,10 @@ class SceneDescription:
     doorway_jambs ([[x, z], [x, z]] the opening's edges on the wall's inner face, world metres, or None),
     ground_slope_deg (outdoor ground tilt); the room keys are None outdoors"""
 
+    interpretation: dict = field(default_factory=dict)
+    """what the prompt was read as (vocabulary.ParsedPrompt.interpretation(), plus "added" / "added_why":
+    the kinds the generator added that the prompt did not name, and "built": every foreground kind placed)"""
+
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=1)
 
