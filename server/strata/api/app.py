@@ -20,7 +20,8 @@ from .config import ServerConfig
 from .editing import reconcile
 from .errors import ApiError, error_middleware
 from .jobs import JobRunner
-from .keys import CONFIG, EDIT_LOCKS, RUNNER, STORE
+from .keys import CONFIG, EDIT_LOCKS, RUNNER, SCENE_EVENTS, STORE
+from .scene_events import SceneEvents, close_streams, scene_events
 from .store import Store
 
 log = logging.getLogger("strata.api")
@@ -60,6 +61,7 @@ async def _store_and_runner(app: web.Application):
     if repaired:
         log.warning("rebuilt scene.json of %d scene(s) from the edit log", len(repaired))
     runner = JobRunner(store, config.data_dir, config.workers, config.max_queue, config.job_time_limit_s)
+    runner.on_scene_change = app[SCENE_EVENTS].notify  # a finished job wrote the scene's bundle
     app[STORE], app[RUNNER] = store, runner
     runner.start()
     yield
@@ -71,6 +73,8 @@ def create_app(config: ServerConfig) -> web.Application:
     app = web.Application(client_max_size=handlers.MAX_UPLOAD_BYTES + 1024**2, middlewares=[error_middleware])
     app[CONFIG] = config
     app[EDIT_LOCKS] = {}
+    app[SCENE_EVENTS] = SceneEvents()
+    app.on_shutdown.append(close_streams)
     app.cleanup_ctx.append(_store_and_runner)
     app.router.add_get("/api/health", health)
     app.router.add_get("/api/backends", handlers.list_backends)
@@ -79,6 +83,7 @@ def create_app(config: ServerConfig) -> web.Application:
     app.router.add_get("/api/scenes/{scene_id}", handlers.get_scene)
     app.router.add_delete("/api/scenes/{scene_id}", handlers.delete_scene)
     app.router.add_get("/api/scenes/{scene_id}/export", handlers.export_scene)
+    app.router.add_get("/api/scenes/{scene_id}/events", scene_events)
     app.router.add_patch("/api/scenes/{scene_id}/objects/{object_id}", handlers.patch_object)
     app.router.add_post("/api/scenes/{scene_id}/edits", handlers.post_edits)
     app.router.add_post("/api/scenes/{scene_id}/undo", handlers.post_undo)

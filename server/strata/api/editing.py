@@ -22,7 +22,7 @@ from ..bundle.manifest import read_manifest
 from ..bundle.atomic import write_bytes_atomic
 from ..pipeline.compose import EditError, compose, edit_from_json, parse_edit, rebake_shadows, write_revision
 from .errors import ApiError
-from .keys import CONFIG, EDIT_LOCKS, STORE
+from .keys import CONFIG, EDIT_LOCKS, SCENE_EVENTS, STORE
 from .store import Store
 
 BASE = "scene.base.json"
@@ -131,6 +131,7 @@ async def _apply_edits(request: web.Request, scene_id: str, body: dict, raw_edit
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
     composition = await asyncio.to_thread(recompose, folder, base, active + parsed, revision)
+    request.app[SCENE_EVENTS].notify(scene_id)  # scene.json holds the revision: push it to the other windows
     results = [r.to_json() for r in composition.results[len(active):]]
     body_out = {"scene_id": scene_id, "revision": revision, "scene": composition.manifest, "results": results}
     if len(parsed) == 1 and parsed[0].target == "object" and "edits" not in body:
@@ -155,4 +156,5 @@ async def _undo(request: web.Request, scene_id: str, body: dict) -> web.Response
     if revision < 0:
         return _conflict(store.scene(scene_id)["revision"])
     composition = await asyncio.to_thread(recompose, folder, base, [edit_from_json(e) for e in store.active_edits(scene_id)], revision)
+    request.app[SCENE_EVENTS].notify(scene_id)
     return web.json_response({"scene_id": scene_id, "revision": revision, "scene": composition.manifest})

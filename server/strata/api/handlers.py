@@ -16,7 +16,7 @@ from aiohttp import web
 from ..pipeline.panorama import BACKENDS, LEARNED_BACKENDS, MAX_PROMPT
 from .errors import ApiError
 from .jobs import GenerateSpec, QueueFull
-from .keys import CONFIG, RUNNER, STORE
+from .keys import CONFIG, RUNNER, SCENE_EVENTS, STORE
 from .store import FINAL_STATES
 
 ID = re.compile(r"^[a-z]-[0-9a-f]{12}$")
@@ -184,6 +184,7 @@ async def delete_scene(request: web.Request) -> web.Response:
         request.app[RUNNER].cancel(job_id)
     store.delete_scene(scene_id)
     await asyncio.to_thread(shutil.rmtree, request.app[CONFIG].data_dir / "scenes" / scene_id, True)
+    request.app[SCENE_EVENTS].notify(scene_id)  # its open event streams say so and end
     return web.Response(status=204)
 
 

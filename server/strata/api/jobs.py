@@ -15,6 +15,7 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from .store import FINAL_STATES, Store
 
@@ -112,6 +113,7 @@ class JobRunner:
         self.processes: dict[str, mp.process.BaseProcess] = {}
         self.cancelled: set[str] = set()
         self.changed: dict[str, asyncio.Event] = {}
+        self.on_scene_change: Callable[[str], None] | None = None  # scene id: its status or bundle changed
         self.ctx = mp.get_context("spawn")
 
     def start(self) -> None:
@@ -166,6 +168,8 @@ class JobRunner:
         job = self.store.update_job(job_id, status=status, error=error, **fields)
         self.store.set_scene_status(scene_id, {"done": "ready", "failed": "failed", "cancelled": "failed"}[status])
         self._event(job_id, {"type": status, **job.public(), "result": result})
+        if self.on_scene_change is not None:
+            self.on_scene_change(scene_id)
 
     async def _work(self) -> None:
         while True:
