@@ -310,8 +310,9 @@ def test_onnx_inpainting_fills_each_hole_in_its_own_view(tmp_path):
     hole[55:75, :6] = True
     plan = LayerPlan(2, {2: 1}, {2: 3.0}, [3.0], [np.ones((h, w), bool), hole], [np.ones((h, w), bool), hole], {})
     config = CompleteConfig(method="onnx", shadow_band=-1, onnx=OnnxInpaintConfig(model=str(model), input_size=64))
-    layers, _ = complete_layers(rgb, plan, config)
-    filled = layers[0]
+    completion = complete_layers(rgb, plan, config)
+    filled = completion.panoramas[0]
+    assert [(r["layer"], r["method"]) for r in completion.holes] == [(1, "onnx"), (1, "onnx")]
     np.testing.assert_allclose(filled[hole].astype(float), 64.0, atol=2.0)  # the network's constant, in both holes
     np.testing.assert_array_equal(filled[~hole], rgb[~hole])
     with pytest.raises(ModelError, match="complete.onnx.model"):

@@ -11,7 +11,8 @@ Files (l = 0..N; layer 0 the completed background, N the reference panorama):
 - ``layers/depth.npy`` (reference depth), ``layers/layout.npy`` (enclosing-surface depth),
   ``layers/segmentation.png`` (uint16 instance ids), ``layers/contact_sheet.png``;
 - ``layers/layers.json``: layer count, how N was chosen, per layer its assets and depth range,
-  per instance its label / background flag / depth / layer, the configs and seconds per stage.
+  per instance its label / background flag / depth / layer, per filled hole the method that filled it
+  (and why, where a network left it to the membrane), the configs and seconds per stage.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ class LayeredPanorama:
     segmentation: Segmentation
     depth_result: DepthResult
     seconds: dict[str, float]
+    holes: list[dict] = field(default_factory=list)  # per filled hole: layer, pixels, the method that filled it (and why)
 
     @property
     def count(self) -> int:
@@ -96,13 +98,15 @@ def build_layered_panorama(rgb: np.ndarray, config: LayeredConfig = LayeredConfi
     completion = None
     if oracle.completion is not None:
         completion = lambda layer: oracle.completion(plan, layer)  # noqa: E731
-    panoramas, fill_s = complete_layers(rgb, plan, config.complete, completion, depth.surfaces)
-    seconds["complete"] = sum(fill_s)
+    filled = complete_layers(rgb, plan, config.complete, completion, depth.surfaces)
+    panoramas = filled.panoramas
+    seconds["complete"] = sum(filled.seconds)
     report("align", 0.8)
     depths, align_s = align_layers(depth.depth, depth.layout, plan, config.align)
     seconds["align"] = sum(align_s)
     report("done", 1.0)
-    return LayeredPanorama(panoramas, depths, plan.masks, plan, seg, depth, {k: round(v, 3) for k, v in seconds.items()})
+    return LayeredPanorama(panoramas, depths, plan.masks, plan, seg, depth, {k: round(v, 3) for k, v in seconds.items()},
+                           filled.holes)
 
 
 def _png(array: np.ndarray) -> bytes:
@@ -180,7 +184,7 @@ def layers_manifest(layered: LayeredPanorama, config: LayeredConfig) -> dict:
             "geometry": {"camera_height_m": round(float(d.camera_height), 4), "cues": d.cues, "room": d.room},
             "backends": {"depth": layered.depth_result.backend, "segment": layered.segmentation.backend,
                          "complete": config.complete.method},
-            "choice": plan.choice, "layers": layers, "instances": instances, "seconds": layered.seconds,
+            "holes": layered.holes, "choice": plan.choice, "layers": layers, "instances": instances, "seconds": layered.seconds,
             "config": json.loads(json.dumps(asdict(config), default=str))}
 
 

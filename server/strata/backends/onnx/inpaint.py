@@ -28,6 +28,22 @@ class OnnxInpaintConfig:
     max_fov: float = 120.0  # degrees; wider holes go to the fallback
 
 
+def view_for_hole(d: np.ndarray,  # [K, 3] unit directions of the hole's pixels
+                  margin: float) -> TangentView | None:
+    """The square view centred on a hole, spanning ``margin`` times its angular size (20..170 deg);
+    None for a hole around the viewer (its directions average to almost nothing)."""
+    centre = d.mean(axis=0)
+    norm = np.linalg.norm(centre)
+    if norm < 0.2:
+        return None
+    centre = centre / norm
+    spread = np.degrees(np.arccos(np.clip(d @ centre, -1, 1)).max())
+    fov = min(max(2 * spread * margin, 20.0), 170.0)
+    yaw = float(np.degrees(np.arctan2(centre[0], -centre[2])))
+    pitch = float(np.degrees(np.arcsin(np.clip(centre[1], -1, 1))))
+    return TangentView(yaw, pitch, fov)
+
+
 class OnnxInpaintModel:
     def __init__(self, config: OnnxInpaintConfig):
         self.config = config
@@ -50,28 +66,36 @@ class OnnxInpaintModel:
         rgb = np.clip(out[0].transpose(1, 2, 0) / self.config.output_scale * 255.0 + 0.5, 0, 255).astype(np.uint8)
         return cv2.resize(rgb, (size, size), interpolation=cv2.INTER_LINEAR)
 
+    method = "onnx"  # the name layers.json records for the holes this model fills
+
     def inpaint_erp(self, rgb: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """-> (filled ERP, the part of the mask the network filled; the rest is left for the fallback)."""
+        out, done, _ = self.inpaint_holes(rgb, mask)
+        return out, done
+
+    def inpaint_holes(self, rgb: np.ndarray,  # [H, W, 3] uint8
+                      mask: np.ndarray,  # [H, W] bool, True = fill
+                      ) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+        """-> (filled ERP, the pixels the network filled, one record per hole: its pixels, the view it was
+        filled in, or why the network left it -- the caller fills those and says with what)."""
         h, w = mask.shape
         out = rgb.copy()
         done = np.zeros_like(mask)
+        records: list[dict] = []
         _, comp = seam_components(mask)  # a hole crossing the seam in several pieces is one hole
         dirs = erp_pixel_directions(w, h)
         for label in np.unique(comp[mask]):
             hole = mask & (comp == label)
             d = dirs[hole]
-            centre = d.mean(axis=0)
-            norm = np.linalg.norm(centre)
-            if norm < 0.2:  # a hole around the viewer: no single view holds it
+            record = {"pixels": int(hole.sum()), "method": self.method}
+            records.append(record)
+            view = view_for_hole(d, self.config.margin)
+            if view is None:
+                record.update(method=None, reason="the hole surrounds the viewer (no single view holds it)")
                 continue
-            centre /= norm
-            spread = np.degrees(np.arccos(np.clip(d @ centre, -1, 1)).max())
-            fov = min(max(2 * spread * self.config.margin, 20.0), 170.0)
-            if fov > self.config.max_fov:
+            if view.fov > self.config.max_fov:
+                record.update(method=None, reason=f"needs a {view.fov:.0f} deg view, wider than max_fov {self.config.max_fov:g}")
                 continue
-            yaw = float(np.degrees(np.arctan2(centre[0], -centre[2])))
-            pitch = float(np.degrees(np.arcsin(np.clip(centre[1], -1, 1))))
-            view = TangentView(yaw, pitch, fov)
             size = self.config.input_size
             face = erp_to_view(rgb, view, size)
             face_mask = erp_to_view(hole.astype(np.uint8), view, size, cv2.INTER_NEAREST).astype(bool)
@@ -82,4 +106,7 @@ class OnnxInpaintModel:
             take = hole & fp.inside
             out[take] = back[take]
             done |= take
-        return out, done
+            record["view"] = {"yaw": round(view.yaw, 2), "pitch": round(view.pitch, 2), "fov": round(view.fov, 2)}
+            if (hole & ~take).any():
+                record["outside_view_pixels"] = int((hole & ~take).sum())
+        return out, done, records
