@@ -190,7 +190,7 @@ def _lookup(word: str, tables: dict[str, tuple[str, str]]) -> tuple[str, str] | 
         lemmas = _wordnet().wn.lemmas(word)
     except WordNetMissing:
         lemmas = [word[:-1]] if word.endswith("s") else []
-    for lemma in lemmas:
+    for lemma in lemmas + [word[:-1]] * word.endswith("s") + [word[:-2]] * word.endswith("es"):  # nightstands: not in WordNet
         if lemma in tables:
             return tables[lemma]
     return None
@@ -269,8 +269,8 @@ def _units(tokens: list[str], camera_idx: set[int]) -> list[_Unit]:
             units.append(_Unit("empty", i, i + 1, tok))
         elif tok in NUMBERS:
             units.append(_Unit("count", i, i + 1, tok, value=NUMBERS[tok]))
-        elif tok in OUTDOOR_CUES or tok in INDOOR_CUES:
-            units.append(_Unit("cue", i, i + 1, tok, value="outdoor" if tok in OUTDOOR_CUES else "indoor"))
+        elif tok in OUTDOOR_CUES or tok in INDOOR_CUES or (tok == "open" and i + 1 < len(tokens) and tokens[i + 1] in OUTDOOR_CUES | {"air"}):
+            units.append(_Unit("cue", i, i + 1, tok, value="indoor" if tok in INDOOR_CUES else "outdoor"))
         else:
             hit = _lookup(tok, direct)
             style = word_to_style.get(tok)
@@ -371,7 +371,7 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
             empty = True
             understood += 1
         elif u.kind == "cue":
-            cues[u.value].append(u.text)
+            cues[str(u.value or "outdoor")].append(u.text)
             understood += 1
         elif u.kind == "style":
             if u.value not in styles:
@@ -379,7 +379,7 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
             understood += 1
         elif u.kind == "word":
             nxt = units[k + 1] if k + 1 < len(units) else None
-            if nxt is not None and nxt.kind == "noun" and nxt.start == u.end:
+            if nxt is not None and nxt.kind in ("noun", "cue") and nxt.start == u.end:
                 modifiers.append(u)  # an adjective before its noun ("round table", "potted tree")
             else:
                 ignored.append(u.text)
@@ -412,10 +412,18 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
                 if negated or count == 0:
                     excluded.append(target)
                 else:
-                    if count > MAX_PER_KIND:
-                        notes.append(f"'{words_used}': {count} asked, {MAX_PER_KIND} built (the most of one kind)")
-                        count = MAX_PER_KIND
-                    counts.append({"kind": target, "count": int(count), "words": words_used})
+                    same = next((c for c in counts if c["kind"] == target), None)
+                    total = count + (same["count"] if same else 0)
+                    if total > MAX_PER_KIND:
+                        if not any(n.startswith(f"'{target}") or f"built (the most of one kind: {target})" in n for n in notes):
+                            notes.append(f"'{words_used}': {total} asked, {MAX_PER_KIND} built (the most of one kind: {target})")
+                        total = MAX_PER_KIND
+                    if same:
+                        same["count"] = int(total)
+                        if words_used not in same["words"].split(", "):
+                            same["words"] += f", {words_used}"
+                    else:
+                        counts.append({"kind": target, "count": int(total), "words": words_used})
                 _note_mapping(head, mapped, target)
             elif head.role == "scene":
                 if negated:
@@ -444,6 +452,11 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
     objects = [c["kind"] for c in counts if c["kind"] not in excluded for _ in range(c["count"])]
     counts = [c for c in counts if c["kind"] not in excluded]
     scene_type, scene_from = _scene_type(scene_votes, scene_words, cues, objects, styles, room_words)
+    if words:
+        try:
+            _wordnet()
+        except WordNetMissing as exc:  # the tables' own words still work; the rest is reported, not guessed
+            notes.append(f"{exc}: only the generator's own words were read")
     if not words:
         notes.append(f"empty prompt: default scene '{DEFAULT_SCENE}'")
     elif understood == 0 and not scene_votes:
@@ -493,6 +506,11 @@ def _scene_type(votes, words, cues, objects, styles, room_words) -> tuple[str, s
     indoor = {t: v for t, v in votes.items() if SCENE_TYPES[t]["indoor"]}
     order = list(SCENE_TYPES)
     best = lambda d: max(d, key=lambda t: (d[t], -order.index(t)))  # noqa: E731
+
+    def typical(t: str) -> float:  # earlier in a type's defaults: more typical of it
+        d = SCENE_TYPES[t]["defaults"]
+        return sum(1.0 / (1 + d.index(k)) for k in objects if k in d)
+
     if outdoor and (not indoor or cues["outdoor"] or max(outdoor.values()) >= max(indoor.values())):
         t = best(outdoor)
         why = f"'{', '.join(words[t])}'"
@@ -505,7 +523,7 @@ def _scene_type(votes, words, cues, objects, styles, room_words) -> tuple[str, s
     if "snowy" in styles and not room_words and not cues["indoor"]:
         return "snowy_village", "the snowy style"
     if cues["outdoor"] and not room_words and not cues["indoor"]:
-        votes_out = {t: sum(k in SCENE_TYPES[t]["defaults"] for k in objects) for t in SCENE_TYPES if not SCENE_TYPES[t]["indoor"]}
+        votes_out = {t: typical(t) for t in SCENE_TYPES if not SCENE_TYPES[t]["indoor"]}
         if objects and max(votes_out.values()) > 0:
             t = best(votes_out)
             return t, f"outdoors ('{', '.join(cues['outdoor'])}'), the objects"
@@ -514,10 +532,10 @@ def _scene_type(votes, words, cues, objects, styles, room_words) -> tuple[str, s
     n_in = sum(k in indoor_kinds for k in objects)
     n_out = len(objects) - n_in
     if n_out > n_in and not room_words and not cues["indoor"]:
-        v = {t: sum(k in SCENE_TYPES[t]["defaults"] for k in objects) for t in SCENE_TYPES if not SCENE_TYPES[t]["indoor"]}
+        v = {t: typical(t) for t in SCENE_TYPES if not SCENE_TYPES[t]["indoor"]}
         return best(v), "the objects (outdoor kinds)"
     if n_in:
-        v = {t: sum(k in SCENE_TYPES[t]["defaults"] for k in objects) for t in SCENE_TYPES if SCENE_TYPES[t]["indoor"]}
+        v = {t: typical(t) for t in SCENE_TYPES if SCENE_TYPES[t]["indoor"]}
         return best(v), "the objects (indoor kinds)"
     if room_words:
         return DEFAULT_SCENE, f"'{', '.join(room_words)}': a room of no type the generator knows, built as a {DEFAULT_SCENE.replace('_', ' ')}"
