@@ -58,3 +58,17 @@ async def test_edit_responses_fit_their_schemas(aiohttp_client, tmp_path: Path) 
     check(await (await client.patch(f"/api/scenes/{scene_id}/objects/obj-sofa", json=body)).json(), "Edited")
     check(await (await client.post(f"/api/scenes/{scene_id}/undo", json={"base_revision": 2})).json(), "Edited")
     check(await (await client.patch(f"/api/scenes/{scene_id}/objects/obj-sofa", json=body)).json(), "Error")
+
+
+async def test_interpret_answers_before_any_job(aiohttp_client, tmp_path: Path) -> None:
+    client = await aiohttp_client(create_app(ServerConfig(data_dir=tmp_path)))
+    jsonschema.Draft202012Validator(schema("Interpret")).validate({"prompt": "a patio", "seed": 2})
+    answer = await (await client.post("/api/interpret", json={"prompt": "a sunny patio with two chairs", "seed": 2})).json()
+    check(answer, "Interpreted")
+    i = answer["interpretation"]
+    assert i["scene_type"] == "terrace" and {"kind": "chair", "count": 2, "words": "chairs"} in i["objects"]
+    assert any(m["word"] == "patio" and m["source"] == "wordnet" for m in i["mapped"]) and i["added"] == [{"kind": "house", "count": 1}]
+    bad = await client.post("/api/interpret", json={"prompt": 5})
+    assert bad.status == 400 and (await bad.json())["error"]["field"] == "prompt"
+    check(await (await client.post("/api/interpret", json={"prompt": "x", "colour": 1})).json(), "Error")
+    assert not (tmp_path / "scenes").exists() or not any((tmp_path / "scenes").iterdir()), "no scene is made"

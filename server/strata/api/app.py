@@ -78,6 +78,7 @@ def create_app(config: ServerConfig) -> web.Application:
     app.cleanup_ctx.append(_store_and_runner)
     app.router.add_get("/api/health", health)
     app.router.add_get("/api/backends", handlers.list_backends)
+    app.router.add_post("/api/interpret", handlers.interpret_prompt)
     app.router.add_post("/api/scenes", handlers.create_scene)
     app.router.add_get("/api/scenes", handlers.list_scenes)
     app.router.add_get("/api/scenes/{scene_id}", handlers.get_scene)

@@ -113,6 +113,31 @@ async def create_scene(request: web.Request) -> web.Response:
                              headers={"Location": f"/api/jobs/{job_id}"})
 
 
+INTERPRET_FIELDS = {"prompt", "seed"}
+
+
+async def interpret_prompt(request: web.Request) -> web.Response:
+    """What the offline generator reads in a prompt (scene type, objects with counts, words mapped or
+    ignored, what it adds) and builds for this seed -- before any job, in milliseconds."""
+    body = await _json_body(request)
+    unknown = sorted(set(body) - INTERPRET_FIELDS)
+    if unknown:
+        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}' (known: {', '.join(sorted(INTERPRET_FIELDS))})", unknown[0])
+    prompt = body.get("prompt", "")
+    if not isinstance(prompt, str):
+        raise ApiError(400, "bad_field", "prompt must be a string", "prompt")
+    if len(prompt) > MAX_PROMPT:
+        raise ApiError(400, "bad_field", f"prompt is {len(prompt)} characters; at most {MAX_PROMPT}", "prompt")
+    seed = _int(body, "seed", 0, 0, 2**32 - 1)
+    return web.json_response({"prompt": prompt, "seed": seed, "interpretation": await asyncio.to_thread(_interpret, prompt, seed)})
+
+
+def _interpret(prompt: str, seed: int) -> dict:
+    from ..backends.procedural.layout import build_scene as describe
+
+    return describe(prompt, seed).interpretation
+
+
 def _learned_missing(backend: str, models: dict | None) -> list[str]:
     """What stops a learned panorama backend from running with this server's models file; [] = runnable."""
     from ..backends.diffusion.availability import diffusion_missing

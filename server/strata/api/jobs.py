@@ -77,7 +77,8 @@ def run_generate(spec: GenerateSpec, conn) -> None:
             write_panorama(folder, result, config, spec.prompt, spec.seed)
             rgb, seconds = result.rgb, result.seconds
             if result.description is not None:
-                result_info = {"scene_type": result.description.scene_type, "notes": result.description.notes}
+                result_info = {"scene_type": result.description.scene_type, "notes": result.description.notes,
+                               "interpretation": result.description.interpretation}
             else:  # a learned panorama: no scene description, its stages' seconds instead
                 result_info = {"stages": {k: round(v.seconds, 3) for k, v in result.diffusion.stages.items()}}
 
