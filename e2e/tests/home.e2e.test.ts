@@ -71,6 +71,21 @@ describe('home page', () => {
     expect(await page.isDisabled('#backend')).toBe(backends.panorama.length < 2);
   });
 
+  it('shows what the generator understood before anything is built', async () => {
+    await page.goto(`${base}/`);
+    await page.waitForSelector('#backend[data-state=ready]');
+    await page.fill('#prompt', 'a sunny patio with a round table and two chairs');
+    await page.waitForSelector('#interpretation[data-scene=terrace]:not([hidden])');
+    const text = await page.textContent('#interpretation');
+    expect(text).toMatch(/terrace \(outdoors/);
+    expect(text).toMatch(/1 table, 2 chairs/);
+    expect(text).toMatch(/patio → terrace/);
+    expect(text).toMatch(/Added1 house/);
+    await page.fill('#prompt', 'an empty salt flat under a clear sky');
+    await page.waitForSelector('#interpretation[data-scene=plain]');
+    expect(await page.textContent('#interpretation')).toMatch(/none \(an empty place\)/);
+  });
+
   it('creates a scene from a prompt, shows progress and opens the scene', async () => {
     await page.goto(`${base}/`);
     await page.waitForSelector('#backend[data-state=ready]');

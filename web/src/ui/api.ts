@@ -38,6 +38,31 @@ export interface Backends {
   upload: { formats: string[]; aspect: number; aspect_tolerance?: number; min_width: number; max_width: number; max_bytes: number };
 }
 
+/** POST /api/interpret: what the offline generator reads in a prompt and builds for a seed (before any job). */
+export interface KindCount {
+  kind: string;
+  count: number;
+  words?: string;
+}
+
+export interface Interpretation {
+  scene_type: string;
+  indoor: boolean;
+  scene_from: string;
+  objects: KindCount[];
+  excluded: string[];
+  empty: boolean;
+  styles?: string[];
+  mapped: { word: string; to: string; via: string[]; source: 'vocabulary' | 'wordnet' }[];
+  not_buildable: { words: string; what: string; negated: boolean }[];
+  ignored: string[];
+  nonsense?: boolean;
+  added: KindCount[];
+  added_why?: string;
+  built: KindCount[];
+  notes: string[];
+}
+
 export class ServerError extends Error {
   override readonly name = 'ServerError';
   constructor(
@@ -78,6 +103,8 @@ export const api = {
     return call<{ job_id: string; scene_id: string }>('POST', '/api/scenes', form);
   },
   backends: () => call<Backends>('GET', '/api/backends'),
+  interpret: (prompt: string, seed: number) =>
+    call<{ prompt: string; seed: number; interpretation: Interpretation }>('POST', '/api/interpret', { prompt, seed }),
   scenes: (limit = 24) => call<{ scenes: SceneSummary[]; total: number }>('GET', `/api/scenes?limit=${limit}`),
   scene: (id: string) => call<SceneSummary>('GET', `/api/scenes/${encodeURIComponent(id)}`),
   cancel: (jobId: string) => call<Job>('DELETE', `/api/jobs/${encodeURIComponent(jobId)}`),

@@ -1,5 +1,5 @@
 import { describe, expect, it } from 'vitest';
-import { DEFAULT_UPLOAD, failureAdvice, formatElapsed, panoramaProblem, sniffImage, stageLabel } from './home';
+import { DEFAULT_UPLOAD, describeInterpretation, failureAdvice, plural, formatElapsed, panoramaProblem, sniffImage, stageLabel } from './home';
 
 const png = (width: number, height: number, bytes = 1000) => ({ name: 'p.png', bytes, format: 'image/png', width, height });
 
@@ -39,5 +39,55 @@ describe('home page helpers', () => {
     expect(failureAdvice('the worker process exited with code -9', 'generate')).toMatch(/memory/);
     expect(failureAdvice('ValueError: bad', 'import')).toMatch(/2:1/);
     expect(failureAdvice(null, 'generate')).toMatch(/seed/);
+  });
+});
+
+describe('the interpretation of a prompt', () => {
+  const base = { indoor: false, excluded: [], empty: false, mapped: [], not_buildable: [], ignored: [], notes: [] };
+  it('shows the scene, the objects with counts, what was added and how words were read', () => {
+    const lines = describeInterpretation({
+      ...base,
+      scene_type: 'terrace',
+      scene_from: "'patio'",
+      objects: [{ kind: 'table', count: 1 }, { kind: 'chair', count: 2 }],
+      mapped: [{ word: 'patio', to: 'terrace', via: ['patio'], source: 'wordnet' }, { word: 'round table', to: 'table', via: ['round table', 'table'], source: 'wordnet' }],
+      added: [{ kind: 'house', count: 1 }],
+      added_why: 'a terrace adjoins a house',
+      built: [{ kind: 'table', count: 1 }, { kind: 'chair', count: 1 }, { kind: 'house', count: 1 }],
+      ignored: ['glorbnax'],
+    });
+    const text = Object.fromEntries(lines.map((l) => [l.label, l.text]));
+    expect(text['Scene']).toBe("terrace (outdoors; from 'patio')");
+    expect(text['Objects']).toBe('1 table, 2 chairs');
+    expect(text['Added']).toBe('1 house (a terrace adjoins a house)');
+    expect(text['No room for']).toBe('chair');
+    expect(text['Read as']).toBe('patio → terrace; round table → table (round table → table)');
+    expect(text['Ignored']).toBe('glorbnax');
+  });
+
+  it('writes counts as a person would', () => {
+    expect([plural(1, 'coffee_table'), plural(2, 'bench'), plural(3, 'cactus'), plural(2, 'street_lamp'), plural(4, 'shelf')]).toEqual(['1 coffee table', '2 benches', '3 cacti', '2 street lamps', '4 shelves']);
+  });
+
+  it('says an empty place stays empty, and names what cannot be built', () => {
+    const lines = describeInterpretation({
+      ...base,
+      scene_type: 'living_room',
+      indoor: true,
+      scene_from: 'no place word: the default',
+      objects: [],
+      empty: true,
+      excluded: ['coffee_table'],
+      not_buildable: [{ words: 'spaceship bridge', what: 'a structure', negated: false }, { words: 'people', what: 'a person', negated: true }],
+      added: [],
+      built: [],
+      nonsense: true,
+    });
+    const text = Object.fromEntries(lines.map((l) => [l.label, l.text]));
+    expect(text['Objects']).toBe('none (an empty place)');
+    expect(text['Added']).toBe('nothing: the prompt says empty');
+    expect(text['Left out']).toBe('coffee table');
+    expect(text['Cannot build']).toBe('spaceship bridge (a structure)');
+    expect(text['Note']).toMatch(/no word was understood/);
   });
 });

@@ -2,7 +2,7 @@
  * The home page: a New scene form (a prompt with seed, quality and backend, or the user's own 2:1 panorama)
  * with the job's live progress (stage, bar, elapsed time, cancel), and the list of scenes.
  */
-import { api, followJob, ServerError, type Backends, type Job, type SceneSummary } from './api';
+import { api, followJob, ServerError, type Backends, type Interpretation, type Job, type KindCount, type SceneSummary } from './api';
 
 const PRESETS: Record<string, number> = { draft: 512, standard: 2048, high: 4096 };
 
@@ -113,6 +113,36 @@ export function requestProblem(err: unknown, upload: boolean): string {
   return what ? `${err.message}; change the ${what} and try again.` : `${err.message}${upload ? ' (upload)' : ''}`;
 }
 
+const words = (kind: string) => kind.replace(/_/g, ' ');
+const IRREGULAR: Record<string, string> = { cactus: 'cacti', shelf: 'shelves', snowman: 'snowmen' };
+/** "2 chairs", "3 cacti", "1 coffee table". */
+export function plural(count: number, kind: string): string {
+  const name = words(kind);
+  if (count === 1) return `1 ${name}`;
+  const last = name.split(' ').pop()!;
+  const many = IRREGULAR[last] ?? (/(s|x|ch|sh)$/.test(last) ? `${last}es` : /[^aeiou]y$/.test(last) ? `${last.slice(0, -1)}ies` : `${last}s`);
+  return `${count} ${name.slice(0, name.length - last.length)}${many}`;
+}
+const counted = (items: KindCount[]) => items.map((c) => plural(c.count, c.kind)).join(', ');
+
+/** What the generator understood, one line per fact, in the order a person checks them. */
+export function describeInterpretation(i: Interpretation): { label: string; text: string }[] {
+  const lines = [{ label: 'Scene', text: `${words(i.scene_type)} (${i.indoor ? 'indoors' : 'outdoors'}; from ${i.scene_from})` }];
+  lines.push({ label: 'Objects', text: i.objects.length ? counted(i.objects) : i.empty ? 'none (an empty place)' : 'none named' });
+  if (i.added.length) lines.push({ label: 'Added', text: `${counted(i.added)}${i.added_why ? ` (${i.added_why})` : ''}` });
+  else if (i.empty) lines.push({ label: 'Added', text: 'nothing: the prompt says empty' });
+  const missing = i.objects.filter((o) => (i.built.find((b) => b.kind === o.kind)?.count ?? 0) < o.count);
+  if (missing.length) lines.push({ label: 'No room for', text: missing.map((o) => words(o.kind)).join(', ') });
+  const mapped = i.mapped.map((m) => `${m.word} → ${m.to}${m.source === 'wordnet' && m.via.length > 1 ? ` (${m.via.join(' → ')})` : ''}`);
+  if (mapped.length) lines.push({ label: 'Read as', text: mapped.join('; ') });
+  if (i.excluded.length) lines.push({ label: 'Left out', text: i.excluded.map(words).join(', ') });
+  const cannot = i.not_buildable.filter((n) => !n.negated);
+  if (cannot.length) lines.push({ label: 'Cannot build', text: cannot.map((n) => `${n.words} (${n.what})`).join('; ') });
+  if (i.ignored.length) lines.push({ label: 'Ignored', text: i.ignored.join(', ') });
+  if (i.nonsense) lines.push({ label: 'Note', text: 'no word was understood: the default scene is built' });
+  return lines;
+}
+
 interface Chosen {
   file: File;
   check: Promise<string | null>;
@@ -125,6 +155,7 @@ export function mountHome(root: HTMLElement): void {
       <form id="create" novalidate>
         <label for="prompt">Describe a place</label>
         <input id="prompt" name="prompt" type="text" maxlength="2000" placeholder="a cozy living room with a sofa and a lamp" />
+        <dl id="interpretation" class="interpretation" role="status" aria-live="polite" hidden></dl>
         <fieldset id="generate-options">
           <legend class="sr-only">Generation settings</legend>
           <label for="seed">Seed</label> <input id="seed" name="seed" type="number" min="0" max="4294967295" value="0" />
@@ -175,11 +206,50 @@ export function mountHome(root: HTMLElement): void {
     state.chosen = null;
     void showChoice(root, null);
   });
+  let pending: ReturnType<typeof setTimeout> | undefined;
+  const reread = () => {
+    clearTimeout(pending);
+    pending = setTimeout(() => void showInterpretation(root, state.chosen !== null), 300);
+  };
+  root.querySelector('#prompt')!.addEventListener('input', reread);
+  root.querySelector('#seed')!.addEventListener('input', reread);
+  root.querySelector('#backend')!.addEventListener('change', reread);
+  fileInput.addEventListener('change', reread);
+  clear.addEventListener('click', reread);
   form.addEventListener('submit', (event) => {
     event.preventDefault();
     void create(root, form, state.chosen);
   });
   void refresh(root);
+}
+
+let asked = 0;
+
+/** Ask the server what the offline generator reads in the prompt and show it (a later answer wins). */
+async function showInterpretation(root: HTMLElement, uploading: boolean): Promise<void> {
+  const box = root.querySelector<HTMLElement>('#interpretation')!;
+  const prompt = root.querySelector<HTMLInputElement>('#prompt')!.value.trim();
+  const backend = root.querySelector<HTMLSelectElement>('#backend')!.value;
+  const seed = Number(root.querySelector<HTMLInputElement>('#seed')!.value) || 0;
+  const ticket = ++asked;
+  if (!prompt || uploading || (backend && backend !== 'procedural')) {
+    box.hidden = true; // an upload is not generated; a learned backend reads the prompt its own way
+    return;
+  }
+  try {
+    const { interpretation } = await api.interpret(prompt, Math.max(0, Math.floor(seed)));
+    if (ticket !== asked) return;
+    box.replaceChildren(
+      ...describeInterpretation(interpretation).flatMap(({ label, text }) => [
+        Object.assign(document.createElement('dt'), { textContent: label }),
+        Object.assign(document.createElement('dd'), { textContent: text }),
+      ]),
+    );
+    box.dataset.scene = interpretation.scene_type;
+    box.hidden = false;
+  } catch {
+    if (ticket === asked) box.hidden = true; // the server cannot say: the form works as before
+  }
 }
 
 async function loadBackends(root: HTMLElement): Promise<Backends | null> {
