@@ -404,6 +404,26 @@ def test_atomic_writes_get_the_usual_file_permissions(tmp_path):
     assert (tmp_path / "a.bin").stat().st_mode & 0o777 == 0o666 & ~mask
 
 
+def test_a_depth_at_the_camera_is_lifted_out_to_the_nearest_distance_on_its_own_ray():
+    """A misread depth of a few centimetres gave Gaussians whose footprint was under SPZ's 0.24 mm
+    position step: stored, they no longer tiled their pixels (holes at the capture point). Such points
+    move out along their own rays to NEAREST, so the capture view is whole after the SPZ round trip."""
+    from strata.bundle.io import as_stored
+    from strata.eval.capture import capture_fidelity
+    from strata.pipeline.lift import NEAREST, LiftConfig, lift_layers
+
+    w, h = 512, 256
+    depth = room_depth(w, h)
+    depth[100:150, 200:300] = 0.06
+    rgb = smooth_erp(w, h)
+    lifted = lift_layers([rgb], [depth], [np.ones((h, w), bool)], LiftConfig(detail=0.0))[0]
+    assert lifted.report["moved_out_to_nearest"] == 50 * 100
+    r = np.linalg.norm(lifted.splats.positions, axis=1)
+    assert r.min() >= NEAREST - 1e-6
+    score = capture_fidelity(as_stored(lifted.splats, "spz"), rgb)
+    assert score["holes"] == 0.0 and score["psnr_min"] > 25.0
+
+
 def test_lifting_is_pixel_tight_adaptive_and_capped_in_width():
     from strata.pipeline.lift import LiftConfig, lift_layers
 

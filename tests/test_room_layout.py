@@ -190,6 +190,8 @@ def test_real_photos_are_read_as_rooms_or_outdoors(name):
     assert prior.indoor == name.startswith("indoor"), prior.cues
     if prior.indoor:
         assert 0.8 <= prior.camera_height <= 3.0
+        # nothing in a room one photographs stands at the camera (the master bedroom's misread walls did: 6 cm)
+        assert np.percentile(prior.depth, 1) >= 0.3, prior.cues
 
 
 def test_wall_assignment_is_the_minimum_cost_labelling():
@@ -214,3 +216,37 @@ def test_wall_assignment_is_the_minimum_cost_labelling():
 
         best = min(itertools.product(range(n), repeat=w), key=cost)
         assert np.isclose(cost(labels), cost(best)), (trial, labels, best)
+
+
+def test_floor_and_ceiling_read_as_caps_round_the_poles_are_no_room():
+    """A patterned carpet and an unevenly lit ceiling can leave only small caps round the nadir and the
+    zenith as floor and ceiling: walls placed from their edges would stand centimetres from the camera
+    (the master-bedroom photo's walls stood a median 0.44 m away, some 6 cm). Such a layout is
+    misread, says so, and places no wall nearer than MIN_WALL camera heights."""
+    rng = np.random.default_rng(5)
+    w = 720
+    floor_lat = -np.radians(rng.uniform(72.0, 88.0, w))
+    ceiling_lat = np.radians(rng.uniform(70.0, 86.0, w))
+    room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.7, default_height=1.6)
+    assert room is None or (room.misread_size and not room.plausible)
+    if room is not None:
+        assert np.all(room.lines[:, 2] >= room_layout.MIN_WALL * room.camera_height - 1e-9)
+        assert any(c.get("cue") == "room size" for c in room.cues) and "decided" in room.cues[-1]
+    # a real room at the same camera is not
+    floor_lat, ceiling_lat, _ = edges(ROOMS["rectangle"], np.array([[1.2, 0.0, 0.0]]), 1.6, w)
+    real = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.8, default_height=1.6)
+    assert not real.misread_size and real.plausible
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in PANORAMAS.glob("indoor-*")
+                                        if p.suffix in (".png", ".jpg") and p.name not in KNOWN_MISREAD) if PANORAMAS.is_dir() else [])
+def test_real_rooms_stand_away_from_the_camera_at_1024(name):
+    """At 1024 px the master bedroom's carpet and ceiling read as small caps, and its walls stood 6 cm from
+    the camera (holes at the capture point where SPZ's position steps outgrew the pixels)."""
+    from PIL import Image
+
+    with Image.open(PANORAMAS / name) as im:
+        rgb = np.asarray(im.convert("RGB").resize((1024, 512), Image.Resampling.BOX))
+    prior = estimate_prior_depth(rgb, PriorParams())
+    assert prior.indoor, prior.cues
+    assert np.percentile(prior.depth, 1) >= 0.3, prior.cues

@@ -154,7 +154,7 @@ CONTACT_MIN_DEG = room_layout.CONTACT_MIN_DEG  # a floor edge nearer the horizon
 CEILING_LINE_MIN_DEG = 2.0  # the Manhattan box placed from the ceiling line reads edges at least this high
 BOX_CEILING_LAT_DEG = (5.0, 80.0)  # the box's ceiling height is read from ceiling edges between these latitudes
 MIN_CEILING_Y = 0.3  # metres above the camera, at least, for a ceiling read from the image
-NO_ROOM_DISTANCE = 10.0  # metres: the horizon ring of a room with no walls found
+NO_ROOM_RADIUS = 2.5  # metres: the walls of a room whose walls were not found (or misread) stand this far round the camera (a room 5 m across)
 GROUND_BELOW_DEG = 0.2  # a flat wide surface lies wholly below the horizon by this much ...
 GROUND_MIN_ARC_DEG = 20.0  # ... spans at least this much azimuth ...
 GROUND_ASPECT = 4.0  # ... and is this many times wider (in angle) than tall: water, a path, a sidewalk
@@ -246,6 +246,7 @@ class _Reading:
     indoor: bool
     room: room_layout.RoomLayout | None
     plausible: bool  # the room layout stands (found, and no implausible camera height)
+    misread: list[dict] | None = None  # a room layout found but misread (walls at the camera): its cues, why no walls were placed
 
 
 def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, floor_top: np.ndarray, lon: np.ndarray,
@@ -278,13 +279,27 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
             room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
             max_room=params.max_room_size, default_source=params.default_camera_source,
             box_lines=box_lines(box, cam_h) if box is not None and not box_from_ceiling else None, edges=edges)
+    misread = None
+    if room is not None and room.misread_size:
+        # floor and ceiling read as small caps round the poles (a patterned carpet, a ceiling lit unevenly):
+        # walls placed from them would stand at the camera; the room is still a room (its ceiling is high
+        # all round) but of unknown walls, and so is a box fitted to the same contacts
+        misread, room = room.cues, None
+        if box is not None and box_wall_median(box, lon) < room_layout.MIN_ROOM:
+            box = None
     if params.scene == "auto":
         # a room: the upper region ends high above the horizon all round, and walls are found near by
-        indoor = ceiling_high and (box is not None or room is not None)
+        indoor = ceiling_high and (box is not None or room is not None or misread is not None)
     else:
         indoor = params.scene == "indoor"
     plausible = room is not None and room.plausible if params.walls == "polygon" else box is not None
-    return _Reading(upper, upper_end, upper_lat, contact_r, box, box_from_ceiling, indoor, room if indoor else None, plausible)
+    return _Reading(upper, upper_end, upper_lat, contact_r, box, box_from_ceiling, indoor, room if indoor else None, plausible, misread)
+
+
+def box_wall_median(box: tuple, lon: np.ndarray) -> float:
+    """Median horizontal distance from the camera to a Manhattan box's walls over the columns ``lon``."""
+    col_dirs = np.stack([np.sin(lon), np.zeros(len(lon)), -np.cos(lon)], axis=1)
+    return float(np.median(box_depth(col_dirs, box, -1e9, 1e9)))
 
 
 def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat: np.ndarray, ground_plane: np.ndarray,
@@ -313,9 +328,11 @@ def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat
         surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, MIN_CEILING_Y))
         room = {"walls_from": "box", "box": [float(v) for v in box], "ceiling_y": ceiling_y, "camera_height": cam_h, "cues": cues}
     else:
-        layout = np.minimum(ground_plane, np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf))
-        layout = np.where(np.isfinite(layout), layout, NO_ROOM_DISTANCE)
-        surfaces = flat
+        ceiling = np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf)
+        walls = NO_ROOM_RADIUS / np.maximum(np.cos(latitudes(h)), 1e-6)[:, None]
+        layout = np.minimum(np.minimum(ground_plane, ceiling), walls) * np.ones((1, w))
+        surfaces = np.where(walls * np.ones((1, w)) <= np.minimum(ground_plane, ceiling), 2, flat).astype(np.uint8)
+        room = {"walls_from": "assumed", "radius": NO_ROOM_RADIUS, "camera_height": cam_h, "cues": cues}
     return np.minimum(layout, params.max_distance), surfaces, room
 
 
@@ -369,7 +386,11 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
                          room_edges.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
     if cut is not None and reading.indoor and params.scene == "auto" and not reading.plausible:
         # the cut made a room of it, but not one the room layout can stand in: it was sky after all
-        reading = _read_room(upper, labels, floor_lat, floor_top, lon, edges, cam_h, params, params.outdoor_horizon_deg)
+        retry = _read_room(upper, labels, floor_lat, floor_top, lon, edges, cam_h, params, params.outdoor_horizon_deg)
+        # ... unless the layout was misread by its size (walls at the camera: the floor and ceiling edges were
+        # misread, not the sky): that is a room of unknown walls under a ceiling the zenith says is no sky
+        if not (reading.misread and not retry.indoor):
+            reading = retry
     upper, upper_px, upper_end, upper_lat = reading.upper, reading.upper[labels], reading.upper_end, reading.upper_lat
     contact_r, box, box_from_ceiling, indoor, layout_room = reading.contact_r, reading.box, reading.box_from_ceiling, reading.indoor, reading.room
     if blue_sky:
@@ -388,8 +409,10 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         cues = layout_room.cues
         contact_r = _contact_distance(floor_lat, cam_h, params.max_distance)
     elif indoor:
+        misread = "; ".join(f"the room layout was misread ({c['note']})" for c in reading.misread or [] if c.get("cue") == "room size")
         why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if box_from_ceiling else \
-            "no room box was found" if box is None else "box walls were asked for"
+            (f"{misread}; walls assumed {NO_ROOM_RADIUS} m round" if misread else "no room box was found") if box is None else \
+            f"{misread}; the walls are the floor contacts' Manhattan box" if misread else "box walls were asked for"
         cues = [{"cue": "default", "camera_height": cam_h, "note": f"{why}: the camera height is not measured; assumed {cam_h} m{source}"},
                 {"decided": fallback, "camera_height": cam_h}]
     else:

@@ -38,6 +38,8 @@ PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this i
 FLOOR_BEYOND_CAP = 20.0  # the most a column's seen floor beyond its wall costs (wall_costs)
 CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's
 CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
+MIN_WALL = 0.2  # camera heights (0.32 m at 1.6 m): no wall stands nearer a 360-degree camera than this
+MIN_ROOM = 0.9  # metres: a room whose walls stand a median nearer than this is a misread (floor and ceiling read as small caps round the poles), not a room one stands in
 
 
 @dataclass
@@ -49,7 +51,8 @@ class RoomLayout:
     ceiling_kind: str  # "flat" | "sloped" | "vaulted"
     camera_height: float  # metres
     cues: list[dict] = field(default_factory=list)  # what was measured, how sure, what decided
-    plausible: bool = True  # False: the floor-ceiling cue measured a camera height no capture has (a misread room)
+    plausible: bool = True  # False: the floor-ceiling cue measured a camera height no capture has, or the walls stand at the camera (a misread room)
+    misread_size: bool = False  # the walls stand a median nearer than MIN_ROOM: the floor and ceiling edges were misread, the walls are not to be used
 
     def describe(self) -> dict:
         return {"walls": int(len(np.unique(self.wall_id))), "ceiling": self.ceiling_kind,
@@ -280,7 +283,7 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
             ok = np.isfinite(reach) & (reach < max_room / default_height)
             if ok.sum() >= 16:
                 lines = np.concatenate([lines, candidate_lines(reach[ok, None] * dirs[ok])])
-        lines = lines[lines[:, 2] <= max_room / default_height]  # no wall farther than a room can be
+        lines = lines[(lines[:, 2] <= max_room / default_height) & (lines[:, 2] >= MIN_WALL)]  # no wall farther than a room can be, nor at the camera
         if len(lines) < 3:
             return None
         # nor, along a column grazing a wall line, farther than that
@@ -333,10 +336,17 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
         cues.append({"cue": decided, "camera_height": default_height, "note": f"{why}; assumed a {default_height} m camera{said}"})
     cues.append({"decided": decided, "camera_height": round(float(height), 3)})
     plausible = measured is None or confidence < 0.25 or PLAUSIBLE[0] <= measured <= PLAUSIBLE[1]
+    median_wall = float(np.median(wall_r)) * height
+    misread_size = median_wall < MIN_ROOM
+    if misread_size:
+        plausible = False
+        cues.insert(len(cues) - 1, {"cue": "room size", "median_wall_m": round(median_wall, 3),
+                     "note": f"the walls read at a median {median_wall:.2f} m from the camera (under {MIN_ROOM} m): "
+                             "the floor and ceiling edges were misread, not a room one stands in"})
     lines_m = lines.copy()
     lines_m[:, 2] *= height
     planes_m = planes * np.array([height, 1.0, 1.0])[None, :]
-    return RoomLayout(wall_r * height, labels.astype(np.int16), lines_m, planes_m, kind, float(height), cues, plausible)
+    return RoomLayout(wall_r * height, labels.astype(np.int16), lines_m, planes_m, kind, float(height), cues, plausible, misread_size)
 
 
 def layout_depth(room: RoomLayout, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

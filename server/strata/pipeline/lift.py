@@ -33,6 +33,13 @@ from ..ops.lift import erp_points, pixel_gaussians, quadtree_gaussians, stretche
 from ..ops.selector import blocking_gaussians
 
 
+# nearer than this a pixel's footprint (1.8 mm at 1024 px, 0.9 mm at 2048) comes within a few of SPZ's
+# 0.24 mm position steps, and the stored Gaussians no longer tile their pixels (holes at the capture
+# point where a misread depth put a wall 6 cm away): such a point moves out along its own ray, which
+# the capture view cannot tell (the count is reported)
+NEAREST = 0.3  # metres
+
+
 @dataclass(frozen=True)
 class LiftConfig:
     detail: float = 3.0  # quadtree colour tolerance (0..255): 0 = one Gaussian per pixel, 3 = under half of them in rooms, a twentieth on a street (fitted afterwards), larger = coarser
@@ -76,6 +83,10 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
         start = time.perf_counter()
         keep = mask & np.isfinite(d) & (d > 0)
         report: dict = {"pixels": int(keep.sum())}
+        near = keep & (d < NEAREST)
+        if near.any():
+            d = np.where(near, NEAREST, d)
+            report["moved_out_to_nearest"] = int(near.sum())
         stretched = np.zeros_like(keep)
         if config.filter and keep.any():
             kept, removed = stretched_points(d, keep, config.beta1, config.beta2)
