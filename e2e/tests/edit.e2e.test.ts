@@ -31,7 +31,7 @@ interface EditState {
   revisions: { revision: number; source: string }[];
   entries: { id: string; kind: string; transform: Transform; visible: boolean; url: string }[];
 }
-type Editor = { state(): EditState; setPollInterval(ms: number): void };
+type Editor = { state(): EditState; setPollInterval(ms: number): void; setPush(on: boolean): void };
 declare const window: { strata: { viewer: { editing: Promise<Editor | null> } }; edit: Editor };
 
 /** Open the scene at the test camera and wait for its editor. */
@@ -245,12 +245,15 @@ describe('dragging objects', () => {
 });
 
 describe('two windows on one scene', () => {
-  it('an edit on a stale revision gets 409: the page says so and reloads; later edits elsewhere arrive by polling', async () => {
+  it('an edit on a stale revision gets 409: the page says so and reloads; without the event stream later edits elsewhere arrive by polling', async () => {
     const id = meta.scenes.conflict;
     const other = await launchPage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });
     try {
       await openScene(page, id);
-      await page.evaluate(() => window.edit.setPollInterval(0)); // this window stays on revision 1
+      await page.evaluate(() => {
+        window.edit.setPush(false); // this window stays on revision 1: no pushes,
+        window.edit.setPollInterval(0); // no polls
+      });
       const s0 = await openScene(other.page, id);
       const crate = entryOf(s0, 'obj-crate').transform;
       const at = project(meta.pose, crateCentre(crate), W, H);
@@ -272,7 +275,7 @@ describe('two windows on one scene', () => {
       expect(entryOf(mine, 'obj-crate').transform).toEqual(theirs); // the other window's move, not ours
       expect(psnr(await readCanvas(page), renderReference(dataDir, id).image)).toBeGreaterThanOrEqual(30);
 
-      // polling on: the other window's next edit shows here by itself
+      // the fallback (no push stream), polling on: the other window's next edit shows here by itself
       await page.evaluate(() => window.edit.setPollInterval(200));
       const at2 = project(meta.pose, crateCentre(theirs), W, H);
       await drag(other.page, at2, [at2[0], at2[1] + 25]);

@@ -2,7 +2,7 @@
  * Editing in the viewer page: press on an object to select it (also from the object list), drag to slide
  * it on its support plane, Shift / Alt + drag to turn it about the plane's normal, Ctrl+Z to undo on the
  * server, Esc to deselect. A press that misses every object is left to the camera controls (look), and
- * a click on empty space deselects. Revisions made elsewhere are picked up by polling the server.
+ * a click on empty space deselects. Revisions made elsewhere are pushed by the server (an event stream), or polled while it is down.
  */
 import type { CameraPose } from '../camera/camera';
 import type { SceneManifest, SupportPlane } from '../format/manifest';
@@ -12,6 +12,7 @@ import { PlaneDrag, ROTATE_RADIANS_PER_PIXEL, rotateAbout, screenPlane, toWorld,
 import { HttpEditServer, takeToken } from './edit-api';
 import { EditSession, type EditMessage, type RevisionSource } from './edit-session';
 import { boxSegments, drawHighlight } from './highlight';
+import { RevisionStream } from './revision-stream';
 import { pick, pickBounds, pixelRay, type Aabb, type Pick as PickHit, type Pickable, type Ray } from './picking';
 import { applySync, FileTags, manifestEntries, planSync, sameTransform } from './scene-sync';
 import type { Vec3 } from './vec';
@@ -42,6 +43,10 @@ export interface EditState {
   applyTimes: { tags: number; files: number; frame: number }[];
   messages: EditMessage[];
   revisions: { revision: number; source: RevisionSource }[];
+  /** how other windows' revisions arrive now: pushed (the event stream is live) or polled */
+  sync: 'push' | 'poll';
+  /** revisions the event stream pushed so far */
+  pushed: number;
   /** objects and shadows as drawn now */
   entries: { id: string; kind: string; transform: Transform; visible: boolean; url: string }[];
 }
@@ -64,6 +69,8 @@ interface Drag {
 export const DRAG_THRESHOLD_PX = 3;
 export const CONTROLLER_DEADBAND_M = 0.01;
 export const POLL_MS = 1000;
+/** after the browser gives up on the event stream (an HTTP error), try it again this much later (polling meanwhile) */
+export const STREAM_RETRY_MS = 10_000;
 const MESSAGE_MS = 8000;
 
 const TOKEN_KEY = 'strata.editToken';
@@ -96,6 +103,8 @@ export class EditController {
   private readonly message: HTMLElement;
   private readonly cleanup: (() => void)[] = [];
   private pollTimer = 0;
+  private stream: RevisionStream | null = null;
+  private streamRetry = 0;
   private messageTimer = 0;
   private highlightKey = '';
   private rafId = 0;
@@ -156,6 +165,7 @@ export class EditController {
     on(window, 'keydown', (e) => this.key(e), false);
     this.addListButtons();
     this.setPollInterval(POLL_MS);
+    this.setPush(true);
     const loop = () => {
       this.rafId = requestAnimationFrame(loop);
       this.redrawHighlight();
@@ -167,16 +177,35 @@ export class EditController {
     return {
       revision: this.session.revision, phase: this.session.phase, pending: this.session.pending, selected: this.selected,
       dragging: this.drag?.moved ?? false, ...structuredClone(this.record),
+      sync: this.stream?.state === 'live' ? 'push' : 'poll', pushed: this.stream?.received ?? 0,
       entries: this.host.scene.entries.filter((e) => e.kind !== 'layer').map((e) => ({ id: e.id, kind: e.kind, transform: structuredClone(e.transform), visible: e.visible, url: e.url })),
     };
   }
 
-  /** 0 stops polling (tests hold a window on an old revision with it). */
+  /** The fallback: polls every `ms` while no push stream is live; 0 stops polling (with setPush(false), tests hold a window on an old revision). */
   setPollInterval(ms: number): void {
     clearInterval(this.pollTimer);
     this.pollTimer = ms > 0 ? window.setInterval(() => {
-      if (!document.hidden) void this.session.poll().catch(() => undefined); // a missed poll is retried on the next tick
+      // a missed poll is retried on the next tick
+      if (!document.hidden && this.stream?.state !== 'live') void this.session.poll().catch(() => undefined);
     }, ms) : 0;
+  }
+
+  /** Other windows' revisions pushed by the server (GET /api/scenes/<id>/events); false closes the stream. */
+  setPush(on: boolean): void {
+    clearTimeout(this.streamRetry);
+    const old = this.stream;
+    this.stream = null;
+    old?.stop();
+    if (!on || !RevisionStream.supported()) return;
+    const stream = new RevisionStream(`/api/scenes/${encodeURIComponent(this.host.sceneId)}/events`);
+    stream.onRevision = (m) => void this.session.pushed(m).catch(() => undefined);
+    stream.onState = (state) => {
+      if (state === 'closed' && this.stream === stream) this.streamRetry = window.setTimeout(() => this.setPush(true), STREAM_RETRY_MS);
+    };
+    stream.onDeleted = () => this.say({ kind: 'failed', text: 'This scene was deleted on the server; what is shown can no longer be edited.' });
+    this.stream = stream;
+    stream.start();
   }
 
   select(id: string | null): void {
@@ -189,6 +218,7 @@ export class EditController {
 
   destroy(): void {
     clearInterval(this.pollTimer);
+    this.setPush(false);
     clearTimeout(this.messageTimer);
     cancelAnimationFrame(this.rafId);
     for (const c of this.cleanup.splice(0)) c();

@@ -194,6 +194,35 @@ describe('EditSession', () => {
     expect(target.shown.get(OBJ)!.translation).toEqual([6, 0, -2]);
   });
 
+  it('a pushed revision is drawn with no request; our own revision echoed back is ignored; one pushed mid-edit waits for the queue', async () => {
+    const { server, target, session, messages } = setup();
+    server.elsewhere(OBJ, moved(4, 0));
+    expect(await session.pushed(structuredClone(server.manifestNow))).toBe(true);
+    expect(server.log).toEqual([]); // the push carried scene.json: nothing fetched
+    expect(target.shown.get(OBJ)!.translation).toEqual([4, 0, -2]);
+    expect([session.revision, messages]).toEqual([example.revision + 1, ['remote']]);
+    await session.move(OBJ, moved(5));
+    expect(await session.pushed(structuredClone(server.manifestNow))).toBe(false); // the echo of our own edit
+    expect(target.applied.length).toBe(2);
+    // someone else's revision arrives while ours is in flight, and ours then fails: theirs is shown after it
+    server.hold = true;
+    server.failNext = new EditFailed('the disk is full', 500, 'internal');
+    const pending = session.move(OBJ, moved(7));
+    await Promise.resolve();
+    server.elsewhere(OBJ, moved(8, 0));
+    expect(await session.pushed(structuredClone(server.manifestNow))).toBe(false);
+    expect(target.shown.get(OBJ)!.translation).toEqual([7, 0.5, -2]); // still ours, optimistic
+    server.release();
+    await pending;
+    expect(target.shown.get(OBJ)!.translation).toEqual([8, 0, -2]);
+    expect(session.revision).toBe(server.manifestNow.revision);
+    expect(messages).toEqual(['remote', 'failed', 'remote']);
+    // a stale push (older than what is shown) changes nothing
+    const before = target.applied.length;
+    expect(await session.pushed({ ...structuredClone(example), revision: 1 })).toBe(false);
+    expect(target.applied.length).toBe(before);
+  });
+
   it('says why the server placed an object elsewhere than asked', async () => {
     const { server, target, session, messages } = setup();
     await session.move(OBJ, moved(50));

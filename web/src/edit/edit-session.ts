@@ -36,7 +36,7 @@ export class EditFailed extends Error {
 export interface EditServer {
   moveObject(id: string, baseRevision: number, transform: Transform): Promise<EditResponse>;
   undo(baseRevision: number): Promise<EditResponse>;
-  /** the revision the server holds now (cheap: polled) */
+  /** the revision the server holds now (cheap: polled while no push stream is live) */
   revision(): Promise<number>;
   /** the current scene.json */
   manifest(): Promise<SceneManifest>;
@@ -72,6 +72,8 @@ export class EditSession {
   private confirmed = new Map<string, Transform>();
   private readonly queue: Op[] = [];
   private pumping: Promise<void> | null = null;
+  /** a pushed revision that came while an edit was in flight: shown once the queue drains, if still newer */
+  private deferred: SceneManifest | null = null;
 
   constructor(
     manifest: SceneManifest,
@@ -120,6 +122,25 @@ export class EditSession {
     return true;
   }
 
+  /**
+   * A revision the server pushed (its whole scene.json): shown at once when nothing of ours is in flight,
+   * else after our queue drains (our own edit's answer may already be newer). Resolves once it is drawn.
+   */
+  async pushed(manifest: SceneManifest): Promise<boolean> {
+    if (manifest.revision <= this.revision) return false; // our own edit's revision, echoed back
+    if (this.phase !== 'idle' || this.queue.length > 0) {
+      if (!this.deferred || manifest.revision > this.deferred.revision) this.deferred = manifest;
+      return false;
+    }
+    this.phase = 'reloading';
+    try {
+      await this.adopt(manifest, 'remote', null);
+    } finally {
+      this.phase = 'idle';
+    }
+    return this.revision === manifest.revision;
+  }
+
   private pump(): Promise<void> {
     this.pumping ??= this.drain().finally(() => {
       this.pumping = null;
@@ -148,6 +169,9 @@ export class EditSession {
       }
     }
     this.phase = 'idle';
+    const deferred = this.deferred;
+    this.deferred = null;
+    if (deferred) await this.pushed(deferred).catch((e: unknown) => this.failed(e, null));
   }
 
   private failed(err: unknown, op: Op | null): void {

@@ -13,12 +13,18 @@ const FOLDER = '/scenes/s-1/';
 class Sink implements SplatSink {
   models = new Map<number, boolean>();
   uploads: number[] = [];
+  released: { start: number; count: number }[] = [];
+  private next = 0;
   setModel(index: number, _m: ArrayLike<number>, visible: boolean): void {
     this.models.set(index, visible);
   }
   upload(s: SplatData, model: number) {
     this.uploads.push(model);
-    return { start: 0, count: s.count };
+    this.next += s.count;
+    return { start: this.next - s.count, count: s.count };
+  }
+  release(range: { start: number; count: number }): void {
+    this.released.push(range);
   }
 }
 class Source implements SplatSource {
@@ -46,7 +52,7 @@ describe('planSync / applySync', () => {
     const obj = next.objects[0];
     obj.transform.translation = [9, 8, 7];
     const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
-    expect(plan).toEqual({ update: [{ id: obj.id, transform: obj.transform, visible: true }], refetch: [], add: [], hide: [] });
+    expect(plan).toEqual({ update: [{ id: obj.id, transform: obj.transform, visible: true }], refetch: [], add: [], drop: [] });
     await applySync(scene, source, plan);
     expect(scene.find(obj.id).transform.translation).toEqual([9, 8, 7]);
     expect(source.fetched).toEqual([]);
@@ -81,18 +87,22 @@ describe('planSync / applySync', () => {
     expect(scene.find(obj.id).url).toBe(FOLDER + 'objects/renamed.spz');
   });
 
-  it('loads an object a revision adds and hides one it drops', async () => {
-    const { source, scene } = await loaded();
+  it('loads an object a revision adds; one it drops leaves the scene and its splats are released', async () => {
+    const { sink, source, scene } = await loaded();
     const next = structuredClone(example);
     const dropped = next.objects.pop()!;
     next.objects.push({ ...structuredClone(dropped), id: 'obj-new', file: 'objects/new.spz', shadow: undefined });
     const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
     expect(plan.add.map((a) => a.id)).toEqual(['obj-new']);
+    const droppedRanges = scene.entries.filter((e) => e.id === dropped.id || e.owner === dropped.id).map((e) => e.range);
     await applySync(scene, source, plan);
     expect(scene.find('obj-new').status).toBe('ready');
     expect(source.fetched).toEqual([FOLDER + 'objects/new.spz']);
-    // the dropped object was re-added under a new id, so the old id is hidden
-    if (!next.objects.some((o) => o.id === dropped.id)) expect(scene.find(dropped.id).visible).toBe(false);
+    // the dropped object was re-added under a new id: the old id is gone, hidden, and its range released
+    expect(plan.drop).toEqual(dropped.shadow ? [dropped.id, shadowId(dropped.id)] : [dropped.id]); // with its shadow
+    expect(scene.entries.some((e) => e.id === dropped.id || e.owner === dropped.id)).toBe(false);
+    expect(droppedRanges.every((r) => r !== null)).toBe(true);
+    expect(sink.released).toEqual(droppedRanges);
   });
 });
 
@@ -119,8 +129,12 @@ describe('contact shadows', () => {
     expect(kept.update).toEqual([]);
     const plan = planSync(scene.entries, next, FOLDER, new Set(), new Set());
     expect(plan.refetch).toEqual([{ id: shadowId(obj.id), url: FOLDER + 'shadows/a-2.spz' }]);
+    const oldShadow = scene.find(shadowId(obj.id)).range;
+    const oldModel = scene.find(shadowId(obj.id)).model;
     await applySync(scene, source, plan);
     expect(source.fetched).toEqual([FOLDER + 'shadows/a-2.spz']);
+    // the old file's splats: hidden, then released to the renderer (which reclaims them)
+    expect([sink.models.get(oldModel), sink.released]).toEqual([false, [oldShadow]]);
     expect(scene.find(shadowId(obj.id)).visible).toBe(true);
     expect(sink.models.get(scene.find(shadowId(obj.id)).model)).toBe(true);
     expect(scene.find(obj.id).transform.translation).toEqual([3, 0, -1]);

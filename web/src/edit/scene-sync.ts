@@ -2,7 +2,8 @@
  * A new revision's scene.json onto the scene already shown, re-fetching only what changed: transforms and
  * visibility are model updates (no splats move); a file is fetched again only when its name changed or the
  * server's ETag for it did (a recomposition may rewrite a file in place, e.g. re-baked contact shadows);
- * entries the revision added are loaded, entries it dropped are hidden.
+ * entries the revision added are loaded, entries it dropped leave the scene (their Gaussians released to the
+ * renderer, as a replaced file's are).
  */
 import type { SceneManifest } from '../format/manifest';
 import { shadowId, type Scene, type SceneEntry, type SplatSource, type Transform } from '../scene/scene';
@@ -38,7 +39,8 @@ export interface SyncPlan {
   /** entries whose file is fetched again (new name, or the same name with a new ETag) */
   refetch: { id: string; url: string }[];
   add: (ManifestEntry & { url: string })[];
-  hide: string[];
+  /** entries the revision no longer has: removed, their splats reclaimed */
+  drop: string[];
 }
 
 export const sameTransform = (a: Transform, b: Transform) =>
@@ -49,7 +51,7 @@ export const sameTransform = (a: Transform, b: Transform) =>
  * the file URLs whose ETag changed since they were fetched, `keep` objects whose optimistic transform stays.
  */
 export function planSync(current: readonly SceneEntry[], next: SceneManifest, folder: string, changedUrls: ReadonlySet<string>, keep: ReadonlySet<string>): SyncPlan {
-  const plan: SyncPlan = { update: [], refetch: [], add: [], hide: [] };
+  const plan: SyncPlan = { update: [], refetch: [], add: [], drop: [] };
   const byId = new Map(current.map((e) => [e.id, e]));
   const seen = new Set<string>();
   for (const m of manifestEntries(next)) {
@@ -66,7 +68,7 @@ export function planSync(current: readonly SceneEntry[], next: SceneManifest, fo
     if (transform || visible !== e.visible) plan.update.push({ id: m.id, transform, visible });
     if (url !== e.url || changedUrls.has(url)) plan.refetch.push({ id: m.id, url });
   }
-  for (const e of current) if (!seen.has(e.id) && e.visible) plan.hide.push(e.id);
+  for (const e of current) if (!seen.has(e.id)) plan.drop.push(e.id);
   return plan;
 }
 
@@ -97,7 +99,7 @@ export async function applySync(scene: Scene, loader: SplatSource, plan: SyncPla
     // the entry's own flag only: a shadow has an entry of its own in the plan
     if (scene.find(u.id).visible !== u.visible) scene.setVisible(u.id, u.visible, false);
   }
-  for (const id of plan.hide) scene.setVisible(id, false);
+  for (const id of plan.drop) scene.removeEntry(id);
   await Promise.all([
     ...plan.refetch.map((r) => scene.replaceFile(loader, r.id, r.url).catch((err: Error) => void failures.push(`${r.id}: ${err.message}`))),
     ...plan.add.map(async (a) => {

@@ -163,6 +163,12 @@ export class SplatRenderer {
     return range;
   }
 
+  /** A file no longer shown (its model already hidden): its Gaussians are reclaimed before the next frame. */
+  release(range: SplatRange): void {
+    this.store.release(range);
+    this.requestFrame();
+  }
+
   requestFrame(): void {
     this.dirty = true;
   }
@@ -278,6 +284,10 @@ export class SplatRenderer {
   }
 
   private render(extra?: (encoder: GPUCommandEncoder, canvasTexture: GPUTexture) => void, needCount = false): Promise<FrameInfo> {
+    if (this.store.releasedSplats > 0) {
+      this.store.compact(); // released files' Gaussians out, before this frame binds the buffers
+      this.stats.splatsLoaded = this.store.count;
+    }
     const sort = this.bindBuffers();
     const { width, height } = this.canvas;
     this.device.queue.writeBuffer(this.cameraBuffer, 0, packCamera({

@@ -2,11 +2,16 @@
  * The scene's Gaussians on the GPU: one storage buffer of Splat structs for every layer and object
  * (so one sort covers them all), one of SH coefficients, and one of Model structs (a matrix and a
  * visibility flag per layer / object). Uploading a file appends a range; moving or hiding a model
- * rewrites its 80 bytes, never the splats. Buffers grow by copying on the GPU. Owns its buffers:
+ * rewrites its 80 bytes, never the splats. Buffers grow by copying on the GPU. Releasing a range
+ * (a file the scene no longer shows) leaves a hole that `compact()` closes, moving the live ranges
+ * down on the GPU (compact/compact.ts) and updating the returned ranges in place. Owns its buffers:
  * call destroy().
  */
+import { CompactPass } from './compact/compact';
+import { applyToRanges, planCompaction, type LiveRange } from './compaction';
 import { MODEL, SPLAT, packModel, packSplats, type SplatArrays } from './gpu-layout';
 
+/** Where a file's Gaussians are; compaction moves `start` (the object is the one append returned). */
 export interface SplatRange {
   start: number;
   count: number;
@@ -34,6 +39,9 @@ export class SplatStore {
   private shCapacity: number;
   private modelCapacity: number;
   private readonly modelBytes = new ArrayBuffer(MODEL.size);
+  private readonly live = new Set<LiveRange>();
+  private released = 0;
+  private compactPass: CompactPass | null = null;
 
   constructor(
     private readonly device: GPUDevice,
@@ -73,7 +81,8 @@ export class SplatStore {
   append(s: SplatUpload, model: number): SplatRange {
     if (model >= this.modelCapacity) throw new Error(`model ${model} was not set before its splats`);
     this.reserve(s.count, s.sh.length);
-    const range = { start: this.count, count: s.count };
+    const range: LiveRange = { start: this.count, count: s.count, shStart: this.shFloats, shLength: s.sh.length };
+    this.live.add(range);
     if (s.count === 0) return range;
     const shBase = this.shFloats;
     this.device.queue.writeBuffer(this.splats, range.start * SPLAT.size, packSplats(s, model, shBase));
@@ -81,6 +90,43 @@ export class SplatStore {
     this.shFloats += s.sh.length;
     this.count += s.count;
     return range;
+  }
+
+  /** Splats held for ranges since released (reclaimed by the next compact()). */
+  get releasedSplats(): number {
+    return this.released;
+  }
+
+  /** The range's Gaussians are no longer drawn (their model must be hidden already); compact() reclaims them. */
+  release(range: SplatRange): void {
+    const r = range as LiveRange;
+    if (!this.live.delete(r)) return;
+    this.released += r.count;
+  }
+
+  /**
+   * Move the live ranges down over the released ones (new buffers, filled on the GPU; the old ones are
+   * destroyed once the queued copy ran). Returns the splats reclaimed; bumps `generation`.
+   */
+  compact(): number {
+    if (this.released === 0) return 0;
+    const plan = planCompaction([...this.live]);
+    const splats = this.buffer('splats', this.splatCapacity * SPLAT.size);
+    const sh = this.buffer('sh', this.shCapacity * 4);
+    this.compactPass ??= new CompactPass(this.device);
+    const encoder = this.device.createCommandEncoder({ label: 'splat-store compact' });
+    const temporary = this.compactPass.encode(encoder, plan, this.splats, splats, this.sh, sh);
+    this.device.queue.submit([encoder.finish()]);
+    for (const b of [this.splats, this.sh, ...temporary]) b.destroy(); // after the queued work
+    this.splats = splats;
+    this.sh = sh;
+    applyToRanges([...this.live], plan);
+    const reclaimed = this.count - plan.count;
+    this.count = plan.count;
+    this.shFloats = plan.shFloats;
+    this.released = 0;
+    this.generation++;
+    return reclaimed;
   }
 
   /** Set (or add) model `index`: model -> world matrix (column-major 16) and visibility. */

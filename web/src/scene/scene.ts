@@ -50,6 +50,8 @@ export interface SplatSink {
   setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void;
   /** returns where the splats went in the renderer's one buffer of Gaussians */
   upload(splats: SplatData, model: number): { start: number; count: number };
+  /** the Gaussians of `range` (an upload's answer) are no longer shown: the renderer may reclaim them */
+  release?(range: { start: number; count: number }): void;
 }
 
 /** What the scene needs of the loader (SplatLoader implements it). */
@@ -218,8 +220,8 @@ export class Scene {
 
   /**
    * A file a new revision rewrote (or renamed): its splats load into a fresh model and the old model is
-   * hidden in the same step, so the entry never shows twice or not at all. The old splats stay in the
-   * renderer's buffer, hidden (the store only appends). Rejects, keeping the old file shown, if it fails.
+   * hidden in the same step, so the entry never shows twice or not at all; the old splats are released to
+   * the renderer, which reclaims them. Rejects, keeping the old file shown, if it fails.
    */
   async replaceFile(loader: SplatSource, id: string, url: string): Promise<void> {
     const e = this.find(id);
@@ -228,8 +230,18 @@ export class Scene {
     this.sink.setModel(model, transformMatrix(e.transform), e.visible);
     const range = this.sink.upload(splats, model);
     this.sink.setModel(e.model, transformMatrix(e.transform), false);
+    if (e.range) this.sink.release?.(e.range);
     Object.assign(e, { model, url, range, bytesLoaded: bytes, bytesTotal: bytes, splatsLoaded: splats.count, status: 'ready', error: null });
     this.onFileLoaded?.(e, splats, bytes);
+    this.onChange?.(this);
+  }
+
+  /** An entry a new revision dropped: hidden, out of the scene, its Gaussians released to the renderer. */
+  removeEntry(id: string): void {
+    const e = this.find(id);
+    this.sink.setModel(e.model, transformMatrix(e.transform), false);
+    if (e.range) this.sink.release?.(e.range);
+    this.entries.splice(this.entries.indexOf(e), 1);
     this.onChange?.(this);
   }
 
