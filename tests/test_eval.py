@@ -88,5 +88,7 @@ def test_eval_cli_json_shape(living_room: Path) -> None:
     assert set(report) >= {"centre", "offcentre", "baseline"}
     for key in ("0.25", "0.5", "1.0"):
         assert set(report["baseline"]["offcentre"][key]) >= {"psnr", "ssim", "hole_fraction"}
+    nr = report["no_reference"]  # the panorama scored; no bundle, so no views
+    assert set(nr["panorama"]) == {"niqe", "brisque", "images"} and nr["views"] is None
     bad = subprocess.run([sys.executable, "-m", "strata.cli", "eval", str(living_room / "nothing")], capture_output=True, text=True)
     assert bad.returncode == 2 and "neither ground truth" in bad.stderr

@@ -208,3 +208,20 @@ def test_the_converter_reads_a_libsvm_model_and_refuses_pickled_code():
     assert _PlainUnpickler(io.BytesIO(pickle.dumps({"min_": [0.5], "max_": [1.0]}))).load() == {"min_": [0.5], "max_": [1.0]}
     with pytest.raises(pickle.UnpicklingError, match="refusing global"):
         _PlainUnpickler(io.BytesIO(pickle.dumps(np.float64(1.0)))).load()
+
+
+def test_the_eval_report_scores_the_panorama_and_the_level_views(params, tmp_path):
+    from PIL import Image
+
+    from strata.eval.harness import no_reference
+
+    pano = natural(256, 512, seed=7)
+    Image.fromarray(pano).save(tmp_path / "panorama.png")
+    views = [(natural(256, 256, seed=10 + k), cv2.GaussianBlur(natural(256, 256, seed=10 + k), (0, 0), 2.0)) for k in range(6)]
+    out = no_reference(tmp_path, views)
+    assert out["panorama"]["niqe"] == pytest.approx(noref.niqe(pano, params), abs=1e-3)
+    assert out["views"]["images"] == 4  # the level faces only
+    assert out["views"]["niqe"] == pytest.approx(np.mean([noref.niqe(r, params) for _, r in views[:4]]), abs=1e-3)
+    assert out["views"]["brisque"] > out["reference_views"]["brisque"]  # the blurred renders score worse
+    small = no_reference(tmp_path, [(v[:128, :128], r[:128, :128]) for v, r in views])
+    assert small["views"] is None and "under NIQE's 192 px" in small["note"]

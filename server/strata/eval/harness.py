@@ -4,6 +4,9 @@ Camera sets: "centre" — the capture point, the 6 cube faces; "offcentre" — a
 1.0 m from it in random directions inside the free space (never inside an object), looking in
 random directions (when scene.json has a ``walkable`` region, only points inside it). Metrics per view: PSNR, SSIM (scikit-image), hole fraction (accumulated
 alpha < 0.5) and depth AbsRel where the render has depth; a set reports the mean over its views.
+``no_reference``: NIQE and BRISQUE (``strata.eval.noref``) of panorama.png and of the bundle's four
+level views from the capture point (and of the same views resampled from the panorama), the
+measures HunyuanWorld and LayerPano3D report for their worlds.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from ..ops.rasterize_reference import rasterize
 from ..pipeline.panorama import read_ground_truth
 from .baseline import lift_erp_pixels
 from .capture import CaptureConfig, capture_fidelity
+from .noref import load_params as load_noref_params
+from .noref import scores as noref_scores
 from .report import contact_sheet
 
 OFFSETS = (0.25, 0.5, 1.0)
@@ -45,6 +50,7 @@ class EvalConfig:
     seed: int = 0  # camera placement
     walk_positions: int = 4  # off-centre positions per WALK_OFFSETS distance inside the walkable region
     walk_view_size: int = 128  # pixels of each of their views (4 yaws, 90 degrees, level)
+    no_reference: bool = True  # NIQE / BRISQUE of the panorama and the capture-point views (needs make setup's parameters)
 
 
 @dataclass
@@ -175,6 +181,29 @@ def input_fidelity(folder: Path, keep_images: bool = False, splats: Splats | Non
     return capture_fidelity(splats, pano, CaptureConfig(), keep_images=keep_images)
 
 
+LEVEL_VIEWS = 4  # capture_views() starts with the four level cube faces
+
+
+def no_reference(folder: Path, images: list[tuple[np.ndarray, np.ndarray]] | None) -> dict:
+    """NIQE / BRISQUE (lower is better) of panorama.png, of the bundle's level views from the capture
+    point and of the same views resampled from the panorama ((reference, render) pairs from
+    ``input_fidelity``; None without a bundle or when the views are under NIQE's 192 px)."""
+    try:
+        params = load_noref_params()
+    except FileNotFoundError as exc:
+        return {"panorama": None, "views": None, "reference_views": None, "note": str(exc)}
+    with Image.open(folder / "panorama.png") as im:
+        pano = np.asarray(im.convert("RGB"))
+    out = {"panorama": noref_scores([pano], params), "views": None, "reference_views": None}
+    level = (images or [])[:LEVEL_VIEWS]
+    if level and min(level[0][1].shape[:2]) >= 192:
+        out["views"] = noref_scores([render for _, render in level], params)
+        out["reference_views"] = noref_scores([ref for ref, _ in level], params)
+    elif level:
+        out["note"] = f"views of {level[0][1].shape[0]} px: under NIQE's 192 px, not scored"
+    return out
+
+
 def walk_positions(region, offset: float, count: int) -> list[tuple[float, float, float]]:
     """``count`` points ``offset`` m from the capture point at capture height inside ``region``, spread evenly
     over the WALK_DIRECTIONS azimuths that land inside (fewer when fewer do)."""
@@ -215,12 +244,14 @@ def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> di
     if not (folder / MANIFEST).exists():
         raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
     manifest, splats = load_bundle_splats(folder)
-    fidelity = input_fidelity(folder, keep_images=sheet, splats=splats)
+    fidelity = input_fidelity(folder, keep_images=sheet or config.no_reference, splats=splats)
     images = fidelity.pop("images", None)
     report = {"walkable": walkable_offcentre(manifest, splats, config), "folder": str(folder), "prompt": read_manifest(folder / MANIFEST).get("prompt", ""), "scene_type": "(user panorama)",
               "config": config.__dict__, "input": fidelity, "bundle": {"splats": fidelity["gaussians"]}, "centre": None,
               "offcentre": None, "note": "no ground truth: fidelity to the input panorama at the capture point only",
               "seconds": round(time.perf_counter() - start, 2)}
+    if config.no_reference:
+        report["no_reference"] = no_reference(folder, images)
     if sheet and images:
         views = [View("input", Camera((0.0, 0.0, 0.0), r["yaw"], r["pitch"], fidelity["fov"])) for r in fidelity["per_view"]]
         contact_sheet(folder / "eval_contact_sheet.png", views, {"bundle": images})
@@ -255,8 +286,13 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
     else:
         report["centre"], report["offcentre"] = report["bundle"]["centre"], report["bundle"]["offcentre"]
         bundle_manifest, splats = load_bundle_splats(folder)
-        report["input"] = input_fidelity(folder, splats=splats)
+        report["input"] = input_fidelity(folder, keep_images=config.no_reference, splats=splats)
+        images = report["input"].pop("images", None)
         report["walkable"] = walkable_offcentre(bundle_manifest, splats, config)
+        if config.no_reference:
+            report["no_reference"] = no_reference(folder, images)
+    if config.no_reference and "no_reference" not in report:
+        report["no_reference"] = no_reference(folder, None)
     report["views"] = [{"group": v.group, "position": list(v.camera.position), "yaw": v.camera.yaw, "pitch": v.camera.pitch} for v in views]
     report["seconds"] = round(time.perf_counter() - start, 2)
     if sheet:

@@ -70,6 +70,11 @@ def format_table(report: dict) -> str:
         lines.append(f"walkable region: {walk['area_m2']:.2f} m^2; holes off-centre inside it ({walk['positions']} positions x 4 yaws): {holes}")
         if walk.get("note"):
             lines.append(walk["note"])
+    nr = report.get("no_reference")
+    if nr:
+        parts = [f"{name} NIQE {m['niqe']:.2f} BRISQUE {m['brisque']:.1f}" for name, m in
+                 (("panorama", nr.get("panorama")), ("views", nr.get("views")), ("panorama's views", nr.get("reference_views"))) if m]
+        lines.append("no-reference (lower is better): " + ("; ".join(parts) if parts else "-") + (f" ({nr['note']})" if nr.get("note") else ""))
     if "note" in report:
         lines.append(report["note"])
     return "\n".join(lines)
