@@ -65,6 +65,7 @@ from ..ops.lift import erp_points, quadtree_gaussians
 from ..ops.planes import UP, Plane, PlaneFitConfig, fit_planes, support_under
 from ..ops.shadows import ShadowConfig
 from .errors import StageError
+from .object_masks import MaskRefineConfig, MaskRefiner
 
 
 class ObjectError(StageError):
@@ -91,6 +92,7 @@ class ObjectConfig:
     opacity: float = 0.99
     planes: PlaneFitConfig = field(default_factory=PlaneFitConfig)
     shadow: ShadowConfig = field(default_factory=ShadowConfig)
+    refine: MaskRefineConfig = field(default_factory=MaskRefineConfig)  # salient-object refinement of each candidate's mask (object_masks.py)
 
     def validate(self) -> None:
         if self.completion not in COMPLETIONS:
@@ -113,6 +115,7 @@ class ObjectConfig:
             raise ObjectError("objects.extrude_ratio", f"{self.extrude_ratio} must be > 0")
         self.planes.validate()
         self.shadow.validate()
+        self.refine.validate()
 
 
 @dataclass
@@ -339,8 +342,15 @@ def extract_objects(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np
             found.append((share, row, mask))
     found.sort(key=lambda x: -x[0])
     objects = []
+    refiner = MaskRefiner(config.refine)
+    records = {c["instance"]: c for c in candidates}
     for share, row, mask in found[:config.max_objects]:
         layer = int(row["layer"])
+        mask, note = refiner.refine(rgb[layer], mask, dirs)
+        records[int(row["id"])].update(note)
+        if mask is None:  # the network sees no object there (a floor patch, a shelf board)
+            records[int(row["id"])]["object"] = False
+            continue
         obj = _make_object(row, mask & own[layer], layer, rgb[layer], depth[layer], dirs, planes, config)
         if obj is None:
             continue
