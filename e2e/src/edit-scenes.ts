@@ -13,7 +13,7 @@ const PYTHON = join(REPO, '.venv', 'bin', 'python');
 const FIXTURE = join(REPO, 'e2e', 'fixtures', 'edit_scene.py');
 
 export interface EditScenes {
-  scenes: { drag: string; conflict: string; sync: string };
+  scenes: { drag: string; conflict: string; sync: string; sync_webgl2: string };
   pose: Pose;
   width: number;
   height: number;

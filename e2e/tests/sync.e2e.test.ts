@@ -32,8 +32,8 @@ interface EditState {
 type Editor = { state(): EditState; setPollInterval(ms: number): void; setPush(on: boolean): void };
 declare const window: { strata: { viewer: { editing: Promise<Editor | null> } }; edit: Editor };
 
-async function openScene(p: Page, id: string): Promise<EditState> {
-  await openViewer(p, `${base}/scenes/${id}#${camFragment(meta.pose)}&ui=0`);
+async function openScene(p: Page, id: string, renderer = ''): Promise<EditState> {
+  await openViewer(p, `${base}/scenes/${id}${renderer ? `?renderer=${renderer}` : ''}#${camFragment(meta.pose)}&ui=0`);
   return p.evaluate(async () => {
     const e = await window.strata.viewer.editing;
     if (!e) throw new Error('the page did not start editing');
@@ -66,12 +66,13 @@ beforeAll(() => {
   meta = readEditScenes(dataDir);
 });
 
-describe('revisions pushed to other windows', () => {
+describe.each([['webgpu', 'sync'], ['webgl2', 'sync_webgl2']] as const)('revisions pushed to other windows (%s)', (renderer, scene) => {
   it('an edit in one window is drawn in the other by push alone: no poll, no scene.json fetch, only the changed file; its old file leaves the GPU store', async () => {
-    const id = meta.scenes.sync;
+    const id = meta.scenes[scene];
     const other = await launchPage({ viewport: { width: W, height: H }, deviceScaleFactor: 1 });
     try {
-      await openScene(page, id);
+      await openScene(page, id, renderer);
+      expect(await page.getAttribute('.viewer', 'data-renderer')).toBe(renderer);
       await page.evaluate(() => window.edit.setPollInterval(0)); // polling off: only a push can bring a revision
       await page.waitForFunction(() => window.edit.state().sync === 'push');
       const requests: string[] = [];
@@ -100,7 +101,7 @@ describe('revisions pushed to other windows', () => {
       expect(gets).toEqual([`GET ${entryOf(seen, 'obj-crate/shadow').url}`]);
       // drawn as the reference draws the recomposed scene
       const db = psnr(await readCanvas(page), renderReference(dataDir, id).image);
-      console.log(`pushed revision: drag release in one window -> drawn in the other ${pushedMs} ms (loopback, SwiftShader, two browsers on 2 shared cores); PSNR vs reference ${db.toFixed(2)} dB`);
+      console.log(`${renderer}: pushed revision: drag release in one window -> drawn in the other ${pushedMs} ms (loopback, SwiftShader, two browsers on 2 shared cores); PSNR vs reference ${db.toFixed(2)} dB`);
       expect(db).toBeGreaterThanOrEqual(30);
       // the old shadow's splats were reclaimed: the store holds exactly the current files' splats
       await page.waitForFunction((n) => (window as unknown as { strata: { viewer: { state(): { splatsLoaded: number } } } }).strata.viewer.state().splatsLoaded === n,

@@ -7,6 +7,8 @@ export type SortRequest =
   /** every model's matrix and visibility (small: sent whole on any change) */
   | { type: 'models'; matrices: Float32Array; visible: Uint8Array }
   | { type: 'budget'; budget: number }
+  /** the page compacted its store (render/compaction.ts): (src, dst, count) triples, in order; `count` Gaussians remain */
+  | { type: 'compact'; moves: Uint32Array; count: number }
   /** sort for `view`, keeping what the shader would draw in any of `frusta`; `id` comes back with the order */
   | { type: 'view'; id: number; view: Float32Array; near: number; keyBits: KeyBits; frusta: CullFrustum[] };
 

@@ -28,6 +28,30 @@ const models = (scale: number, tx = 0) => {
 };
 
 describe('sort worker state', () => {
+  it('after a compaction (a file released) it sorts exactly as a state given only the live files', () => {
+    const [a, b, c] = [file(500, 11), file(300, 12), file(400, 13)];
+    const compacted = new SortState();
+    const fresh = new SortState();
+    for (const st of [compacted, fresh]) {
+      st.setModels(models(1.5, 0.4), new Uint8Array([1, 1]));
+      st.setBudget(650);
+    }
+    compacted.addSplats(0, 0, a.positions, a.scales, a.rotations, a.alphas);
+    compacted.addSplats(500, 1, b.positions, b.scales, b.rotations, b.alphas);
+    compacted.addSplats(800, 1, c.positions, c.scales, c.rotations, c.alphas);
+    const view = viewMatrix({ position: [0.3, 0.1, 5], yaw: 12, pitch: -4, fovY: 60 });
+    compacted.sort(view, 0.05, 32); // the budget chosen once with b among them
+    compacted.compact(Uint32Array.from([0, 0, 500, 800, 500, 400]), 900); // b (500..800) released
+    fresh.addSplats(0, 0, a.positions, a.scales, a.rotations, a.alphas);
+    fresh.addSplats(500, 1, c.positions, c.scales, c.rotations, c.alphas);
+    const got = compacted.sort(view, 0.05, 32);
+    const want = fresh.sort(view, 0.05, 32);
+    expect(compacted.count).toBe(900);
+    expect(got.count).toBe(want.count);
+    expect(Array.from(got.order.subarray(0, got.count))).toEqual(Array.from(want.order.subarray(0, want.count)));
+    expect(compacted.kept).toBe(650); // the budget chosen again without the released file
+  });
+
   it('applies the budget once per load, not per frame; again when files arrive, the budget or a scale changes', () => {
     const s = new SortState();
     const a = file(3000, 1);

@@ -39,6 +39,17 @@ export class SortState {
     this.budgetStale = true;
   }
 
+  /** The page's store was compacted: move each (src, dst, count) range down, in order (moves only go down). */
+  compact(moves: Uint32Array, count: number): void {
+    const per: [Float32Array | Uint32Array, number][] = [[this.input.positions, 3], [this.scales, 3], [this.input.covariances!, 6], [this.input.alphas, 1], [this.input.models, 1]];
+    for (let k = 0; k + 2 < moves.length; k += 3) {
+      const [src, dst, n] = [moves[k], moves[k + 1], moves[k + 2]];
+      for (const [a, w] of per) a.copyWithin(dst * w, src * w, (src + n) * w);
+    }
+    this.input.count = count;
+    this.budgetStale = true;
+  }
+
   setModels(matrices: Float32Array, visible: Uint8Array): void {
     // moving or hiding an object keeps the budget's choice; a change of scale changes its Gaussians' scores
     const before = modelScales(this.models.matrices);

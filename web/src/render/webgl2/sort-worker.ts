@@ -15,6 +15,7 @@ self.onmessage = (event: MessageEvent<SortRequest>) => {
     if (m.type === 'splats') state.addSplats(m.start, m.model, m.positions, m.scales, m.rotations, m.alphas);
     else if (m.type === 'models') state.setModels(m.matrices, m.visible);
     else if (m.type === 'budget') state.setBudget(m.budget);
+    else if (m.type === 'compact') state.compact(m.moves, m.count);
     else {
       const t = performance.now();
       const { order, count } = state.sort(m.view, m.near, m.keyBits, m.frusta);

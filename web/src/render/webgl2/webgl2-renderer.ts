@@ -11,6 +11,7 @@
  */
 import type { CameraPose } from '../../camera/camera';
 import type { SplatData } from '../../format/splats';
+import { applyToRanges, compactArrays, planCompaction, type LiveRange } from '../compaction';
 import { ANTIALIASED_BIT, MODEL_INDEX_BITS, NO_SH, SH_DEGREE_SHIFT, SPLAT, packSplats } from '../gpu-layout';
 import { REFERENCE } from '../preprocess/preprocess';
 import type { FrameInfo, RenderStats } from '../renderer';
@@ -117,6 +118,10 @@ export class WebGl2Renderer {
   private inFlight: SortState | null = null;
   private sorted: SortState | null = null;
   private orderCount = 0;
+  /** the order on the GPU (kept to remap it when the store is compacted) */
+  private order: Uint32Array | null = null;
+  private readonly live = new Set<LiveRange>();
+  private released = 0;
   private sortTarget: SortRequestViews | null = null;
   private freshWaiters: { views: () => SortRequestViews; resolve: () => void }[] = [];
   // the window frame loop
@@ -238,7 +243,8 @@ export class WebGl2Renderer {
   upload(s: SplatData, model: number): { start: number; count: number } {
     if (model >= this.modelCount) throw new Error(`model ${model} was not set before its splats`);
     this.reserve(s.count, s.sh.length);
-    const range = { start: this.count, count: s.count };
+    const range: LiveRange = { start: this.count, count: s.count, shStart: this.shCount, shLength: s.sh.length };
+    this.live.add(range);
     if (s.count === 0) return range;
     const words = new Uint32Array(this.splatWords.buffer, range.start * SPLAT.size, s.count * (SPLAT.size / 4));
     words.set(new Uint32Array(packSplats(s, model, this.shCount)));
@@ -256,6 +262,53 @@ export class WebGl2Renderer {
 
   requestFrame(): void {
     this.dirty = true;
+  }
+
+  /** A file no longer shown (its model already hidden): its Gaussians are reclaimed before the next sort. */
+  release(range: { start: number; count: number }): void {
+    if (!this.live.delete(range as LiveRange)) return;
+    this.released += range.count;
+    this.requestFrame();
+  }
+
+  /**
+   * Close the released ranges' holes (render/compaction.ts, on the CPU arrays): textures re-uploaded, the
+   * worker told to move its copies the same way, the order on the GPU remapped so the next frame draws
+   * the same Gaussians while the new sort runs; a sort in flight indexes the old layout and is dropped.
+   */
+  private compact(): void {
+    const plan = planCompaction([...this.live]);
+    const remap = new Int32Array(this.count).fill(-1);
+    for (const m of plan.moves) for (let i = 0; i < m.count; i++) remap[m.src + i] = m.dst + i;
+    compactArrays(this.splatWords, this.shFloats, plan);
+    applyToRanges([...this.live], plan);
+    this.count = plan.count;
+    this.shCount = plan.shFloats;
+    this.splatsDirty = this.count ? [0, this.count * SPLAT_TEXELS] : null;
+    this.shDirty = this.shCount ? [0, Math.ceil(this.shCount / 4)] : null;
+    this.post({ type: 'compact', moves: Uint32Array.from(plan.moves.flatMap((m) => [m.src, m.dst, m.count])), count: plan.count });
+    if (this.order) {
+      const order = new Uint32Array(this.orderCount);
+      let n = 0;
+      for (let k = 0; k < this.orderCount; k++) {
+        const j = remap[this.order[k]];
+        if (j >= 0) order[n++] = j;
+      }
+      this.uploadOrder(order, n);
+    }
+    this.inFlight = null;
+    this.released = 0;
+    this.stats.splatsLoaded = this.count;
+    this.generation++;
+  }
+
+  private uploadOrder(order: Uint32Array, count: number): void {
+    const gl = this.gl;
+    gl.bindBuffer(gl.ARRAY_BUFFER, this.orderBuffer);
+    gl.bufferData(gl.ARRAY_BUFFER, order.subarray(0, Math.max(1, count)), gl.DYNAMIC_DRAW);
+    gl.bindBuffer(gl.ARRAY_BUFFER, null);
+    this.order = order;
+    this.orderCount = count;
   }
 
   /** Resolves after the next frame drawn with the order sorted for its own view, finished on the GPU. */
@@ -286,6 +339,7 @@ export class WebGl2Renderer {
 
   /** Ask the worker to sort for `views` unless that order is there or on its way. */
   sortFor(views: SortRequestViews): void {
+    if (this.released > 0) this.compact();
     this.sortTarget = views;
     if (this.inFlight || this.isSorted(views)) return;
     if (!this.modelsSent) {
@@ -403,11 +457,7 @@ export class WebGl2Renderer {
       return;
     }
     if (!this.inFlight || reply.id !== this.inFlight.id) return;
-    const gl = this.gl;
-    gl.bindBuffer(gl.ARRAY_BUFFER, this.orderBuffer);
-    gl.bufferData(gl.ARRAY_BUFFER, reply.order.subarray(0, Math.max(1, reply.count)), gl.DYNAMIC_DRAW);
-    gl.bindBuffer(gl.ARRAY_BUFFER, null);
-    this.orderCount = reply.count;
+    this.uploadOrder(reply.order, reply.count);
     this.sorted = this.inFlight;
     this.inFlight = null;
     this.stats.workerSortMs = reply.sortMs;
