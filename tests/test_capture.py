@@ -18,7 +18,9 @@ from strata.ops.lift import pixel_gaussians, erp_points
 from strata.ops.rasterize_reference import rasterize
 from strata.ops.raster_weights import render_weights
 from strata.ops.tangent import TangentView, view_rotation
-from strata.pipeline.capture import CaptureSolveConfig, ScenePart, merged, quantised, solve_colors, solve_parts
+from strata.pipeline.capture import (CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, quantised, refine_parts,
+                                    refine_splats, solve_colors, solve_parts)
+from strata.pipeline.errors import StageError
 from strata.pipeline.objects import COMPLETIONS, FrontSurface, ObjectConfig, hidden_from_capture
 
 PANORAMAS = Path(__file__).resolve().parents[2] / "shared" / "panoramas"
@@ -130,6 +132,72 @@ def test_solve_parts_keeps_objects_in_their_frame() -> None:
     assert np.abs(parts[0].splats.positions - local.positions).max() < 1e-3, "geometry as stored (quantised), still local"
     world = merged(parts)
     assert np.abs(world.positions.mean(0) - (np.asarray(t["translation"]) + 0)).max() < 0.1
+
+
+def _textured_panorama(h: int, w: int, seed: int = 3) -> np.ndarray:
+    """Texture at every scale (noise upsampled from a quarter, an eighth and full resolution): what one opaque
+    Gaussian per pixel cannot reproduce by its colours alone."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((h, w, 3))
+    for k, amp in ((8, 50.0), (4, 35.0), (1, 20.0)):
+        noise = rng.normal(0, amp, (h // k, w // k, 3))
+        img += np.asarray(Image.fromarray(np.clip(noise + 128, 0, 255).astype(np.uint8)).resize((w, h), Image.Resampling.BICUBIC), np.float64) - 128
+    return np.clip(img + 128, 0, 255).astype(np.uint8)
+
+
+def test_the_capture_refinement_goes_past_the_colour_solve_and_keeps_every_gaussian_on_its_ray() -> None:
+    """Colours alone cannot change how much of its pixel each opaque Gaussian covers; with opacities and
+    sizes refined too the capture view gets closer than the solve's bound, on views never fitted (the
+    evaluation's), through the SPZ round trip; means and rotations are exactly the lifted ones."""
+    from strata.eval.baseline import lift_erp_pixels
+
+    h, w = 128, 256
+    pano = _textured_panorama(h, w)
+    scene = quantised(lift_erp_pixels(pano, np.full((h, w), 4.0)))
+    colors, _ = solve_colors(scene, pano, CaptureSolveConfig())
+    solved = quantised(dataclasses.replace(scene, colors=colors))
+    base = capture_fidelity(solved, pano, CaptureConfig(lpips=False))
+    refined, report = refine_splats(solved, pano, CaptureRefineConfig(), iterations=50, backend="cpu")
+    after = capture_fidelity(quantised(refined), pano, CaptureConfig(lpips=False))
+    assert after["psnr"] > base["psnr"] + 1.0, (base["psnr"], after["psnr"])
+    assert after["holes"] == 0.0
+    assert report["backend"] == "cpu" and report["iterations"] == 50 and report["psnr_last"] > report["psnr_first"]
+    assert np.array_equal(refined.positions, solved.positions) and np.array_equal(refined.rotations, solved.rotations)
+    assert refined.alphas.min() >= 0.02 - 1e-6 and refined.alphas.max() <= 0.995 + 1e-6
+    assert refined.colors.min() >= 0 and refined.colors.max() <= 1
+
+
+def test_refine_parts_gives_each_object_its_own_in_its_frame() -> None:
+    """An object's refined scales are its local ones times the factor its world ones moved by: merged
+    back to the world, the parts are the whole scene refined at once."""
+    from strata.eval.baseline import lift_erp_pixels
+
+    h, w = 32, 64
+    pano = _textured_panorama(h, w, seed=4)
+    layer = quantised(lift_erp_pixels(pano, np.full((h, w), 4.0)))
+    rng = np.random.default_rng(5)
+    n = 200
+    local = Splats(rng.normal(size=(n, 3)) * 0.2, np.full((n, 3), 0.03), np.tile([0, 0, 0, 1.0], (n, 1)), rng.uniform(size=(n, 3)), np.full(n, 0.9))
+    t = {"translation": [0.0, -1.0, -3.0], "rotation": [0.0, 0.38268343, 0.0, 0.92387953], "scale": 1.5}
+    parts = [ScenePart(layer), ScenePart(local, t)]
+    out, report = refine_parts(parts, pano, CaptureRefineConfig(), iterations=3)
+    assert report["iterations"] == 3 and out[1].transform == t
+    whole, _ = refine_splats(merged([ScenePart(quantised(layer)), ScenePart(quantised(local), t)]), pano, CaptureRefineConfig(),
+                             iterations=3, backend="cpu")
+    back = merged(out)
+    assert np.allclose(back.scales, whole.scales, rtol=1e-4) and np.allclose(back.colors, whole.colors, atol=1e-6)
+    assert np.allclose(out[1].splats.positions, quantised(local).positions)
+
+
+def test_the_capture_refinement_is_off_on_the_cpu_by_default_and_checks_its_fields() -> None:
+    from strata.pipeline.fit import gsplat_available
+
+    iterations, backend = CaptureRefineConfig().resolved()
+    assert (iterations, backend) == ((300, "gsplat") if gsplat_available() else (0, "cpu"))
+    for bad, field in ((dict(iterations=-2), "refine.iterations"), (dict(scale=0.0), "refine.scale"),
+                       (dict(lr_opacity=-1.0), "refine.lr_opacity"), (dict(backend="tpu"), "refine.backend")):
+        with pytest.raises(StageError, match=field):
+            CaptureRefineConfig(**bad).validate()
 
 
 def test_completion_is_only_kept_where_the_capture_point_cannot_see_it() -> None:

@@ -210,3 +210,130 @@ def solve_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureSol
         out.append(ScenePart(Splats(s.positions, s.scales, s.rotations, colors[at:at + n], s.alphas), p.transform))
         at += n
     return out, report
+
+
+# ---------------------------------------------------------------- the capture refinement
+
+REFINE_GPU_ITERATIONS = 300  # the automatic count where gsplat runs (CUDA): seconds there, minutes on 2 CPU cores
+OPACITY_RANGE = (0.02, 0.995)  # a refined opacity stays within this (never gone: the pixel it stands for is seen)
+
+
+@dataclass(frozen=True)
+class CaptureRefineConfig:
+    """Stage "capture refine": colours, opacities and sizes optimised together against the panorama.
+
+    The colour solve is linear and so cannot change how much of a pixel each Gaussian covers: one Gaussian
+    per ERP pixel, opaque, under the rasterisers' depth order and 0.3 px^2 low-pass, reproduces the
+    panorama only to ~32-34 dB even with colours solved on the evaluation's own views. Letting opacities
+    and sizes move as well (Adam on the rendered views, the loss PSNR measures) goes past that bound
+    (the master-bedroom photo at 512 px, one Gaussian per pixel: 30.5 -> 34.9 dB in 150 iterations). Means and
+    rotations are never stepped, so every Gaussian stays on its own pixel's ray (the capture-point
+    invariant cannot be traded for the loss) and off-centre views keep the lifted geometry.
+
+    Views: each iteration a cube at a fresh random rotation (seeded), 90 degrees, at the evaluation's
+    angular resolution (``scale`` x the panorama width a side): never the evaluation's fixed views."""
+    iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else 0: off on the CPU); 0: off
+    scale: float = 0.25  # view side per panorama width (fov 90: a view's centre pixel spans an ERP pixel at the equator)
+    max_size: int = 512
+    lr_color: float = 0.01
+    lr_opacity: float = 0.05  # on the logit
+    lr_log_scale: float = 0.01
+    backend: str = "auto"  # "cpu" (raster_fast), "gsplat" (CUDA), "auto" (gsplat when available)
+    seed: int = 0
+
+    def validate(self) -> None:
+        if self.iterations < -1:
+            raise StageError("refine.iterations", f"{self.iterations} must be -1 (automatic), 0 (off) or more")
+        if not 0.05 <= self.scale <= 1.0:
+            raise StageError("refine.scale", f"{self.scale} must be within 0.05..1")
+        if not 32 <= self.max_size <= 2048:
+            raise StageError("refine.max_size", f"{self.max_size} must be within 32..2048")
+        for name in ("lr_color", "lr_opacity", "lr_log_scale"):
+            if not getattr(self, name) >= 0:
+                raise StageError(f"refine.{name}", f"{getattr(self, name)} must be >= 0")
+        if self.backend not in ("cpu", "gsplat", "auto"):
+            raise StageError("refine.backend", f"{self.backend!r} must be 'cpu', 'gsplat' or 'auto'")
+
+    def resolved(self) -> tuple[int, str]:
+        """-> (iterations, backend) this machine runs."""
+        from .fit import gsplat_available
+
+        gpu = self.backend == "gsplat" or (self.backend == "auto" and gsplat_available())
+        if self.backend == "gsplat" and not gsplat_available():
+            raise StageError("refine.backend", "'gsplat' needs CUDA and the gsplat package; use 'cpu' or 'auto'")
+        iterations = self.iterations if self.iterations >= 0 else (REFINE_GPU_ITERATIONS if gpu else 0)
+        return iterations, "gsplat" if gpu else "cpu"
+
+
+def refine_cameras(width: int, config: CaptureRefineConfig, rng: np.random.Generator) -> list[rf.RasterCamera]:
+    size = int(min(config.max_size, max(32, round(config.scale * width))))
+    tilt = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
+    faces = [TangentView(0, 0, 90.0), TangentView(90, 0, 90.0), TangentView(180, 0, 90.0), TangentView(-90, 0, 90.0),
+             TangentView(0, 90, 90.0), TangentView(0, -90, 90.0)]
+    return [rf.RasterCamera.from_fov(tilt @ view_rotation(f), np.zeros(3), 90.0, size, size) for f in faces]
+
+
+def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
+                  config: CaptureRefineConfig = CaptureRefineConfig(), iterations: int | None = None,
+                  backend: str | None = None) -> tuple[Splats, dict]:
+    """-> (``splats`` with colours, opacities and scales refined; means and rotations as given), a report
+    (per-iteration loss as PSNR, seconds, the backend). World space, everything the capture point shows."""
+    from .fit import Adam, cpu_step, gsplat_step, mse
+
+    config.validate()
+    auto_iterations, auto_backend = config.resolved()
+    iterations = auto_iterations if iterations is None else iterations
+    backend = backend or auto_backend
+    start = time.perf_counter()
+    report: dict = {"iterations": int(iterations), "backend": backend}
+    if splats.count == 0 or iterations == 0:
+        return splats, {**report, "seconds": 0.0}
+    step = gsplat_step if backend == "gsplat" else cpu_step
+    params = rf.GaussianParams.from_linear(splats.positions, np.maximum(splats.scales, 1e-9), splats.rotations,
+                                           np.clip(splats.colors, 0, 1), np.clip(splats.alphas, *OPACITY_RANGE))
+    adam = Adam(params, {"means": 0.0, "quats": 0.0, "colors": config.lr_color, "opacity_logits": config.lr_opacity,
+                         "log_scales": config.lr_log_scale})
+    lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
+    pano = panorama.astype(np.float32) / 255.0
+    rng = np.random.default_rng(config.seed)
+    rows = np.arange(params.count)
+    history = []
+    for _ in range(iterations):
+        grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
+        loss = 0.0
+        cams = refine_cameras(panorama.shape[1], config, rng)
+        for cam in cams:
+            target = sample_erp(pano, _camera_directions(cam))
+            res = step(params, cam, target, 0.0, None, mse)
+            loss += res.loss / len(cams)
+            for k in grads:
+                grads[k] += getattr(res.grads, k)
+        adam.step(params, grads, rows)
+        np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
+        np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
+        history.append(round(float(10 * np.log10(1.0 / max(loss, 1e-12))), 3))
+    out = Splats(splats.positions, np.exp(params.log_scales), splats.rotations, params.colors,
+                 1.0 / (1.0 + np.exp(-params.opacity_logits)))
+    report.update({"psnr_first": history[0], "psnr_last": history[-1], "seconds": round(time.perf_counter() - start, 3)})
+    return out, report
+
+
+def refine_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureRefineConfig = CaptureRefineConfig(),
+                 iterations: int | None = None) -> tuple[list[ScenePart], dict]:
+    """``refine_splats`` over the whole scene (the parts as the bundle stores them), each part given back
+    its own: colours and opacities as refined, its scales times the refined factor (an object's local
+    scales by the same factor as its world ones: its transform scales uniformly)."""
+    stored = [ScenePart(quantised(p.splats) if p.splats.count else p.splats, p.transform) for p in parts]
+    whole = merged(stored)
+    refined, report = refine_splats(whole, panorama, config, iterations)
+    if refined is whole:
+        return stored, report
+    factor = refined.scales / np.maximum(whole.scales, 1e-12)
+    out, at = [], 0
+    for p in stored:
+        n = p.splats.count
+        s = p.splats
+        sl = slice(at, at + n)
+        out.append(ScenePart(Splats(s.positions, s.scales * factor[sl], s.rotations, refined.colors[sl], refined.alphas[sl]), p.transform))
+        at += n
+    return out, report

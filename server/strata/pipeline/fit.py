@@ -118,9 +118,19 @@ def l1_dssim(render: torch.Tensor, target: torch.Tensor, lam: float, weight: tor
     return (1 - lam) * l1 + lam * (1 - (ssim.mean(1)[0] * weight).sum() / wsum)
 
 
-def loss_and_grad(rgb: np.ndarray, target: np.ndarray, lam: float, weight: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+def mse(render: torch.Tensor, target: torch.Tensor, lam: float = 0.0, weight: torch.Tensor | None = None) -> torch.Tensor:
+    """Mean squared error over pixels and channels (``lam`` unused: the same signature as ``l1_dssim``),
+    the loss PSNR measures: the capture refinement's (``strata.pipeline.capture``)."""
+    sq = ((render - target) ** 2).mean(-1)
+    if weight is None:
+        return sq.mean()
+    return (sq * weight).sum() / torch.clamp(weight.sum(), min=1e-9)
+
+
+def loss_and_grad(rgb: np.ndarray, target: np.ndarray, lam: float, weight: np.ndarray | None = None,
+                  loss_fn=l1_dssim) -> tuple[float, np.ndarray]:
     r = torch.tensor(rgb, dtype=torch.float32, requires_grad=True)
-    loss = l1_dssim(r, torch.from_numpy(target), lam, None if weight is None else torch.from_numpy(weight))
+    loss = loss_fn(r, torch.from_numpy(np.ascontiguousarray(target, np.float32)), lam, None if weight is None else torch.from_numpy(weight))
     loss.backward()
     return float(loss.detach()), r.grad.numpy().astype(np.float64)
 
@@ -134,9 +144,9 @@ class StepResult:
 
 
 def cpu_step(params: rf.GaussianParams, camera: rf.RasterCamera, target: np.ndarray, lam: float,
-             weight: np.ndarray | None = None) -> StepResult:
+             weight: np.ndarray | None = None, loss_fn=l1_dssim) -> StepResult:
     out = rf.render(params, camera)
-    loss, grad_rgb = loss_and_grad(out.rgb, target, lam, weight)
+    loss, grad_rgb = loss_and_grad(out.rgb, target, lam, weight, loss_fn)
     return StepResult(loss, rf.render_backward(out, grad_rgb))
 
 
@@ -151,7 +161,7 @@ def gsplat_available() -> bool:
 
 
 def gsplat_step(params: rf.GaussianParams, camera: rf.RasterCamera, target: np.ndarray, lam: float,
-                weight: np.ndarray | None = None) -> StepResult:
+                weight: np.ndarray | None = None, loss_fn=l1_dssim) -> StepResult:
     """The same step on the GPU: gsplat's rasterisation (its own projection and tiles, same EWA maths) and autograd."""
     import gsplat
 
@@ -173,7 +183,7 @@ def gsplat_step(params: rf.GaussianParams, camera: rf.RasterCamera, target: np.n
         camera.width, camera.height, near_plane=rf.NEAR, eps2d=0.3, packed=False)
     meta["means2d"].retain_grad()
     means2d_holder["m"] = meta["means2d"]
-    loss = l1_dssim(rgb[0], torch.tensor(target, device=dev), lam, None if weight is None else torch.tensor(weight, device=dev))
+    loss = loss_fn(rgb[0], torch.tensor(target, dtype=torch.float32, device=dev), lam, None if weight is None else torch.tensor(weight, device=dev))
     loss.backward()
     g = {name: v.grad.detach().double().cpu().numpy() for name, v in t.items()}
     m2 = means2d_holder["m"].grad
