@@ -416,9 +416,15 @@ def _make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth
     if support is not None:
         ray_point = ray_point + (support.offset - ray_point @ up) * up
     transform = {"translation": [float(round(v, 6)) for v in origin], "rotation": [float(round(v, 9)) for v in quat], "scale": 1.0}
+    # what the geometry says, for naming (pipeline/naming.py): its size in its own frame (x across the view, y up,
+    # z towards the camera), its support's kind and how high its base stands above the floor / ground under it
+    floor = support_under(planes, np.array([centre[0], low, centre[2]]), step_up=0.05, lowest=True)
+    base = float(np.percentile(q @ up, 2))
     return SceneObjectAsset(f"obj-{int(row['id'])}", int(row["id"]), str(row.get("label", "object")), layer, own_pixels, local,
                             transform, support, [float(v) for v in ray_point],
-                            {"front": int(front.count), "completed": int(local.count), "support": support.id if support else None})
+                            {"front": int(front.count), "completed": int(local.count), "support": support.id if support else None,
+                             "size": [round(float(v), 3) for v in (hi - lo)], "support_kind": support.kind if support else None,
+                             "above_floor": round(base - floor.height_at(centre[0], centre[2]), 3) if floor is not None else None})
 
 
 def write_scene_bundle(folder: Path, scene_id: str, prompt: str, settings: dict, lifted: list, extraction: Extraction | None,
