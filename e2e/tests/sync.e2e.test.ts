@@ -66,6 +66,21 @@ beforeAll(() => {
   meta = readEditScenes(dataDir);
 });
 
+describe('the WebGPU store compaction', () => {
+  it('equals its CPU reference word for word: splats packed, SH indices rebased, SH floats moved', async () => {
+    await page.goto(`${base}/`);
+    await page.waitForFunction(() => (window as unknown as { strata?: unknown }).strata !== undefined);
+    for (const [files, seed] of [[12, 1], [30, 2]]) {
+      const c = await page.evaluate(([f, s]) => (window as unknown as { strata: { compactCheck(f: number, s: number): Promise<Record<string, number>> } }).strata.compactCheck(f, s), [files, seed]);
+      console.log(`GPU compaction: ${c.files} files (SH degrees 0-3), ${c.released} released, ${c.splatsBefore} -> ${c.splatsAfter} splats, ${c.shFloatsAfter} SH floats kept; mismatches ${c.splatMismatches} / ${c.shMismatches}`);
+      expect(c.released).toBeGreaterThan(0);
+      expect(c.splatsAfter).toBeLessThan(c.splatsBefore);
+      expect(c.shFloatsAfter).toBeGreaterThan(0);
+      expect([c.splatMismatches, c.shMismatches]).toEqual([0, 0]);
+    }
+  });
+});
+
 describe.each([['webgpu', 'sync'], ['webgl2', 'sync_webgl2']] as const)('revisions pushed to other windows (%s)', (renderer, scene) => {
   it('an edit in one window is drawn in the other by push alone: no poll, no scene.json fetch, only the changed file; its old file leaves the GPU store', async () => {
     const id = meta.scenes[scene];

@@ -4,6 +4,7 @@
  */
 import { LoadError, SplatLoader, type LoadProgress } from './format/splat-loader';
 import type { SplatData } from './format/splats';
+import { checkGpuCompaction } from './render/compact/compact-check';
 import { checkGpuSort } from './render/sort/radix-sort-check';
 import { explain } from './ui/explain';
 import { factList, summaryFacts } from './ui/file-summary';
@@ -60,8 +61,11 @@ $<HTMLInputElement>('file').addEventListener('change', async (event) => {
   }
 });
 
-// For the browser tests and the console: the decode worker, the viewer, and the GPU sort check.
-const strata: { loader: SplatLoader; viewer: ViewerHandle | null; viewerReady: Promise<ViewerHandle | null>; sortCheck: (n: number, seed?: number) => ReturnType<typeof checkGpuSort> } = {
+// For the browser tests and the console: the decode worker, the viewer, and the GPU sort / compaction checks.
+const strata: {
+  loader: SplatLoader; viewer: ViewerHandle | null; viewerReady: Promise<ViewerHandle | null>;
+  sortCheck: (n: number, seed?: number) => ReturnType<typeof checkGpuSort>; compactCheck: (files: number, seed?: number) => ReturnType<typeof checkGpuCompaction>;
+} = {
   loader,
   viewer: null,
   viewerReady: Promise.resolve(null),
@@ -71,6 +75,16 @@ const strata: { loader: SplatLoader; viewer: ViewerHandle | null; viewerReady: P
     const device = await adapter.requestDevice({ label: 'sort-check' });
     try {
       return await checkGpuSort(device, n, seed);
+    } finally {
+      device.destroy();
+    }
+  },
+  compactCheck: async (files, seed = 1) => {
+    const adapter = await navigator.gpu?.requestAdapter();
+    if (!adapter) throw new Error('no WebGPU adapter');
+    const device = await adapter.requestDevice({ label: 'compact-check' });
+    try {
+      return await checkGpuCompaction(device, files, seed);
     } finally {
       device.destroy();
     }
