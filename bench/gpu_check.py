@@ -5,6 +5,7 @@ and peak CUDA memory per stage. Without CUDA, or without weights, it says so and
 
     .venv/bin/python bench/gpu_check.py --models models.json [--width 2048] [--out bench/results/gpu_check.json]
     .venv/bin/python bench/gpu_check.py --tiny        # the same code on tiny random-weight models (any CUDA machine)
+    .venv/bin/python bench/gpu_check.py --capture     # the capture refinement on gsplat against the CPU build (no weights needed)
 
 The models file is the one `strata generate --models` reads (strata.backends.diffusion.models_file).
 """
@@ -43,6 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--prompt", default="a cozy living room with a sofa, a lamp and large windows")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "gpu_check.json"))
+    parser.add_argument("--capture", action="store_true", help="only the capture refinement: a procedural room and a photo, "
+                        "built without it and with it on gsplat, scored at the capture point")
     args = parser.parse_args(argv)
 
     import torch
@@ -50,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     if not torch.cuda.is_available():
         print("gpu_check: skipped: no CUDA device on this machine (the tiny-model tests cover the CPU path)")
         return 0
+    if args.capture:
+        return capture_check(Path(args.out).with_name("gpu_capture.json"), args.width)
     from strata.backends.diffusion.models_file import config_from, read_models
     from strata.backends.diffusion.stage1 import DiffusionPanorama, DiffusionPanoramaConfig
     from strata.backends.diffusion.weights import present
@@ -110,6 +115,51 @@ def main(argv: list[str] | None = None) -> int:
           f"{report['seam_without_circular_blending']['polar']['colour_ratio']:.3f} without -> {out}")
     if tmp is not None:
         tmp.cleanup()
+    return 0
+
+
+def capture_check(out: Path, width: int) -> int:
+    """The capture refinement (strata.pipeline.capture.refine_parts) with gsplat: each input built with the
+    refinement off and on (its automatic GPU iterations), capture-point PSNR / worst / LPIPS and seconds."""
+    import torch
+    from PIL import Image
+
+    from run_meta import commit, machine
+    from strata.bundle.scene_bundle import load_bundle_splats
+    from strata.eval.capture import CaptureConfig, capture_fidelity
+    from strata.pipeline.build import BuildConfig, build_scene
+    from strata.pipeline.capture import CaptureRefineConfig
+    from strata.pipeline.fit import gsplat_available
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama
+
+    if not gsplat_available():
+        print("gpu_check: skipped: CUDA is here but gsplat does not import")
+        return 0
+    inputs = [("procedural/living_room", generate_panorama("a cozy living room with a sofa, a coffee table and a lamp", 7,
+                                                           PanoramaConfig(width=width)).rgb)]
+    photo = Path(__file__).resolve().parents[2] / "shared" / "panoramas" / "indoor-master-bedroom.png"
+    if photo.exists():
+        with Image.open(photo) as im:
+            inputs.append(("panorama/indoor-master-bedroom", np.asarray(im.convert("RGB").resize((width, width // 2), Image.Resampling.BOX))))
+    rows = []
+    for name, rgb in inputs:
+        for label, refine in (("solve only", CaptureRefineConfig(iterations=0)), ("refined (gsplat)", CaptureRefineConfig(backend="gsplat"))):
+            with tempfile.TemporaryDirectory() as tmp:
+                folder = Path(tmp) / "scene"
+                folder.mkdir()
+                start = time.perf_counter()
+                summary = build_scene(folder, rgb, "gpu", name, {"width": width}, BuildConfig(refine=refine))
+                seconds = time.perf_counter() - start
+                manifest, splats = load_bundle_splats(folder)
+                score = capture_fidelity(splats, rgb, CaptureConfig())
+            rows.append({"name": name, "run": label, "psnr": score["psnr"], "psnr_min": score["psnr_min"], "lpips": score["lpips"],
+                         "gaussians_per_pixel": score["gaussians_per_pixel"], "build_s": round(seconds, 2),
+                         "refine_s": summary["seconds"].get("refine"), "iterations": manifest["metrics"].get("capture_refine.iterations")})
+            print(f"gpu_check: {name} {label}: {score['psnr']:.2f} dB (worst {score['psnr_min']:.2f}, LPIPS {score['lpips']}) "
+                  f"in {seconds:.1f} s (refine {summary['seconds'].get('refine')} s)", flush=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"commit": commit(), "machine": machine(), "device": torch.cuda.get_device_name(0), "width": width,
+                               "rows": rows}, indent=1) + "\n")
     return 0
 
 

@@ -106,6 +106,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     from .bundle.atomic import write_bytes_atomic
     from .pipeline.build import BuildConfig, build_scene, scene_id_for
+    from .pipeline.capture import CaptureRefineConfig
     from .pipeline.fit import FitConfig
     from .pipeline.lift import LiftConfig
     from .backends.diffusion.models_file import layered_config, panorama_fields
@@ -185,9 +186,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
         given = {"iterations": args.fit_iterations, "view_size": args.fit_view_size}
         fit = FitConfig(enabled=args.fit and not args.no_fit, **{k: v for k, v in given.items() if v is not None})
         fit.validate()  # before the slow stages
+        refine = CaptureRefineConfig() if args.refine is None else CaptureRefineConfig(iterations=args.refine)
+        refine.validate()
         summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
                               BuildConfig(lift=LiftConfig() if args.detail is None else LiftConfig(detail=args.detail), fit=fit,
-                                          layered=_with_depth(layered_config(models), depth)))
+                                          refine=refine, layered=_with_depth(layered_config(models), depth)))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -396,6 +399,10 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--fit", action="store_true", help="run the Gaussian fit (off by default: on the capture-point "
                      "check it costs 1-3 dB after the colour solve; a fit that lowers the check is undone anyway)")
     gen.add_argument("--no-fit", action="store_true", help="no Gaussian fit (the default; overrides --fit)")
+    gen.add_argument("--refine", type=int, default=None, metavar="N",
+                     help="capture refinement iterations: colours, opacities and sizes against the panorama, Gaussians kept "
+                          "on their rays (default: 300 with gsplat on a CUDA GPU, 0 on the CPU, where an iteration takes "
+                          "~1.5 s at 512 px and ~6 s at 1024; 0 = off)")
     gen.add_argument("--panorama-only", action="store_true", help="stop after the panorama (no layers, no bundle)")
     gen.set_defaults(func=cmd_generate)
 

@@ -17,11 +17,12 @@ import numpy as np
 from ..bundle.manifest import write_manifest
 from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
 from ..eval.capture import CaptureConfig, capture_fidelity
-from .capture import CaptureSolveConfig, ScenePart, merged, solve_parts
+from .capture import CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, refine_parts, solve_parts
 from .errors import StageError
 from .fit import FitConfig, fit_lifted
 from .layered import LayeredConfig, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
+from .naming import name_objects
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
 from .walkable import WalkableConfig, scene_walkable
 
@@ -38,6 +39,9 @@ class BuildConfig:
     # living room 30.9 -> 30.4 at 1024) and gains nothing measurable off-centre; BuildConfig(fit=FitConfig()) runs it
     fit: FitConfig = field(default_factory=lambda: FitConfig(enabled=False))
     capture: CaptureSolveConfig = field(default_factory=CaptureSolveConfig)
+    # colours, opacities and sizes refined against the panorama (means and rotations fixed): automatic = on with
+    # gsplat (CUDA), off on the CPU, where it costs ~1.5 s (512 px) to ~6 s (1024 px) an iteration; --refine N runs it
+    refine: CaptureRefineConfig = field(default_factory=CaptureRefineConfig)
     walkable: WalkableConfig = field(default_factory=WalkableConfig)  # scene.json "walkable" (strata.ops.walkable)
     check: str = "stages"  # the capture-point check: "stages" (after lift, fit, capture solve and on the written bundle), "final" (the bundle only), "off"
 
@@ -45,6 +49,7 @@ class BuildConfig:
         if self.check not in ("stages", "final", "off"):
             raise StageError("build.check", f"{self.check!r} must be 'stages', 'final' or 'off'")
         self.capture.validate()
+        self.refine.validate()
 
 
 def scene_id_for(folder: Path) -> str:
@@ -116,12 +121,28 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
             # the held-out views inside the solve accepted a step the capture check does not: undo it
             set_scene_parts(lifted, extraction, before)
             checks["capture"]["reverted"] = 1
+    refine_report = None
+    refine_iterations, _ = config.refine.resolved()
+    if refine_iterations:
+        report("refine", 0.94)
+        start = time.perf_counter()
+        before = scene_parts(lifted, extraction)
+        parts, refine_report = refine_parts(before, reference, config.refine, refine_iterations)
+        set_scene_parts(lifted, extraction, parts)
+        seconds["refine"] = round(time.perf_counter() - start, 3)
+        check("refine")
+        last = next((checks[k] for k in ("capture", "fit", "lift") if k in checks and not checks[k].get("reverted")), None)
+        if "refine" in checks and last is not None and checks["refine"]["psnr"] < last["psnr"] - REVERT_DB:
+            set_scene_parts(lifted, extraction, before)  # the capture-point invariant: a stage that lowers it is undone
+            checks["refine"]["reverted"] = 1
     report("bundle", 0.95)
     folder = Path(folder)
+    names = name_objects(extraction.objects, prompt) if extraction else {}  # "object" -> the prompt's nouns, by geometry
     manifest = write_scene_bundle(folder, scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
                                                              "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
                                   lifted, extraction, config.objects)
     manifest["metrics"].update(depth_metrics(layered.depth_result))
+    manifest["metrics"].update(names)
     walkable, seconds["walkable"] = scene_walkable(layered, config.layered.depth, config.walkable)
     if walkable is not None:
         manifest["walkable"] = walkable
@@ -135,6 +156,8 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         manifest["metrics"].update(flat_metrics("capture", checks))
         if capture_report is not None:
             manifest["metrics"].update(flat_metrics("capture_solve", capture_report))
+        if refine_report is not None:
+            manifest["metrics"].update(flat_metrics("capture_refine", refine_report))
         write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
             "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}

@@ -235,9 +235,9 @@ class CaptureRefineConfig:
     iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else 0: off on the CPU); 0: off
     scale: float = 0.25  # view side per panorama width (fov 90: a view's centre pixel spans an ERP pixel at the equator)
     max_size: int = 512
-    lr_color: float = 0.01
-    lr_opacity: float = 0.05  # on the logit
-    lr_log_scale: float = 0.01
+    lr_color: float = 0.02  # (0.01 / 0.02 / 0.03 with the others in proportion: 33.20 / 33.36 / 33.32 dB after 30 iterations, bedroom photo at 512)
+    lr_opacity: float = 0.1  # on the logit
+    lr_log_scale: float = 0.02
     backend: str = "auto"  # "cpu" (raster_fast), "gsplat" (CUDA), "auto" (gsplat when available)
     seed: int = 0
 
@@ -278,7 +278,7 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
                   backend: str | None = None) -> tuple[Splats, dict]:
     """-> (``splats`` with colours, opacities and scales refined; means and rotations as given), a report
     (per-iteration loss as PSNR, seconds, the backend). World space, everything the capture point shows."""
-    from .fit import Adam, cpu_step, gsplat_step, mse
+    from .fit import Adam, _cull, _subset, gsplat_step, mse
 
     config.validate()
     auto_iterations, auto_backend = config.resolved()
@@ -288,7 +288,6 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     report: dict = {"iterations": int(iterations), "backend": backend}
     if splats.count == 0 or iterations == 0:
         return splats, {**report, "seconds": 0.0}
-    step = gsplat_step if backend == "gsplat" else cpu_step
     params = rf.GaussianParams.from_linear(splats.positions, np.maximum(splats.scales, 1e-9), splats.rotations,
                                            np.clip(splats.colors, 0, 1), np.clip(splats.alphas, *OPACITY_RANGE))
     adam = Adam(params, {"means": 0.0, "quats": 0.0, "colors": config.lr_color, "opacity_logits": config.lr_opacity,
@@ -302,12 +301,23 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
         grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
         loss = 0.0
         cams = refine_cameras(panorama.shape[1], config, rng)
-        for cam in cams:
-            target = sample_erp(pano, _camera_directions(cam))
-            res = step(params, cam, target, 0.0, None, mse)
-            loss += res.loss / len(cams)
-            for k in grads:
-                grads[k] += getattr(res.grads, k)
+        if backend == "gsplat":
+            for cam in cams:
+                res = gsplat_step(params, cam, sample_erp(pano, _camera_directions(cam)), 0.0, None, mse)
+                loss += res.loss / len(cams)
+                for k in grads:
+                    grads[k] += getattr(res.grads, k)
+        else:
+            # on the CPU each view renders only the Gaussians that can reach it (a cube face sees ~1/5 of the
+            # sphere), and the loss is plain numpy: half the time of projecting everything six times
+            for cam, sel in zip(cams, _cull(params, [(None, c) for c in cams])):
+                sub = _subset(params, sel)
+                out = rf.render(sub, cam)
+                diff = out.rgb - sample_erp(pano, _camera_directions(cam))
+                loss += float(np.mean(diff * diff)) / len(cams)
+                g = rf.render_backward(out, 2.0 * diff / diff.size)
+                for k in grads:
+                    grads[k][sel] += getattr(g, k)
         adam.step(params, grads, rows)
         np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
         np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
