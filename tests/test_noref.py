@@ -225,3 +225,16 @@ def test_the_eval_report_scores_the_panorama_and_the_level_views(params, tmp_pat
     assert out["views"]["brisque"] > out["reference_views"]["brisque"]  # the blurred renders score worse
     small = no_reference(tmp_path, [(v[:128, :128], r[:128, :128]) for v, r in views])
     assert small["views"] is None and "under NIQE's 192 px" in small["note"]
+
+
+def test_flat_regions_are_left_out_and_a_flat_image_is_named(params):
+    sky = natural(288, 384, seed=8)
+    sky[:144] = (150, 190, 235)  # a clear sky: flat blocks, no fit there
+    n = noref.niqe(sky, params)
+    assert np.isfinite(n) and n == pytest.approx(noref.niqe_reference(sky, params), rel=1e-9)
+    flat = np.full((288, 384, 3), 128, np.uint8)
+    for measure in (noref.niqe, noref.brisque):
+        with pytest.raises(ValueError, match="flat"):
+            measure(flat, params)
+    out = noref.scores([sky, flat], params)
+    assert out["niqe_undefined"] == 1 and out["brisque_undefined"] == 1 and out["niqe"] == pytest.approx(n, abs=1e-3)

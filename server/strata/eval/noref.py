@@ -112,6 +112,7 @@ def _mscn(img: np.ndarray, window: np.ndarray, border: int, c: float) -> np.ndar
     return (img - mu) / (sigma + c)
 
 
+@np.errstate(invalid="ignore", divide="ignore")  # a flat block (clear sky) has no fit: NaN scales, its row left out of the covariance
 def _aggd_blocks(x: np.ndarray):  # [B, N] -> (alpha, beta_l, beta_r) [B] each, the ratio lookup per row
     neg, pos = x < 0, x > 0
     left = np.sqrt(np.sum(np.where(neg, x * x, 0), axis=1) / neg.sum(axis=1))
@@ -120,9 +121,9 @@ def _aggd_blocks(x: np.ndarray):  # [B, N] -> (alpha, beta_l, beta_r) [B] each, 
     r = np.mean(np.abs(x), axis=1) ** 2 / np.mean(x * x, axis=1)
     rn = r * (g ** 3 + 1) * (g + 1) / (g ** 2 + 1) ** 2
     # argmin |RATIO - rn| on the increasing grid: the nearer of the two neighbours of the insertion point
-    k = np.clip(np.searchsorted(_RATIO, rn), 1, len(_RATIO) - 1)
+    k = np.clip(np.searchsorted(_RATIO, np.nan_to_num(rn, nan=0.0)), 1, len(_RATIO) - 1)
     k = np.where(np.abs(_RATIO[k - 1] - rn) <= np.abs(_RATIO[k] - rn), k - 1, k)
-    alpha = _ALPHAS[k]
+    alpha = np.where(np.isfinite(rn), _ALPHAS[k], _ALPHAS[0])  # no fit: the grid's first shape, as MATLAB's min over NaNs gives
     s = np.sqrt(gamma_fn(1 / alpha) / gamma_fn(3 / alpha))
     return alpha, left * s, right * s
 
@@ -147,6 +148,8 @@ def _block_features(m: np.ndarray, block: int) -> np.ndarray:  # [H, W] MSCN -> 
 
 
 def _niqe_score(features: np.ndarray, params: NoRefParams) -> float:
+    if not (~np.isnan(features).any(axis=1)).sum() >= 2:
+        raise ValueError("image: too few textured 96 px blocks for NIQE (flat everywhere)")
     mu = np.nanmean(features, axis=0)
     cov = np.cov(features[~np.isnan(features).any(axis=1)], rowvar=False)
     d = params.niqe_mu - mu
@@ -172,13 +175,18 @@ def niqe_reference(rgb: np.ndarray, params: NoRefParams) -> float:
     from scipy.ndimage import convolve
     from scipy.optimize import brentq
 
+    @np.errstate(invalid="ignore", divide="ignore")
     def aggd(x):
         x = x.ravel()
-        left, right = np.sqrt(np.mean(x[x < 0] ** 2)), np.sqrt(np.mean(x[x > 0] ** 2))
+        neg, pos = x[x < 0], x[x > 0]
+        left, right = np.sqrt(np.sum(neg ** 2) / np.float64(neg.size)), np.sqrt(np.sum(pos ** 2) / np.float64(pos.size))
         g = left / right
         rn = np.mean(np.abs(x)) ** 2 / np.mean(x ** 2) * (g ** 3 + 1) * (g + 1) / (g ** 2 + 1) ** 2
         f = lambda a: gamma_fn(2 / a) ** 2 / (gamma_fn(1 / a) * gamma_fn(3 / a)) - rn  # noqa: E731
-        a = brentq(f, 0.2, 10.0) if f(0.2) < 0 < f(10.0) else (0.2 if f(0.2) >= 0 else 10.0)
+        if not np.isfinite(rn):
+            a = 0.2
+        else:
+            a = brentq(f, 0.2, 10.0) if f(0.2) < 0 < f(10.0) else (0.2 if f(0.2) >= 0 else 10.0)
         a = round(a * 1000) / 1000  # the release's lookup grid is 0.001 wide
         s = np.sqrt(gamma_fn(1 / a) / gamma_fn(3 / a))
         return a, left * s, right * s
@@ -217,6 +225,8 @@ def _aggd_root(x: np.ndarray) -> tuple[float, float, float, float]:  # -> alpha,
     from scipy.optimize import brentq
 
     x = x.ravel()
+    if not (x < 0).any() or not (x > 0).any():
+        raise ValueError("image: flat (no local contrast), BRISQUE is undefined")
     left = np.sqrt(np.mean(x[x < 0] ** 2))
     right = np.sqrt(np.mean(x[x >= 0] ** 2))
     g = left / right
@@ -257,7 +267,18 @@ def brisque(rgb: np.ndarray, params: NoRefParams) -> float:
 
 
 def scores(images: list[np.ndarray], params: NoRefParams) -> dict:
-    """The mean NIQE and BRISQUE over a set of images (each [H, W, 3] uint8), with the count."""
-    n = [niqe(im, params) for im in images]
-    b = [brisque(im, params) for im in images]
-    return {"niqe": round(float(np.mean(n)), 3), "brisque": round(float(np.mean(b)), 3), "images": len(images)}
+    """The mean NIQE and BRISQUE over a set of images (each [H, W, 3] uint8), with the count; an image a
+    measure is undefined on (flat: a bare wall, clear sky) is left out of that mean and counted."""
+    out: dict = {"images": len(images)}
+    for name, measure in (("niqe", niqe), ("brisque", brisque)):
+        values = []
+        for im in images:
+            try:
+                values.append(measure(im, params))
+            except ValueError as exc:
+                if "flat" not in str(exc):
+                    raise
+        out[name] = round(float(np.mean(values)), 3) if values else None
+        if len(values) < len(images):
+            out[f"{name}_undefined"] = len(images) - len(values)
+    return out
