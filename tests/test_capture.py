@@ -189,6 +189,43 @@ def test_refine_parts_gives_each_object_its_own_in_its_frame() -> None:
     assert np.allclose(out[1].splats.positions, quantised(local).positions)
 
 
+def test_the_culled_refinement_step_is_the_full_one() -> None:
+    """The CPU refinement renders each view with only the Gaussians that can reach it: the loss and every
+    gradient equal those of rendering all of them (the reference)."""
+    from strata.eval.baseline import lift_erp_pixels
+    from strata.pipeline.capture import cpu_views_grads, refine_cameras
+
+    h, w = 64, 128
+    pano = _textured_panorama(h, w, seed=6)
+    s = quantised(lift_erp_pixels(pano, np.full((h, w), 4.0)))
+    params = rf.GaussianParams.from_linear(s.positions, s.scales, s.rotations, s.colors, np.full(s.count, 0.9))
+    cams = refine_cameras(w, CaptureRefineConfig(), np.random.default_rng(2))
+    loss_c, g_c = cpu_views_grads(params, cams, pano.astype(np.float32) / 255.0, cull=True)
+    loss_f, g_f = cpu_views_grads(params, cams, pano.astype(np.float32) / 255.0, cull=False)
+    assert loss_c == pytest.approx(loss_f, rel=1e-9)
+    for k in g_f:
+        assert np.allclose(g_c[k], g_f[k], rtol=1e-7, atol=1e-12), k
+    assert np.abs(g_f["colors"]).sum() > 0
+
+
+@pytest.mark.skipif(not __import__("strata.pipeline.fit", fromlist=["gsplat_available"]).gsplat_available(), reason="needs CUDA and gsplat")
+def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
+    from strata.eval.baseline import lift_erp_pixels
+    from strata.pipeline.capture import _camera_directions, cpu_views_grads, refine_cameras
+    from strata.pipeline.fit import gsplat_step, mse
+    from strata.ops.tangent import sample_erp
+
+    h, w = 64, 128
+    pano = _textured_panorama(h, w, seed=6).astype(np.float32) / 255.0
+    s = lift_erp_pixels((pano * 255).astype(np.uint8), np.full((h, w), 4.0))
+    params = rf.GaussianParams.from_linear(s.positions, s.scales, s.rotations, s.colors, np.full(s.count, 0.9))
+    cam = refine_cameras(w, CaptureRefineConfig(), np.random.default_rng(2))[0]
+    loss, grads = cpu_views_grads(params, [cam], pano)
+    res = gsplat_step(params, cam, sample_erp(pano, _camera_directions(cam)), 0.0, None, mse)
+    assert res.loss == pytest.approx(loss, rel=0.02)
+    assert np.corrcoef(res.grads.colors.ravel(), grads["colors"].ravel())[0, 1] > 0.95
+
+
 def test_the_capture_refinement_is_off_on_the_cpu_by_default_and_checks_its_fields() -> None:
     from strata.pipeline.fit import gsplat_available
 

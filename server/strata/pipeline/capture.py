@@ -275,10 +275,11 @@ def refine_cameras(width: int, config: CaptureRefineConfig, rng: np.random.Gener
 
 def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
                   config: CaptureRefineConfig = CaptureRefineConfig(), iterations: int | None = None,
-                  backend: str | None = None) -> tuple[Splats, dict]:
+                  backend: str | None = None, callback=None) -> tuple[Splats, dict]:
     """-> (``splats`` with colours, opacities and scales refined; means and rotations as given), a report
-    (per-iteration loss as PSNR, seconds, the backend). World space, everything the capture point shows."""
-    from .fit import Adam, _cull, _subset, gsplat_step, mse
+    (per-iteration loss as PSNR, seconds, the backend). World space, everything the capture point shows.
+    ``callback(i, current)`` after iteration i (``current()`` -> the Splats so far): the bench's checkpoints."""
+    from .fit import Adam, gsplat_step, mse
 
     config.validate()
     auto_iterations, auto_backend = config.resolved()
@@ -308,24 +309,41 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
                 for k in grads:
                     grads[k] += getattr(res.grads, k)
         else:
-            # on the CPU each view renders only the Gaussians that can reach it (a cube face sees ~1/5 of the
-            # sphere), and the loss is plain numpy: half the time of projecting everything six times
-            for cam, sel in zip(cams, _cull(params, [(None, c) for c in cams])):
-                sub = _subset(params, sel)
-                out = rf.render(sub, cam)
-                diff = out.rgb - sample_erp(pano, _camera_directions(cam))
-                loss += float(np.mean(diff * diff)) / len(cams)
-                g = rf.render_backward(out, 2.0 * diff / diff.size)
-                for k in grads:
-                    grads[k][sel] += getattr(g, k)
+            loss, grads = cpu_views_grads(params, cams, pano)
         adam.step(params, grads, rows)
         np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
         np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
         history.append(round(float(10 * np.log10(1.0 / max(loss, 1e-12))), 3))
-    out = Splats(splats.positions, np.exp(params.log_scales), splats.rotations, params.colors,
-                 1.0 / (1.0 + np.exp(-params.opacity_logits)))
+        if callback is not None:
+            callback(len(history), lambda: _current(splats, params))
+    out = _current(splats, params)
     report.update({"psnr_first": history[0], "psnr_last": history[-1], "seconds": round(time.perf_counter() - start, 3)})
     return out, report
+
+
+def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray,  # [H, W, 3] float 0..1
+                    cull: bool = True) -> tuple[float, dict[str, np.ndarray]]:
+    """-> (the mean squared error over ``cams``, its gradient per parameter group) on raster_fast. With
+    ``cull`` each view renders only the Gaussians that can reach it (a cube face sees ~1/5 of the sphere:
+    half the time of projecting everything six times); without, every Gaussian (the reference)."""
+    from .fit import _GROUPS, _cull, _subset
+
+    grads = {k: np.zeros_like(getattr(params, k)) for k in _GROUPS}
+    loss = 0.0
+    every = np.arange(params.count)
+    for cam, sel in zip(cams, _cull(params, [(None, c) for c in cams]) if cull else [every] * len(cams)):
+        out = rf.render(_subset(params, sel), cam)
+        diff = out.rgb - sample_erp(pano, _camera_directions(cam))
+        loss += float(np.mean(diff * diff)) / len(cams)
+        g = rf.render_backward(out, 2.0 * diff / diff.size)
+        for k in grads:
+            grads[k][sel] += getattr(g, k)
+    return loss, grads
+
+
+def _current(splats: Splats, params: rf.GaussianParams) -> Splats:
+    return Splats(splats.positions, np.exp(params.log_scales), splats.rotations, params.colors.copy(),
+                  1.0 / (1.0 + np.exp(-params.opacity_logits)))
 
 
 def refine_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureRefineConfig = CaptureRefineConfig(),
