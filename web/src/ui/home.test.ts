@@ -50,7 +50,7 @@ describe('the interpretation of a prompt', () => {
       scene_type: 'terrace',
       scene_from: "'patio'",
       objects: [{ kind: 'table', count: 1 }, { kind: 'chair', count: 2 }],
-      mapped: [{ word: 'patio', to: 'terrace', via: ['patio'], source: 'wordnet' }, { word: 'round table', to: 'table', via: ['round table', 'table'], source: 'wordnet' }],
+      mapped: [{ word: 'patio', to: 'terrace', via: ['patio'], source: 'wordnet' }, { word: 'round table', to: 'table', via: ['round table', 'table'], source: 'wordnet' }, { word: 'veranda', to: 'terrace', via: ['veranda', 'porch'], source: 'wordnet' }],
       added: [{ kind: 'house', count: 1 }],
       added_why: 'a terrace adjoins a house',
       built: [{ kind: 'table', count: 1 }, { kind: 'chair', count: 1 }, { kind: 'house', count: 1 }],
@@ -61,7 +61,7 @@ describe('the interpretation of a prompt', () => {
     expect(text['Objects']).toBe('1 table, 2 chairs');
     expect(text['Added']).toBe('1 house (a terrace adjoins a house)');
     expect(text['No room for']).toBe('chair');
-    expect(text['Read as']).toBe('patio → terrace; round table → table (round table → table)');
+    expect(text['Read as']).toBe('patio → terrace; round table → table; veranda → terrace (veranda → porch)');
     expect(text['Ignored']).toBe('glorbnax');
   });
 

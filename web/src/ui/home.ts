@@ -133,7 +133,10 @@ export function describeInterpretation(i: Interpretation): { label: string; text
   else if (i.empty) lines.push({ label: 'Added', text: 'nothing: the prompt says empty' });
   const missing = i.objects.filter((o) => (i.built.find((b) => b.kind === o.kind)?.count ?? 0) < o.count);
   if (missing.length) lines.push({ label: 'No room for', text: missing.map((o) => words(o.kind)).join(', ') });
-  const mapped = i.mapped.map((m) => `${m.word} → ${m.to}${m.source === 'wordnet' && m.via.length > 1 ? ` (${m.via.join(' → ')})` : ''}`);
+  // the WordNet chain where it says more than the word and its target ("veranda → terrace (veranda → porch)")
+  const chain = (m: Interpretation['mapped'][number]) =>
+    m.source === 'wordnet' && m.via.some((v) => v !== m.word && v !== m.to) ? ` (${m.via.join(' → ')})` : '';
+  const mapped = i.mapped.map((m) => `${m.word} → ${m.to}${chain(m)}`);
   if (mapped.length) lines.push({ label: 'Read as', text: mapped.join('; ') });
   if (i.excluded.length) lines.push({ label: 'Left out', text: i.excluded.map(words).join(', ') });
   const cannot = i.not_buildable.filter((n) => !n.negated);

@@ -424,6 +424,8 @@ def parse_prompt(prompt: str) -> ParsedPrompt:
                             same["words"] += f", {words_used}"
                     else:
                         counts.append({"kind": target, "count": int(total), "words": words_used})
+                if target != head.target:  # "potted tree" -> plant: the whole phrase was read
+                    head = _Unit("noun", head.start, head.end, words_used, "kind", target, head.via, "vocabulary", head.plural)
                 _note_mapping(head, mapped, target)
             elif head.role == "scene":
                 if negated:
