@@ -98,11 +98,22 @@ describe.each([['webgpu', 'sync'], ['webgl2', 'sync_webgl2']] as const)('revisio
       const s0 = await openScene(other.page, id);
       const crate = entryOf(s0, 'obj-crate').transform;
       const at = project(meta.pose, crateCentre(crate), W, H);
-      const released = Date.now();
+      // when each window has revision 2 drawn (wall clock, one machine), watched from inside the pages
+      const drawnAt = (p: Page) => p.evaluate(() => new Promise<number>((resolve) => {
+        const t = setInterval(() => {
+          const s = window.edit.state();
+          if (s.revision >= 2 && s.pending === 0) {
+            clearInterval(t);
+            resolve(Date.now());
+          }
+        }, 5);
+      }));
+      const watched = [drawnAt(other.page), drawnAt(page)];
       await drag(other.page, at, [at[0] + 50, at[1] + 8]);
+      const released = Date.now();
       await waitRevision(other.page, 2);
       await waitRevision(page, 2, 10_000);
-      const pushedMs = Date.now() - released;
+      const [theirsDrawn, oursDrawn] = await Promise.all(watched);
       const seen = await state(page);
       const theirs = await state(other.page);
       expect(entryOf(seen, 'obj-crate').transform).toEqual(entryOf(theirs, 'obj-crate').transform);
@@ -116,7 +127,8 @@ describe.each([['webgpu', 'sync'], ['webgl2', 'sync_webgl2']] as const)('revisio
       expect(gets).toEqual([`GET ${entryOf(seen, 'obj-crate/shadow').url}`]);
       // drawn as the reference draws the recomposed scene
       const db = psnr(await readCanvas(page), renderReference(dataDir, id).image);
-      console.log(`${renderer}: pushed revision: drag release in one window -> drawn in the other ${pushedMs} ms (loopback, SwiftShader, two browsers on 2 shared cores); PSNR vs reference ${db.toFixed(2)} dB`);
+      console.log(`${renderer}: drag release -> revision drawn in the editing window ${theirsDrawn - released} ms, in the other window (pushed) ${oursDrawn - released} ms ` +
+        `(loopback, SwiftShader, two browsers on 2 shared cores); PSNR vs reference ${db.toFixed(2)} dB`);
       expect(db).toBeGreaterThanOrEqual(30);
       // the old shadow's splats were reclaimed: the store holds exactly the current files' splats
       await page.waitForFunction((n) => (window as unknown as { strata: { viewer: { state(): { splatsLoaded: number } } } }).strata.viewer.state().splatsLoaded === n,

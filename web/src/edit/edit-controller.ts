@@ -105,6 +105,7 @@ export class EditController {
   private pollTimer = 0;
   private stream: RevisionStream | null = null;
   private streamRetry = 0;
+  private pushWanted = true;
   private messageTimer = 0;
   private highlightKey = '';
   private rafId = 0;
@@ -166,6 +167,11 @@ export class EditController {
     this.addListButtons();
     this.setPollInterval(POLL_MS);
     this.setPush(true);
+    // a hidden tab gives its connection back (browsers allow 6 per server over HTTP/1.1, across tabs);
+    // shown again, the new stream starts with the current revision
+    const visibility = () => this.openStream(this.pushWanted && !document.hidden);
+    document.addEventListener('visibilitychange', visibility);
+    this.cleanup.push(() => document.removeEventListener('visibilitychange', visibility));
     const loop = () => {
       this.rafId = requestAnimationFrame(loop);
       this.redrawHighlight();
@@ -193,6 +199,12 @@ export class EditController {
 
   /** Other windows' revisions pushed by the server (GET /api/scenes/<id>/events); false closes the stream. */
   setPush(on: boolean): void {
+    this.pushWanted = on;
+    this.openStream(on && !document.hidden);
+  }
+
+  private openStream(on: boolean): void {
+    if (on && this.stream) return;
     clearTimeout(this.streamRetry);
     const old = this.stream;
     this.stream = null;
@@ -201,7 +213,10 @@ export class EditController {
     const stream = new RevisionStream(`/api/scenes/${encodeURIComponent(this.host.sceneId)}/events`);
     stream.onRevision = (m) => void this.session.pushed(m).catch(() => undefined);
     stream.onState = (state) => {
-      if (state === 'closed' && this.stream === stream) this.streamRetry = window.setTimeout(() => this.setPush(true), STREAM_RETRY_MS);
+      if (state === 'closed' && this.stream === stream) {
+        this.stream = null; // polled meanwhile
+        this.streamRetry = window.setTimeout(() => this.openStream(this.pushWanted && !document.hidden), STREAM_RETRY_MS);
+      }
     };
     stream.onDeleted = () => this.say({ kind: 'failed', text: 'This scene was deleted on the server; what is shown can no longer be edited.' });
     this.stream = stream;
@@ -219,6 +234,7 @@ export class EditController {
   destroy(): void {
     clearInterval(this.pollTimer);
     this.setPush(false);
+    clearTimeout(this.streamRetry);
     clearTimeout(this.messageTimer);
     cancelAnimationFrame(this.rafId);
     for (const c of this.cleanup.splice(0)) c();
