@@ -10,6 +10,39 @@ export interface CameraPose {
   fovY: number;
 }
 
+/** What one frame of navigation asks for, whether flying or walking. */
+export interface MoveInput {
+  /** -1..1 along the view (walking: the horizontal heading), the camera's right, and world up */
+  forward: number;
+  right: number;
+  up: number;
+  fast: boolean;
+  /** look deltas in pixels since the last step (right, down) */
+  lookX: number;
+  lookY: number;
+}
+
+export interface MoveSettings {
+  /** metres per second */
+  speed: number;
+  /** multiplier while shift is held */
+  fastFactor: number;
+  /** degrees per pixel of look */
+  lookDegreesPerPixel: number;
+}
+
+/** The pose's yaw and pitch after a look of (lookX, lookY) pixels: yaw wrapped to [-180, 180), pitch within +-89. */
+export function look(pose: CameraPose, input: MoveInput, settings: MoveSettings): { yaw: number; pitch: number } {
+  const yaw = pose.yaw + input.lookX * settings.lookDegreesPerPixel;
+  const pitch = Math.max(-89, Math.min(89, pose.pitch - input.lookY * settings.lookDegreesPerPixel));
+  return { yaw: ((((yaw + 180) % 360) + 360) % 360) - 180, pitch };
+}
+
+/** Metres moved this frame. */
+export function stepLength(input: MoveInput, dt: number, settings: MoveSettings): number {
+  return settings.speed * (input.fast ? settings.fastFactor : 1) * dt;
+}
+
 export type Mat3 = [number, number, number, number, number, number, number, number, number];
 export type Mat4 = Float32Array; // column-major, 16
 

@@ -5,30 +5,13 @@
  * per second times the frame time, so it does not depend on the frame rate. G toggles walk mode
  * (walk.ts: on the horizontal plane, inside the scene's walkable region when it has one). Call destroy().
  */
-import { cameraRotation, type CameraPose } from './camera';
+import { cameraRotation, look, stepLength, type CameraPose, type MoveInput, type MoveSettings } from './camera';
 import { enterWalk, walkStep, type WalkableGrid } from './walk';
 
 export type MoveMode = 'fly' | 'walk';
 
-export interface FlyInput {
-  /** -1..1 along the view (forward +), the camera's right, and world up */
-  forward: number;
-  right: number;
-  up: number;
-  fast: boolean;
-  /** look deltas in pixels since the last step (right, down) */
-  lookX: number;
-  lookY: number;
-}
-
-export interface FlySettings {
-  /** metres per second */
-  speed: number;
-  /** multiplier while shift is held */
-  fastFactor: number;
-  /** degrees per pixel of look */
-  lookDegreesPerPixel: number;
-}
+export type FlyInput = MoveInput;
+export type FlySettings = MoveSettings;
 
 export const DEFAULT_FLY: FlySettings = { speed: 1.5, fastFactor: 4, lookDegreesPerPixel: 0.2 };
 export const MIN_SPEED = 0.05;
@@ -36,15 +19,14 @@ export const MAX_SPEED = 200;
 
 /** One step of free flight: pure, so tests can drive it. */
 export function stepPose(pose: CameraPose, input: FlyInput, dt: number, settings: FlySettings = DEFAULT_FLY): CameraPose {
-  const yaw = pose.yaw + input.lookX * settings.lookDegreesPerPixel;
-  const pitch = Math.max(-89, Math.min(89, pose.pitch - input.lookY * settings.lookDegreesPerPixel));
+  const { yaw, pitch } = look(pose, input, settings);
   const r = cameraRotation({ ...pose, yaw, pitch });
   const col = (j: number) => [r[j], r[3 + j], r[6 + j]];
   const right = col(0);
   const back = col(2);
-  const step = settings.speed * (input.fast ? settings.fastFactor : 1) * dt;
+  const step = stepLength(input, dt, settings);
   const position = pose.position.map((p, i) => p + step * (input.forward * -back[i] + input.right * right[i] + (i === 1 ? input.up : 0))) as [number, number, number];
-  return { position, yaw: ((((yaw + 180) % 360) + 360) % 360) - 180, pitch, fovY: pose.fovY };
+  return { position, yaw, pitch, fovY: pose.fovY };
 }
 
 const KEYS: Record<string, [keyof Pick<FlyInput, 'forward' | 'right' | 'up'>, number]> = {

@@ -6,7 +6,7 @@
  * the WebXR locomotion.
  */
 import { checkWalkable, type WalkableEntry } from '../format/walkable';
-import { cameraRotation, type CameraPose } from './camera';
+import { cameraRotation, look, stepLength, type CameraPose, type MoveInput, type MoveSettings } from './camera';
 
 /** metres above the floor the eye never goes below (crouching) */
 export const EYE_MIN_ABOVE_FLOOR = 0.3;
@@ -95,37 +95,23 @@ export function constrainEye(g: WalkableGrid, prev: [number, number, number], ne
   return [x, Math.min(hi, Math.max(lo, next[1])), z];
 }
 
-export interface WalkInput {
-  /** -1..1 along the horizontal heading, the camera's right, and world up (crouch / rise within the band) */
-  forward: number;
-  right: number;
-  up: number;
-  fast: boolean;
-  lookX: number;
-  lookY: number;
-}
-
-export interface WalkSettings {
-  speed: number;
-  fastFactor: number;
-  lookDegreesPerPixel: number;
-}
+export type WalkInput = MoveInput;
+export type WalkSettings = MoveSettings;
 
 /** One step of walking: looks like free flight, but moves on the horizontal plane and inside `grid` (null: anywhere). */
 export function walkStep(pose: CameraPose, input: WalkInput, dt: number, settings: WalkSettings, grid: WalkableGrid | null): CameraPose {
-  const yaw = pose.yaw + input.lookX * settings.lookDegreesPerPixel;
-  const pitch = Math.max(-89, Math.min(89, pose.pitch - input.lookY * settings.lookDegreesPerPixel));
+  const { yaw, pitch } = look(pose, input, settings);
   const r = cameraRotation({ ...pose, yaw, pitch: 0 }); // the heading, whatever the pitch
   const right = [r[0], 0, r[6]];
   const forward = [-r[2], 0, -r[8]];
-  const step = settings.speed * (input.fast ? settings.fastFactor : 1) * dt;
+  const step = stepLength(input, dt, settings);
   const next: [number, number, number] = [
     pose.position[0] + step * (input.forward * forward[0] + input.right * right[0]),
     pose.position[1] + step * input.up,
     pose.position[2] + step * (input.forward * forward[2] + input.right * right[2]),
   ];
   const position = grid ? constrainEye(grid, pose.position, next) : next;
-  return { position, yaw: ((((yaw + 180) % 360) + 360) % 360) - 180, pitch, fovY: pose.fovY };
+  return { position, yaw, pitch, fovY: pose.fovY };
 }
 
 /** Where walking starts from `pose`: over the nearest walkable cell, at the capture camera's eye height. */
