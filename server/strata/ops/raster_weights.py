@@ -15,7 +15,9 @@ import numpy as np
 import scipy.sparse as sp
 from numba import njit, prange
 
-from .raster_fast import _A, _B, _C, _NP, _O, _P, _U, _V, NEAR, TILE, GaussianParams, RasterCamera, _bin, _checked, _gather, _project, _row_span
+from .raster_fast import GaussianParams, RasterCamera, _checked
+from .raster_forward import _bin, _gather, _row_span
+from .raster_project import _A, _B, _C, _NP, _O, _P, _U, _V, NEAR, TILE, _project
 from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, T_MIN
 
 JIT = dict(parallel=True, cache=True, error_model="numpy", fastmath=False)
@@ -23,7 +25,7 @@ JIT = dict(parallel=True, cache=True, error_model="numpy", fastmath=False)
 
 @njit(**JIT)
 def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, counts, offsets, out_pix, out_entry, out_w, write):
-    """One traversal per tile (as ``raster_fast._forward``): with ``write`` False it only counts the
+    """One traversal per tile (as ``raster_forward._forward``): with ``write`` False it only counts the
     pairs of each tile into ``counts``; with ``write`` True it stores them from ``offsets[tile]`` on."""
     ntiles = start.shape[0] - 1
     for t in prange(ntiles):
