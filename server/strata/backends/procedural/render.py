@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...ops import raycast
+from . import raycast
 from .scene import SHAPES, TEXTURES, SceneDescription
 
 
@@ -61,7 +61,7 @@ class SceneArrays:
     c2: np.ndarray  # [M, 3]
     scale: np.ndarray  # [M]
     emit: np.ndarray  # [M]
-    light: np.ndarray  # [20] see raycast._shade
+    light: np.ndarray  # [20] see shading._shade
     lamps: np.ndarray  # [L, 7] x y z r g b radius (radius 0: the shadowed key light)
     max_instance: int
 
