@@ -195,6 +195,9 @@ bench: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAM
 	$(VENV)/bin/python bench/depth_varied.py --before 789753a
 	$(VENV)/bin/python bench/depth_backends.py
 	$(VENV)/bin/python bench/walkable_regions.py
+	$(VENV)/bin/python bench/completion_models.py
+	$(VENV)/bin/python bench/object_masks.py
+	$(VENV)/bin/python bench/noref_panoramas.py
 
 # Viewer frame time vs splat count in headless Chromium (SwiftShader; minutes, needs the browser)
 bench-viewer: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html

@@ -158,8 +158,9 @@ def main(width: int = 1024) -> None:
             desc, _, gt_ids = read_ground_truth(folder)
             gt_rows = json.loads((folder / "ground_truth" / "instances.json").read_text())
             row: dict = {"scene": name, "indoor": name in INDOOR}
-            for seg_name, layered_config, oracle in (("estimated", LayeredConfig(), None),
-                                                     ("oracle_segment", LayeredConfig(segment=SegmentConfig(backend="oracle")),
+            fast = CompleteConfig(method="membrane")  # the base build's own fill is not scored: each method refills below
+            for seg_name, layered_config, oracle in (("estimated", LayeredConfig(complete=fast), None),
+                                                     ("oracle_segment", LayeredConfig(segment=SegmentConfig(backend="oracle"), complete=fast),
                                                       oracle_for(folder, {"segment"}))):
                 base = build_layered_panorama(rgb, layered_config, oracle)
                 truths = truths_for(base.plan, desc, gt_ids, gt_rows, width)

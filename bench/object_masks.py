@@ -1,7 +1,7 @@
 """Object masks with and without U²-Net-p refinement, against the generator's ground-truth instances.
 
 The same 8 procedural scenes as bench/layered_panorama.py (1024x512, seed 7), the default pipeline
-(estimated depth and segmentation); the objects stage runs twice on the same layered panorama,
+(estimated depth and segmentation; the layers filled by the membrane, as when this was measured); the objects stage runs twice on the same layered panorama,
 ``refine.method`` "none" and "u2netp". Per extracted object, the ground-truth instance holding most
 of its pixels: a background one (floor, wall, ground, sky) or none makes it a false object (a floor
 patch, a shelf board); otherwise precision (its pixels on that instance), recall (of the instance's
@@ -31,7 +31,8 @@ from strata.backends.onnx.saliency import SaliencyModel  # noqa: E402
 from strata.ops.erp import erp_pixel_directions  # noqa: E402
 from strata.ops.tangent import erp_to_view  # noqa: E402
 from strata.pipeline.build import layers_instances  # noqa: E402
-from strata.pipeline.layered import build_layered_panorama  # noqa: E402
+from strata.pipeline.complete import CompleteConfig  # noqa: E402
+from strata.pipeline.layered import LayeredConfig, build_layered_panorama  # noqa: E402
 from strata.pipeline.object_masks import MaskRefineConfig  # noqa: E402
 from strata.pipeline.objects import ObjectConfig, extract_objects  # noqa: E402
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama  # noqa: E402
@@ -114,7 +115,7 @@ def main(width: int = 1024) -> None:
             rgb = np.asarray(Image.open(folder / "panorama.png").convert("RGB"))
             desc, _, gt_ids = read_ground_truth(folder)
             background = {o.id for o in desc.objects if o.background}
-            layered = build_layered_panorama(rgb)
+            layered = build_layered_panorama(rgb, LayeredConfig(complete=CompleteConfig(method="membrane")))  # as measured
             instances = layers_instances(layered)
             row: dict = {"scene": name, "indoor": name in INDOOR}
             extractions = {}
