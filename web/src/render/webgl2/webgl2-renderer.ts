@@ -1,29 +1,30 @@
 /**
  * The WebGL2 splat renderer: the WebGPU renderer's interface and maths on WebGL2, for browsers without
  * WebGPU and for WebXR (an XRWebGLLayer is what headsets ship). Gaussians live in float / integer
- * textures (the Splat struct of gpu-layout.ts, 4 RGBA32UI texels each; SH floats in RGBA32F; models in
- * RGBA32F), a sort worker returns the back-to-front order for a view, keeping only what the vertex shader
- * would draw in the views it covers (the canvas, or both eyes; the page never sorts; a frame may
- * draw with the previous view's order while the next is computed), and one instanced draw of 4-vertex
- * strips projects every Gaussian in its vertex shader (splat.vert) and blends premultiplied alpha into a
- * 16-bit float target, composited over the background (composite.frag). Without float render targets it
- * blends straight onto the background (8-bit accumulation; a little less exact). Call destroy().
+ * textures (gl-splat-store.ts: the Splat struct of gpu-layout.ts, 4 RGBA32UI texels each; SH floats in
+ * RGBA32F; models in RGBA32F), a sort worker returns the back-to-front order for a view (sort-client.ts),
+ * keeping only what the vertex shader would draw in the views it covers (the canvas, or both eyes; the
+ * page never sorts; a frame may draw with the previous view's order while the next is computed), and one
+ * instanced draw of 4-vertex strips projects every Gaussian in its vertex shader (splat.vert, built by
+ * gl-program.ts) and blends premultiplied alpha into a 16-bit float target (accumulation-target.ts),
+ * composited over the background (composite.frag). Without float render targets it blends straight onto
+ * the background (8-bit accumulation; a little less exact). This file owns the frame loop and the draw.
+ * Call destroy().
  */
 import type { CameraPose } from '../../camera/camera';
 import type { SplatData } from '../../format/splats';
-import { applyToRanges, compactArrays, planCompaction, type LiveRange } from '../compaction';
-import { ANTIALIASED_BIT, MODEL_INDEX_BITS, NO_SH, SH_DEGREE_SHIFT, SPLAT, packSplats } from '../gpu-layout';
-import { REFERENCE } from '../preprocess/preprocess';
+import { applyToRanges, planCompaction, type LiveRange } from '../compaction';
 import type { FrameInfo, RenderStats } from '../renderer';
 import { NEAR } from '../renderer';
+import { AccumulationTarget } from './accumulation-target';
 import type { KeyBits } from './depth-sort';
-import compositeFrag from './composite.frag?raw';
-import compositeVert from './composite.vert?raw';
-import { sameMatrix, viewFromPose, type GlView } from './gl-view';
-import splatFrag from './splat.frag?raw';
-import splatVert from './splat.vert?raw';
-import type { SortReply, SortRequest } from './sort-protocol';
+import { createPrograms, type GlPrograms } from './gl-program';
+import { bindTexture, GlSplatStore } from './gl-splat-store';
+import { viewFromPose, type GlView } from './gl-view';
+import { SortClient, type OrderReply, type SortRequestViews } from './sort-client';
 import { DEFAULT_SPLAT_BUDGET } from './splat-budget';
+
+export type { SortRequestViews } from './sort-client';
 
 export class WebGl2UnavailableError extends Error {
   override readonly name = 'WebGl2UnavailableError';
@@ -42,39 +43,6 @@ export interface WebGl2Stats extends RenderStats {
   workerSortMs: number | null;
 }
 
-const SPLAT_TEXELS = SPLAT.size / 16; // RGBA32UI texels per Gaussian
-const MODEL_TEXELS = 5;
-const GROW = 1.5;
-
-interface DataTexture {
-  texture: WebGLTexture;
-  width: number;
-  height: number;
-}
-
-interface SortState {
-  id: number;
-  /** the sort view and the culling views' matrices and intrinsics, flattened (what the order is for) */
-  key: Float64Array;
-  generation: number;
-}
-
-/** The sort view (depth order) and the views the order must cover (the canvas, or both eyes). */
-export interface SortRequestViews {
-  sort: Float32Array;
-  cull: GlView[];
-}
-
-function sortKey(v: SortRequestViews): Float64Array {
-  const out = new Float64Array(16 + v.cull.length * 22);
-  out.set(v.sort, 0);
-  v.cull.forEach((c, k) => {
-    out.set(c.view, 16 + k * 22);
-    out.set([c.fx, c.fy, c.cx, c.cy, c.width, c.height], 32 + k * 22);
-  });
-  return out;
-}
-
 export class WebGl2Renderer {
   readonly kind = 'webgl2' as const;
   readonly stats: WebGl2Stats = { fps: 0, splatsDrawn: 0, splatsLoaded: 0, preprocessMs: null, sortMs: null, drawMs: null, frameMs: null, splatsKept: 0, workerSortMs: null };
@@ -87,43 +55,19 @@ export class WebGl2Renderer {
   readonly floatTarget: boolean;
   private pose: CameraPose = { position: [0, 0, 0], yaw: 0, pitch: 0, fovY: 60 };
   private background: [number, number, number] = [0, 0, 0];
-  private readonly splatProgram: WebGLProgram;
-  private readonly compositeProgram: WebGLProgram;
-  private readonly uniforms: Record<string, WebGLUniformLocation | null>;
-  private readonly compositeUniforms: Record<string, WebGLUniformLocation | null>;
+  private readonly programs: GlPrograms;
   private readonly vao: WebGLVertexArrayObject;
   private readonly orderBuffer: WebGLBuffer;
-  private readonly maxTexture: number;
-  private readonly texWidth: number;
-  // CPU copies (the textures are rebuilt from them when they grow)
-  private splatWords = new Uint32Array(0);
-  private shFloats = new Float32Array(0);
-  private modelData = new Float32Array(0);
-  private splatTex: DataTexture | null = null;
-  private shTex: DataTexture | null = null;
-  private modelTex: DataTexture | null = null;
-  private count = 0;
-  private shCount = 0;
-  private modelCount = 0;
-  private splatsDirty: [number, number] | null = null;
-  private shDirty: [number, number] | null = null;
-  private modelsDirty = true;
+  private readonly store: GlSplatStore;
+  private readonly accumulation: AccumulationTarget;
   private modelsSent = false;
-  private accumulation: { texture: WebGLTexture; framebuffer: WebGLFramebuffer; width: number; height: number } | null = null;
   // sorting
-  private readonly worker: Worker;
-  private readonly keyBits: KeyBits;
-  private generation = 0;
-  private sortSeq = 0;
-  private inFlight: SortState | null = null;
-  private sorted: SortState | null = null;
+  private readonly sorter: SortClient;
   private orderCount = 0;
   /** the order on the GPU (kept to remap it when the store is compacted) */
   private order: Uint32Array | null = null;
   private readonly live = new Set<LiveRange>();
   private released = 0;
-  private sortTarget: SortRequestViews | null = null;
-  private freshWaiters: { views: () => SortRequestViews; resolve: () => void }[] = [];
   // the window frame loop
   private dirty = true;
   private frameWaiters: ((info: FrameInfo) => void)[] = [];
@@ -146,20 +90,9 @@ export class WebGl2Renderer {
     options: WebGl2Options,
   ) {
     this.gl = gl;
-    this.keyBits = options.keyBits ?? 32;
     this.floatTarget = gl.getExtension('EXT_color_buffer_float') !== null;
-    this.maxTexture = gl.getParameter(gl.MAX_TEXTURE_SIZE) as number;
-    this.texWidth = Math.min(4096, this.maxTexture);
-    const defines = [
-      `#define LOW_PASS ${glsl(REFERENCE.LOW_PASS)}`, `#define ALPHA_MIN ${glsl(REFERENCE.ALPHA_MIN)}`, `#define ALPHA_MAX ${glsl(REFERENCE.ALPHA_MAX)}`,
-      `#define SMALL_RADIUS ${glsl(REFERENCE.SMALL_RADIUS)}`, `#define MAX_RADIUS ${glsl(REFERENCE.MAX_RADIUS)}`, `#define FRUSTUM_CLAMP ${glsl(REFERENCE.FRUSTUM_CLAMP)}`,
-      `#define MODEL_INDEX_BITS ${MODEL_INDEX_BITS}u`, `#define SH_DEGREE_SHIFT ${SH_DEGREE_SHIFT}u`, `#define ANTIALIASED_BIT ${ANTIALIASED_BIT}u`, `#define NO_SH ${NO_SH}u`,
-    ].join('\n');
-    this.splatProgram = program(gl, 'splat', withDefines(splatVert, defines), withDefines(splatFrag, defines));
-    this.compositeProgram = program(gl, 'composite', compositeVert, compositeFrag);
-    const loc = (p: WebGLProgram, names: string[]) => Object.fromEntries(names.map((n) => [n, gl.getUniformLocation(p, n)]));
-    this.uniforms = loc(this.splatProgram, ['u_splats', 'u_sh', 'u_models', 'u_view', 'u_cam_pos', 'u_focal', 'u_principal', 'u_viewport', 'u_near', 'u_target']);
-    this.compositeUniforms = loc(this.compositeProgram, ['u_accumulated', 'u_background']);
+    const maxTexture = gl.getParameter(gl.MAX_TEXTURE_SIZE) as number;
+    this.programs = createPrograms(gl);
     this.vao = gl.createVertexArray()!;
     this.orderBuffer = gl.createBuffer()!;
     gl.bindVertexArray(this.vao);
@@ -174,12 +107,21 @@ export class WebGl2Renderer {
       this.onError?.('the WebGL2 context was lost');
     });
 
-    this.worker = new Worker(new URL('./sort-worker.ts', import.meta.url), { type: 'module', name: 'splat-sort' });
-    this.worker.onmessage = (event: MessageEvent<SortReply>) => this.onSorted(event.data);
-    this.worker.onerror = (event) => this.onError?.(`the sort worker failed: ${event.message}`);
-    this.post({ type: 'budget', budget: options.budget ?? DEFAULT_SPLAT_BUDGET });
-    this.reserve(1024, 4);
-    this.ensureModels(16);
+    this.sorter = new SortClient({
+      prepare: () => {
+        if (this.released > 0) this.compact();
+      },
+      beforeSend: () => {
+        if (this.modelsSent) return;
+        this.sorter.post({ type: 'models', ...this.store.models() });
+        this.modelsSent = true;
+      },
+      received: (reply) => this.onSorted(reply),
+      error: (message) => this.onError?.(message),
+    }, options.keyBits ?? 32);
+    this.sorter.post({ type: 'budget', budget: options.budget ?? DEFAULT_SPLAT_BUDGET });
+    this.store = new GlSplatStore(gl, Math.min(4096, maxTexture), maxTexture);
+    this.accumulation = new AccumulationTarget(gl);
 
     this.resizeObserver = new ResizeObserver(() => this.resize());
     this.resizeObserver.observe(canvas);
@@ -202,60 +144,31 @@ export class WebGl2Renderer {
   }
 
   setBudget(budget: number): void {
-    this.post({ type: 'budget', budget });
-    this.generation++;
+    this.sorter.post({ type: 'budget', budget });
+    this.sorter.generation++;
     this.requestFrame();
   }
 
   setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void {
-    this.ensureModels(index + 1);
-    this.modelData.set(Array.from(matrix), index * MODEL_TEXELS * 4);
-    this.modelData[index * MODEL_TEXELS * 4 + 16] = visible ? 1 : 0;
-    this.modelCount = Math.max(this.modelCount, index + 1);
-    this.modelsDirty = true;
+    this.store.setModel(index, matrix, visible);
     this.modelsSent = false;
-    this.generation++;
+    this.sorter.generation++;
     this.requestFrame();
   }
 
   /** Make room ahead for `splats` more Gaussians and `shFloats` more SH floats (one allocation, not one per file). */
   reserve(splats: number, shFloats: number): void {
-    const needSplats = this.count + splats;
-    if (needSplats * SPLAT_TEXELS * 4 > this.splatWords.length) {
-      const cap = Math.max(needSplats, Math.ceil((this.splatWords.length / (SPLAT_TEXELS * 4)) * GROW));
-      const next = new Uint32Array(roundRows(cap * SPLAT_TEXELS, this.texWidth) * 4);
-      next.set(this.splatWords.subarray(0, this.count * SPLAT_TEXELS * 4));
-      this.splatWords = next;
-      this.splatTex = this.dataTexture(this.splatTex, next, 'RGBA32UI');
-      this.splatsDirty = null; // the new texture holds everything uploaded so far
-    }
-    const needSh = this.shCount + shFloats;
-    if (needSh > this.shFloats.length) {
-      const cap = Math.max(needSh, Math.ceil(this.shFloats.length * GROW));
-      const next = new Float32Array(roundRows(Math.ceil(cap / 4), this.texWidth) * 4);
-      next.set(this.shFloats.subarray(0, this.shCount));
-      this.shFloats = next;
-      this.shTex = this.dataTexture(this.shTex, next, 'RGBA32F');
-      this.shDirty = null;
-    }
+    this.store.reserve(splats, shFloats);
   }
 
   upload(s: SplatData, model: number): { start: number; count: number } {
-    if (model >= this.modelCount) throw new Error(`model ${model} was not set before its splats`);
-    this.reserve(s.count, s.sh.length);
-    const range: LiveRange = { start: this.count, count: s.count, shStart: this.shCount, shLength: s.sh.length };
+    if (model >= this.store.modelCount) throw new Error(`model ${model} was not set before its splats`);
+    const range = this.store.append(s, model);
     this.live.add(range);
     if (s.count === 0) return range;
-    const words = new Uint32Array(this.splatWords.buffer, range.start * SPLAT.size, s.count * (SPLAT.size / 4));
-    words.set(new Uint32Array(packSplats(s, model, this.shCount)));
-    this.shFloats.set(s.sh, this.shCount);
-    this.splatsDirty = span(this.splatsDirty, range.start * SPLAT_TEXELS, (range.start + s.count) * SPLAT_TEXELS);
-    if (s.sh.length) this.shDirty = span(this.shDirty, Math.floor(this.shCount / 4), Math.ceil((this.shCount + s.sh.length) / 4));
-    this.shCount += s.sh.length;
-    this.count += s.count;
-    this.stats.splatsLoaded = this.count;
-    this.post({ type: 'splats', start: range.start, count: s.count, model, positions: s.positions.slice(), scales: s.scales.slice(), rotations: s.rotations.slice(), alphas: s.alphas.slice() });
-    this.generation++;
+    this.stats.splatsLoaded = this.store.count;
+    this.sorter.post({ type: 'splats', start: range.start, count: s.count, model, positions: s.positions.slice(), scales: s.scales.slice(), rotations: s.rotations.slice(), alphas: s.alphas.slice() });
+    this.sorter.generation++;
     this.requestFrame();
     return range;
   }
@@ -278,15 +191,11 @@ export class WebGl2Renderer {
    */
   private compact(): void {
     const plan = planCompaction([...this.live]);
-    const remap = new Int32Array(this.count).fill(-1);
+    const remap = new Int32Array(this.store.count).fill(-1);
     for (const m of plan.moves) for (let i = 0; i < m.count; i++) remap[m.src + i] = m.dst + i;
-    compactArrays(this.splatWords, this.shFloats, plan);
+    this.store.compact(plan);
     applyToRanges([...this.live], plan);
-    this.count = plan.count;
-    this.shCount = plan.shFloats;
-    this.splatsDirty = this.count ? [0, this.count * SPLAT_TEXELS] : null;
-    this.shDirty = this.shCount ? [0, Math.ceil(this.shCount / 4)] : null;
-    this.post({ type: 'compact', moves: Uint32Array.from(plan.moves.flatMap((m) => [m.src, m.dst, m.count])), count: plan.count });
+    this.sorter.post({ type: 'compact', moves: Uint32Array.from(plan.moves.flatMap((m) => [m.src, m.dst, m.count])), count: plan.count });
     if (this.order) {
       const order = new Uint32Array(this.orderCount);
       let n = 0;
@@ -296,10 +205,10 @@ export class WebGl2Renderer {
       }
       this.uploadOrder(order, n);
     }
-    this.inFlight = null;
+    this.sorter.drop();
     this.released = 0;
-    this.stats.splatsLoaded = this.count;
-    this.generation++;
+    this.stats.splatsLoaded = this.store.count;
+    this.sorter.generation++;
   }
 
   private uploadOrder(order: Uint32Array, count: number): void {
@@ -339,28 +248,17 @@ export class WebGl2Renderer {
 
   /** Ask the worker to sort for `views` unless that order is there or on its way. */
   sortFor(views: SortRequestViews): void {
-    if (this.released > 0) this.compact();
-    this.sortTarget = views;
-    if (this.inFlight || this.isSorted(views)) return;
-    if (!this.modelsSent) {
-      this.post({ type: 'models', matrices: this.modelData.slice(0, this.modelCount * MODEL_TEXELS * 4).filter((_, i) => i % (MODEL_TEXELS * 4) < 16), visible: Uint8Array.from({ length: this.modelCount }, (_, m) => this.modelData[m * MODEL_TEXELS * 4 + 16]) });
-      this.modelsSent = true;
-    }
-    this.inFlight = { id: ++this.sortSeq, key: sortKey(views), generation: this.generation };
-    const frusta = views.cull.map((c) => ({ view: Float32Array.from(c.view), fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, width: c.width, height: c.height }));
-    this.post({ type: 'view', id: this.inFlight.id, view: Float32Array.from(views.sort), near: NEAR, keyBits: this.keyBits, frusta });
+    this.sorter.request(views);
   }
 
   /** true when the uploaded order was sorted for `views` and the current splats / models */
   isSorted(views: SortRequestViews): boolean {
-    return this.sorted !== null && this.sorted.generation === this.generation && sameMatrix(this.sorted.key, sortKey(views));
+    return this.sorter.isSorted(views);
   }
 
   /** Resolves once the order for `views()` (re-read as it changes) has arrived. */
   whenSorted(views: () => SortRequestViews): Promise<void> {
-    if (this.isSorted(views())) return Promise.resolve();
-    this.sortFor(views());
-    return new Promise((resolve) => this.freshWaiters.push({ views, resolve }));
+    return this.sorter.whenSorted(views);
   }
 
   /**
@@ -369,8 +267,8 @@ export class WebGl2Renderer {
    */
   drawViews(views: GlView[], framebuffer: WebGLFramebuffer | null, fbWidth: number, fbHeight: number): number {
     const gl = this.gl;
-    this.flushTextures();
-    const target = this.floatTarget ? this.accumulationFor(fbWidth, fbHeight) : null;
+    this.store.flush();
+    const target = this.floatTarget ? this.accumulation.sized(fbWidth, fbHeight) : null;
     gl.bindFramebuffer(gl.FRAMEBUFFER, target ? target.framebuffer : framebuffer);
     gl.disable(gl.DEPTH_TEST);
     gl.disable(gl.CULL_FACE);
@@ -385,11 +283,9 @@ export class WebGl2Renderer {
     gl.enable(gl.BLEND);
     gl.blendEquation(gl.FUNC_ADD);
     gl.blendFunc(gl.ONE, gl.ONE_MINUS_SRC_ALPHA);
-    gl.useProgram(this.splatProgram);
-    const u = this.uniforms;
-    this.bindTexture(0, this.splatTex!, u.u_splats);
-    this.bindTexture(1, this.shTex!, u.u_sh);
-    this.bindTexture(2, this.modelTex!, u.u_models);
+    gl.useProgram(this.programs.splat);
+    const u = this.programs.uniforms;
+    this.store.bind(u.u_splats, u.u_sh, u.u_models);
     gl.bindVertexArray(this.vao);
     for (const v of views) {
       gl.viewport(v.x, v.y, v.width, v.height);
@@ -409,9 +305,9 @@ export class WebGl2Renderer {
       gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
       gl.disable(gl.SCISSOR_TEST);
       gl.viewport(0, 0, fbWidth, fbHeight);
-      gl.useProgram(this.compositeProgram);
-      this.bindTexture(0, target, this.compositeUniforms.u_accumulated);
-      gl.uniform3f(this.compositeUniforms.u_background, this.background[0], this.background[1], this.background[2]);
+      gl.useProgram(this.programs.composite);
+      bindTexture(gl, 0, target, this.programs.compositeUniforms.u_accumulated);
+      gl.uniform3f(this.programs.compositeUniforms.u_background, this.background[0], this.background[1], this.background[2]);
       gl.drawArrays(gl.TRIANGLES, 0, 3);
     }
     gl.disable(gl.SCISSOR_TEST);
@@ -436,41 +332,22 @@ export class WebGl2Renderer {
     this.destroyed = true;
     cancelAnimationFrame(this.rafId);
     this.resizeObserver.disconnect();
-    this.worker.terminate();
+    this.sorter.destroy();
     const gl = this.gl;
-    for (const t of [this.splatTex, this.shTex, this.modelTex, this.accumulation]) if (t) gl.deleteTexture(t.texture);
-    if (this.accumulation) gl.deleteFramebuffer(this.accumulation.framebuffer);
+    this.store.destroy();
+    this.accumulation.destroy();
     gl.deleteBuffer(this.orderBuffer);
     gl.deleteVertexArray(this.vao);
-    gl.deleteProgram(this.splatProgram);
-    gl.deleteProgram(this.compositeProgram);
+    gl.deleteProgram(this.programs.splat);
+    gl.deleteProgram(this.programs.composite);
   }
 
-  private post(message: SortRequest): void {
-    const transfer = message.type === 'splats' ? [message.positions.buffer, message.scales.buffer, message.rotations.buffer, message.alphas.buffer] : [];
-    this.worker.postMessage(message, transfer as Transferable[]);
-  }
-
-  private onSorted(reply: SortReply): void {
-    if (reply.type === 'error') {
-      this.onError?.(`the sort worker failed: ${reply.message}`);
-      return;
-    }
-    if (!this.inFlight || reply.id !== this.inFlight.id) return;
+  private onSorted(reply: OrderReply): void {
     this.uploadOrder(reply.order, reply.count);
-    this.sorted = this.inFlight;
-    this.inFlight = null;
     this.stats.workerSortMs = reply.sortMs;
     this.stats.sortMs = reply.sortMs;
     this.stats.splatsKept = reply.kept;
     this.dirty = true;
-    for (const w of this.freshWaiters.splice(0)) {
-      if (this.isSorted(w.views())) w.resolve();
-      else this.freshWaiters.push(w);
-    }
-    // the view moved on while this order was computed: sort again for the newest
-    const next = this.freshWaiters[0]?.views() ?? this.sortTarget;
-    if (next && !this.isSorted(next)) this.sortFor(next);
   }
 
   private resize(): void {
@@ -514,105 +391,4 @@ export class WebGl2Renderer {
     while (this.frameTimes.length && this.frameTimes[0] < now - 1000) this.frameTimes.shift();
     this.stats.fps = this.frameTimes.length;
   }
-
-  private ensureModels(n: number): void {
-    const have = this.modelData.length / (MODEL_TEXELS * 4);
-    if (n <= have) return;
-    const cap = Math.max(n, have * 2);
-    const next = new Float32Array(roundRows(cap * MODEL_TEXELS, this.texWidth) * 4);
-    next.set(this.modelData);
-    this.modelData = next;
-    this.modelTex = this.dataTexture(this.modelTex, next, 'RGBA32F');
-  }
-
-  private flushTextures(): void {
-    const gl = this.gl;
-    const upload = (t: DataTexture, data: Uint32Array | Float32Array, dirty: [number, number], integer: boolean) => {
-      const row0 = Math.floor(dirty[0] / t.width);
-      const row1 = Math.ceil(dirty[1] / t.width);
-      gl.bindTexture(gl.TEXTURE_2D, t.texture);
-      gl.texSubImage2D(gl.TEXTURE_2D, 0, 0, row0, t.width, row1 - row0, integer ? gl.RGBA_INTEGER : gl.RGBA, integer ? gl.UNSIGNED_INT : gl.FLOAT, data, row0 * t.width * 4);
-    };
-    if (this.splatsDirty) upload(this.splatTex!, this.splatWords, this.splatsDirty, true);
-    if (this.shDirty) upload(this.shTex!, this.shFloats, this.shDirty, false);
-    if (this.modelsDirty) upload(this.modelTex!, this.modelData, [0, this.modelTex!.width * this.modelTex!.height], false);
-    this.splatsDirty = this.shDirty = null;
-    this.modelsDirty = false;
-  }
-
-  private dataTexture(old: DataTexture | null, data: Uint32Array | Float32Array, format: 'RGBA32UI' | 'RGBA32F'): DataTexture {
-    const gl = this.gl;
-    if (old) gl.deleteTexture(old.texture);
-    const texels = data.length / 4;
-    const width = Math.min(this.texWidth, texels);
-    const height = Math.ceil(texels / width);
-    if (height > this.maxTexture) throw new Error(`the scene needs a ${width}x${height} data texture, more than this GPU allows (${this.maxTexture})`);
-    const texture = gl.createTexture()!;
-    gl.bindTexture(gl.TEXTURE_2D, texture);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-    const integer = format === 'RGBA32UI';
-    gl.texImage2D(gl.TEXTURE_2D, 0, integer ? gl.RGBA32UI : gl.RGBA32F, width, height, 0, integer ? gl.RGBA_INTEGER : gl.RGBA, integer ? gl.UNSIGNED_INT : gl.FLOAT, data);
-    return { texture, width, height };
-  }
-
-  private bindTexture(unit: number, t: { texture: WebGLTexture }, location: WebGLUniformLocation | null): void {
-    const gl = this.gl;
-    gl.activeTexture(gl.TEXTURE0 + unit);
-    gl.bindTexture(gl.TEXTURE_2D, t.texture);
-    gl.uniform1i(location, unit);
-  }
-
-  private accumulationFor(width: number, height: number): { texture: WebGLTexture; framebuffer: WebGLFramebuffer; width: number; height: number } {
-    const gl = this.gl;
-    const a = this.accumulation;
-    if (a && a.width === width && a.height === height) return a;
-    if (a) {
-      gl.deleteTexture(a.texture);
-      gl.deleteFramebuffer(a.framebuffer);
-    }
-    const texture = gl.createTexture()!;
-    gl.bindTexture(gl.TEXTURE_2D, texture);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-    gl.texStorage2D(gl.TEXTURE_2D, 1, gl.RGBA16F, width, height);
-    const framebuffer = gl.createFramebuffer()!;
-    gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
-    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
-    const status = gl.checkFramebufferStatus(gl.FRAMEBUFFER);
-    if (status !== gl.FRAMEBUFFER_COMPLETE) throw new Error(`the float accumulation target is incomplete (0x${status.toString(16)})`);
-    this.accumulation = { texture, framebuffer, width, height };
-    return this.accumulation;
-  }
-}
-
-const glsl = (v: number) => (Number.isInteger(v) ? `${v}.0` : String(v));
-
-function withDefines(source: string, defines: string): string {
-  const nl = source.indexOf('\n');
-  return `${source.slice(0, nl + 1)}${defines}\n${source.slice(nl + 1)}`;
-}
-
-function roundRows(texels: number, width: number): number {
-  return Math.ceil(texels / width) * width;
-}
-
-function span(a: [number, number] | null, lo: number, hi: number): [number, number] {
-  return a ? [Math.min(a[0], lo), Math.max(a[1], hi)] : [lo, hi];
-}
-
-function program(gl: WebGL2RenderingContext, label: string, vs: string, fs: string): WebGLProgram {
-  const compile = (type: number, src: string) => {
-    const s = gl.createShader(type)!;
-    gl.shaderSource(s, src);
-    gl.compileShader(s);
-    if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(`${label} ${type === gl.VERTEX_SHADER ? 'vertex' : 'fragment'} shader: ${gl.getShaderInfoLog(s)}`);
-    return s;
-  };
-  const p = gl.createProgram()!;
-  gl.attachShader(p, compile(gl.VERTEX_SHADER, vs));
-  gl.attachShader(p, compile(gl.FRAGMENT_SHADER, fs));
-  gl.linkProgram(p);
-  if (!gl.getProgramParameter(p, gl.LINK_STATUS)) throw new Error(`${label} program: ${gl.getProgramInfoLog(p)}`);
-  return p;
 }
