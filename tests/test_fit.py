@@ -13,6 +13,7 @@ from strata.bundle.splats import Splats
 from strata.ops import raster_fast as rf
 from strata.ops.erp import erp_pixel_directions
 from strata.ops.selector import blocking_gaussians
+from strata.pipeline.errors import StageError
 from strata.pipeline.fit import Adam, FitConfig, FitState, _concat, cpu_step, fit_layer, fit_lifted, gsplat_available, l1_dssim
 
 
@@ -151,12 +152,22 @@ def test_densify_adds_bounded_gaussians_where_the_loss_says():
 
 
 def test_bad_config_names_the_field():
-    with pytest.raises(ValueError, match="fit.view_size"):
-        FitConfig(view_size=4).validate()
-    with pytest.raises(ValueError, match="fit.backend"):
-        FitConfig(backend="metal").validate()
-    with pytest.raises(ValueError, match="fit.iterations"):
-        FitConfig(iterations=-1).validate()
+    for config, field in ((FitConfig(view_size=4), "fit.view_size"), (FitConfig(backend="metal"), "fit.backend"),
+                          (FitConfig(iterations=-1), "fit.iterations"), (FitConfig(densify_max=2.0), "fit.densify_max")):
+        with pytest.raises(StageError, match=f"^{field}: ") as err:
+            config.validate()
+        assert err.value.field == field
+
+
+def test_layers_of_different_sizes_name_the_layer():
+    rng = np.random.default_rng(4)
+    w, h = 64, 32
+    base, rgb0, _ = _wall_layer(w, h, 8.0, (0.3, 0.5, 0.7), slice(0, h), 0.0, rng)
+    depth = [np.full((h, w), 8.0, np.float32), np.full((h // 2, w // 2), 3.0, np.float32)]  # layer 1's depth at half size
+    own = [np.ones((h, w), bool), np.ones((h // 2, w // 2), bool)]
+    with pytest.raises(StageError, match=r"^depth\[1\]: shape \(16, 32\) differs from rgb\[1\]'s \(32, 64\)") as err:
+        fit_lifted([base, base], [rgb0, rgb0], depth, own, FitConfig(iterations=1, view_size=32, densify=False))
+    assert err.value.field == "depth[1]"
 
 
 @pytest.mark.skipif(not gsplat_available(), reason="needs CUDA and gsplat")

@@ -9,7 +9,9 @@ import pytest
 
 from strata.eval.layered import completion_metrics, depth_metrics, segmentation_metrics
 from strata.ops.depth_prior import PriorParams
+from strata.pipeline.align import AlignConfig
 from strata.pipeline.depth import DepthConfig, DepthError, check_depth, estimate_depth
+from strata.pipeline.errors import StageError
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama, read_layered, write_layered
 from strata.pipeline.layers import LayerConfig, LayerError, plan_layers
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
@@ -219,3 +221,15 @@ def test_a_4096_panorama_stays_within_a_memory_bound():
     count, peak_mib = map(int, r.stdout.split())
     assert count >= 2
     assert peak_mib < 3072, f"peak RSS {peak_mib} MiB"  # 4096x2048: ~25 MB per RGB copy; the stages keep a few dozen
+
+
+def test_bad_align_config_and_foreign_manifest_name_the_field(tmp_path):
+    for config, field in ((AlignConfig(method="nearest"), "align.method"), (AlignConfig(margin=1.0), "align.margin")):
+        with pytest.raises(StageError, match=f"^{field}: ") as err:
+            config.validate()
+        assert err.value.field == field
+    (tmp_path / "layers").mkdir()
+    (tmp_path / "layers" / "layers.json").write_text(json.dumps({"format": "strata-layers/0", "layers": []}))
+    with pytest.raises(StageError, match="^format: .*layers.json has format 'strata-layers/0', expected") as err:
+        read_layered(tmp_path)
+    assert err.value.field == "format"

@@ -11,6 +11,7 @@ from strata.backends.onnx import saliency as saliency_module
 from strata.backends.onnx.saliency import U2NETP_FILE, SaliencyConfig, SaliencyModel, u2netp_model_path
 from strata.backends.onnx.session import ModelError
 from strata.ops.erp import erp_pixel_directions
+from strata.pipeline.errors import StageError
 from strata.pipeline.object_masks import MaskRefineConfig, MaskRefiner
 from strata.pipeline.objects import ObjectConfig
 
@@ -76,7 +77,10 @@ def test_errors_name_the_field_and_the_package(monkeypatch, tmp_path):
         SaliencyModel()
     with pytest.raises(ModelError, match="model file not found"):
         SaliencyModel(SaliencyConfig(model=str(tmp_path / "other.onnx")))
-    with pytest.raises(ValueError, match="objects.refine.method: unknown 'sam'"):
+    with pytest.raises(StageError, match="objects.refine.method: unknown 'sam'"):
         ObjectConfig(refine=MaskRefineConfig(method="sam")).validate()
-    with pytest.raises(ValueError, match="objects.refine.margin"):
-        MaskRefineConfig(method="u2netp", margin=0.5).validate()
+    for config, field in ((MaskRefineConfig(method="u2netp", margin=0.5), "margin"), (MaskRefineConfig(keep=1.0), "keep"),
+                          (MaskRefineConfig(reject=-0.1), "reject"), (MaskRefineConfig(min_kept=1.5), "min_kept")):
+        with pytest.raises(StageError, match=f"^objects.refine.{field}: ") as err:
+            config.validate()
+        assert err.value.field == f"objects.refine.{field}"

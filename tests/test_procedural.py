@@ -11,6 +11,7 @@ from strata.backends.procedural.render import Camera, render, render_erp
 from strata.backends.procedural.scene import Lighting, Material, Primitive, SceneDescription, SceneObject
 from strata.backends.procedural.vocabulary import SCENE_TYPES, STYLES, parse_prompt
 from strata.ops.erp import erp_pixel_directions, erp_to_directions
+from strata.pipeline.errors import StageError
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
 GREY = Material("plain", (0.5, 0.5, 0.5))
@@ -131,12 +132,12 @@ def test_removed_object_changes_exactly_its_pixels() -> None:
 
 
 def test_panorama_config_validation() -> None:
-    with pytest.raises(ValueError, match="width"):
-        generate_panorama("x", 0, PanoramaConfig(width=5000))
-    with pytest.raises(ValueError, match="backend"):
-        generate_panorama("x", 0, PanoramaConfig(backend="magic"))
-    with pytest.raises(ValueError, match="seed"):
-        generate_panorama("x", -1, PanoramaConfig(width=64))
+    for prompt, seed, config, field in (("x", 0, PanoramaConfig(width=5000), "width"), ("x", 0, PanoramaConfig(backend="magic"), "backend"),
+                                        ("x", 0, PanoramaConfig(supersample=5), "supersample"), ("x", -1, PanoramaConfig(width=64), "seed"),
+                                        ("x" * 2001, 0, PanoramaConfig(width=64), "prompt")):
+        with pytest.raises(StageError, match=f"^{field}: ") as err:
+            generate_panorama(prompt, seed, config)
+        assert err.value.field == field
 
 
 def test_semantic_labels_and_background_flags() -> None:

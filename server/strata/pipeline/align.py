@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..ops.fill import laplace_fill
+from .errors import StageError
 from .layers import LayerPlan
 
 
@@ -26,9 +27,9 @@ class AlignConfig:
 
     def validate(self) -> None:
         if self.method not in ("layout", "laplace"):
-            raise ValueError(f"align.method: '{self.method}' must be 'layout' or 'laplace'")
+            raise StageError("align.method", f"'{self.method}' must be 'layout' or 'laplace'")
         if not 0 <= self.margin < 1:
-            raise ValueError(f"align.margin: {self.margin} must be within [0, 1)")
+            raise StageError("align.margin", f"{self.margin} must be within [0, 1)")
 
 
 def align_layers(depth: np.ndarray, layout: np.ndarray, plan: LayerPlan,

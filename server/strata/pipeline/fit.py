@@ -35,6 +35,7 @@ from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.selector import blocking_gaussians
 from ..ops.tangent import TangentView, erp_to_view, view_rotation
+from .errors import StageError
 
 
 @dataclass(frozen=True)
@@ -61,20 +62,20 @@ class FitConfig:
 
     def validate(self) -> None:
         if self.iterations < 0:
-            raise ValueError(f"fit.iterations: {self.iterations} must be >= 0")
+            raise StageError("fit.iterations", f"{self.iterations} must be >= 0")
         if not 16 <= self.view_size <= 2048:
-            raise ValueError(f"fit.view_size: {self.view_size} must be within 16..2048")
+            raise StageError("fit.view_size", f"{self.view_size} must be within 16..2048")
         if not 60 <= self.fov <= 150:
-            raise ValueError(f"fit.fov: {self.fov} must be within 60..150 degrees")
+            raise StageError("fit.fov", f"{self.fov} must be within 60..150 degrees")
         if not 0 <= self.ssim_lambda <= 1:
-            raise ValueError(f"fit.ssim_lambda: {self.ssim_lambda} must be within 0..1")
+            raise StageError("fit.ssim_lambda", f"{self.ssim_lambda} must be within 0..1")
         if self.backend not in ("cpu", "gsplat", "auto"):
-            raise ValueError(f"fit.backend: {self.backend!r} must be 'cpu', 'gsplat' or 'auto'")
+            raise StageError("fit.backend", f"{self.backend!r} must be 'cpu', 'gsplat' or 'auto'")
         if not 0 <= self.densify_max <= 1:
-            raise ValueError(f"fit.densify_max: {self.densify_max} must be within 0..1")
+            raise StageError("fit.densify_max", f"{self.densify_max} must be within 0..1")
         for name in ("lr_position", "lr_log_scale", "lr_rotation", "lr_color", "lr_opacity"):
             if getattr(self, name) < 0:
-                raise ValueError(f"fit.{name}: {getattr(self, name)} must be >= 0")
+                raise StageError(f"fit.{name}", f"{getattr(self, name)} must be >= 0")
 
 
 def fit_views(fov: float) -> list[TangentView]:
@@ -428,7 +429,7 @@ def _fit_lifted(splats, rgb, depth, own, config, step, ignore):
             d = depth[layer]
             mask = own[layer] & np.isfinite(d) & (d > 0)
             if d.shape != rgb[layer].shape[:2]:
-                raise ValueError(f"fit: layer {layer} depth {d.shape} and rgb {rgb[layer].shape[:2]} differ in size")
+                raise StageError(f"depth[{layer}]", f"shape {d.shape} differs from rgb[{layer}]'s {rgb[layer].shape[:2]}")
             active = blocking_gaussians(state.params.means, np.exp(state.params.log_scales), d, mask, refine=False)
         state.params = _concat(state.params, params_from_splats(s))
         state.layer = np.concatenate([state.layer, np.full(s.count, layer)])

@@ -31,6 +31,7 @@ from ..bundle.atomic import write_bytes_atomic
 from .align import AlignConfig, align_layers
 from .complete import CompleteConfig, complete_layers
 from .depth import DepthConfig, DepthResult, check_rgb, estimate_depth
+from .errors import StageError
 from .layers import LayerConfig, LayerPlan, plan_layers
 from .segment import SegmentConfig, Segmentation, segment
 
@@ -218,7 +219,7 @@ def read_layered(folder: Path) -> StoredLayers:
         raise FileNotFoundError(f"{manifest_path}: no layered panorama here (run `strata layers` first)")
     manifest = json.loads(manifest_path.read_text())
     if manifest.get("format") != FORMAT:
-        raise ValueError(f"{manifest_path}: format {manifest.get('format')!r}, expected {FORMAT!r}")
+        raise StageError("format", f"{manifest_path} has format {manifest.get('format')!r}, expected {FORMAT!r}")
     rgb, depth, masks = [], [], []
     for layer in manifest["layers"]:
         with Image.open(src / layer["rgb"]) as im:

@@ -17,6 +17,7 @@ import numpy as np
 from ..backends.onnx.inpaint import view_for_hole
 from ..backends.onnx.saliency import SaliencyConfig, SaliencyModel
 from ..ops.tangent import erp_footprint, erp_to_view, view_to_erp
+from .errors import StageError
 
 
 @dataclass(frozen=True)
@@ -32,11 +33,15 @@ class MaskRefineConfig:
 
     def validate(self) -> None:
         if self.method not in ("none", "u2netp"):
-            raise ValueError(f"objects.refine.method: unknown '{self.method}' (available: none, u2netp)")
-        if not 0 < self.keep < 1 or not 0 <= self.reject < 1 or not 0 <= self.min_kept <= 1:
-            raise ValueError("objects.refine: keep must be within (0, 1), reject and min_kept within [0, 1]")
+            raise StageError("objects.refine.method", f"unknown '{self.method}' (available: none, u2netp)")
+        if not 0 < self.keep < 1:
+            raise StageError("objects.refine.keep", f"{self.keep} must be within (0, 1)")
+        if not 0 <= self.reject < 1:
+            raise StageError("objects.refine.reject", f"{self.reject} must be within [0, 1)")
+        if not 0 <= self.min_kept <= 1:
+            raise StageError("objects.refine.min_kept", f"{self.min_kept} must be within [0, 1]")
         if not 1.0 <= self.margin <= 4.0:
-            raise ValueError(f"objects.refine.margin: {self.margin} must be within 1..4")
+            raise StageError("objects.refine.margin", f"{self.margin} must be within 1..4")
 
 
 class MaskRefiner:

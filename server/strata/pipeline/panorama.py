@@ -30,6 +30,7 @@ from ..backends.procedural.layout import build_scene
 from ..backends.procedural.render import Render, render_erp
 from ..backends.procedural.scene import SceneDescription
 from ..bundle.atomic import write_bytes_atomic
+from .errors import StageError
 
 BACKENDS = ("procedural",)  # offline: what every server runs
 LEARNED_BACKENDS = ("diffusion",)  # need local weights (PanoramaConfig.diffusion): the CLI's and the server's --models file
@@ -46,11 +47,11 @@ class PanoramaConfig:
 
     def validate(self) -> None:
         if self.backend not in BACKENDS + LEARNED_BACKENDS:
-            raise ValueError(f"backend: unknown '{self.backend}' (available: {', '.join(BACKENDS + LEARNED_BACKENDS)})")
+            raise StageError("backend", f"unknown '{self.backend}' (available: {', '.join(BACKENDS + LEARNED_BACKENDS)})")
         if not (64 <= self.width <= MAX_WIDTH) or self.width % 2:
-            raise ValueError(f"width: {self.width} must be even and within 64..{MAX_WIDTH}")
+            raise StageError("width", f"{self.width} must be even and within 64..{MAX_WIDTH}")
         if not 1 <= self.supersample <= 4:
-            raise ValueError(f"supersample: {self.supersample} must be 1..4")
+            raise StageError("supersample", f"{self.supersample} must be 1..4")
 
 
 @dataclass
@@ -65,9 +66,9 @@ class PanoramaResult:
 def generate_panorama(prompt: str, seed: int, config: PanoramaConfig = PanoramaConfig()) -> PanoramaResult:
     config.validate()
     if len(prompt) > MAX_PROMPT:
-        raise ValueError(f"prompt: {len(prompt)} characters, at most {MAX_PROMPT}")
+        raise StageError("prompt", f"{len(prompt)} characters, at most {MAX_PROMPT}")
     if not 0 <= seed < 2**32:
-        raise ValueError(f"seed: {seed} must be within 0..2^32-1")
+        raise StageError("seed", f"{seed} must be within 0..2^32-1")
     start = time.perf_counter()
     if config.backend == "diffusion":
         result = DiffusionPanorama(config.diffusion).generate(prompt, seed, config.width)
