@@ -5,7 +5,8 @@ Inputs: one prompt per procedural scene type (seed 7) and every panorama in ../s
 the whole build (``strata.pipeline.build.build_scene``, default config, as `strata generate` runs
 it) into a temporary scene folder; the written bundle is scored by ``strata.eval.capture`` (14 views
 covering the sphere at the panorama's angular resolution; PSNR mean / worst view, SSIM, LPIPS,
-holes) and the build's own per-stage record (``metrics.capture``) is kept. Seconds per stage come
+holes) and the build's own per-stage record (``metrics.capture``) is kept, with NIQE / BRISQUE of the
+panorama, the bundle's level views and the panorama's (``no_reference``). Seconds per stage come
 from the build's summary.
 
 Usage:
@@ -64,6 +65,7 @@ def inputs(width: int) -> list[tuple[str, str, object]]:
 def run_one(name: str, kind: str, source, width: int) -> dict:
     from strata.bundle.scene_bundle import load_bundle_splats
     from strata.eval.capture import CaptureConfig, capture_fidelity
+    from strata.eval.harness import no_reference
     from strata.pipeline.build import BuildConfig, build_scene
     from strata.pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
@@ -84,7 +86,8 @@ def run_one(name: str, kind: str, source, width: int) -> dict:
         summary = build_scene(folder, rgb, "bench", source if isinstance(source, str) else name, {"width": width}, BuildConfig())
         build_s = time.perf_counter() - start
         manifest, splats = load_bundle_splats(folder)
-        score = capture_fidelity(splats, rgb, CaptureConfig())
+        score = capture_fidelity(splats, rgb, CaptureConfig(), keep_images=True)
+        no_ref = no_reference(folder, score.pop("images"))  # NIQE / BRISQUE: panorama, bundle views, panorama's views
     score.pop("per_view", None)
     metrics = manifest.get("metrics", {})
     stages: dict[str, dict] = {}
@@ -95,7 +98,7 @@ def run_one(name: str, kind: str, source, width: int) -> dict:
     return {"name": name, "class": kind, "width": width, "capture": score, "stages": stages,
             "solve": {k.split(".", 1)[1]: v for k, v in metrics.items() if k.startswith("capture_solve.")},
             "seconds": {"panorama": round(panorama_s, 2), **summary["seconds"], "build_total": round(build_s, 2)},
-            "layers": summary["layers"], "objects": summary["objects"]}
+            "layers": summary["layers"], "objects": summary["objects"], "no_reference": no_ref}
 
 
 def chart(before_path: Path, after_path: Path, png: Path) -> None:
