@@ -143,3 +143,21 @@ def test_torch_twin_matches_finite_differences():
             assert getattr(fast, name).reshape(-1)[flat] == pytest.approx(fd, rel=1e-4, abs=1e-6), (name, flat)
             checked += 1
     assert checked == 20
+
+
+def test_the_frustum_clamp_and_low_pass_are_defined_once():
+    """Every Python rasteriser reads FRUSTUM_CLAMP and LOW_PASS from rasterize_reference: the numbers
+    appear as literals only in their definitions (the web renderers pin them too: raster-constants.test.ts)."""
+    import ast
+    from pathlib import Path
+
+    import strata.ops.rasterize_reference as ref
+    ops = Path(ref.__file__).parent
+    found = []
+    for name in ("rasterize_reference", "raster_project", "raster_forward", "raster_backward", "raster_fast", "raster_torch", "raster_weights"):
+        tree = ast.parse((ops / f"{name}.py").read_text())
+        definitions = {id(n.value) for n in tree.body if isinstance(n, ast.Assign) and isinstance(n.value, ast.Constant)
+                       and n.targets[0].id in ("FRUSTUM_CLAMP", "LOW_PASS")}
+        found += [(name, n.lineno, n.value) for n in ast.walk(tree) if isinstance(n, ast.Constant)
+                  and n.value in (ref.FRUSTUM_CLAMP, ref.LOW_PASS) and id(n) not in definitions and not isinstance(n.value, bool)]
+    assert found == []

@@ -13,7 +13,7 @@ from numba import njit, prange
 
 from .raster_forward import _row_span
 from .raster_project import _A, _B, _BL, _C, _G, _NG, _O, _P, _R, _U, _V, JIT, _camera_covariance
-from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, LOW_PASS
+from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, FRUSTUM_CLAMP, LOW_PASS
 
 
 @njit(**JIT)
@@ -122,8 +122,8 @@ def _backward_pixels(start, entries, spacked, sbox, tile, tiles_x, width, height
 @njit(**JIT)
 def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, campos, focal, width, height,
                       g_means, g_logs, g_quats, g_colors, g_logits, g_mean2):
-    lim_x = 1.3 * (width / 2) / focal
-    lim_y = 1.3 * (height / 2) / focal
+    lim_x = FRUSTUM_CLAMP * (width / 2) / focal
+    lim_y = FRUSTUM_CLAMP * (height / 2) / focal
     nchunks = buf.shape[0]
     nvis = order.shape[0]
     nch = min(nvis, 64)

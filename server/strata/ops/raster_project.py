@@ -2,8 +2,8 @@
 
 One parallel pass turns the optimised parameters (means, log-scales, quaternions, colours, opacity
 logits) into packed 2D data per Gaussian: the image mean, the conic (inverse 2D covariance, the
-Jacobian clamped to 1.3x the frustum, plus the 0.3 px^2 low-pass), opacity, clamped colour, radial
-depth and the pixel box the reference rasteriser enumerates. Also the packed layout's slot indices
+Jacobian clamped to FRUSTUM_CLAMP = 1.3x the frustum, plus LOW_PASS = 0.3 px^2, both from
+``rasterize_reference``), opacity, clamped colour, radial depth and the pixel box the reference rasteriser enumerates. Also the packed layout's slot indices
 and the shared numba settings, which the forward, backward and weights passes read.
 """
 
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .rasterize_reference import ALPHA_MIN, LOW_PASS, MAX_RADIUS, SMALL_RADIUS
+from .rasterize_reference import ALPHA_MIN, FRUSTUM_CLAMP, LOW_PASS, MAX_RADIUS, SMALL_RADIUS
 
 TILE = 16
 NEAR = 0.05
@@ -66,8 +66,8 @@ def _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc):
 def _project(means, log_scales, quats, colors, logits, wc, campos, focal, width, height, near,
              packed, box, visible, z_out):
     n = means.shape[0]
-    lim_x = 1.3 * (width / 2) / focal
-    lim_y = 1.3 * (height / 2) / focal
+    lim_x = FRUSTUM_CLAMP * (width / 2) / focal
+    lim_y = FRUSTUM_CLAMP * (height / 2) / focal
     nchunks = min(n, 64)
     size = (n + nchunks - 1) // max(nchunks, 1)
     for chunk in prange(nchunks):

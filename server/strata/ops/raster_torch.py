@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, LOW_PASS, MAX_RADIUS, SMALL_RADIUS, T_MIN
+from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, FRUSTUM_CLAMP, LOW_PASS, MAX_RADIUS, SMALL_RADIUS, T_MIN
 
 
 def quaternion_to_matrix(q: torch.Tensor) -> torch.Tensor:  # [N, 4] xyzw (any length) -> [N, 3, 3]
@@ -41,7 +41,7 @@ def render_dense(means: torch.Tensor,  # [N, 3] metres
     v = height / 2 - focal * pc[:, 1] / zs
     m = quaternion_to_matrix(quats) * torch.exp(log_scales)[:, None, :]
     cov_cam = wc @ (m @ m.transpose(1, 2)) @ wc.T
-    lim_x, lim_y = 1.3 * (width / 2) / focal, 1.3 * (height / 2) / focal
+    lim_x, lim_y = FRUSTUM_CLAMP * (width / 2) / focal, FRUSTUM_CLAMP * (height / 2) / focal
     tx = torch.clamp(pc[:, 0] / zs, -lim_x, lim_x) * zs
     ty = torch.clamp(pc[:, 1] / zs, -lim_y, lim_y) * zs
     zero = torch.zeros_like(zs)

@@ -20,6 +20,7 @@ import numpy as np
 from .sh import eval_sh
 
 LOW_PASS = 0.3  # px^2 added to the 2D covariance
+FRUSTUM_CLAMP = 1.3  # the projection's Jacobian is taken at the centre clamped to this many half-frusta (as 3DGS)
 ALPHA_MIN = 1.0 / 255.0
 ALPHA_MAX = 0.99
 T_MIN = 1e-4
@@ -63,9 +64,9 @@ def project(positions: np.ndarray,  # [N, 3] world metres
     m = rot * scales.astype(np.float64)[:, None, :]  # R S
     cov_world = m @ m.transpose(0, 2, 1)
     cov_cam = world_to_cam @ cov_world @ world_to_cam.T
-    # the Jacobian is taken at the centre clamped to 1.3x the frustum (as 3DGS does): a Gaussian far
+    # the Jacobian is taken at the centre clamped to FRUSTUM_CLAMP x the frustum (as 3DGS does): a Gaussian far
     # outside the view at a grazing angle would otherwise project to an unbounded ellipse
-    lim_x, lim_y = 1.3 * (width / 2) / focal, 1.3 * (height / 2) / focal
+    lim_x, lim_y = FRUSTUM_CLAMP * (width / 2) / focal, FRUSTUM_CLAMP * (height / 2) / focal
     tx = np.clip(pc[:, 0] / zs, -lim_x, lim_x) * zs
     ty = np.clip(pc[:, 1] / zs, -lim_y, lim_y) * zs
     j = np.zeros((len(positions), 2, 3))

@@ -33,6 +33,7 @@ import torch
 
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
+from ..ops.rasterize_reference import LOW_PASS
 from ..ops.selector import blocking_gaussians
 from ..ops.tangent import TangentView, erp_to_view, view_rotation
 from .errors import StageError
@@ -181,7 +182,7 @@ def gsplat_step(params: rf.GaussianParams, camera: rf.RasterCamera, target: np.n
     rgb, _, meta = gsplat.rasterization(
         t["means"], quats_wxyz, torch.exp(t["log_scales"]), torch.sigmoid(t["opacity_logits"]), torch.clamp(t["colors"], min=0),
         torch.tensor(view, dtype=torch.float32, device=dev)[None], torch.tensor(k, dtype=torch.float32, device=dev)[None],
-        camera.width, camera.height, near_plane=rf.NEAR, eps2d=0.3, packed=False)
+        camera.width, camera.height, near_plane=rf.NEAR, eps2d=LOW_PASS, packed=False)
     meta["means2d"].retain_grad()
     means2d_holder["m"] = meta["means2d"]
     loss = loss_fn(rgb[0], torch.tensor(target, dtype=torch.float32, device=dev), lam, None if weight is None else torch.tensor(weight, device=dev))

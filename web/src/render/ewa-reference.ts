@@ -1,12 +1,14 @@
 /**
  * CPU reference of the EWA projection the WebGPU preprocess pass will run per Gaussian: 3D covariance
- * from scale + rotation, the view Jacobian clamped to 1.3x the frustum, + 0.3 px^2 low-pass, 2D conic.
+ * from scale + rotation, the view Jacobian clamped to FRUSTUM_CLAMP x the frustum, + the LOW_PASS px^2 low-pass
+ * (raster-constants.ts), 2D conic.
  * The same formula as the Python reference rasteriser (strata/ops/rasterize_reference.py), tested
  * against it; the GPU pass will be tested against this.
  */
 import { cameraRotation, focalPixels, type CameraPose } from '../camera/camera';
+import { REFERENCE } from './raster-constants';
 
-export const LOW_PASS = 0.3;
+const { LOW_PASS, FRUSTUM_CLAMP } = REFERENCE;
 
 export interface Projected {
   visible: boolean;
@@ -45,8 +47,8 @@ export function projectGaussian(position: ArrayLike<number>, scale: ArrayLike<nu
     for (let a = 0; a < 3; a++) for (let b = 0; b < 3; b++) s += w(i, a) * sigma(a, b) * w(j, b);
     return s;
   };
-  const limX = (1.3 * width) / 2 / f;
-  const limY = (1.3 * height) / 2 / f;
+  const limX = (FRUSTUM_CLAMP * width) / 2 / f;
+  const limY = (FRUSTUM_CLAMP * height) / 2 / f;
   const tx = Math.max(-limX, Math.min(limX, pc[0] / zs)) * zs;
   const ty = Math.max(-limY, Math.min(limY, pc[1] / zs)) * zs;
   const j = [[f / zs, 0, (f * tx) / (zs * zs)], [0, -f / zs, (-f * ty) / (zs * zs)]];

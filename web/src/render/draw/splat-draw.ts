@@ -5,7 +5,7 @@
  * the canvas (composite.wgsl). Owns the target: call destroy().
  */
 import { WGSL_STRUCTS } from '../gpu-layout';
-import { REFERENCE } from '../preprocess/preprocess';
+import { REFERENCE } from '../raster-constants';
 import compositeSource from './composite.wgsl?raw';
 import source from './splat-draw.wgsl?raw';
 

@@ -4,11 +4,10 @@
  * indirect arguments. Owns its output buffers (sized to the store's capacity): call destroy().
  */
 import { ANTIALIASED_BIT, MODEL_INDEX_BITS, PROJECTED, SH_DEGREE_SHIFT, WGSL_STRUCTS } from '../gpu-layout';
+import { REFERENCE } from '../raster-constants';
 import source from './preprocess.wgsl?raw';
 
 export const PREPROCESS_WORKGROUP = 256;
-/** The reference rasteriser's constants (strata/ops/rasterize_reference.py) */
-export const REFERENCE = { LOW_PASS: 0.3, ALPHA_MIN: 1 / 255, ALPHA_MAX: 0.99, SMALL_RADIUS: 12, MAX_RADIUS: 4096, FRUSTUM_CLAMP: 1.3 } as const;
 const MAX_GROUPS_X = 65535;
 
 export class PreprocessPass {

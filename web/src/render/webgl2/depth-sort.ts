@@ -8,6 +8,7 @@
  * floats order as their bits) take two counting passes, 16-bit keys (z quantised over this frame's depth
  * range) one. Both are stable, so equal keys keep index order, as the reference does.
  */
+import { REFERENCE } from '../raster-constants';
 
 export type KeyBits = 16 | 32;
 
@@ -29,8 +30,7 @@ export interface CullFrustum {
  * left to the vertex shader, which culls exactly.
  */
 export const CULL_MARGIN_PX = 2;
-const LOW_PASS = 0.3;
-const FRUSTUM_CLAMP = 1.3;
+const { LOW_PASS, FRUSTUM_CLAMP } = REFERENCE;
 
 export interface SortInput {
   /** [N*3] model-space positions */

@@ -5,7 +5,7 @@
  * background), with their uniform locations.
  */
 import { ANTIALIASED_BIT, MODEL_INDEX_BITS, NO_SH, SH_DEGREE_SHIFT } from '../gpu-layout';
-import { REFERENCE } from '../preprocess/preprocess';
+import { REFERENCE } from '../raster-constants';
 import compositeFrag from './composite.frag?raw';
 import compositeVert from './composite.vert?raw';
 import splatFrag from './splat.frag?raw';
