@@ -7,119 +7,29 @@ the generator builds, or a report that it cannot; numbers and quantifiers before
 a category word removes all its kinds ("no furniture"); "empty" / "bare" add nothing unasked. The scene
 type comes from every place word in the prompt, an outdoor one winning a tie, outdoor words (sky, sun)
 deciding when no place is named. Unknown words are noted, never an error.
+
+The tables are in ``prompt_words`` (re-exported here), the tokens and units in ``prompt_units``;
+this module interprets the units.
 """
 
 from __future__ import annotations
 
-import re
-import unicodedata
 from dataclasses import dataclass, field
 
+from .prompt_units import _camera_phrase, _tokens, _under, _Unit, _units, _wordnet
+from .prompt_words import (
+    CAMERA_PHRASES, CATEGORY_WORDS, DEFAULT_SCENE, EMPTY_WORDS, INDOOR_CUES, KINDS_ALL, MAX_PER_KIND,
+    NEGATORS, NUMBERS, OBJECT_WORDS, OUTDOOR_CUES, OUTDOOR_FALLBACK, PHRASES, PLURAL_COUNT, POTTED,
+    SCENE_TYPES, SCOPE_ENDS, STOPWORDS, STYLES,
+)
 from .wordnet import WordNetMissing
 
-SCENE_TYPES: dict[str, dict] = {
-    # indoor: room size ranges (width, depth, height); outdoor: ground kind
-    "living_room": {"indoor": True, "words": ["living", "lounge", "den", "cozy", "sitting"],
-                    "defaults": ["sofa", "coffee_table", "armchair", "lamp", "plant", "tv", "rug", "shelf", "painting"]},
-    "bedroom": {"indoor": True, "words": ["bedroom", "bedchamber", "dorm"],
-                "defaults": ["bed", "nightstand", "wardrobe", "table_lamp", "rug", "plant", "painting", "chair"]},
-    "kitchen": {"indoor": True, "words": ["kitchen", "cafe", "diner"],
-                "defaults": ["counter", "fridge", "stove", "table", "chair", "stool", "plant", "vase"]},
-    "office": {"indoor": True, "words": ["office", "study", "workspace", "library", "studio"],
-               "defaults": ["desk", "chair", "shelf", "lamp", "plant", "painting", "armchair", "crate"]},
-    "street": {"indoor": False, "words": ["street", "city", "plaza", "town", "square", "downtown", "urban", "alley"],
-               "defaults": ["house", "tower", "car", "street_lamp", "bench", "tree", "hydrant", "trash_can", "fountain", "mailbox"]},
-    "forest": {"indoor": False, "words": ["forest", "woods", "woodland", "jungle", "grove", "park", "garden", "meadow"],
-               "defaults": ["pine", "tree", "bush", "rock", "tent", "bench", "fence"]},
-    "beach": {"indoor": False, "words": ["beach", "coast", "shore", "seaside", "ocean", "sea", "island", "harbor", "lake"],
-              "defaults": ["palm", "umbrella", "boat", "rock", "crate", "bench"]},
-    "mountains": {"indoor": False, "words": ["mountain", "mountains", "alpine", "valley", "hills", "canyon", "cliff"],
-                  "defaults": ["pine", "rock", "tent", "fence", "bush", "house"]},
-    "desert": {"indoor": False, "words": ["desert", "dunes", "sahara", "oasis", "mesa"],
-               "defaults": ["cactus", "rock", "tent", "barrel", "palm", "crate"]},
-    "snowy_village": {"indoor": False, "words": ["village", "snowy", "winter", "christmas", "arctic"],
-                      "defaults": ["house", "pine", "snowman", "fence", "street_lamp", "bench", "barrel"]},
-}
-DEFAULT_SCENE = "living_room"
-SCENE_TYPES.update({
-    # outdoor, added for prompts WordNet reads as these (patio, porch, courtyard; salt flat, prairie, field)
-    "terrace": {"indoor": False, "words": ["terrace", "terraces"],
-                "defaults": ["table", "chair", "chair", "plant", "umbrella", "bench", "plant", "fence", "house"]},
-    "plain": {"indoor": False, "words": ["plain", "plains"], "defaults": ["rock", "bush", "tree", "fence", "tent", "rock"]},
-})
-
-OBJECT_WORDS: dict[str, list[str]] = {
-    "sofa": ["sofa", "sofas", "couch", "couches", "settee"], "armchair": ["armchair", "armchairs"],
-    "chair": ["chair", "chairs", "seat"], "table": ["table", "tables", "dining"], "coffee_table": ["coffee"],
-    "desk": ["desk", "desks", "workbench"], "lamp": ["lamp", "lamps", "light", "lights"], "table_lamp": ["nightlight"],
-    "bed": ["bed", "beds"], "nightstand": ["nightstand", "bedside"], "shelf": ["shelf", "shelves", "bookshelf", "bookcase", "books"],
-    "wardrobe": ["wardrobe", "closet", "cupboard", "dresser"], "plant": ["plant", "plants", "houseplant", "ficus"],
-    "tv": ["tv", "television", "screen"], "rug": ["rug", "carpet", "mat"], "counter": ["counter", "cabinets", "cabinet"],
-    "fridge": ["fridge", "refrigerator"], "stove": ["stove", "oven", "cooker"], "stool": ["stool", "stools"],
-    "vase": ["vase", "flowers", "pot"], "painting": ["painting", "paintings", "picture", "art", "poster"],
-    "tree": ["tree", "trees", "oak", "maple"], "pine": ["pine", "pines", "fir", "conifer", "spruce"],
-    "palm": ["palm", "palms"], "bush": ["bush", "bushes", "shrub", "shrubs", "hedge"], "rock": ["rock", "rocks", "boulder", "boulders", "stone", "stones"],
-    "bench": ["bench", "benches"], "car": ["car", "cars", "vehicle", "taxi"], "house": ["house", "houses", "cottage", "cabin", "building", "buildings", "hut"],
-    "tower": ["tower", "towers", "lighthouse", "skyscraper", "castle"], "fence": ["fence", "fences", "railing"],
-    "boat": ["boat", "boats", "sailboat", "ship"], "street_lamp": ["streetlight", "streetlamp", "lamppost", "lanterns", "lantern"],
-    "hydrant": ["hydrant"], "trash_can": ["trash", "bin", "garbage"], "umbrella": ["umbrella", "umbrellas", "parasol"],
-    "cactus": ["cactus", "cacti"], "snowman": ["snowman", "snowmen"], "tent": ["tent", "tents", "camp", "campsite", "camping"],
-    "barrel": ["barrel", "barrels"], "crate": ["crate", "crates", "box", "boxes"], "fountain": ["fountain"],
-    "mailbox": ["mailbox", "postbox"], "statue": ["statue", "sculpture", "monument"],
-}
-KINDS_ALL = tuple(OBJECT_WORDS)
-
-STYLES: dict[str, list[str]] = {
-    "noon": ["noon", "midday", "sunny", "bright", "day", "daytime", "summer", "clear"],
-    "morning": ["morning", "dawn", "sunrise"],
-    "sunset": ["sunset", "dusk", "evening", "golden", "twilight"],
-    "night": ["night", "nighttime", "midnight", "dark", "moonlit", "starry"],
-    "foggy": ["foggy", "fog", "misty", "mist", "hazy"],
-    "snowy": ["snowy", "snow", "snowing", "frozen", "icy", "winter"],
-    "neon": ["neon", "cyberpunk", "synthwave"],
-    "overcast": ["overcast", "cloudy", "rainy", "rain", "gloomy", "grey", "gray"],
-    "warm": ["cozy", "warm", "rustic", "autumn", "wooden"],
-    "modern": ["modern", "minimal", "minimalist", "scandinavian", "white", "clean"],
-}
-
-# camera-height phrases (word sequences) -> height class; the sampled range per class is the layout's business
-CAMERA_PHRASES: dict[str, list[tuple[str, ...]]] = {
-    "low": [("low", "angle"), ("child", "s", "view"), ("from", "the", "floor"), ("seated",), ("low",)],
-    "standing": [("eye", "level"), ("standing",)],
-    "elevated": [("from", "a", "balcony"), ("from", "the", "balcony"), ("bird", "s", "eye"), ("from", "above"), ("elevated",)],
-}
-
-STOPWORDS = set("""a an the and or with without of in on at by to for from into near next beside behind under over
-some many few lots lot several two three four five one big small large little tall tiny huge old new very my our their
-this that there is are be full filled inside outside room area scene view place where which while""".split())
-
-# what the prompt's grammar words do (the reader's own small lists; WordNet has nouns only)
-NUMBERS = {"a": 1, "an": 1, "one": 1, "single": 1, "lone": 1, "two": 2, "couple": 2, "pair": 2, "both": 2, "three": 3,
-           "four": 4, "five": 5, "six": 6, "seven": 7, "eight": 8, "nine": 9, "ten": 10, "eleven": 11, "twelve": 12,
-           "fifteen": 15, "twenty": 20, "few": 3, "some": 3, "several": 4, "many": 6, "lots": 6, "lot": 6, "numerous": 6,
-           "plenty": 6, "dozen": 12, "dozens": 12, "hundreds": 100, "hundred": 100, "thousands": 1000}
-PLURAL_COUNT = 3  # "trees", "chairs": a plural with no number
-MAX_PER_KIND = 12  # more of one kind than this is built as this many, and said so
-NEGATORS = {"no", "without", "not", "none", "nor", "zero", "never", "nothing", "nobody", "neither", "lacking"}
-EMPTY_WORDS = {"empty", "bare", "deserted", "desolate", "barren", "vacant", "unfurnished", "nothing", "emptiness",
-               "lifeless", "void", "uninhabited", "untouched", "featureless"}
-OUTDOOR_CUES = {"sky", "skies", "sun", "clouds", "cloud", "horizon", "outdoors", "outdoor", "outside", "grass", "breeze",
-                "sunshine", "open-air", "sunlit"}
-INDOOR_CUES = {"indoor", "indoors", "inside", "interior", "ceiling", "walls"}
-# words that end what a negation covers ("no chairs in the room": the room is not negated)
-SCOPE_ENDS = {"in", "on", "at", "under", "over", "with", "by", "near", "beside", "behind", "from", "to", "for", "into",
-              "is", "are", "but", "except", "while", "where", "which", "just", "only", "apart"}
-# the kinds WordNet files as groups rather than above the kinds themselves
-CATEGORY_WORDS = {"vegetation": ("tree", "pine", "palm", "bush", "plant", "cactus"), "greenery": ("tree", "pine", "palm", "bush", "plant"),
-                  "foliage": ("tree", "pine", "palm", "bush", "plant"), "decor": ("painting", "vase", "rug", "plant", "statue"),
-                  "decoration": ("painting", "vase", "rug", "plant", "statue"), "decorations": ("painting", "vase", "rug", "plant", "statue"),
-                  "objects": ("*",), "things": ("*",), "anything": ("*",), "stuff": ("*",), "clutter": ("*",), "props": ("*",)}
-POTTED = {"potted", "pot", "indoor"}  # "a potted tree" is a potted plant
-# phrases the tables name directly (multi-word; WordNet is asked for the rest)
-PHRASES = {"coffee_table": ("kind", "coffee_table"), "living_room": ("scene", "living_room"), "street_lamp": ("kind", "street_lamp"),
-           "street_lamps": ("kind", "street_lamp"), "table_lamp": ("kind", "table_lamp"), "trash_can": ("kind", "trash_can"),
-           "potted_plant": ("kind", "plant"), "salt_flat": ("scene", "plain"), "salt_flats": ("scene", "plain")}
-OUTDOOR_FALLBACK = "plain"  # outdoors with no place word and nothing to vote: open level land
+__all__ = [
+    "CAMERA_PHRASES", "CATEGORY_WORDS", "DEFAULT_SCENE", "EMPTY_WORDS", "INDOOR_CUES", "KINDS_ALL",
+    "MAX_PER_KIND", "NEGATORS", "NUMBERS", "OBJECT_WORDS", "OUTDOOR_CUES", "OUTDOOR_FALLBACK", "PHRASES",
+    "PLURAL_COUNT", "POTTED", "SCENE_TYPES", "SCOPE_ENDS", "STOPWORDS", "STYLES", "ParsedPrompt",
+    "parse_prompt",
+]
 
 
 @dataclass
@@ -148,179 +58,6 @@ class ParsedPrompt:
                 "styles": list(self.styles), "camera": self.camera, "camera_phrase": self.camera_phrase,
                 "mapped": [dict(m) for m in self.mapped], "not_buildable": [dict(n) for n in self.not_buildable],
                 "ignored": list(self.ignored), "ground": self.ground, "nonsense": self.nonsense, "notes": list(self.notes)}
-
-
-def _camera_phrase(words: list[str]) -> tuple[str | None, str | None, set[int]]:
-    """The first camera phrase in prompt order (longest at a position wins): class, phrase, its word indices."""
-    phrases = sorted(((ph, cls) for cls, phs in CAMERA_PHRASES.items() for ph in phs), key=lambda x: -len(x[0]))
-    for i in range(len(words)):
-        for ph, cls in phrases:
-            if tuple(words[i:i + len(ph)]) == ph:
-                return cls, " ".join(ph).replace(" s ", "'s "), set(range(i, i + len(ph)))
-    return None, None, set()
-
-
-def _tokens(prompt: str) -> list[str]:
-    """Lower-case words, digits and clause punctuation; accents dropped (café -> cafe, piñata -> pinata)."""
-    plain = unicodedata.normalize("NFKD", prompt.lower())
-    plain = "".join(c for c in plain if not unicodedata.combining(c))
-    return re.findall(r"[a-z]+|\d+|[,.;:!?()]", plain)
-
-
-@dataclass
-class _Unit:
-    kind: str  # "noun" | "count" | "neg" | "free" | "empty" | "cue" | "style" | "stop" | "punct" | "camera" | "word"
-    start: int
-    end: int  # exclusive token index
-    text: str
-    role: str = ""  # nouns: kind / scene / category / person / not_buildable / abstract / unknown
-    target: str | None = None
-    via: tuple[str, ...] = ()
-    source: str = ""  # "vocabulary" or "wordnet"
-    plural: bool = False
-    value: object = None
-    category: tuple[str, ...] = ()
-    what: str = ""
-
-
-def _lookup(word: str, tables: dict[str, tuple[str, str]]) -> tuple[str, str] | None:
-    if word in tables:
-        return tables[word]
-    try:
-        lemmas = _wordnet().wn.lemmas(word)
-    except WordNetMissing:
-        lemmas = [word[:-1]] if word.endswith("s") else []
-    for lemma in lemmas + [word[:-1]] * word.endswith("s") + [word[:-2]] * word.endswith("es"):  # nightstands: not in WordNet
-        if lemma in tables:
-            return tables[lemma]
-    return None
-
-
-def _wordnet():
-    from .words import mapper
-    return mapper()
-
-
-def _direct_tables() -> dict[str, tuple[str, str]]:
-    table: dict[str, tuple[str, str]] = {}
-    for k, ws in OBJECT_WORDS.items():
-        for w in ws:
-            table[w] = ("kind", k)
-    for t, spec in SCENE_TYPES.items():
-        for w in spec["words"]:
-            table.setdefault(w, ("scene", t))
-    return table
-
-
-def _plural(word: str, lemma: str) -> bool:
-    return word != lemma.replace(" ", "_") and (word.endswith("s") or word.endswith("i") or word in ("people", "children", "men", "women", "geese", "mice"))
-
-
-def _units(tokens: list[str], camera_idx: set[int]) -> list[_Unit]:
-    direct = _direct_tables()
-    word_to_style = {w: s for s, ws in STYLES.items() for w in ws}
-    units: list[_Unit] = []
-    i = 0
-    while i < len(tokens):
-        tok = tokens[i]
-        if i in camera_idx:
-            units.append(_Unit("camera", i, i + 1, tok))
-            i += 1
-            continue
-        if not tok[0].isalnum():
-            units.append(_Unit("punct", i, i + 1, tok))
-            i += 1
-            continue
-        # a phrase of two or three words: the tables' own, else WordNet's (taken only where it means a thing)
-        taken = False
-        for n in (3, 2):
-            seq = tokens[i:i + n]
-            if len(seq) < n or any(not w.isalpha() or w in NEGATORS or j in camera_idx for j, w in enumerate(seq, i)):
-                continue
-            if seq[0] in NUMBERS or seq[-1] in STOPWORDS - {"room"}:
-                continue
-            key = "_".join(seq)
-            if key in PHRASES:
-                role, target = PHRASES[key]
-                units.append(_Unit("noun", i, i + n, " ".join(seq), role, target, (), "vocabulary", key.endswith("s")))
-                taken = True
-                break
-            try:
-                m = _wordnet().meaning(key)
-            except WordNetMissing:
-                break
-            if m.role in ("kind", "scene", "category", "not_buildable", "person"):
-                units.append(_Unit("noun", i, i + n, " ".join(seq), m.role, m.target, m.via, "wordnet", _plural(key, m.lemma),
-                                   category=m.category, what=m.what))
-                taken = True
-                break
-        if taken:
-            i = units[-1].end
-            continue
-        if tok.isdigit():
-            units.append(_Unit("count", i, i + 1, tok, value=int(tok)))
-        elif tok == "free" and units and units[-1].kind == "noun":
-            units.append(_Unit("free", i, i + 1, tok))
-        elif tok in NEGATORS:
-            units.append(_Unit("neg", i, i + 1, tok))
-            if tok == "nothing":
-                units.append(_Unit("empty", i, i + 1, tok))
-        elif tok in EMPTY_WORDS:
-            units.append(_Unit("empty", i, i + 1, tok))
-        elif tok in NUMBERS:
-            units.append(_Unit("count", i, i + 1, tok, value=NUMBERS[tok]))
-        elif tok in OUTDOOR_CUES or tok in INDOOR_CUES or (tok == "open" and i + 1 < len(tokens) and tokens[i + 1] in OUTDOOR_CUES | {"air"}):
-            units.append(_Unit("cue", i, i + 1, tok, value="indoor" if tok in INDOOR_CUES else "outdoor"))
-        else:
-            hit = _lookup(tok, direct)
-            style = word_to_style.get(tok)
-            if style is not None:
-                units.append(_Unit("style", i, i + 1, tok, value=style))
-            if hit is not None and not (tok == "coffee" and i + 1 < len(tokens) and tokens[i + 1] == "table"):
-                role, target = hit
-                lemma = tok if tok in direct else next((w for w in (_safe_lemmas(tok)) if w in direct), tok)
-                units.append(_Unit("noun", i, i + 1, tok, role, target, (lemma,) if lemma != tok else (), "vocabulary",
-                                   tok not in direct or (tok.endswith("s") and tok[:-1] in direct) or tok in ("cacti", "shelves", "snowmen")))
-            elif style is not None:
-                pass
-            elif tok in ("room", "rooms"):  # a room of no named type: indoors, the default room
-                units.append(_Unit("noun", i, i + 1, tok, "scene", "room", (), "vocabulary", tok == "rooms"))
-            elif tok in STOPWORDS:
-                units.append(_Unit("stop", i, i + 1, tok))
-            elif tok in CATEGORY_WORDS:
-                kinds = CATEGORY_WORDS[tok]
-                units.append(_Unit("noun", i, i + 1, tok, "category", None, (tok,), "vocabulary", True,
-                                   category=tuple(KINDS_ALL if kinds == ("*",) else kinds)))
-            else:
-                try:
-                    m = _wordnet().meaning(tok)
-                except WordNetMissing:
-                    m = None
-                if m is None or m.role in ("unknown", "abstract"):
-                    units.append(_Unit("word", i, i + 1, tok, m.role if m else "unknown"))
-                else:
-                    units.append(_Unit("noun", i, i + 1, tok, m.role, m.target, m.via, "wordnet", _plural(tok, m.lemma),
-                                       category=m.category, what=m.what))
-        i += 1
-    return units
-
-
-def _safe_lemmas(word: str) -> list[str]:
-    try:
-        return _wordnet().wn.lemmas(word)
-    except WordNetMissing:
-        return []
-
-
-def _under(specific: str, general: str) -> bool:
-    """Is kind ``specific`` a kind of ``general`` in WordNet (palm under tree)?"""
-    try:
-        from .words import KIND_ANCHORS
-        m = _wordnet()
-    except WordNetMissing:
-        return False
-    general_offs = {m._sense(s) for s in KIND_ANCHORS[general]}
-    return any(general_offs & set(m.wn.ancestors(m._sense(s))) for s in KIND_ANCHORS[specific])
 
 
 def parse_prompt(prompt: str) -> ParsedPrompt:
