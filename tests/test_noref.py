@@ -224,7 +224,10 @@ def test_the_eval_report_scores_the_panorama_and_the_level_views(params, tmp_pat
     assert out["views"]["niqe"] == pytest.approx(np.mean([noref.niqe(r, params) for _, r in views[:4]]), abs=1e-3)
     assert out["views"]["brisque"] > out["reference_views"]["brisque"]  # the blurred renders score worse
     small = no_reference(tmp_path, [(v[:128, :128], r[:128, :128]) for v, r in views])
-    assert small["views"] is None and "under NIQE's 192 px" in small["note"]
+    assert small["views"] is None and "views of 128 px: under NIQE's 192 px" in small["note"]
+    Image.fromarray(pano[::2, ::2]).save(tmp_path / "panorama.png")  # a 256 x 128 panorama: too small, said, not an error
+    tiny = no_reference(tmp_path, None)
+    assert tiny["panorama"] is None and "panorama 256 x 128: under NIQE's 192 px" in tiny["note"]
 
 
 def test_flat_regions_are_left_out_and_a_flat_image_is_named(params):

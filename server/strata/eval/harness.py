@@ -30,6 +30,7 @@ from ..ops.rasterize_reference import rasterize
 from ..pipeline.panorama import read_ground_truth
 from .baseline import lift_erp_pixels
 from .capture import CaptureConfig, capture_fidelity
+from .noref import BLOCK as NOREF_BLOCK
 from .noref import load_params as load_noref_params
 from .noref import scores as noref_scores
 from .report import contact_sheet
@@ -182,6 +183,7 @@ def input_fidelity(folder: Path, keep_images: bool = False, splats: Splats | Non
 
 
 LEVEL_VIEWS = 4  # capture_views() starts with the four level cube faces
+NOREF_MIN_SIDE = 2 * NOREF_BLOCK  # NIQE needs two of its 96 px blocks a side
 
 
 def no_reference(folder: Path, images: list[tuple[np.ndarray, np.ndarray]] | None) -> dict:
@@ -194,13 +196,20 @@ def no_reference(folder: Path, images: list[tuple[np.ndarray, np.ndarray]] | Non
         return {"panorama": None, "views": None, "reference_views": None, "note": str(exc)}
     with Image.open(folder / "panorama.png") as im:
         pano = np.asarray(im.convert("RGB"))
-    out = {"panorama": noref_scores([pano], params), "views": None, "reference_views": None}
+    out: dict = {"panorama": None, "views": None, "reference_views": None}
+    notes = []
+    if min(pano.shape[:2]) >= NOREF_MIN_SIDE:
+        out["panorama"] = noref_scores([pano], params)
+    else:
+        notes.append(f"panorama {pano.shape[1]} x {pano.shape[0]}: under NIQE's {NOREF_MIN_SIDE} px, not scored")
     level = (images or [])[:LEVEL_VIEWS]
-    if level and min(level[0][1].shape[:2]) >= 192:
+    if level and min(level[0][1].shape[:2]) >= NOREF_MIN_SIDE:
         out["views"] = noref_scores([render for _, render in level], params)
         out["reference_views"] = noref_scores([ref for ref, _ in level], params)
     elif level:
-        out["note"] = f"views of {level[0][1].shape[0]} px: under NIQE's 192 px, not scored"
+        notes.append(f"views of {level[0][1].shape[0]} px: under NIQE's {NOREF_MIN_SIDE} px, not scored")
+    if notes:
+        out["note"] = "; ".join(notes)
     return out
 
 
