@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .raster_forward import _row_span
-from .raster_project import _A, _B, _BL, _C, _G, _NG, _O, _P, _R, _U, _V, JIT, _camera_covariance
-from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, FRUSTUM_CLAMP, LOW_PASS
+from .raster_forward import _entry, _row_span, _tile_rect
+from .raster_project import _BL, _G, _NG, _R, JIT, _camera_covariance, _cov2d, _to_camera
+from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, FRUSTUM_CLAMP
 
 
 @njit(**JIT)
@@ -23,12 +23,7 @@ def _backward_pixels(start, entries, spacked, sbox, tile, tiles_x, width, height
     ntiles = start.shape[0] - 1
     for chunk in prange(nchunks):
         for t in range(chunk, ntiles, nchunks):
-            tx0 = (t % tiles_x) * tile
-            ty0 = (t // tiles_x) * tile
-            tx1 = min(tx0 + tile, width) - 1
-            ty1 = min(ty0 + tile, height) - 1
-            tw = tx1 - tx0 + 1
-            npix = tw * (ty1 - ty0 + 1)
+            tx0, ty0, tx1, ty1, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
             tt = np.empty(npix)
             lk = np.empty(npix, np.int64)
             gs = np.empty((npix, 3))
@@ -46,17 +41,7 @@ def _backward_pixels(start, entries, spacked, sbox, tile, tiles_x, width, height
                         ss[li, c] = T * bg[c]
             for k in range(kmax, start[t] - 1, -1):
                 e = entries[k]
-                x0 = max(sbox[e, 0], tx0)
-                x1 = min(sbox[e, 1], tx1)
-                y0 = max(sbox[e, 2], ty0)
-                y1 = min(sbox[e, 3], ty1)
-                u = spacked[e, _U]
-                v = spacked[e, _V]
-                ca = spacked[e, _A]
-                cb = spacked[e, _B]
-                cc = spacked[e, _C]
-                o = spacked[e, _O]
-                floor = spacked[e, _P]
+                x0, x1, y0, y1, u, v, ca, cb, cc, o, floor = _entry(e, sbox, spacked, tx0, ty0, tx1, ty1)
                 r = spacked[e, _R]
                 g = spacked[e, _G]
                 b = spacked[e, _BL]
@@ -160,27 +145,14 @@ def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, 
             g_logits[i] = gr[8] * o * (1.0 - o)
             g_mean2[i, 0] = gr[0]
             g_mean2[i, 1] = gr[1]
-            d0 = means[i, 0] - campos[0]
-            d1 = means[i, 1] - campos[1]
-            d2 = means[i, 2] - campos[2]
-            p0 = wc[0, 0] * d0 + wc[0, 1] * d1 + wc[0, 2] * d2
-            p1 = wc[1, 0] * d0 + wc[1, 1] * d1 + wc[1, 2] * d2
-            p2 = wc[2, 0] * d0 + wc[2, 1] * d1 + wc[2, 2] * d2
+            _, _, _, p0, p1, p2 = _to_camera(i, means, campos, wc)
             z = -p2
             _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc)
             rx = p0 / z
             ry = p1 / z
             clip_x = rx < -lim_x or rx > lim_x
             clip_y = ry < -lim_y or ry > lim_y
-            tx = min(max(rx, -lim_x), lim_x) * z
-            ty = min(max(ry, -lim_y), lim_y) * z
-            j00 = focal / z
-            j02 = focal * tx / (z * z)
-            j11 = -focal / z
-            j12 = -focal * ty / (z * z)
-            c00 = j00 * j00 * sigc[0, 0] + 2 * j00 * j02 * sigc[0, 2] + j02 * j02 * sigc[2, 2] + LOW_PASS
-            c01 = j00 * j11 * sigc[0, 1] + j00 * j12 * sigc[0, 2] + j02 * j11 * sigc[2, 1] + j02 * j12 * sigc[2, 2]
-            c11 = j11 * j11 * sigc[1, 1] + 2 * j11 * j12 * sigc[1, 2] + j12 * j12 * sigc[2, 2] + LOW_PASS
+            c00, c01, c11, j00, j02, j11, j12 = _cov2d(p0, p1, z, focal, lim_x, lim_y, sigc)
             det = c00 * c11 - c01 * c01
             d2_ = det * det
             gA, gB, gC = gr[2], gr[3], gr[4]

@@ -68,35 +68,39 @@ def _row_span(dy, u, ca, cb, cc, floor, x0, x1):
     return max(xa, x0), min(xb, x1)
 
 
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _tile_rect(t, tile, tiles_x, width, height):
+    """Tile t's pixels: -> (tx0, ty0, tx1, ty1) inclusive, its width tw and its pixel count."""
+    tx0 = (t % tiles_x) * tile
+    ty0 = (t // tiles_x) * tile
+    tx1 = min(tx0 + tile, width) - 1
+    ty1 = min(ty0 + tile, height) - 1
+    tw = tx1 - tx0 + 1
+    return tx0, ty0, tx1, ty1, tw, tw * (ty1 - ty0 + 1)
+
+
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _entry(e, sbox, spacked, tx0, ty0, tx1, ty1):
+    """List entry e in a tile: its pixel box clipped to the tile (x0, x1, y0, y1), then its image mean (u, v),
+    conic (A, B, C), opacity and power floor."""
+    return (max(sbox[e, 0], tx0), min(sbox[e, 1], tx1), max(sbox[e, 2], ty0), min(sbox[e, 3], ty1),
+            spacked[e, _U], spacked[e, _V], spacked[e, _A], spacked[e, _B], spacked[e, _C], spacked[e, _O], spacked[e, _P])
+
+
 @njit(**JIT)
 def _forward(start, entries, spacked, sbox, tile, tiles_x, width, height, bg, rgb, acc, depth, t_final, last):
     # Gaussian-major inside a tile: each list entry visits only its box's pixels in the tile, so the cost is
     # the pairs the reference enumerates (not tile pixels x list length); a pixel is done once T < T_MIN
     ntiles = start.shape[0] - 1
     for t in prange(ntiles):
-        tx0 = (t % tiles_x) * tile
-        ty0 = (t // tiles_x) * tile
-        tx1 = min(tx0 + tile, width) - 1
-        ty1 = min(ty0 + tile, height) - 1
-        tw = tx1 - tx0 + 1
-        npix = tw * (ty1 - ty0 + 1)
+        tx0, ty0, tx1, ty1, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
         tt = np.ones(npix)
         col = np.zeros((npix, 4))
         lk = np.full(npix, -1, np.int64)
         done = 0
         for k in range(start[t], start[t + 1]):
             e = entries[k]
-            x0 = max(sbox[e, 0], tx0)
-            x1 = min(sbox[e, 1], tx1)
-            y0 = max(sbox[e, 2], ty0)
-            y1 = min(sbox[e, 3], ty1)
-            u = spacked[e, _U]
-            v = spacked[e, _V]
-            ca = spacked[e, _A]
-            cb = spacked[e, _B]
-            cc = spacked[e, _C]
-            o = spacked[e, _O]
-            floor = spacked[e, _P]
+            x0, x1, y0, y1, u, v, ca, cb, cc, o, floor = _entry(e, sbox, spacked, tx0, ty0, tx1, ty1)
             for py in range(y0, y1 + 1):
                 dy = py + 0.5 - v
                 row = (py - ty0) * tw - tx0

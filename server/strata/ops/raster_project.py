@@ -62,6 +62,32 @@ def _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc):
     _mul_abt(tmp, wc, sigc)
 
 
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _to_camera(i, means, campos, wc):
+    """Gaussian i's offset from the camera (d0, d1, d2, world) and its camera-space centre (p0, p1, p2)."""
+    d0 = means[i, 0] - campos[0]
+    d1 = means[i, 1] - campos[1]
+    d2 = means[i, 2] - campos[2]
+    return (d0, d1, d2, wc[0, 0] * d0 + wc[0, 1] * d1 + wc[0, 2] * d2, wc[1, 0] * d0 + wc[1, 1] * d1 + wc[1, 2] * d2,
+            wc[2, 0] * d0 + wc[2, 1] * d1 + wc[2, 2] * d2)
+
+
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _cov2d(p0, p1, z, focal, lim_x, lim_y, sigc):
+    """EWA: cov2 = J Sigma_c J^T + LOW_PASS I, the Jacobian J = [[j00, 0, j02], [0, j11, j12]] taken at the
+    camera-space centre (p0, p1, -z) clamped to (lim_x, lim_y) -> (c00, c01, c11, j00, j02, j11, j12)."""
+    tx = min(max(p0 / z, -lim_x), lim_x) * z
+    ty = min(max(p1 / z, -lim_y), lim_y) * z
+    j00 = focal / z
+    j02 = focal * tx / (z * z)
+    j11 = -focal / z
+    j12 = -focal * ty / (z * z)
+    c00 = j00 * j00 * sigc[0, 0] + 2 * j00 * j02 * sigc[0, 2] + j02 * j02 * sigc[2, 2] + LOW_PASS
+    c01 = j00 * j11 * sigc[0, 1] + j00 * j12 * sigc[0, 2] + j02 * j11 * sigc[2, 1] + j02 * j12 * sigc[2, 2]
+    c11 = j11 * j11 * sigc[1, 1] + 2 * j11 * j12 * sigc[1, 2] + j12 * j12 * sigc[2, 2] + LOW_PASS
+    return c00, c01, c11, j00, j02, j11, j12
+
+
 @njit(**JIT)
 def _project(means, log_scales, quats, colors, logits, wc, campos, focal, width, height, near,
              packed, box, visible, z_out):
@@ -85,12 +111,7 @@ def _project(means, log_scales, quats, colors, logits, wc, campos, focal, width,
 def _project_one(i, means, log_scales, quats, colors, logits, wc, campos, focal, width, height, near,
              lim_x, lim_y, packed, box, visible, z_out, rot, m, sig, tmp, sigc):
     visible[i] = False
-    d0 = means[i, 0] - campos[0]
-    d1 = means[i, 1] - campos[1]
-    d2 = means[i, 2] - campos[2]
-    p0 = wc[0, 0] * d0 + wc[0, 1] * d1 + wc[0, 2] * d2
-    p1 = wc[1, 0] * d0 + wc[1, 1] * d1 + wc[1, 2] * d2
-    p2 = wc[2, 0] * d0 + wc[2, 1] * d1 + wc[2, 2] * d2
+    d0, d1, d2, p0, p1, p2 = _to_camera(i, means, campos, wc)
     z = -p2
     z_out[i] = z
     if not z > near:
@@ -98,16 +119,7 @@ def _project_one(i, means, log_scales, quats, colors, logits, wc, campos, focal,
     u = width / 2 + focal * p0 / z
     v = height / 2 - focal * p1 / z
     _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc)
-    tx = min(max(p0 / z, -lim_x), lim_x) * z
-    ty = min(max(p1 / z, -lim_y), lim_y) * z
-    j00 = focal / z
-    j02 = focal * tx / (z * z)
-    j11 = -focal / z
-    j12 = -focal * ty / (z * z)
-    # cov2 = J Sigma_c J^T with J = [[j00, 0, j02], [0, j11, j12]]
-    c00 = j00 * j00 * sigc[0, 0] + 2 * j00 * j02 * sigc[0, 2] + j02 * j02 * sigc[2, 2] + LOW_PASS
-    c01 = j00 * j11 * sigc[0, 1] + j00 * j12 * sigc[0, 2] + j02 * j11 * sigc[2, 1] + j02 * j12 * sigc[2, 2]
-    c11 = j11 * j11 * sigc[1, 1] + 2 * j11 * j12 * sigc[1, 2] + j12 * j12 * sigc[2, 2] + LOW_PASS
+    c00, c01, c11, _, _, _, _ = _cov2d(p0, p1, z, focal, lim_x, lim_y, sigc)
     det = c00 * c11 - c01 * c01
     if not det > 1e-12:
         return

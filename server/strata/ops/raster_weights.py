@@ -16,8 +16,8 @@ import scipy.sparse as sp
 from numba import njit, prange
 
 from .raster_fast import GaussianParams, RasterCamera, _checked
-from .raster_forward import _bin, _gather, _row_span
-from .raster_project import _A, _B, _C, _NP, _O, _P, _U, _V, NEAR, TILE, _project
+from .raster_forward import _bin, _entry, _gather, _row_span, _tile_rect
+from .raster_project import _NP, NEAR, TILE, _project
 from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, T_MIN
 
 JIT = dict(parallel=True, cache=True, error_model="numpy", fastmath=False)
@@ -29,29 +29,14 @@ def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, counts, o
     pairs of each tile into ``counts``; with ``write`` True it stores them from ``offsets[tile]`` on."""
     ntiles = start.shape[0] - 1
     for t in prange(ntiles):
-        tx0 = (t % tiles_x) * tile
-        ty0 = (t // tiles_x) * tile
-        tx1 = min(tx0 + tile, width) - 1
-        ty1 = min(ty0 + tile, height) - 1
-        tw = tx1 - tx0 + 1
-        npix = tw * (ty1 - ty0 + 1)
+        tx0, ty0, tx1, ty1, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
         tt = np.ones(npix)
         done = 0
         n = 0
         base = offsets[t] if write else 0
         for k in range(start[t], start[t + 1]):
             e = entries[k]
-            x0 = max(sbox[e, 0], tx0)
-            x1 = min(sbox[e, 1], tx1)
-            y0 = max(sbox[e, 2], ty0)
-            y1 = min(sbox[e, 3], ty1)
-            u = spacked[e, _U]
-            v = spacked[e, _V]
-            ca = spacked[e, _A]
-            cb = spacked[e, _B]
-            cc = spacked[e, _C]
-            o = spacked[e, _O]
-            floor = spacked[e, _P]
+            x0, x1, y0, y1, u, v, ca, cb, cc, o, floor = _entry(e, sbox, spacked, tx0, ty0, tx1, ty1)
             for py in range(y0, y1 + 1):
                 dy = py + 0.5 - v
                 row = (py - ty0) * tw - tx0
