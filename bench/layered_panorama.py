@@ -6,7 +6,7 @@ Per scene (1024x512, 2x2 supersampled renders):
   and on the oracle depth (how much segmentation suffers from depth errors);
 - layers: N and how it was chosen (the K-Means candidates, their centre gaps and spread);
 - completion: PSNR inside each removed layer's mask against the render without those assets, for
-  the default (membrane, surface-guided, shadows removed), FSR and Telea with the same guidance,
+  the default (complete.method: MI-GAN, see bench/completion_models.py), the membrane (surface-guided, shadows removed), FSR and Telea with the same guidance,
   and the baselines (mean colour, flat Telea) -- with estimated and with oracle segmentation;
 - depth alignment: violations of the behind-the-asset invariant and AbsRel of the filled depth;
 - seconds per stage at 1024x512 and 2048x1024.

@@ -123,3 +123,19 @@ def test_a_graph_that_is_not_migan_is_refused(tmp_path):
     onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)]), str(path))
     with pytest.raises(ModelError, match="not MI-GAN's pipeline graph"):
         MiganInpaintModel(MiganInpaintConfig(model=str(path)))
+
+
+@installed
+def test_strata_layers_method_migan_writes_who_filled_each_hole(tmp_path, capsys):
+    import json
+
+    from strata.cli import main
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
+
+    config = PanoramaConfig(width=256, supersample=1)
+    write_panorama(tmp_path, generate_panorama("a bedroom with a bed and a lamp", 3, config), config)
+    assert main(["layers", str(tmp_path), "--method", "migan", "--json"]) == 0
+    manifest = json.loads((tmp_path / "layers" / "layers.json").read_text())
+    assert manifest["backends"]["complete"] == "migan" and manifest["holes"]
+    assert {h["method"] for h in manifest["holes"]} <= {"migan", "membrane"} and any(h["method"] == "migan" for h in manifest["holes"])
+    assert all("reason" in h for h in manifest["holes"] if h["method"] == "membrane")

@@ -268,7 +268,7 @@ def cmd_layers(args: argparse.Namespace) -> int:
         depth=depth or DepthConfig(backend="oracle" if "depth" in oracle_parts else "geometric"),
         segment=SegmentConfig(backend="oracle" if "segment" in oracle_parts else "superpixel"),
         layers=LayerConfig(max_layers=args.max_layers),
-        complete=CompleteConfig(method="oracle" if "complete" in oracle_parts else args.method))
+        complete=CompleteConfig(method="oracle" if "complete" in oracle_parts else args.method or CompleteConfig().method))
     try:
         layered = build_layered_panorama(rgb, config, oracle)
     except (DepthError, ValueError) as exc:
@@ -408,7 +408,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     lay = sub.add_parser("layers", help="panorama -> layered RGB-D panorama (depth, segmentation, layers, completion)")
     lay.add_argument("folder", help="scene folder holding panorama.png")
-    lay.add_argument("--method", default="membrane", choices=["membrane", "fsr", "telea"], help="hole filling (default membrane)")
+    lay.add_argument("--method", default=None, choices=["membrane", "migan", "fsr", "telea"],
+                     help="hole filling: membrane (harmonic from the rim), migan (MI-GAN, installed by make setup), fsr, telea "
+                          "(default: the complete stage's, see the README's completion table)")
     lay.add_argument("--depth", default=None, help=DEPTH_HELP)
     lay.add_argument("--max-layers", type=int, default=4, help="at most this many asset layers (N is chosen from the data)")
     lay.add_argument("--oracle", default="", help="ablation: comma list of stages fed the generator's ground truth (depth,segment,complete)")

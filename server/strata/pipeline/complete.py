@@ -34,7 +34,7 @@ ALL_METHODS = (*METHODS, *NETWORKS, "oracle")
 
 @dataclass(frozen=True)
 class CompleteConfig:
-    method: str = "membrane"  # "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "migan" (MI-GAN, installed by make setup) | "onnx" (LaMa-style network) | "diffusion" (inpainting pipeline, "empty scene, nothing") | "oracle"
+    method: str = "migan"  # "migan" (MI-GAN in tangent views, installed by make setup; the default: better on bench/completion_models.py) | "membrane" (harmonic fill from the rim) | "fsr" (xphoto frequency-selective reconstruction) | "telea" | "onnx" (LaMa-style network) | "diffusion" (inpainting pipeline, "empty scene, nothing") | "oracle"
     pad_fraction: float = 0.125  # share of the width wrapped onto each side before inpainting
     pole_latitude: float = 60.0  # degrees: holes beyond it are filled again in the polar cube face
     radius: int = 5  # Telea neighbourhood, pixels
