@@ -60,7 +60,9 @@ def test_behind_the_camera_is_not_drawn() -> None:
 def living_room(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("scene")
     cfg = PanoramaConfig(width=512, supersample=2)
-    write_panorama(folder, generate_panorama("a cozy living room with a sofa and a lamp", 1, cfg), cfg)
+    # furnished enough that views a metre out see behind things (since prompts are read as written, "a sofa
+    # and a lamp" is a sofa and a lamp, and seed 1's views a metre out saw no disocclusion)
+    write_panorama(folder, generate_panorama("a cozy living room with a sofa, an armchair, a coffee table and a lamp", 2, cfg), cfg)
     return folder
 
 
