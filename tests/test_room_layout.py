@@ -222,7 +222,7 @@ def test_floor_and_ceiling_read_as_caps_round_the_poles_are_no_room():
     """A patterned carpet and an unevenly lit ceiling can leave only small caps round the nadir and the
     zenith as floor and ceiling: walls placed from their edges would stand centimetres from the camera
     (the master-bedroom photo's walls stood a median 0.44 m away, some 6 cm). Such a layout is
-    misread, says so, and places no wall nearer than MIN_WALL camera heights."""
+    misread and says so."""
     rng = np.random.default_rng(5)
     w = 720
     floor_lat = -np.radians(rng.uniform(72.0, 88.0, w))
@@ -230,7 +230,6 @@ def test_floor_and_ceiling_read_as_caps_round_the_poles_are_no_room():
     room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.7, default_height=1.6)
     assert room is None or (room.misread_size and not room.plausible)
     if room is not None:
-        assert np.all(room.lines[:, 2] >= room_layout.MIN_WALL * room.camera_height - 1e-9)
         assert any(c.get("cue") == "room size" for c in room.cues) and "decided" in room.cues[-1]
     # a real room at the same camera is not
     floor_lat, ceiling_lat, _ = edges(ROOMS["rectangle"], np.array([[1.2, 0.0, 0.0]]), 1.6, w)

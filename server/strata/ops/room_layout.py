@@ -38,7 +38,6 @@ PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this i
 FLOOR_BEYOND_CAP = 20.0  # the most a column's seen floor beyond its wall costs (wall_costs)
 CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's
 CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
-MIN_WALL = 0.2  # camera heights (0.32 m at 1.6 m): no wall stands nearer a 360-degree camera than this
 MIN_ROOM = 0.9  # metres: a room whose walls stand a median nearer than this is a misread (floor and ceiling read as small caps round the poles), not a room one stands in
 
 
@@ -283,7 +282,7 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
             ok = np.isfinite(reach) & (reach < max_room / default_height)
             if ok.sum() >= 16:
                 lines = np.concatenate([lines, candidate_lines(reach[ok, None] * dirs[ok])])
-        lines = lines[(lines[:, 2] <= max_room / default_height) & (lines[:, 2] >= MIN_WALL)]  # no wall farther than a room can be, nor at the camera
+        lines = lines[lines[:, 2] <= max_room / default_height]  # no wall farther than a room can be
         if len(lines) < 3:
             return None
         # nor, along a column grazing a wall line, farther than that
