@@ -93,10 +93,11 @@ const xrOf = () => (window as unknown as { strata: { viewer: { xr: XrHandle } } 
 
 export const xrInfo = (page: Page) => page.evaluate(`(${xrOf.toString()})().info()`) as Promise<XrInfo | null>;
 
-/** Wait until the walkthrough has drawn `n` more XR frames. */
+/** Wait until the walkthrough has drawn `n` more XR frames (SwiftShader draws ~2 a second here; a full suite
+ * on 2 cores once took over 30 s for the first 3 after entering VR, so the wait is 60 s). */
 export async function xrFrames(page: Page, n: number): Promise<XrInfo> {
   const start = (await xrInfo(page))?.frames ?? 0;
-  await page.waitForFunction(`((${xrOf.toString()})().info()?.frames ?? 0) >= ${start + n}`, undefined, { timeout: 30_000 });
+  await page.waitForFunction(`((${xrOf.toString()})().info()?.frames ?? 0) >= ${start + n}`, undefined, { timeout: 60_000 });
   return (await xrInfo(page))!;
 }
 

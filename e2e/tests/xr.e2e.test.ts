@@ -201,5 +201,5 @@ describe('WebXR walkthrough (iwer, Meta Quest 3)', () => {
     } finally {
       await xr.page.unroute('**/viewer-ref/scene.json');
     }
-  });
+  }, 240_000);
 });
