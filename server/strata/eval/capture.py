@@ -24,7 +24,7 @@ from skimage.metrics import structural_similarity
 
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
-from ..ops.tangent import TangentView, erp_to_view, view_rotation
+from ..ops.tangent import TangentView, cube_views, erp_to_view, view_rotation
 
 OBLIQUE_PITCH = 40.0  # degrees: halfway between the horizon ring and the poles' faces
 
@@ -47,8 +47,7 @@ class CaptureConfig:
 
 def capture_views(fov: float = 90.0) -> list[TangentView]:
     """14 views: the cube faces, then the oblique ones."""
-    faces = [TangentView(0, 0, fov), TangentView(90, 0, fov), TangentView(180, 0, fov), TangentView(-90, 0, fov),
-             TangentView(0, 90, fov), TangentView(0, -90, fov)]
+    faces = cube_views(fov)
     oblique = [TangentView(yaw, pitch, fov) for pitch in (OBLIQUE_PITCH, -OBLIQUE_PITCH) for yaw in (45, 135, -135, -45)]
     return faces + oblique
 

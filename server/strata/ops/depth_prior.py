@@ -285,7 +285,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
         # walls placed from them would stand at the camera; the room is still a room (its ceiling is high
         # all round) but of unknown walls, and so is a box fitted to the same contacts
         misread, room = room.cues, None
-        if box is not None and box_wall_median(box, lon) < room_layout.MIN_ROOM:
+        if box is not None and np.median(box_wall_distances(box, lon)) < room_layout.MIN_ROOM:
             box = None
     if params.scene == "auto":
         # a room: the upper region ends high above the horizon all round, and walls are found near by
@@ -296,10 +296,10 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
     return _Reading(upper, upper_end, upper_lat, contact_r, box, box_from_ceiling, indoor, room if indoor else None, plausible, misread)
 
 
-def box_wall_median(box: tuple, lon: np.ndarray) -> float:
-    """Median horizontal distance from the camera to a Manhattan box's walls over the columns ``lon``."""
+def box_wall_distances(box: tuple, lon: np.ndarray) -> np.ndarray:
+    """[W] horizontal distance from the camera to a Manhattan box's walls along each column ``lon``."""
     col_dirs = np.stack([np.sin(lon), np.zeros(len(lon)), -np.cos(lon)], axis=1)
-    return float(np.median(box_depth(col_dirs, box, -1e9, 1e9)))
+    return box_depth(col_dirs, box, -1e9, 1e9)
 
 
 def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat: np.ndarray, ground_plane: np.ndarray,
@@ -318,8 +318,7 @@ def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat
         room = {"walls_from": "polygon", **layout_room.describe()}
     elif box is not None:
         # ceiling height: where the upper region meets the walls, the wall's horizontal distance times tan(latitude)
-        col_dirs = np.stack([np.sin(lon), np.zeros(w), -np.cos(lon)], axis=1)
-        wall_r = box_depth(col_dirs, box, -1e9, 1e9)
+        wall_r = box_wall_distances(box, lon)
         heights = wall_r * np.tan(upper_lat)
         lo, hi = np.radians(BOX_CEILING_LAT_DEG)
         good = (upper_lat > lo) & (upper_lat < hi) & np.isfinite(heights)

@@ -94,6 +94,13 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
             checks[stage] = {k: score[k] for k in ("psnr", "psnr_min", "ssim", "holes", "gaussians_per_pixel")}
             seconds[f"check_{stage}"] = round(time.perf_counter() - start, 3)
     check("lift")
+
+    def keep_or_undo(stage: str, before: list[ScenePart], earlier: tuple[str, ...]) -> None:
+        """The capture-point invariant: a stage whose check falls below the last kept earlier stage's is undone."""
+        last = next((checks[k] for k in earlier if k in checks and not checks[k].get("reverted")), None)
+        if stage in checks and last is not None and checks[stage]["psnr"] < last["psnr"] - REVERT_DB:
+            set_scene_parts(lifted, extraction, before)
+            checks[stage]["reverted"] = 1
     if config.fit.enabled and config.fit.iterations:
         report("fit", 0.88)
         start = time.perf_counter()
@@ -116,11 +123,8 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         set_scene_parts(lifted, extraction, parts)
         seconds["capture"] = round(time.perf_counter() - start, 3)
         check("capture")
-        last = checks.get("fit") if "fit" in checks and not checks["fit"].get("reverted") else checks.get("lift")
-        if "capture" in checks and last is not None and checks["capture"]["psnr"] < last["psnr"] - REVERT_DB:
-            # the held-out views inside the solve accepted a step the capture check does not: undo it
-            set_scene_parts(lifted, extraction, before)
-            checks["capture"]["reverted"] = 1
+        # the held-out views inside the solve can accept a step the capture check does not: then it is undone
+        keep_or_undo("capture", before, ("fit", "lift"))
     refine_report = None
     refine_iterations, _ = config.refine.resolved()
     if refine_iterations:
@@ -131,10 +135,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         set_scene_parts(lifted, extraction, parts)
         seconds["refine"] = round(time.perf_counter() - start, 3)
         check("refine")
-        last = next((checks[k] for k in ("capture", "fit", "lift") if k in checks and not checks[k].get("reverted")), None)
-        if "refine" in checks and last is not None and checks["refine"]["psnr"] < last["psnr"] - REVERT_DB:
-            set_scene_parts(lifted, extraction, before)  # the capture-point invariant: a stage that lowers it is undone
-            checks["refine"]["reverted"] = 1
+        keep_or_undo("refine", before, ("capture", "fit", "lift"))
     report("bundle", 0.95)
     folder = Path(folder)
     names = name_objects(extraction.objects, prompt) if extraction else {}  # "object" -> the prompt's nouns, by geometry

@@ -35,7 +35,7 @@ from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.raster_weights import render_weights
-from ..ops.tangent import TangentView, sample_erp, view_rotation
+from ..ops.tangent import cube_views, sample_erp, view_rotation
 from .errors import StageError
 
 CLIP_LO, CLIP_HI = 0.0, 1.0  # the renderers clamp colours at 0; above 1 is clipped by the display
@@ -70,9 +70,7 @@ class CaptureSolveConfig:
 def solve_cameras(width: int, config: CaptureSolveConfig) -> list[rf.RasterCamera]:
     size = int(min(config.max_size, max(32, round(config.scale * width))))
     tilt = Rotation.from_euler("YXZ", config.tilt, degrees=True).as_matrix()
-    faces = [TangentView(0, 0, config.fov), TangentView(90, 0, config.fov), TangentView(180, 0, config.fov),
-             TangentView(-90, 0, config.fov), TangentView(0, 90, config.fov), TangentView(0, -90, config.fov)]
-    return [rf.RasterCamera.from_fov(tilt @ view_rotation(f), np.zeros(3), config.fov, size, size) for f in faces]
+    return [rf.RasterCamera.from_fov(tilt @ view_rotation(f), np.zeros(3), config.fov, size, size) for f in cube_views(config.fov)]
 
 
 def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world unit directions of the pixel centres
@@ -201,15 +199,28 @@ def merged(parts: list[ScenePart]) -> Splats:
 def solve_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureSolveConfig = CaptureSolveConfig()) -> tuple[list[ScenePart], dict]:
     """Quantise every part as the bundle will store it, solve the colours of the whole scene at once
     (``solve_colors``), and give each part its own. -> (new parts, the report)."""
-    stored = [ScenePart(quantised(p.splats) if p.splats.count else p.splats, p.transform) for p in parts]
+    stored = stored_parts(parts)
     colors, report = solve_colors(merged(stored), panorama, config)
+    return give_back(stored, colors), report
+
+
+def stored_parts(parts: list[ScenePart]) -> list[ScenePart]:
+    """Every part as the bundle will store it (SPZ round trip), in its own frame."""
+    return [ScenePart(quantised(p.splats) if p.splats.count else p.splats, p.transform) for p in parts]
+
+
+def give_back(stored: list[ScenePart], colors: np.ndarray, alphas: np.ndarray | None = None,
+              scale_factor: np.ndarray | None = None) -> list[ScenePart]:
+    """The whole scene's per-Gaussian results (``merged(stored)``'s order) split back into the parts: their
+    colours, opacities (None: as stored) and scales times ``scale_factor`` (None: as stored; an object's local
+    scales by the same factor as its world ones, its transform scaling uniformly)."""
     out, at = [], 0
     for p in stored:
-        n = p.splats.count
-        s = p.splats
-        out.append(ScenePart(Splats(s.positions, s.scales, s.rotations, colors[at:at + n], s.alphas), p.transform))
-        at += n
-    return out, report
+        s, sl = p.splats, slice(at, at + p.splats.count)
+        scales = s.scales if scale_factor is None else s.scales * scale_factor[sl]
+        out.append(ScenePart(Splats(s.positions, scales, s.rotations, colors[sl], s.alphas if alphas is None else alphas[sl]), p.transform))
+        at += s.count
+    return out
 
 
 # ---------------------------------------------------------------- the capture refinement
@@ -268,9 +279,7 @@ class CaptureRefineConfig:
 def refine_cameras(width: int, config: CaptureRefineConfig, rng: np.random.Generator) -> list[rf.RasterCamera]:
     size = int(min(config.max_size, max(32, round(config.scale * width))))
     tilt = Rotation.random(random_state=int(rng.integers(1 << 31))).as_matrix()
-    faces = [TangentView(0, 0, 90.0), TangentView(90, 0, 90.0), TangentView(180, 0, 90.0), TangentView(-90, 0, 90.0),
-             TangentView(0, 90, 90.0), TangentView(0, -90, 90.0)]
-    return [rf.RasterCamera.from_fov(tilt @ view_rotation(f), np.zeros(3), 90.0, size, size) for f in faces]
+    return [rf.RasterCamera.from_fov(tilt @ view_rotation(f), np.zeros(3), 90.0, size, size) for f in cube_views(90.0)]
 
 
 def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
@@ -279,7 +288,7 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     """-> (``splats`` with colours, opacities and scales refined; means and rotations as given), a report
     (per-iteration loss as PSNR, seconds, the backend). World space, everything the capture point shows.
     ``callback(i, current)`` after iteration i (``current()`` -> the Splats so far): the bench's checkpoints."""
-    from .fit import Adam, gsplat_step, mse
+    from .fit import Adam
 
     config.validate()
     auto_iterations, auto_backend = config.resolved()
@@ -297,19 +306,10 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     pano = panorama.astype(np.float32) / 255.0
     rng = np.random.default_rng(config.seed)
     rows = np.arange(params.count)
+    views_grads = gsplat_views_grads if backend == "gsplat" else cpu_views_grads
     history = []
     for _ in range(iterations):
-        grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
-        loss = 0.0
-        cams = refine_cameras(panorama.shape[1], config, rng)
-        if backend == "gsplat":
-            for cam in cams:
-                res = gsplat_step(params, cam, sample_erp(pano, _camera_directions(cam)), 0.0, None, mse)
-                loss += res.loss / len(cams)
-                for k in grads:
-                    grads[k] += getattr(res.grads, k)
-        else:
-            loss, grads = cpu_views_grads(params, cams, pano)
+        loss, grads = views_grads(params, refine_cameras(panorama.shape[1], config, rng), pano)
         adam.step(params, grads, rows)
         np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
         np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
@@ -341,6 +341,20 @@ def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano
     return loss, grads
 
 
+def gsplat_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray) -> tuple[float, dict[str, np.ndarray]]:
+    """``cpu_views_grads`` on the GPU: every Gaussian through gsplat (the fit's step, with the squared error)."""
+    from .fit import _GROUPS, gsplat_step, mse
+
+    grads = {k: np.zeros_like(getattr(params, k)) for k in _GROUPS}
+    loss = 0.0
+    for cam in cams:
+        res = gsplat_step(params, cam, sample_erp(pano, _camera_directions(cam)), 0.0, None, mse)
+        loss += res.loss / len(cams)
+        for k in grads:
+            grads[k] += getattr(res.grads, k)
+    return loss, grads
+
+
 def _current(splats: Splats, params: rf.GaussianParams) -> Splats:
     return Splats(splats.positions, np.exp(params.log_scales), splats.rotations, params.colors.copy(),
                   1.0 / (1.0 + np.exp(-params.opacity_logits)))
@@ -351,17 +365,9 @@ def refine_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureRe
     """``refine_splats`` over the whole scene (the parts as the bundle stores them), each part given back
     its own: colours and opacities as refined, its scales times the refined factor (an object's local
     scales by the same factor as its world ones: its transform scales uniformly)."""
-    stored = [ScenePart(quantised(p.splats) if p.splats.count else p.splats, p.transform) for p in parts]
+    stored = stored_parts(parts)
     whole = merged(stored)
     refined, report = refine_splats(whole, panorama, config, iterations)
     if refined is whole:
         return stored, report
-    factor = refined.scales / np.maximum(whole.scales, 1e-12)
-    out, at = [], 0
-    for p in stored:
-        n = p.splats.count
-        s = p.splats
-        sl = slice(at, at + n)
-        out.append(ScenePart(Splats(s.positions, s.scales * factor[sl], s.rotations, refined.colors[sl], refined.alphas[sl]), p.transform))
-        at += n
-    return out, report
+    return give_back(stored, refined.colors, refined.alphas, refined.scales / np.maximum(whole.scales, 1e-12)), report

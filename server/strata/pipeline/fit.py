@@ -35,7 +35,7 @@ from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.rasterize_reference import LOW_PASS
 from ..ops.selector import blocking_gaussians
-from ..ops.tangent import TangentView, erp_to_view, view_rotation
+from ..ops.tangent import TangentView, cube_views, erp_to_view, view_rotation
 from .errors import StageError
 
 
@@ -80,8 +80,7 @@ class FitConfig:
 
 
 def fit_views(fov: float) -> list[TangentView]:
-    return [TangentView(0, 0, fov), TangentView(90, 0, fov), TangentView(180, 0, fov), TangentView(-90, 0, fov),
-            TangentView(0, 90, fov), TangentView(0, -90, fov)]
+    return cube_views(fov)
 
 
 # ---------------------------------------------------------------- the loss
