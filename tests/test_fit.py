@@ -89,6 +89,7 @@ def test_fitting_lowers_the_loss_and_freezes_earlier_layers_but_the_selectors():
     before0 = base.colors.copy()
     fitted, reports = fit_lifted([base, fg], [rgb0, rgb1], [depth0, depth1], [np.ones((h, w), bool), own1], config)
     assert reports[0]["iterations"] == 18 and reports[0]["loss_last"] < 0.8 * reports[0]["loss_first"]
+    assert reports[0]["backend"] == reports[1]["backend"] == "cpu"  # the default backend, recorded
     assert reports[1]["loss_last"] < reports[1]["loss_first"]
     assert reports[1]["selector_active"] == 0  # nothing of layer 0 is in front of the band (it is all farther)
     assert fitted[0].count == base.count and fitted[1].count == fg.count
@@ -185,3 +186,21 @@ def test_gsplat_step_matches_the_cpu_step():
         ga, gb = getattr(a.grads, name), getattr(b.grads, name)
         cos = (ga * gb).sum() / (np.linalg.norm(ga) * np.linalg.norm(gb))
         assert cos > 0.9, name
+
+
+def test_missing_mean2d_gradient_is_zero_only_with_nothing_in_view():
+    """gsplat's means2d gradient feeds densification: absent with Gaussians drawn it is an error, not zeros."""
+    from strata.pipeline.fit import gsplat_mean2d
+    grad = torch.arange(12, dtype=torch.float32).reshape(1, 6, 2)
+    np.testing.assert_array_equal(gsplat_mean2d(grad, torch.ones(1, 6, dtype=torch.int32), 6), grad[0].numpy())
+    assert not gsplat_mean2d(None, torch.zeros(1, 6, 2, dtype=torch.int32), 6).any()  # nothing reached the view
+    radii = torch.zeros(1, 6, 2, dtype=torch.int32)
+    radii[0, 3] = 2
+    with pytest.raises(RuntimeError, match="^fit.backend: gsplat gave no means2d gradient with 1 Gaussians in view"):
+        gsplat_mean2d(None, radii, 6)
+
+
+def test_the_report_names_the_backend_that_ran():
+    from strata.pipeline.fit import backend_name, gsplat_step, step_for
+    assert backend_name(cpu_step) == "cpu" and backend_name(gsplat_step) == "gsplat"
+    assert backend_name(step_for(FitConfig(backend="auto"))) == ("gsplat" if gsplat_available() else "cpu")

@@ -441,3 +441,16 @@ def test_lifting_is_pixel_tight_adaptive_and_capped_in_width():
     assert coarse.splats.scales.max() > 4 * tight.splats.scales.max()
     capped = lift_layers([rgb], [depth], [everything], LiftConfig(detail=0.0, max_width=128))[0]
     assert capped.splats.count <= 0.3 * tight.splats.count
+
+
+def test_complete_and_lift_configs_raise_stage_errors_naming_the_field():
+    from strata.pipeline.complete import CompleteConfig
+    from strata.pipeline.errors import StageError
+    from strata.pipeline.lift import LiftConfig
+    for config, field in ((CompleteConfig(method="paint"), "complete.method"), (CompleteConfig(pole_latitude=10), "complete.pole_latitude"),
+                          (CompleteConfig(guide="x"), "complete.guide"), (LiftConfig(detail=-1), "lift.detail"),
+                          (LiftConfig(max_level=9), "lift.max_level"), (LiftConfig(max_width=63), "lift.max_width"),
+                          (LiftConfig(opacity=1.0), "lift.opacity")):
+        with pytest.raises(StageError, match=f"^{field}: ") as err:
+            config.validate()
+        assert err.value.field == field

@@ -19,7 +19,7 @@ from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
 from ..eval.capture import CaptureConfig, capture_fidelity
 from .capture import CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, refine_parts, solve_parts
 from .errors import StageError
-from .fit import FitConfig, fit_lifted
+from .fit import FitConfig, backend_name, fit_lifted, step_for
 from .layered import LayeredConfig, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
 from .naming import name_objects
@@ -101,12 +101,14 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         if stage in checks and last is not None and checks[stage]["psnr"] < last["psnr"] - REVERT_DB:
             set_scene_parts(lifted, extraction, before)
             checks[stage]["reverted"] = 1
+    fit_backend = None
     if config.fit.enabled and config.fit.iterations:
         report("fit", 0.88)
         start = time.perf_counter()
         unfitted = [x.splats for x in lifted]
         fit_scene(lifted, layered, extraction, config.fit)
         seconds["fit"] = round(time.perf_counter() - start, 3)
+        fit_backend = backend_name(step_for(config.fit))  # "auto" as resolved on this machine
         check("fit")
         if "fit" in checks and checks["fit"]["psnr"] < checks["lift"]["psnr"] - REVERT_DB:
             # a stage that breaks the capture-point invariant is not kept: the fit (its views are coarser
@@ -144,6 +146,8 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
                                   lifted, extraction, config.objects)
     manifest["metrics"].update(depth_metrics(layered.depth_result))
     manifest["metrics"].update(names)
+    if fit_backend:
+        manifest["metrics"]["fit_backend"] = fit_backend
     walkable, seconds["walkable"] = scene_walkable(layered, config.layered.depth, config.walkable)
     if walkable is not None:
         manifest["walkable"] = walkable

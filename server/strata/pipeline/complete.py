@@ -25,6 +25,7 @@ from ..backends.onnx.inpaint import OnnxInpaintConfig, OnnxInpaintModel
 from ..backends.onnx.migan import MiganInpaintConfig, MiganInpaintModel
 from ..ops.erp import seam_components
 from ..ops.inpaint import METHODS, extend_to_shadows, inpaint_erp
+from .errors import StageError
 from .layers import LayerPlan
 
 
@@ -46,11 +47,11 @@ class CompleteConfig:
 
     def validate(self) -> None:
         if self.method not in ALL_METHODS:
-            raise ValueError(f"complete.method: unknown '{self.method}' (available: {', '.join(ALL_METHODS)})")
+            raise StageError("complete.method", f"unknown '{self.method}' (available: {', '.join(ALL_METHODS)})")
         if not 30.0 <= self.pole_latitude <= 89.0:
-            raise ValueError(f"complete.pole_latitude: {self.pole_latitude} must be within 30..89 degrees")
+            raise StageError("complete.pole_latitude", f"{self.pole_latitude} must be within 30..89 degrees")
         if self.guide not in ("layout", "none"):
-            raise ValueError(f"complete.guide: '{self.guide}' must be 'layout' or 'none'")
+            raise StageError("complete.guide", f"'{self.guide}' must be 'layout' or 'none'")
 
 
 @dataclass
@@ -87,7 +88,7 @@ def complete_layers(rgb: np.ndarray, plan: LayerPlan, config: CompleteConfig = C
         start = time.perf_counter()
         if config.method == "oracle":
             if oracle is None:
-                raise ValueError("complete.method: 'oracle' needs the generator's renders (ablations only)")
+                raise StageError("complete.method", "'oracle' needs the generator's renders (ablations only)")
             panoramas[layer - 1] = oracle(layer - 1)
             holes.append({"layer": layer, "pixels": int(plan.masks[layer].sum()), "method": "oracle"})
         else:

@@ -187,9 +187,23 @@ def gsplat_step(params: rf.GaussianParams, camera: rf.RasterCamera, target: np.n
     loss = loss_fn(rgb[0], torch.tensor(target, dtype=torch.float32, device=dev), lam, None if weight is None else torch.tensor(weight, device=dev))
     loss.backward()
     g = {name: v.grad.detach().double().cpu().numpy() for name, v in t.items()}
-    m2 = means2d_holder["m"].grad
-    mean2d = m2[0].detach().double().cpu().numpy() if m2 is not None else np.zeros((params.count, 2))
+    mean2d = gsplat_mean2d(means2d_holder["m"].grad, meta["radii"], params.count)
     return StepResult(float(loss), rf.GaussianGrads(g["means"], g["log_scales"], g["quats"], g["colors"], g["opacity_logits"], mean2d))
+
+
+def gsplat_mean2d(grad,  # torch [1, N, 2] d loss / d means2d (pixels), or None when autograd gave none
+                  radii,  # torch [1, N] or [1, N, 2] int: gsplat's screen radii, 0 where a Gaussian is culled
+                  count: int) -> np.ndarray:  # [N, 2] float64
+    """The view's mean2d gradient, what densification accumulates. No gradient at all is exact zeros only
+    when no Gaussian reached the view (nothing the loss depends on); with Gaussians drawn it means the
+    gradient was lost, and zeros would switch densification off without a word, so it is an error."""
+    if grad is not None:
+        return grad[0].detach().double().cpu().numpy()
+    drawn = int((radii.reshape(radii.shape[0], radii.shape[1], -1) > 0).any(-1).sum())
+    if drawn:
+        raise RuntimeError(f"fit.backend: gsplat gave no means2d gradient with {drawn} Gaussians in view "
+                           "(densification would silently stop); use backend 'cpu'")
+    return np.zeros((count, 2))
 
 
 def step_for(config: FitConfig):
@@ -198,6 +212,11 @@ def step_for(config: FitConfig):
             raise RuntimeError("fit.backend: 'gsplat' needs CUDA and the gsplat package; use 'cpu' or 'auto'")
         return gsplat_step
     return cpu_step
+
+
+def backend_name(step) -> str:
+    """What the fit ran on, for the record ("auto" resolved): "gsplat", "cpu" or a caller's own step."""
+    return "gsplat" if step is gsplat_step else "cpu" if step is cpu_step else getattr(step, "__name__", "custom")
 
 
 # ---------------------------------------------------------------- Adam over the Gaussians
@@ -391,7 +410,7 @@ def fit_layer(state: FitState, layer: int, target_erp: np.ndarray, active: np.nd
     valid = [x for x in losses if np.isfinite(x)]
     return {"iterations": it + 1 if config.iterations else 0, "seconds": round(time.perf_counter() - start, 3),
             "loss_first": round(valid[0], 5) if valid else None, "loss_last": round(float(np.mean(valid[-len(cameras):])), 5) if valid else None,
-            "stopped_early": stopped_early, "densified": int(densified), "pruned": int(pruned),
+            "stopped_early": stopped_early, "densified": int(densified), "pruned": int(pruned), "backend": backend_name(step),
             "selector_active": int(active.sum()), "selector_removed": removed_active}
 
 

@@ -31,6 +31,7 @@ from ..bundle.scene_bundle import write_layer_bundle
 from ..bundle.splats import Splats
 from ..ops.lift import erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
 from ..ops.selector import blocking_gaussians
+from .errors import StageError
 
 
 # nearer than this a pixel's footprint (1.8 mm at 1024 px, 0.9 mm at 2048) comes within a few of SPZ's
@@ -53,13 +54,13 @@ class LiftConfig:
 
     def validate(self) -> None:
         if self.detail < 0:
-            raise ValueError(f"lift.detail: {self.detail} must be >= 0")
+            raise StageError("lift.detail", f"{self.detail} must be >= 0")
         if not 0 <= self.max_level <= 8:
-            raise ValueError(f"lift.max_level: {self.max_level} must be within 0..8")
+            raise StageError("lift.max_level", f"{self.max_level} must be within 0..8")
         if self.max_width and (self.max_width < 64 or self.max_width % 2):
-            raise ValueError(f"lift.max_width: {self.max_width} must be 0 (no limit) or even and >= 64")
+            raise StageError("lift.max_width", f"{self.max_width} must be 0 (no limit) or even and >= 64")
         if not 0 < self.opacity < 1:
-            raise ValueError(f"lift.opacity: {self.opacity} must be within (0, 1)")
+            raise StageError("lift.opacity", f"{self.opacity} must be within (0, 1)")
 
 
 @dataclass
