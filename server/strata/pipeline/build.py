@@ -20,7 +20,7 @@ from ..eval.capture import CaptureConfig, capture_fidelity
 from .capture import CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, refine_parts, solve_parts
 from .errors import StageError
 from .fit import FitConfig, backend_name, fit_lifted, step_for
-from .layered import LayeredConfig, build_layered_panorama, write_layered
+from .layered import LayeredConfig, LayeredPanorama, build_layered_panorama, write_layered
 from .lift import LiftConfig, lift_layers
 from .naming import name_objects
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
@@ -59,17 +59,18 @@ def scene_id_for(folder: Path) -> str:
 
 
 def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, settings: dict,
-                config: BuildConfig = BuildConfig(), progress=None, oracle=None) -> dict:
+                config: BuildConfig = BuildConfig(), progress=None, oracle=None, layered: LayeredPanorama | None = None) -> dict:
     """-> a summary: layer count, Gaussians per layer, seconds per stage. ``oracle``: ground truth for
-    ablations only (``strata.eval.layered.oracle_for``), used by the stages whose backend is "oracle"."""
+    ablations only (``strata.eval.layered.oracle_for``), used by the stages whose backend is "oracle".
+    ``layered``: the layered panorama already built by ``build_layers`` (a resumed job's checkpoint)."""
     def report(stage: str, fraction: float) -> None:
         if progress is not None:
             progress(stage, fraction)
 
     config.validate()
+    if layered is None:
+        layered = build_layers(folder, rgb, prompt, config, oracle, progress=lambda s, f: report(s, 0.8 * f))
     config = with_prompt_camera(config, prompt)
-    layered = build_layered_panorama(rgb, config.layered, oracle, progress=lambda s, f: report(s, 0.8 * f))
-    write_layered(Path(folder), layered, config.layered)
     report("objects", 0.8)
     objects = config.objects
     if config.layered.segment.backend == "oracle":  # ground-truth instances are whole objects: nothing to join
@@ -166,6 +167,16 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
             "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}
+
+
+def build_layers(folder: Path, rgb: np.ndarray, prompt: str, config: BuildConfig = BuildConfig(), oracle=None,
+                 progress=None) -> LayeredPanorama:
+    """build_scene's first stage on its own (the server's jobs checkpoint it: strata.pipeline.job_stages):
+    the layered panorama, written under ``layers/``."""
+    config = with_prompt_camera(config, prompt)
+    layered = build_layered_panorama(rgb, config.layered, oracle, progress=progress)
+    write_layered(Path(folder), layered, config.layered)
+    return layered
 
 
 def with_prompt_camera(config: BuildConfig, prompt: str) -> BuildConfig:
