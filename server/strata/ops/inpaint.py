@@ -201,3 +201,10 @@ def mean_fill(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def telea_plain(rgb: np.ndarray, mask: np.ndarray, radius: int = 5) -> np.ndarray:
     """Baseline: OpenCV Telea on the ERP as a flat image (no wrap, no pole handling)."""
     return _inpaint_plain(rgb, mask, "telea", radius)
+
+
+def inpaint_view(rgb: np.ndarray, mask: np.ndarray, method: str = "membrane", radius: int = 5) -> np.ndarray:
+    """Fill ``mask`` in a flat (pinhole) view -- no seam, no poles -- by ``method`` (one of METHODS)."""
+    if method not in METHODS:
+        raise ValueError(f"inpaint.method: unknown '{method}' (available: {', '.join(METHODS)})")
+    return _inpaint_plain(rgb, mask, method, radius)

@@ -21,6 +21,8 @@ from .capture import CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged,
 from .errors import StageError
 from .fit import FitConfig, backend_name, fit_lifted, step_for
 from .layered import LayeredConfig, LayeredPanorama, build_layered_panorama, write_layered
+from .keyframes import KeyframeConfig, run_keyframes
+from .keyframes import summary as keyframes_summary
 from .lift import LiftConfig, lift_layers
 from .naming import name_objects
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
@@ -43,6 +45,7 @@ class BuildConfig:
     # gsplat (CUDA), off on the CPU, where it costs ~1.5 s (512 px) to ~6 s (1024 px) an iteration; --refine N runs it
     refine: CaptureRefineConfig = field(default_factory=CaptureRefineConfig)
     walkable: WalkableConfig = field(default_factory=WalkableConfig)  # scene.json "walkable" (strata.ops.walkable)
+    keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)  # disocclusions filled from keyframes (strata.pipeline.keyframes); count 0: off
     check: str = "stages"  # the capture-point check: "stages" (after lift, fit, capture solve and on the written bundle), "final" (the bundle only), "off"
 
     def validate(self) -> None:
@@ -50,6 +53,7 @@ class BuildConfig:
             raise StageError("build.check", f"{self.check!r} must be 'stages', 'final' or 'off'")
         self.capture.validate()
         self.refine.validate()
+        self.keyframes.validate()
 
 
 def scene_id_for(folder: Path) -> str:
@@ -139,6 +143,16 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         seconds["refine"] = round(time.perf_counter() - start, 3)
         check("refine")
         keep_or_undo("refine", before, ("capture", "fit", "lift"))
+    keyframes_report = None
+    if config.keyframes.count:
+        report("keyframes", 0.945)
+        start = time.perf_counter()
+        before = scene_parts(lifted, extraction)
+        parts, keyframes_report = run_keyframes(before, len(lifted), layered, config.layered.depth, config.walkable, config.keyframes, folder)
+        set_scene_parts(lifted, extraction, parts)
+        seconds["keyframes"] = round(time.perf_counter() - start, 3)
+        check("keyframes")
+        keep_or_undo("keyframes", before, ("refine", "capture", "fit", "lift"))
     report("bundle", 0.95)
     folder = Path(folder)
     names = name_objects(extraction.objects, prompt) if extraction else {}  # "object" -> the prompt's nouns, by geometry
@@ -164,6 +178,9 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
             manifest["metrics"].update(flat_metrics("capture_solve", capture_report))
         if refine_report is not None:
             manifest["metrics"].update(flat_metrics("capture_refine", refine_report))
+        if keyframes_report is not None:
+            manifest["metrics"].update(flat_metrics("keyframes", {**keyframes_summary(keyframes_report),
+                                                                  "reverted": checks.get("keyframes", {}).get("reverted", 0)}))
         write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
             "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}

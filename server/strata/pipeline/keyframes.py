@@ -1,0 +1,341 @@
+"""Stage "keyframes": what a walker uncovers, filled in 3D (DreamAnywhere's keyframe completion).
+
+Layers fill what the assets hide from the capture point; a walker still sees regions nothing in the
+panorama saw (the side of a sofa, the floor behind it seen from the side, a wall behind a door jamb).
+After the layered fit and the capture solve / refinement this stage
+
+1. places candidate keyframes on straight paths out of the capture point inside the walkable region
+   (``strata.ops.walkable``; without one, where the panorama's own depth leaves room), at ``distances``
+   0.5 / 1.0 / 1.5 m, at the capture height, each looking in ``yaws`` directions a little downwards;
+2. probes each at low resolution and keeps the ``count`` that see the most of a thin scene (holes:
+   accumulated alpha < 0.9; stretched: covered only by Gaussians larger than ``stretch_px`` pixels),
+   at most ``per_position`` from one position;
+3. for each keyframe in turn (later ones see the earlier ones' Gaussians): renders it, inpaints its holes
+   (MI-GAN in the view, or the membrane), gives them depth from the far side of their rim or the layout
+   plane there (``strata.ops.keyframes.hole_depth``: never in front of what the view shows), and lifts
+   one Gaussian per hole pixel into the layer of the nearest existing Gaussian. A point the capture
+   point would see in front of its panorama is dropped (it would break the capture-point invariant); one
+   on the capture point's visible surface takes the panorama's colour there;
+4. refines the new Gaussians' colours, opacities and sizes (means and rotations fixed) for a few Adam
+   steps over the keyframes (their completed images) and the capture cube (the panorama).
+
+The build checks the capture point after it and undoes it if the check falls (``build.keep_or_undo``).
+Every new Gaussian's keyframe is recorded: per layer, (keyframe, first index, count) runs of the
+Gaussians appended to it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..bundle.splats import Splats
+from ..ops import keyframes as kf
+from ..ops import raster_fast as rf
+from ..ops.erp import directions_to_erp
+from ..ops.inpaint import inpaint_view
+from ..ops.tangent import cube_views, sample_erp, view_rotation
+from .capture import CLIP_HI, CLIP_LO, OPACITY_RANGE, ScenePart
+from .errors import StageError
+
+METHODS = ("migan", "membrane")
+
+
+@dataclass(frozen=True)
+class KeyframeConfig:
+    count: int = 8  # keyframes kept; 0: the stage is off
+    distances: tuple[float, ...] = (0.5, 1.0, 1.5)  # metres from the capture point along each path
+    paths: int = 8  # straight paths out of the capture point (azimuths)
+    yaws: int = 6  # view directions probed at each position
+    pitch: float = -20.0  # degrees: walkers look a little down (the floor is where most disocclusions are)
+    fov: float = 90.0
+    size: int = 0  # keyframe side, pixels; 0: the panorama width / 4 (its angular resolution), within 64..256
+    probe_size: int = 48  # the probes' side, pixels
+    per_position: int = 2  # keyframes at most from one position
+    min_thin: float = 0.002  # a keyframe must see at least this share of thin pixels
+    stretch_px: float = 3.0  # a Gaussian with a sigma larger than this many keyframe pixels is stretched
+    method: str = "migan"  # "migan" (MI-GAN in the view; the membrane where it is not installed) | "membrane"
+    opacity: float = 0.99  # the new Gaussians' opacity (as the lift's)
+    iterations: int = 5  # refinement steps over the keyframes and the capture cube; 0: none
+    lr_color: float = 0.02
+    lr_opacity: float = 0.1
+    lr_log_scale: float = 0.02
+    body_radius: float = 0.3  # metres a position keeps from the panorama's surfaces (no walkable region)
+
+    def validate(self) -> None:
+        if self.count < 0:
+            raise StageError("keyframes.count", f"{self.count} must be >= 0 (0: off)")
+        if not self.distances or any(not 0.05 <= d <= 10 for d in self.distances):
+            raise StageError("keyframes.distances", f"{self.distances} must be metres within 0.05..10")
+        if self.paths < 1 or self.yaws < 1 or self.per_position < 1:
+            raise StageError("keyframes.paths", "paths, yaws and per_position must be >= 1")
+        if not 30 <= self.fov <= 120:
+            raise StageError("keyframes.fov", f"{self.fov} must be within 30..120 degrees")
+        if self.size and not 32 <= self.size <= 1024:
+            raise StageError("keyframes.size", f"{self.size} must be 0 (automatic) or within 32..1024")
+        if not 16 <= self.probe_size <= 256:
+            raise StageError("keyframes.probe_size", f"{self.probe_size} must be within 16..256")
+        if self.method not in METHODS:
+            raise StageError("keyframes.method", f"unknown '{self.method}' (available: {', '.join(METHODS)})")
+        if not 0 < self.opacity < 1:
+            raise StageError("keyframes.opacity", f"{self.opacity} must be within (0, 1)")
+        if self.iterations < 0:
+            raise StageError("keyframes.iterations", f"{self.iterations} must be >= 0")
+        if not self.stretch_px > 0:
+            raise StageError("keyframes.stretch_px", f"{self.stretch_px} must be > 0")
+
+
+@dataclass
+class Keyframe:
+    index: int
+    camera: rf.RasterCamera
+    position: tuple[float, float, float]
+    yaw: float
+    thin: float  # the probe's thin share
+    target: np.ndarray | None = None  # [S, S, 3] float 0..1: the completed keyframe (the refinement's target)
+
+
+def positions(front_depth: np.ndarray, region, config: KeyframeConfig) -> list[np.ndarray]:
+    """Points at capture height along ``config.paths`` straight paths, at each of ``config.distances``
+    while the path so far stays inside ``region`` (a WalkableRegion; None: while the panorama's level depth
+    in that direction leaves ``body_radius``)."""
+    h, w = front_depth.shape
+    out = []
+    for k in range(config.paths):
+        az = 2 * np.pi * k / config.paths
+        d = np.array([np.sin(az), 0.0, -np.cos(az)])
+        u, _ = directions_to_erp(d, w, h)
+        room = float(front_depth[h // 2, int(np.floor(u)) % w])
+        for dist in sorted(config.distances):
+            steps = np.linspace(0.0, dist, max(2, int(np.ceil(dist / 0.1)) + 1))
+            if region is not None:
+                if not np.all(region.contains(d[0] * steps, d[2] * steps)):
+                    break
+            elif dist + config.body_radius > room:
+                break
+            out.append(d * dist)
+    return out
+
+
+def _size(width: int, config: KeyframeConfig) -> int:
+    return config.size or int(np.clip(width // 4, 64, 256))
+
+
+def choose(params: rf.GaussianParams, front_depth: np.ndarray, region, config: KeyframeConfig) -> list[Keyframe]:
+    """The ``config.count`` probes that see the most thin pixels (at most ``per_position`` a position)."""
+    probes = []
+    for p, pos in enumerate(positions(front_depth, region, config)):
+        for j in range(config.yaws):
+            yaw = 360.0 * j / config.yaws
+            cam = rf.RasterCamera.from_fov(kf.look_rotation(yaw, config.pitch), pos, config.fov, config.probe_size, config.probe_size)
+            _, holes, stretched = kf.thin_maps(params, cam, config.stretch_px * config.probe_size / _size(front_depth.shape[1], config))
+            probes.append((float(holes.mean() + 0.5 * stretched.mean()), p, pos, yaw))
+    probes.sort(key=lambda t: -t[0])
+    chosen: list[Keyframe] = []
+    used: dict[int, int] = {}
+    for thin, p, pos, yaw in probes:
+        if len(chosen) >= config.count or thin < config.min_thin:
+            break
+        if used.get(p, 0) >= config.per_position:
+            continue
+        used[p] = used.get(p, 0) + 1
+        chosen.append(Keyframe(len(chosen), None, tuple(float(v) for v in pos), yaw, round(thin, 5)))
+    return chosen
+
+
+def _inpainter(config: KeyframeConfig):
+    """-> (fill(image uint8, mask bool) -> uint8, the method's name, a note or None)."""
+    if config.method == "migan":
+        from ..backends.onnx.migan import MiganInpaintModel
+        from ..backends.onnx.session import ModelError
+        try:
+            model = MiganInpaintModel()
+        except ModelError as err:
+            return (lambda img, m: inpaint_view(img, m, "membrane")), "membrane", f"MI-GAN unavailable ({err}): the membrane filled the keyframes"
+        return model.fill_view, "migan", None
+    return (lambda img, m: inpaint_view(img, m, "membrane")), "membrane", None
+
+
+def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray,  # [H, W, 3] uint8 reference
+                       front_depth: np.ndarray,  # [H, W] metres, the reference (frontmost) depth
+                       camera_height: float, room: dict | None, region,
+                       config: KeyframeConfig = KeyframeConfig(), inpainter=None) -> tuple[list[ScenePart], dict]:
+    """-> (the parts with the new Gaussians appended to their layers (the first ``layers`` parts: world
+    frame); objects untouched, the report). ``inpainter``: (fill, name, note) to use instead of config's."""
+    config.validate()
+    start = time.perf_counter()
+    report: dict = {"keyframes": [], "added": 0, "method": None}
+    if config.count == 0 or layers == 0:
+        return parts, {**report, "seconds": 0.0}
+    from .capture import merged
+
+    scene = merged(parts)
+    params = rf.GaussianParams.from_linear(scene.positions, np.maximum(scene.scales, 1e-9), scene.rotations,
+                                           np.clip(scene.colors, 0, 1), scene.alphas)
+    frames = choose(params, front_depth, region, config)
+    fill, method, note = inpainter or _inpainter(config)
+    report["method"], report["probed_seconds"] = method, round(time.perf_counter() - start, 3)
+    if note:
+        report["note"] = note
+    if not frames:
+        return parts, {**report, "seconds": round(time.perf_counter() - start, 3)}
+    layer_pos = [p.splats.positions for p in parts[:layers]]
+    tree = cKDTree(np.concatenate(layer_pos)) if sum(len(x) for x in layer_pos) else None
+    bounds = np.cumsum([len(x) for x in layer_pos])
+    planes = kf.layout_planes(camera_height, room)
+    pano = panorama.astype(np.float32) / 255.0
+    size = _size(panorama.shape[1], config)
+    new: list[dict] = []  # per keyframe: layer [M], positions, scales, rotations, colours
+    added = [params]
+    for frame in frames:
+        frame.camera = rf.RasterCamera.from_fov(kf.look_rotation(frame.yaw, config.pitch), np.array(frame.position), config.fov, size, size)
+        current = added[0] if len(added) == 1 else _concat(added)
+        added = [current]
+        out, holes, stretched = kf.thin_maps(current, frame.camera, config.stretch_px)
+        row = {"keyframe": frame.index, "position": [round(v, 3) for v in frame.position], "yaw": round(frame.yaw, 1),
+               "pitch": config.pitch, "probe_thin": frame.thin, "holes": round(float(holes.mean()), 5),
+               "stretched": round(float(stretched.mean()), 5), "added": 0}
+        image = np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8)
+        if not holes.any():
+            frame.target = out.rgb
+            report["keyframes"].append(row)
+            continue
+        filled = fill(image, holes)
+        radial, source = kf.hole_depth(frame.camera, out.alpha, out.depth, holes, planes)
+        rows, cols = np.nonzero(holes & np.isfinite(radial))
+        target = np.where(holes[..., None], filled.astype(np.float64) / 255.0, out.rgb)
+        frame.target = target
+        if len(rows) == 0:
+            report["keyframes"].append(row)
+            continue
+        pos, scales, quats = kf.surface_gaussians(frame.camera, radial, rows, cols)
+        behind, on_surface = kf.hidden_from_capture(pos, front_depth)
+        keep = behind | on_surface
+        colors = target[rows, cols]
+        colors[on_surface] = sample_erp(pano, pos[on_surface])  # the capture point sees it: its panorama colour
+        pos, scales, quats, colors = pos[keep], scales[keep], quats[keep], colors[keep]
+        layer = np.searchsorted(bounds, tree.query(pos)[1], side="right") if tree is not None else np.zeros(len(pos), int)
+        new.append({"keyframe": frame.index, "layer": layer, "positions": pos, "scales": scales, "rotations": quats, "colors": colors})
+        added.append(rf.GaussianParams.from_linear(pos, scales, quats, colors, np.full(len(pos), config.opacity)))
+        row.update({"added": int(keep.sum()), "dropped_in_front": int((~keep).sum()), "on_capture_surface": int(on_surface[keep].sum()),
+                    "from_plane": int((source[rows, cols][keep] == 2).sum())})
+        report["keyframes"].append(row)
+    current = added[0] if len(added) == 1 else _concat(added)
+    n_old = params.count
+    if current.count > n_old and config.iterations:
+        report["refine"] = refine_new(current, n_old, frames, pano, size, config)
+    # hand the (refined) new Gaussians to their layers, recording which keyframe made them
+    alphas = 1.0 / (1.0 + np.exp(-current.opacity_logits[n_old:]))
+    offset = 0
+    for batch in new:
+        m = len(batch["positions"])
+        batch["scales"] = np.exp(current.log_scales[n_old + offset:n_old + offset + m])
+        batch["colors"] = current.colors[n_old + offset:n_old + offset + m]
+        batch["alphas"] = alphas[offset:offset + m]
+        offset += m
+    out_parts = list(parts)
+    runs: dict[str, list] = {}
+    for l in range(layers):
+        pieces = [parts[l].splats]
+        at = parts[l].splats.count
+        for batch in new:
+            sel = batch["layer"] == l
+            if not sel.any():
+                continue
+            pieces.append(Splats(batch["positions"][sel], batch["scales"][sel], batch["rotations"][sel], batch["colors"][sel],
+                                 batch["alphas"][sel], np.zeros((int(sel.sum()), parts[l].splats.sh.shape[1], 3), np.float32)))
+            runs.setdefault(str(l), []).append([batch["keyframe"], at, int(sel.sum())])
+            at += int(sel.sum())
+        if len(pieces) > 1:
+            out_parts[l] = ScenePart(Splats.concat(pieces), parts[l].transform)
+    report.update({"added": int(current.count - n_old), "layers": runs, "seconds": round(time.perf_counter() - start, 3)})
+    return out_parts, report
+
+
+def _concat(items: list[rf.GaussianParams]) -> rf.GaussianParams:
+    return rf.GaussianParams(*(np.concatenate([getattr(p, k) for p in items])
+                               for k in ("means", "log_scales", "quats", "colors", "opacity_logits")))
+
+
+def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe], pano: np.ndarray, size: int,
+               config: KeyframeConfig) -> dict:
+    """Adam on the Gaussians from ``first_new`` on (colours, opacity logits, log scales; in place) over
+    the keyframes' completed images and the capture cube (the panorama), the mean squared error."""
+    from .fit import Adam
+
+    start = time.perf_counter()
+    views = [(f.camera, f.target) for f in frames if f.target is not None]
+    for face in cube_views(90.0):
+        cam = rf.RasterCamera.from_fov(view_rotation(face), np.zeros(3), 90.0, size, size)
+        views.append((cam, sample_erp(pano, kf.pixel_rays(cam))))
+    rows = np.arange(first_new, params.count)
+    adam = Adam(params, {"means": 0.0, "quats": 0.0, "colors": config.lr_color, "opacity_logits": config.lr_opacity,
+                         "log_scales": config.lr_log_scale})
+    lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
+    history = []
+    culled = [kf.view_cull(params, cam) for cam, _ in views]
+    for _ in range(config.iterations):
+        grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
+        loss = 0.0
+        for (cam, target), sel in zip(views, culled):
+            out = rf.render(kf.subset(params, sel), cam)
+            diff = out.rgb - target
+            loss += float(np.mean(diff * diff)) / len(views)
+            g = rf.render_backward(out, 2.0 * diff / diff.size)
+            for k in grads:
+                grads[k][sel] += getattr(g, k)
+        adam.step(params, {k: v[rows] for k, v in grads.items()}, rows)
+        np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
+        np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
+        history.append(round(float(10 * np.log10(1.0 / max(loss, 1e-12))), 3))
+    return {"iterations": config.iterations, "views": len(views), "psnr_first": history[0], "psnr_last": history[-1],
+            "seconds": round(time.perf_counter() - start, 3)}
+
+
+def run_keyframes(parts: list[ScenePart], layers: int, layered, depth_config, walkable_config,
+                  config: KeyframeConfig = KeyframeConfig(), folder=None) -> tuple[list[ScenePart], dict]:
+    """The build's entry: the walkable region, the camera height and the room layout from the layered
+    panorama (``strata.pipeline.walkable``), then ``complete_keyframes``; the per-keyframe record goes to
+    ``folder``/keyframes.json when a folder is given."""
+    from ..ops.walkable import walkable_region
+    from .walkable import camera_height_of
+
+    config.validate()
+    if config.count == 0:
+        return parts, {"added": 0, "keyframes": [], "seconds": 0.0}
+    cam_h = camera_height_of(layered, depth_config)
+    depth = layered.depth_result
+    region = None
+    if walkable_config.enabled:
+        try:
+            region = walkable_region(layered.depth[0], layered.depth[-1], depth.classes, cam_h, depth.indoor, walkable_config)
+        except ValueError as exc:
+            raise StageError("keyframes.walkable", str(exc)) from None
+    room = depth.room if depth.indoor else None
+    out, report = complete_keyframes(parts, layers, layered.rgb[-1], layered.depth[-1], cam_h, room, region, config)
+    report["walkable"] = region is not None
+    if folder is not None:
+        write_record(Path(folder) / RECORD, report)
+    return out, report
+
+
+RECORD = "keyframes.json"
+
+
+def write_record(path: Path, report: dict) -> None:
+    """The stage's report as JSON, atomically (a temporary file renamed over the old one)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(report, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def summary(report: dict) -> dict:
+    """scene.json's flat metrics: keyframes, Gaussians added, seconds, the method."""
+    return {"count": len(report.get("keyframes", [])), "added": report.get("added", 0),
+            "method": report.get("method"), "seconds": report.get("seconds")}
