@@ -19,7 +19,7 @@ from .atomic import write_bytes_atomic
 from .errors import BundleFormatError
 from .walkable import check_walkable
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2 added "lod" (coarser levels per layer / object); version 1 bundles still read
 MAX_MANIFEST_BYTES = 4 * 1024 * 1024
 UNIT_TOLERANCE = 1e-3  # |‖q‖ - 1| and |‖n‖ - 1| allowed in a manifest
 
@@ -55,6 +55,20 @@ def _check_aabb(box: dict, field: str) -> None:
     _rule(all(a <= b for a, b in zip(box["min"], box["max"])), field, "min must be <= max on every axis")
 
 
+def _check_lod(entry: dict, field: str, version: int, files: set[str]) -> None:
+    lod = entry.get("lod")
+    if lod is None:
+        return
+    _rule(version >= 2, f"{field}.lod", "level of detail needs format_version 2")
+    count = entry["splat_count"]
+    for k, level in enumerate(lod["levels"]):
+        _rule(level["file"] not in files, f"{field}.lod.levels[{k}].file", f"file '{level['file']}' is used twice")
+        _rule(level["splat_count"] < count, f"{field}.lod.levels[{k}].splat_count",
+              f"{level['splat_count']} is not fewer than the finer level's {count}")
+        files.add(level["file"])
+        count = level["splat_count"]
+
+
 def validate_manifest(manifest: Any) -> dict:
     """Raise ``BundleFormatError`` naming the first wrong field; return the manifest."""
     errors = sorted(_validator().iter_errors(manifest), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
@@ -88,6 +102,10 @@ def validate_manifest(manifest: Any) -> dict:
             _rule(abs(norm - 1) <= UNIT_TOLERANCE, f"objects[{i}].support_plane.normal", f"length {norm:.6f} is not 1")
         object_ids.add(obj["id"])
         files.add(obj["file"])
+    version = manifest["format_version"]
+    for kind in ("layers", "objects"):
+        for i, entry in enumerate(manifest[kind]):
+            _check_lod(entry, f"{kind}[{i}]", version, files)
     for i, obj in enumerate(manifest["objects"]):
         shadow = obj.get("shadow")
         if shadow is not None:

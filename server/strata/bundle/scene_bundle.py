@@ -10,6 +10,7 @@ import numpy as np
 from ..ops.rasterize_reference import quaternion_to_matrix
 from ..ops.sh import rotate_sh
 from .io import read_splats, write_splats
+from .lod import LodConfig, build_levels, splat_size
 from .manifest import FORMAT_VERSION, read_manifest, write_manifest
 from .splats import Splats
 
@@ -22,13 +23,29 @@ def _aabb(s: Splats) -> dict:
     return {"min": [float(v) for v in s.positions.min(0)], "max": [float(v) for v in s.positions.max(0)]}
 
 
+def write_lod_levels(folder: Path, file: str, splats: Splats, config: LodConfig | None) -> dict | None:
+    """A file's coarser levels as <file>.lod<k>.spz beside it; its scene.json "lod" entry (None: no levels)."""
+    levels = build_levels(splats, config) if config is not None else []
+    if not levels:
+        return None
+    stem = file[: -len(".spz")] if file.endswith(".spz") else file.rsplit(".", 1)[0]
+    entries = []
+    for k, level in enumerate(levels, 1):
+        name = f"{stem}.lod{k}.spz"
+        write_splats(folder / name, level)
+        entries.append({"file": name, "splat_count": level.count, "splat_size": splat_size(level)})
+    return {"splat_size": splat_size(splats), "levels": entries}
+
+
 def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings: dict,
                        layers: list[tuple[str, Splats, tuple[float, float]]], metrics: dict | None = None,
-                       revision: int = 1, objects: list[dict] | None = None, planes: list[dict] | None = None) -> dict:
+                       revision: int = 1, objects: list[dict] | None = None, planes: list[dict] | None = None,
+                       lod: LodConfig | None = LodConfig()) -> dict:
     """Write layers (name, splats, depth range) as layers/layer-<order>.spz, objects as
     objects/<id>.spz (each dict: id, label, layer, splats in the object frame, transform,
-    support_plane; optional shadow: (file, world-space splats)), and then scene.json
-    (with the support planes, scene.json "planes", when given)."""
+    support_plane; optional shadow: (file, world-space splats)), each layer's and object's
+    coarser levels (bundle/lod.py; ``lod=None``: none), and then scene.json (with the
+    support planes, scene.json "planes", when given)."""
     folder = Path(folder)
     entries = []
     for order, (name, splats, depth_range) in enumerate(layers):
@@ -36,6 +53,8 @@ def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings:
         write_splats(folder / file, splats)
         entries.append({"id": f"layer-{order}", "name": name, "order": order, "depth_range": [float(depth_range[0]), float(depth_range[1])],
                         "file": file, "splat_count": splats.count, "aabb": _aabb(splats), "visible": True})
+        if (levels := write_lod_levels(folder, file, splats, lod)) is not None:
+            entries[-1]["lod"] = levels
     object_entries = []
     for obj in objects or []:
         file = f"objects/{obj['id']}.spz"
@@ -43,6 +62,8 @@ def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings:
         entry = {"id": obj["id"], "label": obj["label"], "layer": obj["layer"], "file": file,
                  "splat_count": obj["splats"].count, "local_aabb": _aabb(obj["splats"]),
                  "transform": obj["transform"], "support_plane": obj.get("support_plane"), "visible": True}
+        if (levels := write_lod_levels(folder, file, obj["splats"], lod)) is not None:
+            entry["lod"] = levels
         if "shadow" in obj:
             entry["shadow"] = None
             if obj["shadow"] is not None:

@@ -12,6 +12,9 @@ export type { WalkableEntry } from './walkable';
 
 export type Vec3 = [number, number, number];
 export interface Aabb { min: Vec3; max: Vec3 }
+/** coarser levels of a layer's or object's Gaussians (format version 2, SPEC.md 6.2); level 0 is the entry's file */
+export interface LodLevel { file: string; splat_count: number; splat_size: number }
+export interface LodEntry { splat_size: number; levels: LodLevel[] }
 export interface LayerEntry {
   id: string;
   name: string;
@@ -21,6 +24,7 @@ export interface LayerEntry {
   splat_count: number;
   aabb: Aabb;
   visible?: boolean;
+  lod?: LodEntry;
 }
 export interface SupportPlane { kind: string; normal: Vec3; offset: number }
 /** a support plane of the scene (scene.json "planes"): n . p = offset, fitted to the points in extent */
@@ -38,10 +42,12 @@ export interface ObjectEntry {
   support_plane: SupportPlane | null;
   shadow?: ShadowEntry | null;
   visible?: boolean;
+  lod?: LodEntry;
 }
 export interface SceneManifest {
   format: 'strata-scene';
-  format_version: 1;
+  /** 2 added lod; version 1 bundles still read */
+  format_version: 1 | 2;
   scene_id: string;
   revision: number;
   created_at: string;
@@ -117,6 +123,19 @@ export function validateManifest(manifest: unknown): SceneManifest {
     objectIds.add(obj.id);
     files.add(obj.file);
   });
+  const checkLod = (entry: LayerEntry | ObjectEntry, field: string) => {
+    if (entry.lod === undefined) return;
+    rule(m.format_version >= 2, `${field}.lod`, 'level of detail needs format_version 2');
+    let count = entry.splat_count;
+    entry.lod.levels.forEach((level, k) => {
+      rule(!files.has(level.file), `${field}.lod.levels[${k}].file`, `file '${level.file}' is used twice`);
+      rule(level.splat_count < count, `${field}.lod.levels[${k}].splat_count`, `${level.splat_count} is not fewer than the finer level's ${count}`);
+      files.add(level.file);
+      count = level.splat_count;
+    });
+  };
+  m.layers.forEach((layer, i) => checkLod(layer, `layers[${i}]`));
+  m.objects.forEach((obj, i) => checkLod(obj, `objects[${i}]`));
   m.objects.forEach((obj, i) => {
     if (obj.shadow) {
       rule(!files.has(obj.shadow.file), `objects[${i}].shadow.file`, `file '${obj.shadow.file}' is used twice`);
