@@ -26,6 +26,7 @@ from .keyframes import summary as keyframes_summary
 from .lift import LiftConfig, lift_layers
 from .naming import name_objects
 from .objects import ObjectConfig, extract_objects, write_scene_bundle
+from .superres import SuperResConfig, record_superres, superres_layers, superres_metrics
 from .walkable import WalkableConfig, scene_walkable
 
 
@@ -44,6 +45,7 @@ class BuildConfig:
     # colours, opacities and sizes refined against the panorama (means and rotations fixed): automatic = on with
     # gsplat (CUDA), off on the CPU, where it costs ~1.5 s (512 px) to ~6 s (1024 px) an iteration; --refine N runs it
     refine: CaptureRefineConfig = field(default_factory=CaptureRefineConfig)
+    superres: SuperResConfig = field(default_factory=SuperResConfig)  # far layers x2 before the lift (off: bench/superres_layers.py)
     walkable: WalkableConfig = field(default_factory=WalkableConfig)  # scene.json "walkable" (strata.ops.walkable)
     keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)  # disocclusions filled from keyframes (strata.pipeline.keyframes); count 0: off
     check: str = "stages"  # the capture-point check: "stages" (after lift, fit, capture solve and on the written bundle), "final" (the bundle only), "off"
@@ -54,6 +56,7 @@ class BuildConfig:
         self.capture.validate()
         self.refine.validate()
         self.keyframes.validate()
+        self.superres.validate()
 
 
 def scene_id_for(folder: Path) -> str:
@@ -83,10 +86,12 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
                                  layers_instances(layered), layered.depth_result.depth, objects,
                                  layered.depth_result.indoor) if objects.enabled else None
     report("lift", 0.85)
+    sr = superres_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.superres, config.lift.max_width)
+    record_superres(folder, sr.report)
     start = time.perf_counter()
-    lifted = lift_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.lift)
+    lifted = lift_layers(sr.rgb, sr.depth, sr.own, config.lift)
     lift_s = time.perf_counter() - start
-    seconds = {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "lift": round(lift_s, 3)}
+    seconds = {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "superres": sr.report.get("seconds", 0.0), "lift": round(lift_s, 3)}
     # the capture-point invariant, checked after every stage against the panorama the stages started from
     reference = layered.rgb[-1]
     checks: dict[str, dict] = {}
@@ -161,6 +166,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
                                   lifted, extraction, config.objects)
     manifest["metrics"].update(depth_metrics(layered.depth_result))
     manifest["metrics"].update(names)
+    manifest["metrics"].update(superres_metrics(sr.report))
     if fit_backend:
         manifest["metrics"]["fit_backend"] = fit_backend
     walkable, seconds["walkable"] = scene_walkable(layered, config.layered.depth, config.walkable)
