@@ -11,8 +11,9 @@ Depth of a hole (``hole_depth``): a disocclusion is what a nearer edge hid, so e
 its depth from the *far* side of its rim only (the rim's depths split at the widest gap in log depth when
 they span more than ``split_ratio``; the near side is a barrier), interpolated harmonically in inverse
 view depth (exact for a plane seen through the hole); where most of that far rim lies on one layout plane
-(floor, a wall, a ceiling plane), the ray's hit with that plane is used instead. A filled depth is never
-nearer than what the keyframe already shows at that pixel (the partial coverage's own depth).
+(floor, a wall, a ceiling plane), the ray's hit with that plane is used instead. Nothing is put under the
+floor or over a ceiling plane. A filled depth is never nearer than what the keyframe already shows at
+that pixel (the partial coverage's own depth), unless that would put it under the floor.
 """
 
 from __future__ import annotations
@@ -40,13 +41,14 @@ def pixel_rays(cam: rf.RasterCamera) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = 3.0) -> np.ndarray:
+def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = 3.5, pad_px: float = 4.0) -> np.ndarray:
     """Indices of the Gaussians that can reach ``cam``'s image: in front of it and inside its frustum widened
-    by ``margin`` sigmas of each one's largest scale (a slow path: render everything, the same image)."""
+    by ``pad_px`` pixels (the rasteriser's low-pass) and ``margin`` sigmas of each one's largest scale (an
+    opacity-0.99 Gaussian falls under alpha 1/255 at 3.33 sigma). The slow path: render everything."""
     local = (params.means - cam.position) @ np.asarray(cam.rotation, np.float64)  # camera frame
     z = -local[:, 2]
     r = margin * np.exp(params.log_scales.max(axis=1))
-    tx, ty = cam.width / 2 / cam.focal, cam.height / 2 / cam.focal
+    tx, ty = (cam.width / 2 + pad_px) / cam.focal, (cam.height / 2 + pad_px) / cam.focal
     ok = (z + r > 1e-3) & (np.abs(local[:, 0]) <= tx * np.maximum(z, 0) + r * np.sqrt(1 + tx * tx)) \
         & (np.abs(local[:, 1]) <= ty * np.maximum(z, 0) + r * np.sqrt(1 + ty * ty))
     return np.flatnonzero(ok)
@@ -158,9 +160,27 @@ def hole_depth(cam: rf.RasterCamera, alpha: np.ndarray, depth: np.ndarray, holes
         block[c] = radial
         sblock = source[y0:y1, x0:x1]
         sblock[c] = src
-    # never in front of what the keyframe already shows (partial coverage keeps its own depth)
+    # never in front of what the keyframe already shows (partial coverage keeps its own depth) ...
     partial = holes & np.isfinite(depth) & (alpha > 0.02)
     out[partial] = np.maximum(out[partial], depth[partial])
+    # ... and nothing under the floor or over the ceiling (each ceiling plane: the ceiling is their lower envelope;
+    # a partial pixel's depth is an alpha-weighted mean, past the floor only where it mixes surfaces);
+    # walls are not clamped (a wall line of the layout is a segment, not a plane through the whole room)
+    holes_at = holes & np.isfinite(out)
+    for n, d, name in planes:
+        if name.startswith("wall"):
+            continue
+        side = float(cam.position @ n - d)
+        denom = rays[holes_at] @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(denom * side < 0, (d - cam.position @ n) / denom, np.inf)
+        clamp = t < out[holes_at]
+        vals = out[holes_at]
+        vals[clamp] = t[clamp]
+        out[holes_at] = vals
+        src = source[holes_at]
+        src[clamp] = 2
+        source[holes_at] = src
     return out, source
 
 

@@ -52,7 +52,7 @@ class KeyframeConfig:
     count: int = 8  # keyframes kept; 0: the stage is off
     distances: tuple[float, ...] = (0.5, 1.0, 1.5)  # metres from the capture point along each path
     paths: int = 8  # straight paths out of the capture point (azimuths)
-    yaws: int = 6  # view directions probed at each position
+    yaws: int = 4  # view directions probed at each position (level yaws 0, 90, 180, 270)
     pitch: float = -20.0  # degrees: walkers look a little down (the floor is where most disocclusions are)
     fov: float = 90.0
     size: int = 0  # keyframe side, pixels; 0: the panorama width / 4 (its angular resolution), within 64..256
@@ -123,7 +123,8 @@ def positions(front_depth: np.ndarray, region, config: KeyframeConfig) -> list[n
     return out
 
 
-def _size(width: int, config: KeyframeConfig) -> int:
+def keyframe_size(width: int, config: KeyframeConfig) -> int:
+    """The keyframes' side: config.size, or the panorama's angular resolution (width / 4 per 90 degrees) within 64..256."""
     return config.size or int(np.clip(width // 4, 64, 256))
 
 
@@ -134,7 +135,7 @@ def choose(params: rf.GaussianParams, front_depth: np.ndarray, region, config: K
         for j in range(config.yaws):
             yaw = 360.0 * j / config.yaws
             cam = rf.RasterCamera.from_fov(kf.look_rotation(yaw, config.pitch), pos, config.fov, config.probe_size, config.probe_size)
-            _, holes, stretched = kf.thin_maps(params, cam, config.stretch_px * config.probe_size / _size(front_depth.shape[1], config))
+            _, holes, stretched = kf.thin_maps(params, cam, config.stretch_px * config.probe_size / keyframe_size(front_depth.shape[1], config))
             probes.append((float(holes.mean() + 0.5 * stretched.mean()), p, pos, yaw))
     probes.sort(key=lambda t: -t[0])
     chosen: list[Keyframe] = []
@@ -190,7 +191,7 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
     bounds = np.cumsum([len(x) for x in layer_pos])
     planes = kf.layout_planes(camera_height, room)
     pano = panorama.astype(np.float32) / 255.0
-    size = _size(panorama.shape[1], config)
+    size = keyframe_size(panorama.shape[1], config)
     new: list[dict] = []  # per keyframe: layer [M], positions, scales, rotations, colours
     added = [params]
     for frame in frames:
