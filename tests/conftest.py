@@ -43,3 +43,26 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="session")
+def ray_address() -> str:
+    """One local Ray instance for the whole session (2 CPUs, no GPU, loopback only, dashboard off): every
+    test app with runner="ray" shares this process's connection; subprocess servers join its address."""
+    import ray
+
+    from strata.api.config import RayConfig
+    from strata.api.ray_runner import connect
+
+    started = connect(RayConfig(num_cpus=2, object_store_mb=100))
+    yield ray.get_runtime_context().gcs_address
+    if started:
+        ray.shutdown()
+
+
+@pytest.fixture(params=["local", "ray"])
+def runner(request) -> dict:
+    """ServerConfig fields for each job runner: the server tests run against both."""
+    if request.param == "ray":
+        request.getfixturevalue("ray_address")
+    return {"runner": request.param}

@@ -14,8 +14,8 @@ from strata.api.config import ServerConfig
 from strata.api.store import Store
 
 
-def app_for(tmp_path: Path, **kw):
-    return create_app(ServerConfig(data_dir=tmp_path, **kw))
+def app_for(tmp_path: Path, runner: dict, **kw):
+    return create_app(ServerConfig(data_dir=tmp_path, **runner, **kw))
 
 
 async def read_events(response) -> list[tuple[int, str, dict]]:
@@ -32,8 +32,8 @@ async def read_events(response) -> list[tuple[int, str, dict]]:
     return events
 
 
-async def test_generate_streams_progress_to_a_ready_scene(aiohttp_client, tmp_path: Path) -> None:
-    client = await aiohttp_client(app_for(tmp_path))
+async def test_generate_streams_progress_to_a_ready_scene(aiohttp_client, tmp_path: Path, runner: dict) -> None:
+    client = await aiohttp_client(app_for(tmp_path, runner))
     created = await client.post("/api/scenes", json={"prompt": "a beach at sunset", "seed": 3, "width": 64})
     assert created.status == 202
     ids = await created.json()
@@ -72,8 +72,8 @@ async def test_generate_streams_progress_to_a_ready_scene(aiohttp_client, tmp_pa
     ({"backend": "diffusion"}, "backend", 400),
     ({"prompt": "x", "colour": "red"}, "colour", 400),
 ])
-async def test_bad_requests_name_the_field(aiohttp_client, tmp_path: Path, body, field, status) -> None:
-    client = await aiohttp_client(app_for(tmp_path))
+async def test_bad_requests_name_the_field(aiohttp_client, tmp_path: Path, runner: dict, body, field, status) -> None:
+    client = await aiohttp_client(app_for(tmp_path, runner))
     data = body if isinstance(body, str) else json.dumps(body)
     response = await client.post("/api/scenes", data=data, headers={"Content-Type": "application/json"})
     assert response.status == status
@@ -82,8 +82,8 @@ async def test_bad_requests_name_the_field(aiohttp_client, tmp_path: Path, body,
     assert (await (await client.get("/api/scenes")).json())["total"] == 0, "a rejected request stores nothing"
 
 
-async def test_wrong_content_type_ids_and_routes(aiohttp_client, tmp_path: Path) -> None:
-    client = await aiohttp_client(app_for(tmp_path))
+async def test_wrong_content_type_ids_and_routes(aiohttp_client, tmp_path: Path, runner: dict) -> None:
+    client = await aiohttp_client(app_for(tmp_path, runner))
     assert (await client.post("/api/scenes", data="prompt=x")).status == 415
     bad = await client.get("/api/jobs/../../etc")
     assert bad.status in (400, 404)
@@ -97,8 +97,8 @@ async def test_wrong_content_type_ids_and_routes(aiohttp_client, tmp_path: Path)
     assert r.status == 400 and (await r.json())["error"]["field"] == "limit"
 
 
-async def test_cancel_a_running_job(aiohttp_client, tmp_path: Path) -> None:
-    client = await aiohttp_client(app_for(tmp_path))
+async def test_cancel_a_running_job(aiohttp_client, tmp_path: Path, runner: dict) -> None:
+    client = await aiohttp_client(app_for(tmp_path, runner))
     ids = await (await client.post("/api/scenes", json={"prompt": "a forest", "width": 4096})).json()
     deadline = time.monotonic() + 60
     while (await (await client.get(f"/api/jobs/{ids['job_id']}")).json())["status"] != "running":
@@ -113,22 +113,25 @@ async def test_cancel_a_running_job(aiohttp_client, tmp_path: Path) -> None:
     assert again.status == 409
 
 
-async def test_full_queue_answers_503(aiohttp_client, tmp_path: Path) -> None:
-    client = await aiohttp_client(app_for(tmp_path, max_queue=1))
+async def test_full_queue_answers_503(aiohttp_client, tmp_path: Path, runner: dict) -> None:
+    client = await aiohttp_client(app_for(tmp_path, runner, max_queue=1))
     statuses = [(await client.post("/api/scenes", json={"width": 2048})).status for _ in range(4)]
     assert statuses[0] == 202 and 503 in statuses
 
 
-async def test_interrupted_jobs_are_failed_on_restart(aiohttp_client, tmp_path: Path) -> None:
+async def test_interrupted_jobs_resume_on_restart(aiohttp_client, tmp_path: Path, runner: dict) -> None:
     store = Store(tmp_path / "strata.sqlite3")
     scene_id, job_id = store.create_scene_and_job("a kitchen", 1, {"backend": "procedural", "seed": 1, "width": 64})
     store.update_job(job_id, status="running", stage="panorama", progress=0.3)
     store.close()
-    client = await aiohttp_client(app_for(tmp_path))
-    job = await (await client.get(f"/api/jobs/{job_id}")).json()
-    assert job["status"] == "failed" and "server stopped" in job["error"]
+    client = await aiohttp_client(app_for(tmp_path, runner))
     events = await read_events(await client.get(f"/api/jobs/{job_id}/events"))
-    assert events[-1][1] == "failed"
+    kinds = [e[1] for e in events]
+    assert kinds[0] == "queued" and events[0][2]["resumed"] is True and kinds[-1] == "done", events[-1]
+    assert kinds.index("running") < kinds.index("progress")
+    job = await (await client.get(f"/api/jobs/{job_id}")).json()
+    assert (job["status"], job["error"]) == ("done", None)
+    assert (await (await client.get(f"/api/scenes/{scene_id}")).json())["status"] == "ready"
 
 
 def png_bytes(width: int, height: int) -> bytes:
@@ -142,10 +145,10 @@ def png_bytes(width: int, height: int) -> bytes:
     return buf.getvalue()
 
 
-async def test_upload_a_panorama(aiohttp_client, tmp_path: Path) -> None:
+async def test_upload_a_panorama(aiohttp_client, tmp_path: Path, runner: dict) -> None:
     from aiohttp import FormData
 
-    client = await aiohttp_client(app_for(tmp_path))
+    client = await aiohttp_client(app_for(tmp_path, runner))
     form = FormData()
     form.add_field("image", png_bytes(512, 256), filename="pano.png", content_type="image/png")
     form.add_field("prompt", "my garden")
@@ -165,10 +168,10 @@ async def test_upload_a_panorama(aiohttp_client, tmp_path: Path) -> None:
     (b"GIF89a" + b"\0" * 100, "a.gif", "image", 415),
     (b"\x89PNG\r\n\x1a\n" + b"\0" * 100, "a.png", "image", 400),  # truncated / corrupt
 ])
-async def test_bad_uploads_name_the_field(aiohttp_client, tmp_path: Path, payload, filename, field, status) -> None:
+async def test_bad_uploads_name_the_field(aiohttp_client, tmp_path: Path, runner: dict, payload, filename, field, status) -> None:
     from aiohttp import FormData
 
-    client = await aiohttp_client(app_for(tmp_path))
+    client = await aiohttp_client(app_for(tmp_path, runner))
     form = FormData()
     form.add_field("image", payload, filename=filename, content_type="application/octet-stream")
     response = await client.post("/api/scenes", data=form)
@@ -182,10 +185,10 @@ async def test_bad_uploads_name_the_field(aiohttp_client, tmp_path: Path, payloa
     assert (await (await client.get("/api/scenes")).json())["total"] == 0
 
 
-async def test_backends_lists_what_create_accepts(aiohttp_client, tmp_path: Path) -> None:
+async def test_backends_lists_what_create_accepts(aiohttp_client, tmp_path: Path, runner: dict) -> None:
     from strata.pipeline.panorama import BACKENDS
 
-    client = await aiohttp_client(app_for(tmp_path))
+    client = await aiohttp_client(app_for(tmp_path, runner))
     response = await client.get("/api/backends")
     assert response.status == 200
     body = await response.json()
@@ -202,8 +205,8 @@ async def test_backends_lists_what_create_accepts(aiohttp_client, tmp_path: Path
         await read_events(await client.get(f"/api/jobs/{job}/events"))
 
 
-async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path: Path) -> None:
-    client = await aiohttp_client(app_for(tmp_path, edit_token="s3cret"))
+async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path: Path, runner: dict) -> None:
+    client = await aiohttp_client(app_for(tmp_path, runner, edit_token="s3cret"))
     ids = await (await client.post("/api/scenes", json={"width": 64})).json()
     for headers in ({}, {"Authorization": "Bearer wrong"}):
         r = await client.delete(f"/api/scenes/{ids['scene_id']}", headers=headers)
@@ -214,11 +217,11 @@ async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path
     assert r.status == 204
 
 
-async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path) -> None:
+async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path, runner: dict) -> None:
     from strata.bundle import decode_splats, random_splats
     from strata.bundle.scene_bundle import write_layer_bundle
 
-    client = await aiohttp_client(app_for(tmp_path))
+    client = await aiohttp_client(app_for(tmp_path, runner))
     ids = await (await client.post("/api/scenes", json={"width": 64})).json()
     await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
     folder = tmp_path / "scenes" / ids["scene_id"]

@@ -21,7 +21,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from aiohttp import web
 
     from .api.app import create_app
-    from .api.config import ServerConfig
+    from .api.config import RayConfig, ServerConfig
 
     web_dist = None if args.no_viewer else Path(args.web_dist)
     token = args.token
@@ -39,9 +39,16 @@ def cmd_serve(args: argparse.Namespace) -> int:
     except ValueError as exc:  # ModelError: names the models file's field
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
+    ray = RayConfig(address=args.ray_address, num_cpus=args.ray_cpus, stage_cpus=args.ray_stage_cpus, cuda_gpus=args.ray_cuda_gpus,
+                    cuda_stages=tuple(s for s in args.ray_cuda_stages.split(",") if s), gpu_resource=args.ray_gpu_resource)
     config = ServerConfig(host=args.host, port=args.port, data_dir=Path(args.data_dir), web_dist=web_dist,
                           workers=args.workers, max_queue=args.max_queue, job_time_limit_s=args.job_time_limit,
-                          edit_token=token, models=models or None, depth=args.depth or "")
+                          edit_token=token, models=models or None, depth=args.depth or "", runner=args.runner, ray=ray)
+    try:
+        config.validate()
+    except ValueError as exc:
+        print(f"strata: error: {exc}", file=sys.stderr)
+        return 2
     app = create_app(config)
     # run_app calls `print` once the socket is bound, so this line never claims more than is true
     ready = f"strata: serving on http://{config.host}:{config.port}/ (data in {config.data_dir.resolve()})"
@@ -381,6 +388,16 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--workers", type=int, default=1, help="generation jobs run at once, one process each (default 1)")
     serve.add_argument("--max-queue", type=int, default=8, help="queued jobs before new ones get 503 (default 8)")
     serve.add_argument("--job-time-limit", type=float, default=1800.0, help="seconds before a running job is stopped (default 1800)")
+    serve.add_argument("--runner", choices=("local", "ray"), default="local",
+                       help="how jobs run: local (one process per job, the default) or ray (each stage a Ray task)")
+    serve.add_argument("--ray-address", default=None, help="with --runner ray: the cluster's head HOST:PORT to join "
+                       "(default: start a local Ray instance on 127.0.0.1, dashboard and metrics off)")
+    serve.add_argument("--ray-cpus", type=int, default=None, help="CPUs of the local Ray instance (default: all)")
+    serve.add_argument("--ray-stage-cpus", type=float, default=1.0, help="CPUs each stage task asks Ray for (default 1)")
+    serve.add_argument("--ray-cuda-gpus", type=float, default=1.0, help="GPUs a stage that needs CUDA asks for (default 1)")
+    serve.add_argument("--ray-cuda-stages", default="", help="comma-separated stages that always ask for a GPU "
+                       "(panorama, layered, scene; default: only those whose configured models run on CUDA)")
+    serve.add_argument("--ray-gpu-resource", default="", help="a custom Ray resource CUDA stages also ask 1 of (e.g. A100)")
     serve.set_defaults(func=cmd_serve)
 
     gen = sub.add_parser("generate", help="prompt -> panorama (+ ground truth) in a scene folder")

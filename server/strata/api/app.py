@@ -19,7 +19,7 @@ from . import handlers
 from .config import ServerConfig
 from .editing import reconcile
 from .errors import ApiError, error_middleware
-from .jobs import JobRunner
+from .jobs import GenerateSpec, JobRunner
 from .keys import CONFIG, EDIT_LOCKS, RUNNER, SCENE_EVENTS, STORE
 from .scene_events import SceneEvents, close_streams, scene_events
 from .store import Store
@@ -54,22 +54,38 @@ async def scene_file(request: web.Request) -> web.FileResponse:
 async def _store_and_runner(app: web.Application):
     config = app[CONFIG]
     store = Store(config.data_dir / "strata.sqlite3")
-    interrupted = store.fail_interrupted_jobs("the server stopped while this job was queued or running; create the scene again")
-    if interrupted:
-        log.warning("marked %d interrupted job(s) failed", len(interrupted))
     repaired = reconcile(store, config.data_dir)
     if repaired:
         log.warning("rebuilt scene.json of %d scene(s) from the edit log", len(repaired))
-    runner = JobRunner(store, config.data_dir, config.workers, config.max_queue, config.job_time_limit_s)
+    args = (store, config.data_dir, config.workers, config.max_queue, config.job_time_limit_s)
+    if config.runner == "ray":
+        from .ray_runner import RayJobRunner
+        runner: JobRunner = RayJobRunner(*args, config.ray)
+    else:
+        runner = JobRunner(*args)
     runner.on_scene_change = app[SCENE_EVENTS].notify  # a finished job wrote the scene's bundle
     app[STORE], app[RUNNER] = store, runner
     runner.start()
+    interrupted = store.interrupted_jobs()  # a crash left them unfinished: each resumes from its last completed stage
+    for job, scene in interrupted:
+        runner.resume(spec_for(config, job, scene))
+    if interrupted:
+        log.warning("resuming %d interrupted job(s)", len(interrupted))
     yield
     await runner.stop()
     store.close()
 
 
+def spec_for(config: ServerConfig, job, scene: dict) -> GenerateSpec:
+    """A stored job's spec, as the request that created it built it (the scene row keeps what it asked)."""
+    settings = scene["settings"]
+    backend = settings.get("backend", "procedural")
+    return GenerateSpec(job.id, job.scene_id, scene["prompt"], scene["seed"], int(settings.get("width", 2048)), backend,
+                        str(config.data_dir / "scenes" / job.scene_id), models=config.models, depth=config.depth)
+
+
 def create_app(config: ServerConfig) -> web.Application:
+    config.validate()
     app = web.Application(client_max_size=handlers.MAX_UPLOAD_BYTES + 1024**2, middlewares=[error_middleware])
     app[CONFIG] = config
     app[EDIT_LOCKS] = {}

@@ -194,11 +194,13 @@ class Store:
         rows = self.db.execute("SELECT seq, payload FROM job_events WHERE job_id = ? AND seq > ? ORDER BY seq", (job_id, seq)).fetchall()
         return [(r["seq"], json.loads(r["payload"])) for r in rows]
 
-    def fail_interrupted_jobs(self, reason: str) -> list[str]:
-        """Jobs left queued / running by a crash are failed with a reason, never left stuck."""
-        rows = self.db.execute("SELECT id, scene_id FROM jobs WHERE status IN ('queued', 'running')").fetchall()
+    def interrupted_jobs(self) -> list[tuple[Job, dict]]:
+        """Jobs left queued / running by a crash, oldest first, with their scenes: the restarted server resumes them."""
+        rows = self.db.execute("SELECT j.id FROM jobs j JOIN scenes s ON s.id = j.scene_id WHERE j.status IN ('queued', 'running') "
+                               "ORDER BY j.created_at, j.id").fetchall()
+        out = []
         for row in rows:
-            self.update_job(row["id"], status="failed", error=reason)
-            self.set_scene_status(row["scene_id"], "failed")
-            self.add_event(row["id"], {"type": "failed", "error": reason})
-        return [r["id"] for r in rows]
+            job = self.job(row["id"])
+            assert job is not None
+            out.append((job, self.scene(job.scene_id)))
+        return out
