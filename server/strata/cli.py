@@ -113,6 +113,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     from .bundle.atomic import write_bytes_atomic
     from .pipeline.build import BuildConfig, build_scene, scene_id_for
+    from .pipeline.superres import SuperResConfig
     from .pipeline.capture import CaptureRefineConfig
     from .pipeline.keyframes import KeyframeConfig
     from .pipeline.fit import FitConfig
@@ -198,9 +199,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
         refine.validate()
         keyframes = KeyframeConfig() if args.keyframes is None else KeyframeConfig(count=args.keyframes)
         keyframes.validate()
+        superres = SuperResConfig() if args.superres is None else SuperResConfig(method=args.superres)
+        superres.validate()
         summary = build_scene(out, rgb, scene_id_for(out), args.prompt, settings,
                               BuildConfig(lift=LiftConfig() if args.detail is None else LiftConfig(detail=args.detail), fit=fit,
-                                          refine=refine, keyframes=keyframes, layered=_with_depth(layered_config(models), depth)))
+                                          refine=refine, keyframes=keyframes, superres=superres, layered=_with_depth(layered_config(models), depth)))
     except ValueError as exc:
         print(f"strata: error: {exc}", file=sys.stderr)
         return 2
@@ -423,6 +426,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="capture refinement iterations: colours, opacities and sizes against the panorama, Gaussians kept "
                           "on their rays (default: 300 with gsplat on a CUDA GPU, 0 on the CPU, where an iteration takes "
                           "~1.5 s at 512 px and ~6 s at 1024; 0 = off)")
+    gen.add_argument("--superres", default=None, choices=("off", "bicubic", "realesrgan", "realcugan"),
+                     help="x2 super-resolution of the far layers (median depth >= 3 m) before the lift (default: off; "
+                          "see the README's super-resolution table)")
     gen.add_argument("--keyframes", type=int, default=None, metavar="N",
                      help="keyframes along the walkable region whose disocclusions are inpainted and lifted into the layers "
                           "(default: KeyframeConfig's 8; 0 = off)")
