@@ -49,13 +49,15 @@ def view_directions(view: TangentView, size: int) -> np.ndarray:  # [size, size,
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def _wrap_pad(image: np.ndarray, pad: int) -> np.ndarray:
-    """Pad columns by wrapping and rows by reflection across the pole (the pixel half a turn away)."""
+def wrap_pad(image: np.ndarray, pad: int) -> np.ndarray:
+    """Pad columns by wrapping and rows by reflection across the pole (the pixel half a turn away): row -1-i
+    is row i turned 180 degrees in longitude. (The turn is taken on the unpadded rows: turning the padded,
+    wider rows put the pole rows 2 * pad columns off over half the width.) Reference:
+    ``strata.pipeline.superres.pad_erp_reference``."""
     w = image.shape[1]
-    out = np.concatenate([image[:, w - pad:], image, image[:, :pad]], axis=1)
-    top = np.roll(out[:pad][::-1], w // 2, axis=1)
-    bottom = np.roll(out[-pad:][::-1], w // 2, axis=1)
-    return np.concatenate([top, out, bottom], axis=0)
+    turned = np.roll(image, w // 2, axis=1)
+    rows = np.concatenate([turned[np.arange(pad - 1, -1, -1)], image, turned[np.arange(image.shape[0] - 1, image.shape[0] - 1 - pad, -1)]], axis=0)
+    return np.concatenate([rows[:, w - pad:], rows, rows[:, :pad]], axis=1)
 
 
 def sample_erp(erp: np.ndarray,  # [H, W] or [H, W, C]
@@ -65,7 +67,7 @@ def sample_erp(erp: np.ndarray,  # [H, W] or [H, W, C]
     h, w = erp.shape[:2]
     u, v = directions_to_erp(directions, w, h)
     pad = 2
-    padded = _wrap_pad(erp, pad)
+    padded = wrap_pad(erp, pad)
     map_x = (u + pad).astype(np.float32)
     map_y = (v + pad).astype(np.float32)
     return cv2.remap(padded, map_x, map_y, interpolation, borderMode=cv2.BORDER_REPLICATE)

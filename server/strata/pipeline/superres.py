@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from ..bundle.atomic import write_bytes_atomic
+from ..ops.tangent import wrap_pad
 from .errors import StageError
 
 METHODS = ("off", "bicubic", "realesrgan", "realcugan")
@@ -65,11 +66,7 @@ def pad_erp(image: np.ndarray, pad: int) -> np.ndarray:
         raise StageError("superres.width", f"an ERP image needs an even width (got {w})")
     if pad > min(h, w // 2):
         raise StageError("superres.pad", f"{pad} exceeds the image ({w} x {h}): at most {min(h, w // 2)}")
-    if pad == 0:
-        return image.copy()
-    turned = np.roll(image, w // 2, axis=1)  # the same latitude, 180 degrees round
-    rows = np.concatenate([turned[np.arange(pad - 1, -1, -1)], image, turned[np.arange(h - 1, h - 1 - pad, -1)]], axis=0)
-    return np.concatenate([rows[:, w - pad:], rows, rows[:, :pad]], axis=1)
+    return wrap_pad(image, pad) if pad else image.copy()
 
 
 def pad_erp_reference(image: np.ndarray, pad: int) -> np.ndarray:
