@@ -123,3 +123,24 @@ def test_stage_off_and_bad_config():
     splats = lift_erp_pixels(rgb, depth)
     parts, report = complete_keyframes([ScenePart(splats)], 1, rgb, depth, CAM_H, None, None, KeyframeConfig(count=0))
     assert parts[0].splats is splats and report["added"] == 0
+
+
+def test_mosaic_fill_equals_one_fill_per_view():
+    from strata.ops.inpaint import inpaint_view
+
+    rng = np.random.default_rng(3)
+    images, masks = [], []
+    for k in range(3):
+        y, x = np.mgrid[0:40, 0:40]
+        im = np.stack([x * 5 + 20 * k, y * 4, (x + y) * 2], -1).clip(0, 255).astype(np.uint8)
+        im = (im + rng.integers(0, 6, im.shape)).astype(np.uint8)
+        m = np.zeros((40, 40), bool)
+        m[8 + 4 * k:16 + 4 * k, 10:22] = True  # interior holes: the membrane sees only their rims
+        images.append(im)
+        masks.append(m)
+    membrane = lambda im, m: inpaint_view(im, m, "membrane")  # noqa: E731
+    fast = kf.mosaic_fill(membrane, images, masks)
+    for im, m, got in zip(images, masks, fast):
+        slow = membrane(im, m)
+        assert np.array_equal(got[~m], im[~m])
+        assert np.abs(got.astype(int) - slow.astype(int)).max() <= 1

@@ -11,7 +11,8 @@ Depth of a hole (``hole_depth``): a disocclusion is what a nearer edge hid, so e
 its depth from the *far* side of its rim only (the rim's depths split at the widest gap in log depth when
 they span more than ``split_ratio``; the near side is a barrier), interpolated harmonically in inverse
 view depth (exact for a plane seen through the hole); where most of that far rim lies on one layout plane
-(floor, a wall, a ceiling plane), the ray's hit with that plane is used instead. Nothing is put under the
+(floor, a wall, a ceiling plane), the ray's hit with that plane is used instead, and where a fifth of it
+does, for the pixels whose interpolated depth comes within 15 % of that plane. Nothing is put under the
 floor or over a ceiling plane. A filled depth is never nearer than what the keyframe already shows at
 that pixel (the partial coverage's own depth), unless that would put it under the floor.
 """
@@ -66,18 +67,51 @@ def projected_sigma_px(params: rf.GaussianParams, cam: rf.RasterCamera) -> np.nd
 
 
 def thin_maps(params: rf.GaussianParams, cam: rf.RasterCamera, stretch_px: float) -> tuple[rf.RasterResult, np.ndarray, np.ndarray]:
-    """-> (the render, holes [H, W] bool (alpha < HOLE_ALPHA), stretched [H, W] bool: covered, but under
-    half of it by Gaussians no larger than ``stretch_px`` pixels)."""
+    """-> (the render, holes [H, W] bool (alpha < HOLE_ALPHA), stretched [H, W] bool: covered, and what shows
+    is Gaussians larger than ``stretch_px`` pixels: they alone cover at least half of the pixel and lie no
+    deeper than the render's depth there (a second render of only those, usually few)."""
     sel = view_cull(params, cam)
     part = subset(params, sel)
     out = rf.render(part, cam)
     holes = out.alpha < HOLE_ALPHA
-    small = projected_sigma_px(part, cam) <= stretch_px
-    if small.all():
+    large = np.flatnonzero(projected_sigma_px(part, cam) > stretch_px)
+    if len(large) == 0:
         return out, holes, np.zeros_like(holes)
-    fine = rf.render(subset(part, np.flatnonzero(small)), cam) if small.any() else None
-    fine_alpha = fine.alpha if fine is not None else np.zeros_like(out.alpha)
-    return out, holes, ~holes & (fine_alpha < 0.5)
+    big = rf.render(subset(part, large), cam)
+    with np.errstate(invalid="ignore"):
+        front = np.nan_to_num(big.depth, nan=np.inf) <= np.nan_to_num(out.depth, nan=np.inf) * 1.02
+    return out, holes, ~holes & (big.alpha >= 0.5) & front
+
+
+def mosaic_fill(fill, images: list[np.ndarray], masks: list[np.ndarray], gap: int = 8) -> list[np.ndarray]:
+    """``fill(image, mask)`` (an inpainting network: one call costs the same for one view or four) run once
+    on a mosaic of the views. Each tile is its view with the holes pre-filled by the membrane (so no
+    masked colour bleeds in) and ``gap`` pixels of its own reflection around it, so no hole borrows from a
+    neighbouring tile. -> the filled views (pixels outside each mask unchanged). The slow path: one call a view."""
+    from .inpaint import inpaint_view
+
+    if not images:
+        return []
+    h, w = images[0].shape[:2]
+    if any(im.shape[:2] != (h, w) for im in images):
+        raise ValueError("mosaic_fill: the views must share one size")
+    cols = int(np.ceil(np.sqrt(len(images))))
+    rows = int(np.ceil(len(images) / cols))
+    th, tw = h + 2 * gap, w + 2 * gap
+    canvas = np.zeros((rows * th, cols * tw, 3), np.uint8)
+    cmask = np.zeros(canvas.shape[:2], bool)
+    for i, (im, m) in enumerate(zip(images, masks)):
+        r, c = divmod(i, cols)
+        pre = inpaint_view(im, m, "membrane") if m.any() else im
+        canvas[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = cv2.copyMakeBorder(pre, gap, gap, gap, gap, cv2.BORDER_REFLECT)
+        cmask[r * th + gap:r * th + gap + h, c * tw + gap:c * tw + gap + w] = m
+    out = fill(canvas, cmask) if cmask.any() else canvas
+    result = []
+    for i, (im, m) in enumerate(zip(images, masks)):
+        r, c = divmod(i, cols)
+        tile = out[r * th + gap:r * th + gap + h, c * tw + gap:c * tw + gap + w]
+        result.append(np.where(m[..., None], tile, im))
+    return result
 
 
 def layout_planes(camera_height: float, room: dict | None) -> list[tuple[np.ndarray, float, str]]:
@@ -109,9 +143,20 @@ def _far_rim(depths: np.ndarray, split_ratio: float) -> np.ndarray:
     return logs > cut
 
 
+def _supported(planes, pts: np.ndarray, origin: np.ndarray, tol: float, least: float = 0.2):
+    """The planes holding at least ``least`` of ``pts`` (within ``tol`` x (1 + distance)), most held first:
+    (n, d, share)."""
+    found = []
+    for n, d, _ in planes:
+        share = float(np.mean(np.abs(pts @ n - d) <= tol * (1 + np.linalg.norm(pts - origin, axis=1))))
+        if share >= least:
+            found.append((n, d, share))
+    return sorted(found, key=lambda t: -t[2])
+
+
 def hole_depth(cam: rf.RasterCamera, alpha: np.ndarray, depth: np.ndarray, holes: np.ndarray,
                planes: list[tuple[np.ndarray, float, str]], rim_px: int = 2, split_ratio: float = 1.15,
-               plane_tol: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+               plane_tol: float = 0.05, snap: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
     """-> (radial depth [H, W] (nan where none could be given), source [H, W] int8: 0 none, 1 the far rim's
     membrane, 2 a layout plane). ``depth``: the render's radial depth (nan where nothing shows)."""
     rays = pixel_rays(cam)
@@ -140,20 +185,15 @@ def hole_depth(cam: rf.RasterCamera, alpha: np.ndarray, depth: np.ndarray, holes
         z = 1.0 / np.maximum(filled[c], 1e-6)
         radial = z / np.maximum(cosang[y0:y1, x0:x1][c], 1e-6)
         src = np.ones(len(radial), np.int8)
-        # a layout plane, where most of the far rim lies on it
         far_pts = cam.position + rays[y0:y1, x0:x1][far] * depth[y0:y1, x0:x1][far][:, None]
-        best = None
-        for n, d, _ in planes:
-            dist = np.abs(far_pts @ n - d)
-            share = float(np.mean(dist <= plane_tol * (1 + np.linalg.norm(far_pts - cam.position, axis=1))))
-            if share >= 0.6 and (best is None or share > best[0]):
-                best = (share, n, d)
-        if best is not None:
-            _, n, d = best
-            r = rays[y0:y1, x0:x1][c]
+        r = rays[y0:y1, x0:x1][c]
+        for n, d, share in _supported(planes, far_pts, cam.position, plane_tol):
             denom = r @ n
-            t = (d - cam.position @ n) / np.where(np.abs(denom) > 1e-6, denom, np.nan)
-            use = np.isfinite(t) & (t > 0)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = (d - cam.position @ n) / np.where(np.abs(denom) > 1e-6, denom, np.nan)
+            # most of the far rim on the plane: the whole hole is that plane; else the pixels whose
+            # membrane depth comes within ``snap`` of it (a floor seen between a wall and the edge)
+            use = np.isfinite(t) & (t > 0) & ((share >= 0.6) | (np.abs(t - radial) <= snap * radial)) & (src == 1)
             radial = np.where(use, t, radial)
             src = np.where(use, 2, src).astype(np.int8)
         block = out[y0:y1, x0:x1]
@@ -238,6 +278,24 @@ def surface_gaussians(cam: rf.RasterCamera, radial: np.ndarray,  # [H, W] radial
     evecs[:, :, 0] *= np.sign(np.linalg.det(evecs))[:, None]
     scales = np.sqrt(np.maximum(evals, (1e-3 * thick)[:, None] ** 2))
     return centre, scales, Rotation.from_matrix(evecs).as_quat()
+
+
+def already_filled(points: np.ndarray, cam: rf.RasterCamera, holes: np.ndarray, radial: np.ndarray,
+                   tolerance: float = 0.1) -> np.ndarray:
+    """[N] bool: the points land on one of ``cam``'s hole pixels that its own fill (``radial``) covers at
+    about their distance or nearer -- a keyframe of the same batch already made them (no duplicates)."""
+    local = (points - cam.position) @ np.asarray(cam.rotation, np.float64)
+    z = -local[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        col = np.floor(local[:, 0] / z * cam.focal + cam.width / 2).astype(np.int64)
+        row = np.floor(-local[:, 1] / z * cam.focal + cam.height / 2).astype(np.int64)
+    inside = (z > 1e-3) & (col >= 0) & (col < cam.width) & (row >= 0) & (row < cam.height)
+    out = np.zeros(len(points), bool)
+    r, c = row[inside], col[inside]
+    dist = np.linalg.norm(points[inside] - cam.position, axis=1)
+    fill = radial[r, c]
+    out[inside] = holes[r, c] & np.isfinite(fill) & (fill <= dist * (1 + tolerance))
+    return out
 
 
 def look_rotation(yaw_deg: float, pitch_deg: float) -> np.ndarray:

@@ -58,11 +58,12 @@ class KeyframeConfig:
     size: int = 0  # keyframe side, pixels; 0: the panorama width / 4 (its angular resolution), within 64..256
     probe_size: int = 48  # the probes' side, pixels
     per_position: int = 2  # keyframes at most from one position
+    batch: int = 4  # keyframes rendered, inpainted (one mosaic) and lifted together; the next batch sees them
     min_thin: float = 0.002  # a keyframe must see at least this share of thin pixels
     stretch_px: float = 3.0  # a Gaussian with a sigma larger than this many keyframe pixels is stretched
     method: str = "migan"  # "migan" (MI-GAN in the view; the membrane where it is not installed) | "membrane"
     opacity: float = 0.99  # the new Gaussians' opacity (as the lift's)
-    iterations: int = 5  # refinement steps over the keyframes and the capture cube; 0: none
+    iterations: int = 3  # refinement steps over the keyframes and the capture cube; 0: none
     lr_color: float = 0.02
     lr_opacity: float = 0.1
     lr_log_scale: float = 0.02
@@ -73,8 +74,9 @@ class KeyframeConfig:
             raise StageError("keyframes.count", f"{self.count} must be >= 0 (0: off)")
         if not self.distances or any(not 0.05 <= d <= 10 for d in self.distances):
             raise StageError("keyframes.distances", f"{self.distances} must be metres within 0.05..10")
-        if self.paths < 1 or self.yaws < 1 or self.per_position < 1:
-            raise StageError("keyframes.paths", "paths, yaws and per_position must be >= 1")
+        for name in ("paths", "yaws", "per_position", "batch"):
+            if getattr(self, name) < 1:
+                raise StageError(f"keyframes.{name}", f"{getattr(self, name)} must be >= 1")
         if not 30 <= self.fov <= 120:
             raise StageError("keyframes.fov", f"{self.fov} must be within 30..120 degrees")
         if self.size and not 32 <= self.size <= 1024:
@@ -151,16 +153,20 @@ def choose(params: rf.GaussianParams, front_depth: np.ndarray, region, config: K
 
 
 def _inpainter(config: KeyframeConfig):
-    """-> (fill(image uint8, mask bool) -> uint8, the method's name, a note or None)."""
+    """-> (fill(images [uint8], masks [bool]) -> filled images, the method's name, a note or None). MI-GAN
+    (it measures better on the keyframes' holes: bench/keyframes.py "fill_comparison") runs once per
+    batch on a mosaic of its keyframes (``strata.ops.keyframes.mosaic_fill``); the membrane per view."""
+    def membrane(images, masks):
+        return [inpaint_view(im, m, "membrane") if m.any() else im for im, m in zip(images, masks)]
     if config.method == "migan":
         from ..backends.onnx.migan import MiganInpaintModel
         from ..backends.onnx.session import ModelError
         try:
             model = MiganInpaintModel()
         except ModelError as err:
-            return (lambda img, m: inpaint_view(img, m, "membrane")), "membrane", f"MI-GAN unavailable ({err}): the membrane filled the keyframes"
-        return model.fill_view, "migan", None
-    return (lambda img, m: inpaint_view(img, m, "membrane")), "membrane", None
+            return membrane, "membrane", f"MI-GAN unavailable ({err}): the membrane filled the keyframes"
+        return (lambda images, masks: kf.mosaic_fill(model.fill_view, images, masks)), "migan", None
+    return membrane, "membrane", None
 
 
 def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray,  # [H, W, 3] uint8 reference
@@ -194,39 +200,44 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
     size = keyframe_size(panorama.shape[1], config)
     new: list[dict] = []  # per keyframe: layer [M], positions, scales, rotations, colours
     added = [params]
-    for frame in frames:
-        frame.camera = rf.RasterCamera.from_fov(kf.look_rotation(frame.yaw, config.pitch), np.array(frame.position), config.fov, size, size)
+    for first in range(0, len(frames), config.batch):
+        batch = frames[first:first + config.batch]
         current = added[0] if len(added) == 1 else _concat(added)
-        added = [current]
-        out, holes, stretched = kf.thin_maps(current, frame.camera, config.stretch_px)
-        row = {"keyframe": frame.index, "position": [round(v, 3) for v in frame.position], "yaw": round(frame.yaw, 1),
-               "pitch": config.pitch, "probe_thin": frame.thin, "holes": round(float(holes.mean()), 5),
-               "stretched": round(float(stretched.mean()), 5), "added": 0}
-        image = np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8)
-        if not holes.any():
-            frame.target = out.rgb
+        added = [current]  # a batch's keyframes see the earlier batches' Gaussians
+        renders = []
+        for frame in batch:
+            frame.camera = rf.RasterCamera.from_fov(kf.look_rotation(frame.yaw, config.pitch), np.array(frame.position), config.fov, size, size)
+            renders.append(kf.thin_maps(current, frame.camera, config.stretch_px))
+        images = [np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8) for out, _, _ in renders]
+        fills = fill([im for im in images], [h for _, h, _ in renders])
+        made = []
+        for frame, (out, holes, stretched), filled in zip(batch, renders, fills):
+            row = {"keyframe": frame.index, "position": [round(v, 3) for v in frame.position], "yaw": round(frame.yaw, 1),
+                   "pitch": config.pitch, "probe_thin": frame.thin, "holes": round(float(holes.mean()), 5),
+                   "stretched": round(float(stretched.mean()), 5), "added": 0}
             report["keyframes"].append(row)
-            continue
-        filled = fill(image, holes)
-        radial, source = kf.hole_depth(frame.camera, out.alpha, out.depth, holes, planes)
-        rows, cols = np.nonzero(holes & np.isfinite(radial))
-        target = np.where(holes[..., None], filled.astype(np.float64) / 255.0, out.rgb)
-        frame.target = target
-        if len(rows) == 0:
-            report["keyframes"].append(row)
-            continue
-        pos, scales, quats = kf.surface_gaussians(frame.camera, radial, rows, cols)
-        behind, on_surface = kf.hidden_from_capture(pos, front_depth)
-        keep = behind | on_surface
-        colors = target[rows, cols]
-        colors[on_surface] = sample_erp(pano, pos[on_surface])  # the capture point sees it: its panorama colour
-        pos, scales, quats, colors = pos[keep], scales[keep], quats[keep], colors[keep]
-        layer = np.searchsorted(bounds, tree.query(pos)[1], side="right") if tree is not None else np.zeros(len(pos), int)
-        new.append({"keyframe": frame.index, "layer": layer, "positions": pos, "scales": scales, "rotations": quats, "colors": colors})
-        added.append(rf.GaussianParams.from_linear(pos, scales, quats, colors, np.full(len(pos), config.opacity)))
-        row.update({"added": int(keep.sum()), "dropped_in_front": int((~keep).sum()), "on_capture_surface": int(on_surface[keep].sum()),
-                    "from_plane": int((source[rows, cols][keep] == 2).sum())})
-        report["keyframes"].append(row)
+            frame.target = np.where(holes[..., None], filled.astype(np.float64) / 255.0, out.rgb)
+            if not holes.any():
+                continue
+            radial, source = kf.hole_depth(frame.camera, out.alpha, out.depth, holes, planes)
+            rows, cols = np.nonzero(holes & np.isfinite(radial))
+            if len(rows) == 0:
+                continue
+            pos, scales, quats = kf.surface_gaussians(frame.camera, radial, rows, cols)
+            behind, on_surface = kf.hidden_from_capture(pos, front_depth)
+            keep = behind | on_surface
+            for cam, earlier_holes, earlier_radial in made:  # what an earlier keyframe of this batch filled
+                keep &= ~kf.already_filled(pos, cam, earlier_holes, earlier_radial)
+            made.append((frame.camera, holes, radial))
+            colors = frame.target[rows, cols]
+            if on_surface.any():
+                colors[on_surface] = sample_erp(pano, pos[on_surface]).reshape(-1, 3)  # the capture point sees it: its panorama colour
+            pos, scales, quats, colors = pos[keep], scales[keep], quats[keep], colors[keep]
+            layer = np.searchsorted(bounds, tree.query(pos)[1], side="right") if tree is not None else np.zeros(len(pos), int)
+            new.append({"keyframe": frame.index, "layer": layer, "positions": pos, "scales": scales, "rotations": quats, "colors": colors})
+            added.append(rf.GaussianParams.from_linear(pos, scales, quats, colors, np.full(len(pos), config.opacity)))
+            row.update({"added": int(keep.sum()), "dropped": int((~keep).sum()), "on_capture_surface": int(on_surface[keep].sum()),
+                        "from_plane": int((source[rows, cols][keep] == 2).sum())})
     current = added[0] if len(added) == 1 else _concat(added)
     n_old = params.count
     if current.count > n_old and config.iterations:
@@ -272,8 +283,8 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
 
     start = time.perf_counter()
     views = [(f.camera, f.target) for f in frames if f.target is not None]
-    for face in cube_views(90.0):
-        cam = rf.RasterCamera.from_fov(view_rotation(face), np.zeros(3), 90.0, size, size)
+    for face in cube_views(90.0):  # at half the keyframes' size: they only keep the new Gaussians out of the capture view
+        cam = rf.RasterCamera.from_fov(view_rotation(face), np.zeros(3), 90.0, max(32, size // 2), max(32, size // 2))
         views.append((cam, sample_erp(pano, kf.pixel_rays(cam))))
     rows = np.arange(first_new, params.count)
     adam = Adam(params, {"means": 0.0, "quats": 0.0, "colors": config.lr_color, "opacity_logits": config.lr_opacity,
