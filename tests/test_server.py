@@ -134,6 +134,25 @@ async def test_interrupted_jobs_resume_on_restart(aiohttp_client, tmp_path: Path
     assert (await (await client.get(f"/api/scenes/{scene_id}")).json())["status"] == "ready"
 
 
+async def test_a_stage_failing_twice_fails_the_job_with_its_error(aiohttp_client, tmp_path: Path, runner: dict) -> None:
+    """An import whose stored panorama is unreadable: the panorama stage fails, is tried once more, then
+    the job fails with that stage's error (and its record says two attempts)."""
+    store = Store(tmp_path / "strata.sqlite3")
+    scene_id, job_id = store.create_scene_and_job("", 0, {"backend": "upload", "width": 256})
+    store.update_job(job_id, kind="import")
+    store.close()
+    folder = tmp_path / "scenes" / scene_id
+    folder.mkdir(parents=True)
+    (folder / "panorama.png").write_bytes(b"\x89PNG\r\n\x1a\n but no image")
+    client = await aiohttp_client(app_for(tmp_path, runner))
+    events = await read_events(await client.get(f"/api/jobs/{job_id}/events"))
+    assert events[-1][1] == "failed"
+    job = await (await client.get(f"/api/jobs/{job_id}")).json()
+    assert job["error"].startswith("StageFailed: stage 'panorama' failed twice: UnidentifiedImageError"), job["error"]
+    assert json.loads((folder / "stages" / "panorama.json").read_text())["attempts"] == 2
+    assert (await (await client.get(f"/api/scenes/{scene_id}")).json())["status"] == "failed"
+
+
 def png_bytes(width: int, height: int) -> bytes:
     import io
 
