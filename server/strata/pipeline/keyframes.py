@@ -58,12 +58,12 @@ class KeyframeConfig:
     size: int = 0  # keyframe side, pixels; 0: the panorama width / 4 (its angular resolution), within 64..256
     probe_size: int = 48  # the probes' side, pixels
     per_position: int = 2  # keyframes at most from one position
-    batch: int = 4  # keyframes rendered, inpainted (one mosaic) and lifted together; the next batch sees them
+    batch: int = 8  # keyframes rendered, inpainted (one MI-GAN call on their mosaic) and lifted together; a next batch sees them
     min_thin: float = 0.002  # a keyframe must see at least this share of thin pixels
     stretch_px: float = 3.0  # a Gaussian with a sigma larger than this many keyframe pixels is stretched
     method: str = "migan"  # "migan" (MI-GAN in the view; the membrane where it is not installed) | "membrane"
     opacity: float = 0.99  # the new Gaussians' opacity (as the lift's)
-    iterations: int = 3  # refinement steps over the keyframes and the capture cube; 0: none
+    iterations: int = 2  # refinement steps over the keyframes and the capture cube; 0: none
     lr_color: float = 0.02
     lr_opacity: float = 0.1
     lr_log_scale: float = 0.02
