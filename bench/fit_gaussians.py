@@ -34,7 +34,8 @@ from strata.pipeline.fit import FitConfig
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama, write_layered
 from strata.pipeline.layers import LayerConfig
 from strata.pipeline.lift import LiftConfig, lift_layers
-from strata.pipeline.objects import ObjectConfig, extract_objects, write_scene_bundle
+from strata.pipeline.objects import ObjectConfig, extract_objects
+from strata.pipeline.scene_writer import write_scene_bundle
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -122,7 +123,7 @@ def run_setting(folder: Path, layered, prompt: str, lift: LiftConfig, fit: FitCo
     if fit.enabled:
         fit_scene(lifted, layered, extraction, fit)
     fit_s = time.perf_counter() - t1 if fit.enabled else 0.0
-    write_scene_bundle(folder, "bench", prompt, {"lift_detail": lift.detail}, lifted, extraction, objects)
+    write_scene_bundle(folder, "bench", prompt, {"lift_detail": lift.detail}, lifted, extraction)
     return {"lift_seconds": round(lift_s, 3), "fit_seconds": round(fit_s, 3), "gaussians": int(sum(x.splats.count for x in lifted)),
             "objects": len(extraction.objects) if extraction else 0}, [x.report for x in lifted]
 

@@ -44,7 +44,8 @@ from strata.pipeline.compose import edit_folder, world_points
 from strata.pipeline.depth import DepthConfig
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama
 from strata.pipeline.lift import lift_layers
-from strata.pipeline.objects import ObjectConfig, extract_objects, write_scene_bundle
+from strata.pipeline.objects import ObjectConfig, extract_objects
+from strata.pipeline.scene_writer import write_scene_bundle
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
 from strata.pipeline.segment import SegmentConfig
 

@@ -21,7 +21,8 @@ from strata.ops.tangent import TangentView, view_rotation
 from strata.pipeline.capture import (CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, quantised, refine_parts,
                                     refine_splats, solve_colors, solve_parts)
 from strata.pipeline.errors import StageError
-from strata.pipeline.objects import COMPLETIONS, FrontSurface, ObjectConfig, hidden_from_capture
+from strata.pipeline.object_completion import COMPLETIONS, FrontSurface, hidden_from_capture
+from strata.pipeline.objects import ObjectConfig
 
 PANORAMAS = Path(__file__).resolve().parents[2] / "shared" / "panoramas"
 

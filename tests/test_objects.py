@@ -17,8 +17,9 @@ from strata.pipeline.build import layers_instances
 from strata.pipeline.depth import DepthConfig
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama
 from strata.pipeline.lift import lift_layers
-from strata.pipeline.objects import (COMPLETIONS, FrontSurface, ObjectConfig, ObjectError, closed_share, extract_objects, group_fragments,
-                                     write_scene_bundle)
+from strata.pipeline.object_completion import COMPLETIONS, FrontSurface
+from strata.pipeline.objects import ObjectConfig, ObjectError, closed_share, extract_objects, group_fragments
+from strata.pipeline.scene_writer import write_scene_bundle
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama
 from strata.pipeline.segment import SegmentConfig
 from strata.bundle.splats import Splats

@@ -25,7 +25,8 @@ from .keyframes import KeyframeConfig, run_keyframes
 from .keyframes import summary as keyframes_summary
 from .lift import LiftConfig, lift_layers
 from .naming import name_objects
-from .objects import ObjectConfig, extract_objects, write_scene_bundle
+from .objects import ObjectConfig, extract_objects
+from .scene_writer import write_scene_bundle
 from .superres import SuperResConfig, record_superres, superres_layers, superres_metrics
 from .walkable import WalkableConfig, scene_walkable
 
@@ -163,7 +164,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     names = name_objects(extraction.objects, prompt) if extraction else {}  # "object" -> the prompt's nouns, by geometry
     manifest = write_scene_bundle(folder, scene_id, prompt, {**settings, "lift_detail": config.lift.detail,
                                                              "fit_iterations": config.fit.iterations if config.fit.enabled else 0},
-                                  lifted, extraction, config.objects)
+                                  lifted, extraction)
     manifest["metrics"].update(depth_metrics(layered.depth_result))
     manifest["metrics"].update(names)
     manifest["metrics"].update(superres_metrics(sr.report))

@@ -7,3 +7,7 @@ class StageError(ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f"{field}: {message}")
         self.field = field
+
+
+class ObjectError(StageError):
+    """The objects stage's StageError (its config and its completion slot)."""

@@ -10,8 +10,7 @@ walls and sky become a few large Gaussians and textured or curved places many sm
 The default (3) is adaptive: unfitted, merged blocks leave their edges partly transparent, but
 the fitting stage (``strata.pipeline.fit``) closes them, and fitted adaptive Gaussians beat
 unfitted pixel-tight ones at under half the count (bench/fit_gaussians.py). With fitting
-off, ``detail=0`` is the better choice. The bundle is scene.json + one SPZ per layer
-(``strata.bundle.scene_bundle``), written atomically.
+off, ``detail=0`` is the better choice. The bundle is written by ``strata.pipeline.scene_writer``.
 
 Before each layer l > 0 the Gaussian selector (``strata.ops.selector``) finds the earlier layers'
 Gaussians that reach in front of its points; their count is reported here, and the fitting stage
@@ -22,12 +21,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..bundle.scene_bundle import write_layer_bundle
 from ..bundle.splats import Splats
 from ..ops.lift import erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
 from ..ops.selector import blocking_gaussians
@@ -115,12 +112,3 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
         out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
                                (float(dists.min()), float(dists.max())), report))
     return out
-
-
-def write_bundle(folder: Path, scene_id: str, prompt: str, settings: dict, lifted: list[LiftedLayer]) -> dict:
-    metrics = {"gaussians": int(sum(x.splats.count for x in lifted)),
-               "lift_seconds": round(sum(x.report["seconds"] for x in lifted), 3),
-               "removed_stretched": int(sum(x.report.get("removed_nearest_neighbour", 0) + x.report.get("removed_sparse_cell", 0)
-                                            for x in lifted))}
-    return write_layer_bundle(folder, scene_id, prompt, settings, [(x.name, x.splats, x.depth_range) for x in lifted
-                                                                   if x.splats.count], metrics=metrics)
