@@ -29,12 +29,13 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..backends.diffusion.sds import SdsConfig
 from ..bundle.splats import Splats
 from ..ops import keyframes as kf
 from ..ops import raster_fast as rf
@@ -68,6 +69,7 @@ class KeyframeConfig:
     lr_opacity: float = 0.1
     lr_log_scale: float = 0.02
     body_radius: float = 0.3  # metres a position keeps from the panorama's surfaces (no walkable region)
+    sds: SdsConfig = field(default_factory=SdsConfig)  # score distillation in the refinement (a diffusers model; "": off)
 
     def validate(self) -> None:
         if self.count < 0:
@@ -91,6 +93,7 @@ class KeyframeConfig:
             raise StageError("keyframes.iterations", f"{self.iterations} must be >= 0")
         if not self.stretch_px > 0:
             raise StageError("keyframes.stretch_px", f"{self.stretch_px} must be > 0")
+        self.sds.validate()
 
 
 @dataclass
@@ -101,6 +104,7 @@ class Keyframe:
     yaw: float
     thin: float  # the probe's thin share
     target: np.ndarray | None = None  # [S, S, 3] float 0..1: the completed keyframe (the refinement's target)
+    holes: np.ndarray | None = None  # [S, S] bool: what the stage filled
 
 
 def positions(front_depth: np.ndarray, region, config: KeyframeConfig) -> list[np.ndarray]:
@@ -217,6 +221,7 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
                    "stretched": round(float(stretched.mean()), 5), "added": 0}
             report["keyframes"].append(row)
             frame.target = np.where(holes[..., None], filled.astype(np.float64) / 255.0, out.rgb)
+            frame.holes = holes
             if not holes.any():
                 continue
             radial, source = kf.hole_depth(frame.camera, out.alpha, out.depth, holes, planes)
@@ -241,7 +246,11 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
     current = added[0] if len(added) == 1 else _concat(added)
     n_old = params.count
     if current.count > n_old and config.iterations:
-        report["refine"] = refine_new(current, n_old, frames, pano, size, config)
+        guidance = None
+        if config.sds.model:
+            from ..backends.diffusion.sds import SdsGuidance
+            guidance = SdsGuidance(config.sds)
+        report["refine"] = refine_new(current, n_old, frames, pano, size, config, guidance)
     # hand the (refined) new Gaussians to their layers, recording which keyframe made them
     alphas = 1.0 / (1.0 + np.exp(-current.opacity_logits[n_old:]))
     offset = 0
@@ -276,13 +285,16 @@ def _concat(items: list[rf.GaussianParams]) -> rf.GaussianParams:
 
 
 def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe], pano: np.ndarray, size: int,
-               config: KeyframeConfig) -> dict:
+               config: KeyframeConfig, guidance=None) -> dict:
     """Adam on the Gaussians from ``first_new`` on (colours, opacity logits, log scales; in place) over
-    the keyframes' completed images and the capture cube (the panorama), the mean squared error."""
+    the keyframes' completed images and the capture cube (the panorama), the mean squared error.
+    ``guidance``: an object with ``grad(rgb, mask)`` -> d/d rgb of a prior on the keyframes' filled pixels
+    (``strata.backends.diffusion.sds.SdsGuidance``), added with weight ``config.sds.weight``."""
     from .fit import Adam
 
     start = time.perf_counter()
     views = [(f.camera, f.target) for f in frames if f.target is not None]
+    masks = [f.holes for f in frames if f.target is not None]
     for face in cube_views(90.0):  # at half the keyframes' size: they only keep the new Gaussians out of the capture view
         cam = rf.RasterCamera.from_fov(view_rotation(face), np.zeros(3), 90.0, max(32, size // 2), max(32, size // 2))
         views.append((cam, sample_erp(pano, kf.pixel_rays(cam))))
@@ -295,18 +307,21 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
     for _ in range(config.iterations):
         grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
         loss = 0.0
-        for (cam, target), sel in zip(views, culled):
+        for k, ((cam, target), sel) in enumerate(zip(views, culled)):
             out = rf.render(kf.subset(params, sel), cam)
             diff = out.rgb - target
             loss += float(np.mean(diff * diff)) / len(views)
-            g = rf.render_backward(out, 2.0 * diff / diff.size)
+            pixel_grad = 2.0 * diff / diff.size
+            if guidance is not None and k < len(masks) and masks[k] is not None and masks[k].any():
+                pixel_grad = pixel_grad + config.sds.weight * guidance.grad(out.rgb, masks[k]) / diff.size
+            g = rf.render_backward(out, pixel_grad)
             for k in grads:
                 grads[k][sel] += getattr(g, k)
         adam.step(params, {k: v[rows] for k, v in grads.items()}, rows)
         np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
         np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
         history.append(round(float(10 * np.log10(1.0 / max(loss, 1e-12))), 3))
-    return {"iterations": config.iterations, "views": len(views), "psnr_first": history[0], "psnr_last": history[-1],
+    return {"iterations": config.iterations, "views": len(views), "sds_calls": getattr(guidance, "calls", 0), "psnr_first": history[0], "psnr_last": history[-1],
             "seconds": round(time.perf_counter() - start, 3)}
 
 
