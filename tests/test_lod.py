@@ -27,12 +27,13 @@ def test_fast_merge_equals_reference():
     s = random_splats(400)
     s.alphas[:3] = 0  # a group may hold fully transparent Gaussians
     groups = octree_groups(s.positions, 6)
-    fast, ref = merge_groups(s, groups), merge_groups_reference(s, groups)
-    assert fast.count == ref.count == groups.max() + 1
-    for name in ("positions", "colors", "alphas", "sh"):
-        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-5, atol=1e-6, err_msg=name)
-    # rotation and scale are one eigendecomposition: compare the covariances they stand for
-    np.testing.assert_allclose(covariances(fast), covariances(ref), rtol=1e-4, atol=1e-10)
+    for spread in (1.0, 3.0):
+        fast, ref = merge_groups(s, groups, spread), merge_groups_reference(s, groups, spread)
+        assert fast.count == ref.count == groups.max() + 1
+        for name in ("positions", "colors", "alphas", "sh"):
+            np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-5, atol=1e-6, err_msg=name)
+        # rotation and scale are one eigendecomposition: compare the covariances they stand for
+        np.testing.assert_allclose(covariances(fast), covariances(ref), rtol=1e-4, atol=1e-10)
 
 
 def test_parent_covers_its_children():
@@ -63,6 +64,9 @@ def test_opaque_tiles_stay_opaque_and_mass_is_kept():
     tile = Splats(pos, flat, quats, np.full((4, 3), 0.5), np.full(4, 0.9))
     merged = merge_groups(tile, np.zeros(4, np.int64))
     assert merged.alphas[0] == pytest.approx(1.0)
+    # with the spread widened (k = 3) the 2 x 2 tile's parent reaches its children's centres at 1 sigma
+    wide = merge_groups(tile, np.zeros(4, np.int64), 3.0)
+    assert np.sort(wide.scales[0])[1:] == pytest.approx([np.sqrt(0.01**2 + 3 * 0.01**2)] * 2, rel=1e-3)
     sparse = Splats(pos * 10, flat, quats, np.full((4, 3), 0.5), np.full(4, 0.9))
     m2 = merge_groups(sparse, np.zeros(4, np.int64))
     std = np.sort(m2.scales[0])

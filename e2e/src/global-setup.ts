@@ -39,11 +39,13 @@ async function waitForHealth(base: string, child: ChildProcess, log: () => strin
 
 /**
  * The viewer's test scenes: the reference bundle and its Python reference image (fixtures/reference_scene.py),
- * a copy missing one layer file, and a bundle whose scene.json breaks the schema.
+ * a copy missing one layer file, a bundle whose scene.json breaks the schema, and one with levels of detail.
  */
 function writeViewerScenes(dir: string): void {
   const python = join(REPO, '.venv', 'bin', 'python');
   execFileSync(python, [join(REPO, 'e2e', 'fixtures', 'reference_scene.py'), dir, 'viewer-ref'], { stdio: ['ignore', 'ignore', 'inherit'] });
+  // levels of detail: ~20k Gaussians in three layers, levels from 1,000 Gaussians a file (fixtures/lod_scene.py)
+  execFileSync(python, [join(REPO, 'e2e', 'fixtures', 'lod_scene.py'), dir, 'viewer-lod', '20000', '1000'], { stdio: ['ignore', 'ignore', 'inherit'] });
   const missing = join(dir, 'scenes', 'viewer-missing');
   cpSync(join(dir, 'scenes', 'viewer-ref'), missing, { recursive: true });
   rmSync(join(missing, 'layers', 'layer-1.spz'));

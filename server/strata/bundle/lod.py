@@ -7,11 +7,14 @@ with weights w = opacity x cross-section (the product of the two largest standar
 deviations, so a flat surfel counts by its area),
 
     mean        mu  = sum w mu_i / W
-    covariance  S   = sum w (S_i + (mu_i - mu)(mu_i - mu)^T) / W
+    covariance  S   = sum w (S_i + k (mu_i - mu)(mu_i - mu)^T) / W
     colour, SH  c   = sum w c_i / W
     opacity     a   = min(1, sum w / cross-section(S))   (the group's covered area is kept)
 
-so a parent covers its children's extent, colour and opacity. ``merge_groups`` is
+so a parent covers its children's extent, colour and opacity. k = 1 is plain moment matching; its
+parents are too narrow to tile (children spread evenly over a cell of side L give a standard deviation
+of L / sqrt(12), and neighbouring parents leave dark seams between them), so the default k = 3 puts a
+uniform cell's edges at one standard deviation, as the children's own footprints overlap. ``merge_groups`` is
 the vectorised path; ``merge_groups_reference`` states the same sums one group at
 a time, and tests compare them.
 """
@@ -39,6 +42,7 @@ class LodConfig:
     min_splats: int = 4096  # a file (or level) with fewer Gaussians gets no coarser level
     max_levels: int = 6  # coarser levels at most
     min_reduction: float = 2.0  # a level must have at most 1 / min_reduction of the finer level's Gaussians
+    spread: float = 3.0  # k: the weight of the children's spread in the parent's covariance (1: moment matching)
 
     def __post_init__(self) -> None:
         if self.max_children < 2:
@@ -49,6 +53,8 @@ class LodConfig:
             raise ValueError(f"LodConfig.max_levels={self.max_levels}: use 0 to 16")
         if not self.min_reduction > 1:
             raise ValueError(f"LodConfig.min_reduction={self.min_reduction}: must be above 1")
+        if not 1 <= self.spread <= 10:
+            raise ValueError(f"LodConfig.spread={self.spread}: use 1 (moment matching) to 10")
 
 
 def _spread_bits(v: np.ndarray) -> np.ndarray:  # [N] uint64 < 2^21 -> every third bit
@@ -127,7 +133,7 @@ def _weights(s: Splats) -> np.ndarray:  # [N] float64: opacity x cross-section
     return np.maximum(s.alphas.astype(np.float64), 0) * _cross_section(s.scales.astype(np.float64))
 
 
-def merge_groups(s: Splats, groups: np.ndarray) -> Splats:  # groups: [N] ids 0..G-1, every id used
+def merge_groups(s: Splats, groups: np.ndarray, spread: float = 1.0) -> Splats:  # groups: [N] ids 0..G-1, every id used
     """One Gaussian per group, by moment matching (the module docstring's sums), vectorised."""
     g = int(groups.max()) + 1 if len(groups) else 0
     w = _weights(s)
@@ -144,11 +150,11 @@ def merge_groups(s: Splats, groups: np.ndarray) -> Splats:  # groups: [N] ids 0.
     pos = s.positions.astype(np.float64)
     mean = wsum(pos)
     d = pos - mean[groups]
-    cov = wsum(covariances(s) + d[:, :, None] * d[:, None, :])
+    cov = wsum(covariances(s) + spread * d[:, :, None] * d[:, None, :])
     return _from_moments(mean, cov, wsum(s.colors.astype(np.float64)), wsum(s.sh.astype(np.float64)), mass, s.antialiased)
 
 
-def merge_groups_reference(s: Splats, groups: np.ndarray) -> Splats:
+def merge_groups_reference(s: Splats, groups: np.ndarray, spread: float = 1.0) -> Splats:
     """The slow reference: the same sums, one group and one Gaussian at a time."""
     g = int(groups.max()) + 1 if len(groups) else 0
     k = s.sh.shape[1]
@@ -166,7 +172,7 @@ def merge_groups_reference(s: Splats, groups: np.ndarray) -> Splats:
         for wi, i in zip(weights, members):
             r = quaternion_to_matrix(s.rotations[i:i + 1].astype(np.float64))[0]
             dv = s.positions[i].astype(np.float64) - mu
-            sigma += wi * (r @ np.diag(s.scales[i].astype(np.float64) ** 2) @ r.T + np.outer(dv, dv))
+            sigma += wi * (r @ np.diag(s.scales[i].astype(np.float64) ** 2) @ r.T + spread * np.outer(dv, dv))
             cols[j] += wi * s.colors[i]
             shs[j] += wi * s.sh[i]
         means[j], covs[j], masses[j] = mu, sigma, total
@@ -183,7 +189,7 @@ def build_levels(s: Splats, config: LodConfig = LodConfig()) -> list[Splats]:
     levels: list[Splats] = []
     finer = s
     while len(levels) < config.max_levels and finer.count >= config.min_splats:
-        coarser = merge_groups(finer, octree_groups(finer.positions, config.max_children))
+        coarser = merge_groups(finer, octree_groups(finer.positions, config.max_children), config.spread)
         if coarser.count * config.min_reduction > finer.count:
             break
         levels.append(coarser)

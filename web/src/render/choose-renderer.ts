@@ -5,14 +5,46 @@
  * headset through an XRWebGLLayer (XRGPUBinding, WebXR over WebGPU, is not used yet: the WebGPU renderer
  * draws one symmetric view per canvas, and no browser here exposes the binding to test it against).
  */
-import { SplatRenderer, WebGpuUnavailableError } from './renderer';
+import type { CameraPose } from '../camera/camera';
+import type { SplatData } from '../format/splats';
+import { SplatRenderer, WebGpuUnavailableError, type FrameInfo, type RenderStats } from './renderer';
 import { WebGl2Renderer, type WebGl2Options } from './webgl2/webgl2-renderer';
 
-export type AnyRenderer = SplatRenderer | WebGl2Renderer;
+/** What the page, the scene and the editor use of a renderer: both implement it, so no call site asks which one it has. */
+export interface Renderer {
+  readonly kind: 'webgpu' | 'webgl2';
+  readonly canvas: HTMLCanvasElement;
+  readonly stats: RenderStats;
+  readonly cameraPose: CameraPose;
+  /** resolves with a message when the GPU device / context is lost */
+  readonly lost: Promise<string>;
+  /** the renderer that can draw into an XRWebGLLayer (the WebGL2 one), null on WebGPU */
+  readonly xr: WebGl2Renderer | null;
+  onTick: ((dt: number) => boolean) | null;
+  onFrame: ((stats: RenderStats) => void) | null;
+  onError: ((message: string) => void) | null;
+  onBeforeDraw: ((now: number) => void) | null;
+  setPose(pose: CameraPose): void;
+  setBackground(rgb: [number, number, number]): void;
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean, fade?: number): void;
+  setFade(index: number, fade: number): void;
+  /** true when the frames drawn now include every shown model's Gaussians (a blend's clock waits for it) */
+  drawsShown(): boolean;
+  reserve(splats: number, shFloats: number): void;
+  upload(splats: SplatData, model: number): { start: number; count: number };
+  release(range: { start: number; count: number }): void;
+  requestFrame(): void;
+  nextFrame(): Promise<FrameInfo>;
+  readPixels(): Promise<{ width: number; height: number; rgba: Uint8Array; splatsDrawn: number }>;
+  /** the WebGPU preprocess output (tests); absent on WebGL2, which projects in its vertex shader */
+  readProjected?(): Promise<{ count: number; bytes: ArrayBuffer }>;
+  destroy(): void;
+}
+
 export type RendererChoice = 'auto' | 'webgpu' | 'webgl2';
 
 export interface ChosenRenderer {
-  renderer: AnyRenderer;
+  renderer: Renderer;
   kind: 'webgpu' | 'webgl2';
   /** why WebGL2 was used when WebGPU was not asked for (null: WebGPU, or WebGL2 forced) */
   reason: string | null;

@@ -15,7 +15,7 @@ describe('GPU struct layouts (WGSL alignment rules)', () => {
     expect(SPLAT.size).toBe(64);
   });
   it('Model: padded to its 16-byte alignment', () => {
-    expect(table(MODEL)).toEqual([['matrix', 0], ['visible', 64]]);
+    expect(table(MODEL)).toEqual([['matrix', 0], ['visible', 64], ['fade', 68]]);
     expect(MODEL.size).toBe(80);
   });
   it('Projected', () => {
@@ -55,6 +55,9 @@ describe('packers', () => {
     expect(f[MODEL.size / 4 + 5]).toBe(5);
     expect(u[(MODEL.size + MODEL.offsets.visible) / 4]).toBe(1);
     expect(u[MODEL.offsets.visible / 4]).toBe(0);
+    expect(f[(MODEL.size + MODEL.offsets.fade) / 4]).toBe(1); // as stored unless blending
+    packModel(new Float32Array(16), true, buf, 0, 0.25);
+    expect(f[MODEL.offsets.fade / 4]).toBe(0.25);
   });
 
   it('packSplats interleaves parallel arrays into Splat structs with model, degree and SH base', () => {

@@ -18,7 +18,8 @@
  *   Model    (storage, group 1, one per layer / object)
  *     0  matrix    mat4x4f model -> world (rotation * uniform scale, translation)
  *    64  visible   u32     0 hides every Gaussian of this model
- *    68  (pad)     -> size 80 (struct align 16)
+ *    68  fade      f32     scales its Gaussians' opacity (level-of-detail blends; 1 = as stored)
+ *    72  (pad)     -> size 80 (struct align 16)
  *
  *   Projected (storage, written by preprocess, read by draw; one per visible Gaussian, compacted)
  *     0  mean      vec2f   image pixels (pixel centres at +0.5)
@@ -85,7 +86,7 @@ export const CAMERA = structLayout('Camera', [
 export const SPLAT = structLayout('Splat', [
   ['position', 'vec3f'], ['model', 'u32'], ['scale', 'vec3f'], ['opacity', 'f32'], ['rotation', 'vec4f'], ['color', 'vec3f'], ['shBase', 'u32'],
 ]);
-export const MODEL = structLayout('Model', [['matrix', 'mat4x4f'], ['visible', 'u32']]);
+export const MODEL = structLayout('Model', [['matrix', 'mat4x4f'], ['visible', 'u32'], ['fade', 'f32']]);
 export const PROJECTED = structLayout('Projected', [
   ['mean', 'vec2f'], ['extent', 'vec2f'], ['conic', 'vec3f'], ['opacity', 'f32'], ['color', 'vec3f'], ['splat', 'u32'],
 ]);
@@ -145,10 +146,12 @@ export function packCamera(c: CameraUniform, out = new ArrayBuffer(CAMERA.size))
   return out;
 }
 
-export function packModel(matrix: ArrayLike<number>, visible: boolean, out = new ArrayBuffer(MODEL.size), base = 0): ArrayBuffer {
+/** `fade` (0..1) scales every Gaussian's opacity of the model: level-of-detail blends (scene/lod-stream.ts) */
+export function packModel(matrix: ArrayLike<number>, visible: boolean, out = new ArrayBuffer(MODEL.size), base = 0, fade = 1): ArrayBuffer {
   const v = views(out);
   put(v, base, MODEL, 'matrix', matrix);
   put(v, base, MODEL, 'visible', visible ? 1 : 0);
+  put(v, base, MODEL, 'fade', fade);
   return out;
 }
 

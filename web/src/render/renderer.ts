@@ -46,11 +46,18 @@ interface Timing {
 }
 
 export class SplatRenderer {
+  readonly kind = 'webgpu' as const;
+  /** WebXR draws through the WebGL2 renderer only */
+  readonly xr = null;
   readonly store: SplatStore;
+  /** resolves with a message if the GPU device is lost (not when destroy() ends it) */
+  readonly lost: Promise<string>;
   readonly stats: RenderStats = { fps: 0, splatsDrawn: 0, splatsLoaded: 0, preprocessMs: null, sortMs: null, drawMs: null, frameMs: null };
   /** called before each animation frame with the seconds since the last; return true to draw a frame */
   onTick: ((dt: number) => boolean) | null = null;
   onFrame: ((stats: RenderStats) => void) | null = null;
+  /** called as each frame starts (level-of-detail blends step here) */
+  onBeforeDraw: ((now: number) => void) | null = null;
   /** the first GPU validation / out-of-memory error (a bug or an exhausted GPU: the page should say so) */
   onError: ((message: string) => void) | null = null;
   private reportedError = false;
@@ -101,6 +108,11 @@ export class SplatRenderer {
     readonly canvas: HTMLCanvasElement,
     readonly device: GPUDevice,
   ) {
+    this.lost = new Promise((resolve) => {
+      void device.lost.then((info) => {
+        if (info.reason !== 'destroyed') resolve(info.message || 'the GPU stopped responding');
+      });
+    });
     device.addEventListener('uncapturederror', (event) => {
       const message = (event as GPUUncapturedErrorEvent).error.message;
       console.error(`WebGPU: ${message}`);
@@ -151,9 +163,25 @@ export class SplatRenderer {
   }
 
   /** Add or update model `index` (a layer or an object): model -> world matrix and visibility. */
-  setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void {
-    this.store.setModel(index, matrix, visible);
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean, fade = 1): void {
+    this.store.setModel(index, matrix, visible, fade);
     this.requestFrame();
+  }
+
+  /** Model `index`'s opacity scale, 0..1 (a level-of-detail blend step). */
+  setFade(index: number, fade: number): void {
+    this.store.setFade(index, fade);
+    this.requestFrame();
+  }
+
+  /** Every frame draws every shown model's Gaussians (no order to wait for, unlike WebGL2's worker sort). */
+  drawsShown(): boolean {
+    return true;
+  }
+
+  /** Make room ahead for `splats` more Gaussians and `shFloats` more SH floats. */
+  reserve(splats: number, shFloats: number): void {
+    this.store.reserve(splats, shFloats);
   }
 
   upload(splats: SplatUpload, model: number): SplatRange {
@@ -284,6 +312,7 @@ export class SplatRenderer {
   }
 
   private render(extra?: (encoder: GPUCommandEncoder, canvasTexture: GPUTexture) => void, needCount = false): Promise<FrameInfo> {
+    this.onBeforeDraw?.(performance.now());
     if (this.store.releasedSplats > 0) {
       this.store.compact(); // released files' Gaussians out, before this frame binds the buffers
       this.stats.splatsLoaded = this.store.count;

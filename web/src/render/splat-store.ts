@@ -130,13 +130,19 @@ export class SplatStore {
   }
 
   /** Set (or add) model `index`: model -> world matrix (column-major 16) and visibility. */
-  setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void {
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean, fade = 1): void {
     if (index >= this.modelCapacity) {
       const cap = Math.max(index + 1, this.modelCapacity * 2);
       this.models = this.grow(this.models, 'models', this.modelCapacity * MODEL.size, cap * MODEL.size);
       this.modelCapacity = cap;
     }
-    this.device.queue.writeBuffer(this.models, index * MODEL.size, packModel(matrix, visible, this.modelBytes));
+    this.device.queue.writeBuffer(this.models, index * MODEL.size, packModel(matrix, visible, this.modelBytes, 0, fade));
+  }
+
+  /** Only model `index`'s opacity scale (a level-of-detail blend step). */
+  setFade(index: number, fade: number): void {
+    if (index >= this.modelCapacity) return;
+    this.device.queue.writeBuffer(this.models, index * MODEL.size + MODEL.offsets.fade, new Float32Array([fade]));
   }
 
   destroy(): void {

@@ -7,7 +7,11 @@ import { LoadError, type LoadProgress } from '../format/splat-loader';
 import { allocSplats, type SplatData } from '../format/splats';
 import { Scene, transformMatrix, type SplatSink, type SplatSource } from './scene';
 
-const manifest = validateManifest(JSON.parse(readFileSync(join(REPO, 'shared-formats', 'examples', 'scene.json'), 'utf8')));
+// the example as a format version 1 bundle (no levels of detail: lod-stream.test.ts has those)
+const example = JSON.parse(readFileSync(join(REPO, 'shared-formats', 'examples', 'scene.json'), 'utf8'));
+for (const l of example.layers) delete l.lod;
+example.format_version = 1;
+const manifest = validateManifest(example);
 
 class FakeSink implements SplatSink {
   models = new Map<number, { matrix: number[]; visible: boolean }>();

@@ -43,11 +43,30 @@ export interface SceneEntry {
   error: Error | null;
   /** where its Gaussians are in the renderer's buffer, once uploaded */
   range: { start: number; count: number } | null;
+  /** its levels of detail (scene.json "lod", SPEC.md 6.2), [0] its own file; null: one file, always drawn */
+  levels: EntryLevel[] | null;
 }
 
-/** What the scene needs of the renderer (SplatRenderer implements it). */
+/** One level of detail of an entry: its own model, shown (and faded) by scene/lod-stream.ts. */
+export interface EntryLevel {
+  url: string;
+  model: number;
+  splats: number;
+  /** median largest standard deviation, metres (entry frame) */
+  size: number;
+  status: 'waiting' | 'loading' | 'ready' | 'failed';
+  range: { start: number; count: number } | null;
+  bytes: number;
+  shown: boolean;
+  /** opacity scale while blending (1 otherwise) */
+  fade: number;
+}
+
+/** What the scene needs of the renderer (both renderers implement it). */
 export interface SplatSink {
-  setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void;
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean, fade?: number): void;
+  /** only the opacity scale of model `index` (level blends) */
+  setFade?(index: number, fade: number): void;
   /** returns where the splats went in the renderer's one buffer of Gaussians */
   upload(splats: SplatData, model: number): { start: number; count: number };
   /** the Gaussians of `range` (an upload's answer) are no longer shown: the renderer may reclaim them */
@@ -100,8 +119,17 @@ export function transformMatrix(t: Transform): Float32Array {
 function entry(kind: SceneEntry['kind'], id: string, name: string, url: string, model: number, partial: Partial<SceneEntry> = {}): SceneEntry {
   return {
     kind, id, name, url, model, visible: true, transform: IDENTITY, expectedSplats: 0, depthRange: null, layer: null, owner: null,
-    status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, range: null, ...partial,
+    status: 'waiting', bytesLoaded: 0, bytesTotal: 0, splatsLoaded: 0, error: null, range: null, levels: null, ...partial,
   };
+}
+
+type Lod = { splat_size: number; levels: { file: string; splat_count: number; splat_size: number }[] } | undefined;
+
+/** An entry's levels from its manifest "lod": level 0 is its own file and model, coarser ones get models from `next`. */
+function levelsOf(e: SceneEntry, lod: Lod, folder: string, next: () => number): EntryLevel[] | null {
+  if (!lod) return null;
+  const level = (url: string, model: number, splats: number, size: number): EntryLevel => ({ url, model, splats, size, status: 'waiting', range: null, bytes: 0, shown: false, fade: 1 });
+  return [level(e.url, e.model, e.expectedSplats, lod.splat_size), ...lod.levels.map((l) => level(folder + l.file, next(), l.splat_count, l.splat_size))];
 }
 
 function fileFraction(e: SceneEntry): number {
@@ -126,7 +154,23 @@ export class Scene {
     private readonly sink: SplatSink,
   ) {
     this.entries = entries;
-    for (const e of entries) sink.setModel(e.model, transformMatrix(e.transform), e.visible);
+    for (const e of entries) this.applyModels(e);
+  }
+
+  /** The renderer's models of `e`: its one model, or each level's (shown only while selected or blending). */
+  applyModels(e: SceneEntry): void {
+    const m = transformMatrix(e.transform);
+    if (!e.levels) return this.sink.setModel(e.model, m, e.visible);
+    for (const l of e.levels) this.sink.setModel(l.model, m, e.visible && l.shown, l.fade);
+  }
+
+  /** Drop `e`'s levels (a rewritten file): every level model hidden, their Gaussians released. */
+  private dropLevels(e: SceneEntry): void {
+    for (const l of e.levels ?? []) {
+      this.sink.setModel(l.model, transformMatrix(e.transform), false);
+      if (l.range && l.range !== e.range) this.sink.release?.(l.range);
+    }
+    e.levels = null;
   }
 
   /** A bundle: `base` is the URL of the folder holding scene.json (files are relative to it). */
@@ -143,6 +187,9 @@ export class Scene {
     for (const o of manifest.objects) {
       if (o.shadow) entries.push(entry('shadow', shadowId(o.id), `${o.label} (shadow)`, folder + o.shadow.file, entries.length, { visible: o.visible ?? true, expectedSplats: o.shadow.splat_count, layer: o.layer, owner: o.id }));
     }
+    let model = entries.length;
+    const lods: Lod[] = [...layers.map((l) => l.lod), ...manifest.objects.map((o) => o.lod)];
+    lods.forEach((lod, i) => (entries[i].levels = levelsOf(entries[i], lod, folder, () => model++)));
     const scene = new Scene(manifest.prompt || manifest.scene_id, entries, sink);
     scene.manifest = manifest;
     return scene;
@@ -179,9 +226,10 @@ export class Scene {
 
   /** Load every file (a few at a time), uploading each as it arrives. Resolves when all are done or failed. */
   async load(loader: SplatSource): Promise<void> {
-    const queue = [...this.entries];
+    // an entry with levels of detail starts with its coarsest (scene/lod-stream.ts streams the rest)
+    const queue = this.entries.map((e) => (e.levels ? () => this.loadLevel(loader, e, e.levels!.length - 1) : () => this.loadEntry(loader, e)));
     const worker = async () => {
-      for (let e = queue.shift(); e; e = queue.shift()) await this.loadEntry(loader, e);
+      for (let job = queue.shift(); job; job = queue.shift()) await job();
     };
     await Promise.all(Array.from({ length: Math.min(CONCURRENT_FILES, queue.length) }, worker));
   }
@@ -192,7 +240,7 @@ export class Scene {
     for (const e of this.entries) {
       if (e.id !== id && !(withShadow && e.owner === id)) continue;
       e.visible = visible;
-      this.sink.setModel(e.model, transformMatrix(e.transform), visible);
+      this.applyModels(e);
     }
     this.onChange?.(this);
   }
@@ -200,7 +248,7 @@ export class Scene {
   setTransform(id: string, transform: Transform): void {
     const e = this.find(id);
     e.transform = transform;
-    this.sink.setModel(e.model, transformMatrix(transform), e.visible);
+    this.applyModels(e);
     this.onChange?.(this);
   }
 
@@ -229,6 +277,7 @@ export class Scene {
     const model = this.nextModel();
     this.sink.setModel(model, transformMatrix(e.transform), e.visible);
     const range = this.sink.upload(splats, model);
+    this.dropLevels(e); // the new file has no levels here (a revision's rewrite is drawn whole)
     this.sink.setModel(e.model, transformMatrix(e.transform), false);
     if (e.range) this.sink.release?.(e.range);
     Object.assign(e, { model, url, range, bytesLoaded: bytes, bytesTotal: bytes, splatsLoaded: splats.count, status: 'ready', error: null });
@@ -239,6 +288,7 @@ export class Scene {
   /** An entry a new revision dropped: hidden, out of the scene, its Gaussians released to the renderer. */
   removeEntry(id: string): void {
     const e = this.find(id);
+    this.dropLevels(e);
     this.sink.setModel(e.model, transformMatrix(e.transform), false);
     if (e.range) this.sink.release?.(e.range);
     this.entries.splice(this.entries.indexOf(e), 1);
@@ -246,7 +296,51 @@ export class Scene {
   }
 
   private nextModel(): number {
-    return this.entries.reduce((m, e) => Math.max(m, e.model + 1), 0);
+    return this.entries.reduce((m, e) => Math.max(m, e.model + 1, ...(e.levels ?? []).map((l) => l.model + 1)), 0);
+  }
+
+  /**
+   * Load level `k` of an entry with levels: uploaded to its own model, hidden, unless the entry shows no
+   * level yet (then it shows at once: the scene appears as its coarsest levels arrive).
+   */
+  async loadLevel(loader: SplatSource, e: SceneEntry, k: number): Promise<void> {
+    const l = e.levels?.[k];
+    if (!l || l.status !== 'waiting') return;
+    l.status = 'loading';
+    if (e.status === 'waiting') e.status = 'loading';
+    this.onChange?.(this);
+    let before = 0;
+    try {
+      const { splats, bytes } = await loader.loadUrl(l.url, (p) => {
+        e.bytesLoaded += p.loaded - before;
+        before = p.loaded;
+        e.bytesTotal = Math.max(e.bytesTotal, e.bytesLoaded);
+        this.onChange?.(this);
+      });
+      if (e.levels?.[k] !== l) return; // a revision replaced the file meanwhile
+      l.range = this.sink.upload(splats, l.model);
+      if (k === 0) e.range = l.range;
+      l.bytes = bytes;
+      l.status = 'ready';
+      e.bytesLoaded += bytes - before;
+      e.bytesTotal = Math.max(e.bytesTotal, e.bytesLoaded);
+      e.splatsLoaded += splats.count;
+      const finest = e.levels.findIndex((x) => x.status === 'ready') === k;
+      if (!e.levels.some((x) => x.shown)) {
+        l.shown = true;
+        l.fade = 1;
+        this.applyModels(e);
+      }
+      e.status = 'ready';
+      if (finest) this.onFileLoaded?.(e, splats, bytes); // picking and summaries get the finest level there is
+    } catch (err) {
+      l.status = 'failed';
+      if (!e.levels?.some((x) => x.status === 'ready')) {
+        e.status = 'failed';
+        e.error = err as Error;
+      }
+    }
+    this.onChange?.(this);
   }
 
   private async loadEntry(loader: SplatSource, e: SceneEntry): Promise<void> {

@@ -7,8 +7,7 @@
 import type { CameraPose } from '../camera/camera';
 import type { SplatData } from '../format/splats';
 import { pick, pickBounds, type Aabb, type Pickable, type Ray } from '../edit/picking';
-import type { AnyRenderer } from '../render/choose-renderer';
-import { WebGl2Renderer } from '../render/webgl2/webgl2-renderer';
+import type { Renderer } from '../render/choose-renderer';
 import type { Scene } from '../scene/scene';
 import { walkableGrid } from '../camera/walk';
 import { XrWalkthrough, type XrFrameInfo, type XrSelectionListener } from './xr-walkthrough';
@@ -29,7 +28,7 @@ export interface XrHandle {
 export interface XrHost {
   /** where the button goes */
   panel: HTMLElement;
-  renderer: AnyRenderer;
+  renderer: Renderer;
   scene: Scene;
   /** the desktop camera the walkthrough starts from */
   pose: () => CameraPose;
@@ -53,8 +52,8 @@ export function mountXr(host: XrHost): XrHandle {
     selections: [],
     listener: {},
   };
-  const renderer = host.renderer;
-  if (!(renderer instanceof WebGl2Renderer) || !navigator.xr) return handle;
+  const renderer = host.renderer.xr;
+  if (!renderer || !navigator.xr) return handle;
   handle.supported = navigator.xr.isSessionSupported('immersive-vr').catch(() => false);
   void handle.supported.then((ok) => (button.hidden = !ok));
   button.addEventListener('click', async () => {

@@ -119,7 +119,7 @@ fn preprocess(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups
     return;
   }
   // mip-splatting files were trained with the low-pass folded into opacity: compensate (the reference has no such files)
-  var opacity = s.opacity;
+  var opacity = s.opacity * model.fade;
   if (((s.model >> ANTIALIASED_BIT) & 1u) == 1u) {
     opacity *= sqrt(max((cxx - LOW_PASS) * (cyy - LOW_PASS) - cxy * cxy, 0.0) / det);
     if (opacity <= ALPHA_MIN) {

@@ -11,7 +11,7 @@ import { SPLAT, packSplats } from '../gpu-layout';
 
 /** RGBA32UI texels per Gaussian */
 export const SPLAT_TEXELS = SPLAT.size / 16;
-/** RGBA32F texels per model: the 4x4 matrix, then [visible, 0, 0, 0] */
+/** RGBA32F texels per model: the 4x4 matrix, then [visible, fade, 0, 0] */
 export const MODEL_TEXELS = 5;
 const GROW = 1.5;
 
@@ -84,11 +84,19 @@ export class GlSplatStore {
     return range;
   }
 
-  setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void {
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean, fade = 1): void {
     this.ensureModels(index + 1);
     this.modelData.set(Array.from(matrix), index * MODEL_TEXELS * 4);
     this.modelData[index * MODEL_TEXELS * 4 + 16] = visible ? 1 : 0;
+    this.modelData[index * MODEL_TEXELS * 4 + 17] = fade;
     this.modelCount = Math.max(this.modelCount, index + 1);
+    this.modelsDirty = true;
+  }
+
+  /** Only model `index`'s opacity scale (a blend step: the sort's inputs are unchanged). */
+  setFade(index: number, fade: number): void {
+    if (index >= this.modelCount) return;
+    this.modelData[index * MODEL_TEXELS * 4 + 17] = fade;
     this.modelsDirty = true;
   }
 

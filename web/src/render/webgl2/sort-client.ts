@@ -80,6 +80,11 @@ export class SortClient {
     this.post({ type: 'view', id: this.inFlight.id, view: Float32Array.from(views.sort), near: NEAR, keyBits: this.keyBits, frusta });
   }
 
+  /** true when the uploaded order was sorted for the current generation (the splats and models as they are), for whichever view */
+  isCurrent(): boolean {
+    return this.sorted !== null && this.sorted.generation === this.generation;
+  }
+
   /** true when the uploaded order was sorted for `views` and the current generation */
   isSorted(views: SortRequestViews): boolean {
     return this.sorted !== null && this.sorted.generation === this.generation && sameMatrix(this.sorted.key, sortKey(views));

@@ -55,8 +55,10 @@ export class SortState {
     const before = modelScales(this.models.matrices);
     const after = modelScales(matrices);
     const scaleChanged = before.length !== after.length || after.some((v, i) => v !== before[i]);
+    // the budget counts shown models only (level-of-detail levels are hidden and shown as the camera moves)
+    const shownChanged = visible.length !== this.models.visible.length || visible.some((v, i) => v !== this.models.visible[i]);
     this.models = { matrices, visible };
-    if (scaleChanged) this.budgetStale = true;
+    if (scaleChanged || shownChanged) this.budgetStale = true;
   }
 
   setBudget(budget: number): void {
@@ -73,12 +75,17 @@ export class SortState {
     this.budgetStale = false;
     this.budgetRuns++;
     const n = this.input.count;
-    if (n <= this.budget) {
+    const { models, visible } = { models: this.input.models, visible: this.models.visible };
+    let shown = 0;
+    for (let i = 0; i < n; i++) if (visible[models[i]]) shown++;
+    if (shown <= this.budget) {
       this.input.kept = null;
-      this.keptCount = n;
+      this.keptCount = shown;
       return;
     }
-    this.input.kept = budgetMask(splatScores(this.scales, this.input.alphas, this.input.models, modelScales(this.models.matrices), n), this.budget);
+    // hidden models' Gaussians score 0, below every shown one (the sort skips them anyway)
+    const scales = modelScales(this.models.matrices).map((s, m) => (visible[m] ? s : 0));
+    this.input.kept = budgetMask(splatScores(this.scales, this.input.alphas, models, scales, n), this.budget);
     this.keptCount = this.budget;
   }
 

@@ -10,7 +10,7 @@ precision highp usampler2D;
 
 uniform usampler2D u_splats;   // RGBA32UI: the Splat struct of gpu-layout.ts, 4 texels per Gaussian
 uniform highp sampler2D u_sh;  // RGBA32F: SH floats, 4 per texel
-uniform highp sampler2D u_models; // RGBA32F: 5 texels per model (matrix columns, visible)
+uniform highp sampler2D u_models; // RGBA32F: 5 texels per model (matrix columns, [visible, fade, 0, 0])
 uniform mat4 u_view;
 uniform vec3 u_cam_pos;
 uniform vec2 u_focal;     // fx, fy pixels
@@ -97,8 +97,9 @@ void main() {
   uint mb = uint(model) * 5u;
   mat4 matrix = mat4(texelFetch(u_models, at(mb, mw), 0), texelFetch(u_models, at(mb + 1u, mw), 0),
                      texelFetch(u_models, at(mb + 2u, mw), 0), texelFetch(u_models, at(mb + 3u, mw), 0));
-  float visible = texelFetch(u_models, at(mb + 4u, mw), 0).x;
-  if (visible == 0.0 || opacity <= ALPHA_MIN) { cull(); return; }
+  vec2 flags = texelFetch(u_models, at(mb + 4u, mw), 0).xy; // visible, fade
+  if (flags.x == 0.0 || opacity <= ALPHA_MIN) { cull(); return; }
+  opacity *= flags.y;
   vec3 world = (matrix * vec4(position, 1.0)).xyz;
   vec3 pc = (u_view * vec4(world, 1.0)).xyz;
   float z = -pc.z;

@@ -45,10 +45,15 @@ export interface WebGl2Stats extends RenderStats {
 
 export class WebGl2Renderer {
   readonly kind = 'webgl2' as const;
+  /** resolves with a message if the WebGL2 context is lost */
+  readonly lost: Promise<string>;
+  private lostNow: (message: string) => void = () => {};
   readonly stats: WebGl2Stats = { fps: 0, splatsDrawn: 0, splatsLoaded: 0, preprocessMs: null, sortMs: null, drawMs: null, frameMs: null, splatsKept: 0, workerSortMs: null };
   onTick: ((dt: number) => boolean) | null = null;
   onFrame: ((stats: RenderStats) => void) | null = null;
   onError: ((message: string) => void) | null = null;
+  /** called as each frame (desktop or XR) starts drawing (level-of-detail blends step here) */
+  onBeforeDraw: ((now: number) => void) | null = null;
   /** false while an XR session draws (its own frame loop); the window loop then idles */
   windowLoop = true;
   readonly gl: WebGL2RenderingContext;
@@ -102,9 +107,10 @@ export class WebGl2Renderer {
     gl.vertexAttribIPointer(0, 1, gl.UNSIGNED_INT, 0, 0);
     gl.vertexAttribDivisor(0, 1);
     gl.bindVertexArray(null);
+    this.lost = new Promise((resolve) => (this.lostNow = resolve));
     canvas.addEventListener('webglcontextlost', (e) => {
       e.preventDefault();
-      this.onError?.('the WebGL2 context was lost');
+      this.lostNow('the WebGL2 context was lost');
     });
 
     this.sorter = new SortClient({
@@ -149,11 +155,27 @@ export class WebGl2Renderer {
     this.requestFrame();
   }
 
-  setModel(index: number, matrix: ArrayLike<number>, visible: boolean): void {
-    this.store.setModel(index, matrix, visible);
+  setModel(index: number, matrix: ArrayLike<number>, visible: boolean, fade = 1): void {
+    this.store.setModel(index, matrix, visible, fade);
     this.modelsSent = false;
     this.sorter.generation++;
     this.requestFrame();
+  }
+
+  /** Model `index`'s opacity scale, 0..1 (a level-of-detail blend step: the order stays valid, no re-sort). */
+  setFade(index: number, fade: number): void {
+    this.store.setFade(index, fade);
+    this.requestFrame();
+  }
+
+  /** true when the order drawn holds every shown model's Gaussians (false from a change of visibility until the worker's new order arrives) */
+  drawsShown(): boolean {
+    return this.sorter.isCurrent();
+  }
+
+  /** This renderer draws into an XRWebGLLayer (xr/xr-page.ts). */
+  get xr(): WebGl2Renderer {
+    return this;
   }
 
   /** Make room ahead for `splats` more Gaussians and `shFloats` more SH floats (one allocation, not one per file). */
@@ -267,6 +289,7 @@ export class WebGl2Renderer {
    */
   drawViews(views: GlView[], framebuffer: WebGLFramebuffer | null, fbWidth: number, fbHeight: number): number {
     const gl = this.gl;
+    this.onBeforeDraw?.(performance.now());
     this.store.flush();
     const target = this.floatTarget ? this.accumulation.sized(fbWidth, fbHeight) : null;
     gl.bindFramebuffer(gl.FRAMEBUFFER, target ? target.framebuffer : framebuffer);
