@@ -45,7 +45,7 @@ def load(folder):
 # the street's bound: 0.29 measured since prompts are read as written (only trees and benches, #17; the
 # old scene with the generator's extra cars and lamps measured under 0.25): outdoor depth is the prior's
 # weak class (README "Depth beyond the generator's assumptions"); delta1 is unchanged at 0.95
-@pytest.mark.parametrize("name,absrel,delta1", [("bedroom", 0.12, 0.85), ("street", 0.32, 0.85)])
+@pytest.mark.parametrize("name,absrel,delta1", [("bedroom", 0.12, 0.85), ("street", 0.12, 0.9)])
 def test_geometric_depth_is_close_to_the_ground_truth(scenes, name, absrel, delta1):
     """Indoors the camera height is measured (floor-ceiling ratio); outdoors nothing in the image
     measures it, the estimator says so, and is tested given the capture's height (as a user or the
@@ -55,7 +55,8 @@ def test_geometric_depth_is_close_to_the_ground_truth(scenes, name, absrel, delt
     assert result.indoor == (name == "bedroom")
     if name == "street":
         assert result.cues[-1] == {"decided": "default", "camera_height": 1.6}
-        assert "outdoors nothing in the image measures the camera height" in result.cues[0]["note"]
+        default = next(c for c in result.cues if c.get("cue") == "default")
+        assert "outdoors nothing in the image measures the camera height" in default["note"]
         result = estimate_depth(rgb, DepthConfig(prior=PriorParams(camera_height=desc.camera_height)))
     else:
         assert result.cues[-1]["decided"] == "floor-ceiling ratio"

@@ -166,7 +166,8 @@ def test_the_prompt_camera_words_set_the_default_where_the_image_measures_none()
     assert desc.camera_height > 3.4
     r = render_erp(desc, 256, 1)
     hinted = estimate_prior_depth(r.rgb, prior)
-    assert not hinted.indoor and hinted.cues[-1]["decided"] == "prompt" and "from a balcony" in hinted.cues[0]["note"]
+    default = next(c for c in hinted.cues if c.get("cue") == "default")
+    assert not hinted.indoor and hinted.cues[-1]["decided"] == "prompt" and "from a balcony" in default["note"]
     plain = estimate_prior_depth(r.rgb, PriorParams())
     assert depth_metrics(hinted.depth, r.depth)["absrel"] < depth_metrics(plain.depth, r.depth)["absrel"]
 

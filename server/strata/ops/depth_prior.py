@@ -21,7 +21,6 @@ later stages (segmentation, layer completion) can use the layout as the backgrou
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 
 import cv2
@@ -30,10 +29,10 @@ import numpy as np
 from . import room_edges, room_layout
 from .erp import edge_latitude, erp_latitudes, erp_longitudes, erp_pixel_directions
 from .manhattan import box_depth, box_lines, box_surface, fit_room
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
+from . import outdoor_prior
 from .superpixels import RegionStats, adjacency, region_stats, slic_labels
+from .superpixels import grow_regions as _grow, region_components as _components
 
 SKY, GROUND, CEILING, WALL, VERTICAL = 0, 1, 2, 3, 4
 CLASS_NAMES = ("sky", "ground", "ceiling", "wall", "vertical")
@@ -54,6 +53,8 @@ class PriorParams:
     default_room_height: float = 2.7  # metres: the wall-height prior (flat ceiling, or the eaves) that turns the measured floor-ceiling ratio into metres
     max_room_size: float = 30.0  # metres; floor contacts farther than this are not walls of a room
     walls: str = "polygon"  # "polygon": walls at any angles and the ceiling's planes (room_layout) | "box": one Manhattan box
+    outdoor_sky: str = "regrown"  # outdoors: "regrown" (the sky regrown with its own texture and step, its fringe pixels) | "grown" (as grown with the room tolerances)
+    ground_tilt: bool = True  # outdoors: read the ground's tilt from its horizon (else level ground)
 
 
 @dataclass
@@ -70,30 +71,6 @@ class PriorResult:
 
 
 latitudes, longitudes = erp_latitudes, erp_longitudes  # the prior's names for ops.erp's rows and columns
-
-
-def _grow(seeds: np.ndarray, pairs: np.ndarray, stats: RegionStats, allowed: np.ndarray, delta_e: float,
-          texture: float | None) -> np.ndarray:
-    """Regions reachable from the seeds through neighbours of similar colour (and low texture)."""
-    n = len(stats.count)
-    neighbours: list[list[int]] = [[] for _ in range(n)]
-    for a, b in pairs:
-        neighbours[a].append(b)
-        neighbours[b].append(a)
-    member = np.zeros(n, bool)
-    queue = deque(int(i) for i in np.flatnonzero(seeds & allowed))
-    member[list(queue)] = True
-    while queue:
-        i = queue.popleft()
-        for j in neighbours[i]:
-            if member[j] or not allowed[j]:
-                continue
-            if texture is not None and stats.lab_std[j] > texture:
-                continue
-            if np.linalg.norm(stats.lab[i] - stats.lab[j]) < delta_e:
-                member[j] = True
-                queue.append(j)
-    return member
 
 
 def _run_from_bottom(mask: np.ndarray) -> np.ndarray:  # [W] first row (from the top) of the run of True touching the bottom
@@ -168,13 +145,6 @@ def _contact_distance(floor_lat: np.ndarray, cam_h: float, max_distance: float) 
     with np.errstate(divide="ignore"):
         r = np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf)
     return np.minimum(r, max_distance)
-
-
-def _components(pairs: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
-    """[n] component label of each region over the neighbour ``pairs`` where ``keep`` [len(pairs)] holds."""
-    a, b = pairs[keep, 0], pairs[keep, 1]
-    graph = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
 
 
 def _similar(pairs: np.ndarray, stats: RegionStats, delta_e: float) -> np.ndarray:
@@ -311,7 +281,8 @@ def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat
     sin_lat = np.sin(latitudes(h))[:, None]
     flat = np.where(sin_lat < 0, 0, 1).astype(np.uint8) * np.ones((1, w), np.uint8)
     if not indoor:
-        return np.where(sin_lat < -1e-6, ground_plane, params.sky_distance) * np.ones((1, w)), flat, None
+        ground = (ground_plane < params.max_distance) | (sin_lat < -1e-6)  # a tilted ground rises above the horizon uphill
+        return np.where(ground, ground_plane, params.sky_distance), np.where(ground, 0, 1).astype(np.uint8), None
     room = None
     if layout_room is not None:
         layout, surfaces = room_layout.layout_depth(layout_room, dirs)
@@ -394,9 +365,12 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     contact_r, box, box_from_ceiling, indoor, layout_room = reading.contact_r, reading.box, reading.box_from_ceiling, reading.indoor, reading.room
     if blue_sky:
         indoor, layout_room = False, None
+    sky_pruned = None
+    if not indoor and params.outdoor_sky == "regrown":
+        upper, sky_pruned = outdoor_prior.prune_sky(upper, labels, stats, pairs, h, params.grow_delta_e)
+        upper_px = upper[labels]
 
     dirs = erp_pixel_directions(w, h)
-    sin_lat = np.sin(lat)[:, None]
     cos_lat = np.maximum(np.cos(lat), 1e-6)[:, None]
     classes = np.full((h, w), VERTICAL, np.uint8)
     room = None
@@ -419,9 +393,17 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         cues = [{"cue": "default", "camera_height": cam_h,
                  "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}{sky}"},
                 {"decided": fallback, "camera_height": cam_h}]
-    with np.errstate(divide="ignore"):
-        ground_plane = np.where(sin_lat < -1e-6, cam_h / -sin_lat, np.inf) * np.ones((1, w))
-    ground_plane = np.minimum(ground_plane, params.max_distance)
+    sky_cue = None if sky_pruned is None else {"cue": "sky texture", **sky_pruned}
+    if sky_cue is not None:
+        cues = [sky_cue, *cues]
+    tilt = None
+    if not indoor and params.ground_tilt:
+        tilt, tilt_cue = outdoor_prior.ground_tilt(floor_top, _run_from_top(upper_px), dirs)
+        cues = [tilt_cue, *cues]
+    ground_plane = outdoor_prior.ground_depth(dirs, cam_h, tilt, params.max_distance)
+    if tilt is not None:  # the standing regions' contacts on the tilted ground
+        rows = np.clip(floor_top, 0, h - 1)
+        contact_r = np.where(floor_top < h, ground_plane[rows, np.arange(w)] * np.cos(lat[rows]), np.inf)
     layout, surfaces, room = _enclosure(indoor, layout_room, box, box_from_ceiling, upper_lat, ground_plane, dirs, lon, cam_h, cues, params)
     classes[upper_px] = CEILING if indoor else SKY
     classes[lower_px] = GROUND
@@ -457,6 +439,12 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         depth = np.where(unknown, ON_WALL * layout, depth)  # on the wall (paintings, shelves above the floor line)
     else:
         depth = np.where(unknown, params.max_distance, depth)
+    if sky_cue is not None and "step_limit" in sky_cue:
+        fringe = outdoor_prior.sky_fringe(rgb, labels, stats, pairs, upper, ~upper & ~lower, sky_cue["step_limit"])
+        classes[fringe] = SKY
+        depth = np.where(fringe, params.sky_distance, depth)
+        layout = np.where(fringe, params.sky_distance, layout)
+        sky_cue["fringe_pixels"] = int(fringe.sum())
     depth = np.clip(depth, MIN_DEPTH, max(params.sky_distance, params.max_distance))
     return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room,
                        float(cam_h), cues)

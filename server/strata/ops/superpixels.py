@@ -7,10 +7,13 @@ pole (row 0 touches the pixel half a turn away), so merging treats the panorama 
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 
 def slic_labels(rgb: np.ndarray,  # [H, W, 3] uint8
@@ -98,3 +101,34 @@ class UnionFind:
 
     def labels(self) -> np.ndarray:
         return np.array([self.find(i) for i in range(len(self.parent))])
+
+
+def grow_regions(seeds: np.ndarray, pairs: np.ndarray, stats: RegionStats, allowed: np.ndarray, delta_e: float,
+          texture: float | None) -> np.ndarray:
+    """Regions reachable from the seeds through neighbours of similar colour (and low texture)."""
+    n = len(stats.count)
+    neighbours: list[list[int]] = [[] for _ in range(n)]
+    for a, b in pairs:
+        neighbours[a].append(b)
+        neighbours[b].append(a)
+    member = np.zeros(n, bool)
+    queue = deque(int(i) for i in np.flatnonzero(seeds & allowed))
+    member[list(queue)] = True
+    while queue:
+        i = queue.popleft()
+        for j in neighbours[i]:
+            if member[j] or not allowed[j]:
+                continue
+            if texture is not None and stats.lab_std[j] > texture:
+                continue
+            if np.linalg.norm(stats.lab[i] - stats.lab[j]) < delta_e:
+                member[j] = True
+                queue.append(j)
+    return member
+
+
+def region_components(pairs: np.ndarray, keep: np.ndarray, n: int) -> np.ndarray:
+    """[n] component label of each region over the neighbour ``pairs`` where ``keep`` [len(pairs)] holds."""
+    a, b = pairs[keep, 0], pairs[keep, 1]
+    graph = coo_matrix((np.ones(len(a), np.int8), (a, b)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]

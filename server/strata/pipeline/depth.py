@@ -63,6 +63,8 @@ class DepthConfig:
             raise DepthError("depth.prior.default_room_height", f"{self.prior.default_room_height} m is outside 1.5..20")
         if self.prior.walls not in ("polygon", "box"):
             raise DepthError("depth.prior.walls", f"'{self.prior.walls}' must be 'polygon' or 'box'")
+        if self.prior.outdoor_sky not in ("regrown", "grown"):
+            raise DepthError("depth.prior.outdoor_sky", f"'{self.prior.outdoor_sky}' must be 'regrown' or 'grown'")
         if not 45.0 <= self.view_fov < 150.0:
             raise DepthError("depth.view_fov", f"{self.view_fov} must be within [45, 150) degrees")
         if self.backend == "onnx":

@@ -1,0 +1,127 @@
+"""The outdoor parts of the geometric depth prior (``strata.ops.depth_prior``): the sky regrown with
+its own smoothness (so a shaded wall or a snowy range of nearly its colour is not put at the sky's
+distance), the sky-coloured fringe of the regions bordering it, and the ground's tilt read from its
+horizon (a plane rising uphill, level downhill)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .superpixels import RegionStats, grow_regions, region_components
+
+SKY_REFERENCE_LAT_DEG = 45.0  # outdoors, the sky's own texture is read from upper regions wholly above this latitude ...
+SKY_TEXTURE_FACTOR = 3.0  # ... and a region rougher than this many times its 90th percentile (RMS Lab) is structure, not sky:
+SKY_TEXTURE_MIN = 1.0  # ... but never below this (a cloudless render's sky is nearly flat; walls and rock are not)
+SKY_STEP_FACTOR = 4.0  # the regrown sky crosses neighbours this many times its own 90th-percentile step (CIELAB) ...
+SKY_STEP_MIN = 2.0  # ... at least this, at most grow_delta_e
+TILT_MIN_DEG = 1.0  # ground read as tilted by less than this stays level ...
+TILT_MAX_DEG = 12.0  # ... and by more than this is not one plane (a hillside, a misread edge)
+TILT_MIN_COLUMNS = 0.2  # the tilt is read where the ground meets the sky, in at least this share of the columns:
+TILT_GAP_ROWS = 30  # those whose ground's top is within 1/this of the height (6 degrees) below the sky's end
+TILT_MAX_RESIDUAL_DEG = 1.2  # the tilted plane's horizon must fit the sky's end there to this median error
+
+
+def ground_tilt(floor_top: np.ndarray, upper_end: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray | None, dict]:
+    """Outdoors, the ground as a tilted plane, from its horizon: a plane rising with grade g towards the
+    horizontal direction u ends at tan(latitude) = g (d_h . u) along each column's horizontal direction
+    d_h -- a sinusoid in the panorama, linear in g u. Read where the sky ends (``upper_end``) in the
+    columns where the ground reaches up to within a few degrees of it (the horizon's band of mixed
+    regions, or the ground above the horizon uphill, between them), fitted with iterative reweighting
+    so that columns where a tree or level water ends the view count less. Returns g u as (x, z), or None."""
+    h, w = dirs.shape[:2]
+    gap = max(2, h // TILT_GAP_ROWS)
+    cols = np.flatnonzero((upper_end > 0) & (upper_end < h) & (floor_top < h) & (floor_top - upper_end <= gap))
+    record: dict = {"cue": "ground tilt", "columns": round(len(cols) / w, 3)}
+    if len(cols) < TILT_MIN_COLUMNS * w:
+        return None, {**record, "reading": "level", "note": "the ground meets the sky in too few columns to read its tilt"}
+    horiz = dirs[h // 2, cols][:, [0, 2]]
+    horiz = horiz / np.linalg.norm(horiz, axis=1, keepdims=True)
+    target = np.tan(np.pi / 2 - np.pi * upper_end[cols] / h)  # the sky's lower edge, between its last row and the next
+    weight = np.ones(len(cols))
+    for _ in range(8):
+        a = horiz * weight[:, None]
+        gu = np.linalg.lstsq(a, target * weight, rcond=None)[0]
+        resid = np.abs(horiz @ gu - target)
+        scale = max(float(np.median(resid)), np.tan(np.radians(0.1)))
+        weight = 1.0 / np.maximum(1.0, resid / (1.5 * scale))  # Huber
+    grade = float(np.hypot(*gu))
+    grade_deg = float(np.degrees(np.arctan(grade)))
+    residual_deg = float(np.degrees(np.median(resid)))
+    record.update(grade_deg=round(grade_deg, 2), uphill_deg=round(float(np.degrees(np.arctan2(gu[0], -gu[1]))), 1),
+                  residual_deg=round(residual_deg, 2))
+    if grade_deg < TILT_MIN_DEG or grade_deg > TILT_MAX_DEG or residual_deg > TILT_MAX_RESIDUAL_DEG:
+        why = "nearly level" if grade_deg < TILT_MIN_DEG else "the fit is poor" if residual_deg > TILT_MAX_RESIDUAL_DEG else "too steep for one plane"
+        return None, {**record, "reading": "level", "note": f"the ground's horizon reads a {grade_deg:.1f} degree tilt: {why}"}
+    return gu, {**record, "reading": "tilted"}
+
+
+def ground_depth(dirs: np.ndarray, cam_h: float, tilt: np.ndarray | None, max_distance: float) -> np.ndarray:
+    """[H, W] metres along each ray to the ground ``cam_h`` below the camera: a plane rising by ``tilt``
+    (g u, as x and z) uphill when it is tilted, level downhill; ``max_distance`` where the ray meets neither."""
+    gx, gz = (0.0, 0.0) if tilt is None else (float(tilt[0]), float(tilt[1]))
+    # the ray's fall against the plane's rise; downhill the plane never drops below level: a local slope
+    # over a level world (a beach running down to the sea, a field falling away to the plain beyond)
+    down = np.minimum(dirs[..., 1] - gx * dirs[..., 0] - gz * dirs[..., 2], dirs[..., 1])
+    with np.errstate(divide="ignore"):
+        t = np.where(down < -1e-6, cam_h / -down, np.inf)
+    return np.minimum(t, max_distance)
+
+
+def sky_fringe(rgb: np.ndarray, labels: np.ndarray, stats: RegionStats, pairs: np.ndarray, sky: np.ndarray,
+                candidate: np.ndarray, step: float) -> np.ndarray:
+    """[H, W] pixels of regions bordering the sky that are the sky's colour: a region straddling a palm's
+    fronds or a roof line and the sky behind is structure as a whole, but its sky pixels placed at the
+    structure's distance would hang round it as a halo. A pixel is sky if it lies above the horizon
+    within ``step`` (the sky's own step between neighbours, CIELAB) of its region's sky neighbours' colour."""
+    n = len(stats.count)
+    a, b = pairs[:, 0], pairs[:, 1]
+    ref = np.zeros((n, 3))
+    cnt = np.zeros(n)
+    for x, y in ((a, b), (b, a)):
+        m = candidate[x] & sky[y]
+        np.add.at(ref, x[m], stats.lab[y[m]])
+        np.add.at(cnt, x[m], 1.0)
+    near = cnt > 0
+    if not near.any():
+        return np.zeros(labels.shape, bool)
+    ref[near] /= cnt[near, None]
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb).astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB).astype(np.float64)
+    h = labels.shape[0]
+    above = (np.arange(h) < h // 2)[:, None]
+    px = near[labels] & above
+    return px & (np.linalg.norm(lab - ref[labels], axis=-1) < step)
+
+
+def prune_sky(upper: np.ndarray, labels: np.ndarray, stats: RegionStats, pairs: np.ndarray, h: int,
+               delta_e: float) -> tuple[np.ndarray, dict]:
+    """Outdoors, the sky regrown from the zenith with the sky's own smoothness: a shaded house wall or a
+    snowy range of nearly the sky's colour joins the sky grown with a room's tolerances (a chain of
+    neighbours each within ``delta_e``), and at the sky's distance it is off by a factor of 100 (a wall
+    12 m away) or 2-3 (a range 600 m away). The sky's texture and its step between neighbouring regions
+    are measured near the zenith, so a cloudy or noisy sky keeps its own (higher) limits. Returns the
+    pruned upper regions (a subset of ``upper``) and a record of what was taken out: only what touches
+    something outside the first sky (a wall, a range, a tree) -- what the sky encloses stays sky."""
+    reference = upper & (stats.row_max < h * (0.5 - SKY_REFERENCE_LAT_DEG / 180.0))
+    if not reference.any():
+        return upper, {"pruned_regions": 0, "note": "no sky region near the zenith to measure the sky's texture on"}
+    texture = max(SKY_TEXTURE_MIN, SKY_TEXTURE_FACTOR * float(np.percentile(stats.lab_std[reference], 90)))
+    inside = reference[pairs[:, 0]] & reference[pairs[:, 1]]
+    steps = np.linalg.norm(stats.lab[pairs[inside, 0]] - stats.lab[pairs[inside, 1]], axis=1)
+    step = min(delta_e, max(SKY_STEP_MIN, SKY_STEP_FACTOR * float(np.percentile(steps, 90)))) if len(steps) else delta_e
+    seeds = reference & (stats.lab_std <= texture)
+    kept = grow_regions(seeds, pairs, stats, upper, step, texture)
+    taken = upper & ~kept
+    # structure stands on something: what the regrown sky left out but encloses (a cloud, the sun's disc)
+    # touches nothing outside the first sky, and stays sky
+    n = len(upper)
+    comp = region_components(pairs, taken[pairs[:, 0]] & taken[pairs[:, 1]], n)
+    a, b = pairs[:, 0], pairs[:, 1]
+    grounded = np.zeros(n, bool)
+    grounded[comp[a[taken[a] & ~upper[b]]]] = True
+    grounded[comp[b[taken[b] & ~upper[a]]]] = True
+    taken &= grounded[comp]
+    kept = upper & ~taken
+    share = float(stats.weight[taken].sum() / max(stats.weight[upper].sum(), 1e-9))
+    return kept, {"pruned_regions": int(taken.sum()), "texture_limit": round(texture, 2), "step_limit": round(step, 2),
+                  "pruned_share": round(share, 4)}

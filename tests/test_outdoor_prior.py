@@ -1,0 +1,95 @@
+"""The outdoor depth prior beyond level ground and a clear-cut sky (#16): the ground's tilt read from
+its horizon, and a sky regrown with its own smoothness so that structure of nearly the sky's colour (a
+shaded wall, a snowy range) is not placed at the sky's distance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from strata.eval.layered import SKY_DEPTH
+from strata.ops import depth_prior, outdoor_prior
+from strata.ops.depth_prior import PriorParams, estimate_prior_depth
+from strata.ops.erp import erp_pixel_directions
+from strata.pipeline.depth import DepthConfig, DepthError
+from strata.pipeline.panorama import PanoramaConfig, generate_panorama
+
+
+def _horizon(w: int, h: int, grade: float, uphill_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """[W] rows where a sky ends over a plane tilted by ``grade`` towards ``uphill_deg``, as the prior reads them."""
+    dirs = erp_pixel_directions(w, h)
+    horiz = dirs[h // 2][:, [0, 2]]
+    horiz /= np.linalg.norm(horiz, axis=1, keepdims=True)
+    az = np.radians(uphill_deg)
+    u = np.array([np.sin(az), -np.cos(az)])
+    lat = np.arctan(grade * horiz @ u)
+    upper_end = np.round((np.pi / 2 - lat) * h / np.pi).astype(np.int64)
+    return dirs, upper_end
+
+
+@pytest.mark.parametrize("grade_deg,uphill", [(4.0, 30.0), (8.0, -120.0)])
+def test_the_ground_tilt_is_read_from_its_horizon(grade_deg, uphill):
+    w, h = 720, 360
+    dirs, upper_end = _horizon(w, h, np.tan(np.radians(grade_deg)), uphill)
+    rng = np.random.default_rng(0)
+    blocked = rng.choice(w, w // 5, replace=False)
+    upper_end[blocked] -= rng.integers(8, 40, len(blocked))  # trees standing on the horizon: the sky ends higher
+    floor_top = upper_end + 2
+    floor_top[blocked] = upper_end[blocked] + 30  # ... and the ground stops below them
+    tilt, cue = outdoor_prior.ground_tilt(floor_top, upper_end, dirs)
+    assert cue["reading"] == "tilted", cue
+    assert cue["grade_deg"] == pytest.approx(grade_deg, abs=0.3)
+    assert (cue["uphill_deg"] - uphill + 180) % 360 - 180 == pytest.approx(0, abs=3)
+    # the plane it gives is met closer uphill than level ground, and never farther than level downhill
+    level = outdoor_prior.ground_depth(dirs, 1.5, None, 500.0)
+    tilted = outdoor_prior.ground_depth(dirs, 1.5, tilt, 500.0)
+    assert np.all(tilted <= level + 1e-9) and (tilted < 0.9 * level).mean() > 0.03
+
+
+def test_level_ground_and_too_few_columns_stay_level():
+    w, h = 720, 360
+    dirs, upper_end = _horizon(w, h, 0.0, 0.0)
+    tilt, cue = outdoor_prior.ground_tilt(upper_end + 1, upper_end, dirs)
+    assert tilt is None and cue["reading"] == "level" and "nearly level" in cue["note"]
+    floor = upper_end + 1
+    floor[: int(0.9 * w)] = h  # the ground seen against the sky in a tenth of the columns
+    tilt, cue = outdoor_prior.ground_tilt(floor, upper_end, dirs)
+    assert tilt is None and "too few columns" in cue["note"]
+
+
+def test_a_tilted_beach_reads_its_slope_and_its_ground_comes_closer_to_the_truth():
+    r = generate_panorama("a beach with palms, an umbrella and a boat", 2, PanoramaConfig(width=512))
+    truth = r.description.layout["ground_slope_deg"]
+    assert truth > 4.0  # the scene this test is about: a beach tilted by several degrees
+    tilted = estimate_prior_depth(r.rgb)
+    level = estimate_prior_depth(r.rgb, PriorParams(ground_tilt=False))
+    cue = next(c for c in tilted.cues if c.get("cue") == "ground tilt")
+    assert cue["reading"] == "tilted" and cue["grade_deg"] == pytest.approx(truth, abs=1.0)
+    gt = r.ground_truth.depth
+    ground = (tilted.classes == depth_prior.GROUND) & np.isfinite(gt) & (gt < SKY_DEPTH)
+    err = lambda p: float(np.mean(np.abs(p.depth[ground] - gt[ground]) / gt[ground]))  # noqa: E731
+    assert err(tilted) < 0.6 * err(level)
+
+
+def test_structure_of_the_sky_colour_is_not_placed_at_the_sky_distance():
+    # a street under an overcast sky: the houses' shaded walls are nearly its colour
+    r = generate_panorama("a city street with cars and street lamps", 0, PanoramaConfig(width=512))
+    gt = r.ground_truth.depth
+    near = np.isfinite(gt) & (gt < 100.0)
+    regrown = estimate_prior_depth(r.rgb)
+    grown = estimate_prior_depth(r.rgb, PriorParams(outdoor_sky="grown"))
+    at_sky = lambda p: float(np.mean(p.depth[near] >= 0.9 * PriorParams().sky_distance))  # noqa: E731
+    assert at_sky(grown) > 0.002  # the failure this guards against is there without the regrowth
+    assert at_sky(regrown) < 0.2 * at_sky(grown)
+    cue = next(c for c in regrown.cues if c.get("cue") == "sky texture")
+    assert cue["pruned_regions"] > 0 and cue["fringe_pixels"] >= 0
+    # the true sky stays sky
+    sky = ~np.isfinite(gt) | (gt >= SKY_DEPTH)
+    assert np.mean(regrown.depth[sky] >= SKY_DEPTH) > 0.97
+
+
+def test_an_unknown_outdoor_sky_mode_is_refused_by_name():
+    with pytest.raises(DepthError, match="depth.prior.outdoor_sky"):
+        DepthConfig(prior=PriorParams(outdoor_sky="clouds")).validate()
+
+
