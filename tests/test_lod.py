@@ -129,3 +129,18 @@ def test_bundle_lists_levels_and_old_bundles_still_validate(tmp_path):
     del bad["layers"][0]["lod"]["levels"][0]["splat_size"]
     with pytest.raises(BundleFormatError, match=r"layers\[0\]\.lod\.levels\[0\]"):
         validate_manifest(bad)
+
+
+def test_objects_get_levels_in_their_own_frame(tmp_path):
+    layer = random_splats(200, seed=5, sh=0)
+    thing = random_splats(3000, seed=6, sh=3)
+    obj = {"id": "obj-thing", "label": "thing", "layer": "layer-0", "splats": thing,
+           "transform": {"translation": [1.0, 0.0, -2.0], "rotation": [0.0, 0.0, 0.0, 1.0], "scale": 2.0}, "support_plane": None}
+    manifest = write_layer_bundle(tmp_path, "with-object", "", {}, [("room", layer, (1.0, 3.0))], objects=[obj], lod=LodConfig(min_splats=1000))
+    assert "lod" not in manifest["layers"][0]  # under min_splats
+    lod = manifest["objects"][0]["lod"]
+    level = read_splats(tmp_path / lod["levels"][0]["file"])
+    assert level.sh.shape[1] == 3  # SH kept (degree 1)
+    # the object frame: the levels' means stay inside the object's local bounds, not moved by its transform
+    assert np.all(level.positions.min(0) >= thing.positions.min(0) - 1e-3) and np.all(level.positions.max(0) <= thing.positions.max(0) + 1e-3)
+    assert lod["levels"][0]["splat_size"] > lod["splat_size"]

@@ -97,4 +97,22 @@ describe('sort worker state', () => {
     const want = sortReference({ positions: cat(a.positions, b.positions), models: modelOf, alphas: cat(a.alphas, b.alphas), kept, count: 5000 }, { matrices: m, visible: new Uint8Array([1, 1]) }, view, 0.05);
     expect(Array.from(got.order)).toEqual(want);
   });
+
+  it('counts only shown models against the budget (levels of detail hide and show whole models)', () => {
+    const s = new SortState();
+    const fine = file(3000, 5);
+    const coarse = file(400, 6);
+    s.setModels(models(1), new Uint8Array([0, 1])); // the fine level hidden, the coarse one shown
+    s.setBudget(1000);
+    s.addSplats(0, 0, fine.positions, fine.scales, fine.rotations, fine.alphas);
+    s.addSplats(3000, 1, coarse.positions, coarse.scales, coarse.rotations, coarse.alphas);
+    const view = viewMatrix({ position: [0, 0, 6], yaw: 0, pitch: 0, fovY: 60 });
+    s.sort(view, 0.05, 32);
+    expect(s.kept).toBe(400); // under the budget: nothing of the shown level dropped
+    s.setModels(models(1), new Uint8Array([1, 0])); // switched: the budget is chosen again, over the fine level
+    const got = s.sort(view, 0.05, 32);
+    expect(s.budgetRuns).toBe(2);
+    expect(s.kept).toBe(1000);
+    expect(Array.from(got.order.subarray(0, got.count)).every((i) => i < 3000)).toBe(true);
+  });
 });
