@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "e2e" / "fixtures"))
 from lod_scene import main as write_lod_scene  # noqa: E402
 from run_meta import machine  # noqa: E402
-from viewer_render import free_port, wait_for_health  # noqa: E402
+from viewer_render import strata_server  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results"
 BUDGETS = (250_000, 1_000_000, 1_000_000_000)  # the last: everything at its finest
@@ -60,16 +60,9 @@ def main() -> None:
             metas[scene_id]["write_seconds"] = round(time.perf_counter() - t, 1)
             scenes.append(scene_id)
             print(f"{scene_id}: {metas[scene_id]['splats']} splats, {metas[scene_id]['bytes_level0']} bytes level 0, {metas[scene_id]['bytes_all']} with levels", flush=True)
-        port = free_port()
-        server = subprocess.Popen([str(ROOT / ".venv" / "bin" / "strata"), "serve", "--port", str(port), "--data-dir", tmp],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            wait_for_health(port, server)
-            out = subprocess.run(["node", str(ROOT / "bench" / "lod_viewer.mjs"), f"http://127.0.0.1:{port}", json.dumps(scenes), json.dumps(BUDGETS),
+        with strata_server(tmp) as base:
+            out = subprocess.run(["node", str(ROOT / "bench" / "lod_viewer.mjs"), base, json.dumps(scenes), json.dumps(BUDGETS),
                                   json.dumps(renderers), str(WIDTH), str(HEIGHT), str(args.frames)], cwd=ROOT, capture_output=True, text=True, timeout=5400)
-        finally:
-            server.terminate()
-            server.wait()
     if out.returncode != 0:
         sys.exit(f"LoD viewer benchmark failed:\n{out.stderr[-4000:]}")
     lines = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]

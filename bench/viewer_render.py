@@ -11,6 +11,7 @@ Writes bench/results/viewer_render.json.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -67,6 +68,20 @@ def wait_for_health(port: int, server: subprocess.Popen, timeout_s: float = 60.0
     sys.exit(f"strata serve did not answer /api/health within {timeout_s:.0f} s")
 
 
+@contextlib.contextmanager
+def strata_server(data_dir: str):
+    """A real `strata serve` on a free port over ``data_dir``, healthy; yields its base URL, stops it after."""
+    port = free_port()
+    server = subprocess.Popen([str(ROOT / ".venv" / "bin" / "strata"), "serve", "--port", str(port), "--data-dir", data_dir],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_for_health(port, server)
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.terminate()
+        server.wait()
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="strata-bench-viewer-") as tmp:
         scenes = []
@@ -75,16 +90,9 @@ def main() -> None:
             folder.mkdir(parents=True)
             write_splats(folder / "shell.splat", shell_splats(n, n))  # one file both viewers read
             scenes.append({"url": f"/scenes/bench-{n}/shell.splat", "splats": n})
-        port = free_port()
-        server = subprocess.Popen([str(ROOT / ".venv" / "bin" / "strata"), "serve", "--port", str(port), "--data-dir", tmp],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        try:
-            wait_for_health(port, server)
-            out = subprocess.run(["node", str(ROOT / "bench" / "viewer_render.mjs"), f"http://127.0.0.1:{port}", tmp, json.dumps(scenes),
+        with strata_server(tmp) as base:
+            out = subprocess.run(["node", str(ROOT / "bench" / "viewer_render.mjs"), base, tmp, json.dumps(scenes),
                                   str(WIDTH), str(HEIGHT), str(FRAMES)], cwd=ROOT, capture_output=True, text=True, timeout=3600)
-        finally:
-            server.terminate()
-            server.wait()
     if out.returncode != 0:
         sys.exit(f"viewer benchmark failed:\n{out.stderr}")
     runs = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
