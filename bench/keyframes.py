@@ -14,6 +14,7 @@ reference the issue names; the capture-point fidelity of both bundles; seconds p
 Usage:
   python bench/keyframes.py [--width 512] [--only living_room street] [--out bench/results/keyframes_512.json]
   python bench/keyframes.py --table bench/results/keyframes_512.json
+  python bench/keyframes.py --chart bench/results/keyframes_512.json     # -> keyframes_512.png
 """
 
 from __future__ import annotations
@@ -199,6 +200,36 @@ def table(path: Path) -> str:
     return "\n".join(lines)
 
 
+def chart(path: Path, png: Path) -> None:
+    """Per class: PSNR, LPIPS and holes by distance, without / with the stage and the true-depth single layer."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = json.loads(Path(path).read_text())
+    classes: dict[str, list[dict]] = {}
+    for row in data["rows"]:
+        classes.setdefault(row["class"], []).append(row)
+    fig, axes = plt.subplots(len(classes), 3, figsize=(13, 3.6 * len(classes)), squeeze=False)
+    styles = {"without": ("#c44", "without keyframes"), "with": ("#36c", "with keyframes"),
+              "true_depth_single_layer": ("#777", "single layer, true depth")}
+    for i, (kind, rows) in enumerate(classes.items()):
+        for j, (key, label, scale) in enumerate((("psnr", "PSNR dB", 1), ("lpips", "LPIPS", 1), ("holes", "holes % (alpha < 0.5)", 100))):
+            ax = axes[i][j]
+            for subject, (colour, name) in styles.items():
+                ys = [scale * float(np.mean([r["subjects"][subject]["by_distance"][str(d)].get(key, np.nan) for r in rows])) for d in DISTANCES]
+                ax.plot(DISTANCES, ys, "o-", color=colour, label=name)
+            if key == "holes":
+                ax.axhline(0.2, color="g", ls=":", lw=1, label="target at 1.5 m")
+            ax.set_xlabel("metres from the capture point")
+            ax.set_title(f"{kind} ({len(rows)}): {label}", fontsize=9)
+            ax.legend(fontsize=7)
+    meta = data["meta"]
+    fig.suptitle(f"keyframe completion at {meta['width']} px, commit {meta['commit']}, {meta['cpus']} CPUs")
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--width", type=int, default=512)
@@ -206,9 +237,13 @@ def main() -> int:
     ap.add_argument("--only", nargs="*", default=None, help="scene names (default: all of PROMPTS)")
     ap.add_argument("--out", default=None)
     ap.add_argument("--table", default=None, help="print the with / without table of a result file")
+    ap.add_argument("--chart", default=None, help="draw a result file's chart (next to it, .png)")
     args = ap.parse_args()
     if args.table:
         print(table(Path(args.table)))
+        return 0
+    if args.chart:
+        chart(Path(args.chart), Path(args.chart).with_suffix(".png"))
         return 0
     out = Path(args.out or Path(__file__).parent / "results" / f"keyframes_{args.width}.json")
     names = args.only or list(PROMPTS)

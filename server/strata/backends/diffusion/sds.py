@@ -29,7 +29,7 @@ class SdsConfig:
     model: str = ""  # a diffusers SD (or SD-inpainting) pipeline folder; "": no SDS
     cache_dir: str = ""
     device: str = "auto"
-    prompt: str = ""  # what the keyframes should look like (the build passes the scene's prompt when empty)
+    prompt: str = ""  # what the keyframes should look like ("": unconditional)
     guidance: float = 7.5  # classifier-free guidance scale (DreamFusion uses 100; keyframes start from a render, so less)
     t_range: tuple[float, float] = (0.02, 0.5)  # the timesteps drawn, as shares of the schedule (low noise: refine, not regenerate)
     size: int = 512  # the side renders are resized to before the VAE (64 for the tiny test model)
