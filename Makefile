@@ -40,7 +40,7 @@ export PIP_DISABLE_PIP_VERSION_CHECK := 1
 WEB_SOURCES := $(shell find web/src -type f 2>/dev/null) web/index.html web/vite.config.ts web/tsconfig.json \
 	shared-formats/scene.schema.json
 
-.PHONY: run test test-python test-web test-e2e setup build lock vectors bench bench-viewer clean debian-packages
+.PHONY: run test test-python test-web test-e2e setup build lock vectors bench bench-viewer fuzz clean debian-packages
 
 run: $(STAMPS)/system-run $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet web/dist/index.html
 	$(VENV)/bin/strata serve --port $(PORT)
@@ -211,6 +211,19 @@ bench: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAM
 # Viewer frame time vs splat count in headless Chromium (SwiftShader; minutes, needs the browser)
 bench-viewer: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
 	$(VENV)/bin/python bench/viewer_render.py
+
+# Every parser fuzzed at scale (not in `make test`: ~15 min on 2 cores): >= 100 k inputs per parser per
+# language, atheris (coverage-guided) + the byte mutator in Python, fast-check in TypeScript; findings
+# under bench/results/fuzz/, counts in bench/results/fuzz_{python,web}.json (bench/fuzz/run.py)
+FUZZ_RUNS ?= 100000
+FUZZ_SECONDS ?= 600
+fuzz: $(STAMPS)/venv $(STAMPS)/npm $(STAMPS)/fuzz
+	$(VENV)/bin/python bench/fuzz/run.py --runs $(FUZZ_RUNS) --seconds $(FUZZ_SECONDS)
+	FUZZ_RUNS=$(FUZZ_RUNS) FUZZ_SECONDS=$(FUZZ_SECONDS) npx vitest run --config bench/fuzz/vitest.config.mts --root .
+
+$(STAMPS)/fuzz: bench/fuzz/requirements.lock $(STAMPS)/venv
+	$(VENV)/bin/pip install -q --no-cache-dir --require-hashes --no-deps -r bench/fuzz/requirements.lock
+	@touch $@
 
 clean:
 	rm -rf $(VENV) $(STAMPS) node_modules web/node_modules e2e/node_modules web/dist .cache

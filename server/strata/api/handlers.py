@@ -51,9 +51,14 @@ async def _json_body(request: web.Request) -> dict:
         raise ApiError(413, "too_large", f"a JSON body is at most {MAX_JSON_BYTES} bytes", "body")
     if request.content_type != "application/json":
         raise ApiError(415, "unsupported_media_type", "send the body as application/json", "body")
+    return json_object(await request.read())
+
+
+def json_object(data: bytes) -> dict:
+    """A request body's bytes -> the JSON object it holds (no NaN / Infinity), or a 400 naming the body."""
     try:
-        body = await request.json(loads=lambda s: json.loads(s, parse_constant=_no_constant))
-    except (json.JSONDecodeError, UnicodeDecodeError, ValueError) as exc:
+        body = json.loads(data.decode("utf-8"), parse_constant=_no_constant)
+    except (json.JSONDecodeError, UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise ApiError(400, "bad_json", f"the body is not valid JSON ({exc})", "body") from None
     if not isinstance(body, dict):
         raise ApiError(400, "bad_json", "the body must be a JSON object", "body")
@@ -73,19 +78,24 @@ def _int(body: dict, name: str, default: int, lo: int, hi: int) -> int:
     return value
 
 
-async def create_scene(request: web.Request) -> web.Response:
-    if request.content_type == "multipart/form-data":
-        return await upload_panorama(request)
-    body = await _json_body(request)
-    unknown = sorted(set(body) - CREATE_FIELDS)
+def prompt_fields(body: dict, known: set[str]) -> tuple[str, int]:
+    """The fields a prompt request may carry (``known``), its prompt and its seed, or a 400 naming the field."""
+    unknown = sorted(set(body) - known)
     if unknown:
-        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}' (known: {', '.join(sorted(CREATE_FIELDS))})", unknown[0])
+        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}' (known: {', '.join(sorted(known))})", unknown[0])
     prompt = body.get("prompt", "")
     if not isinstance(prompt, str):
         raise ApiError(400, "bad_field", "prompt must be a string", "prompt")
     if len(prompt) > MAX_PROMPT:
         raise ApiError(400, "bad_field", f"prompt is {len(prompt)} characters; at most {MAX_PROMPT}", "prompt")
-    seed = _int(body, "seed", 0, 0, 2**32 - 1)
+    return prompt, _int(body, "seed", 0, 0, 2**32 - 1)
+
+
+async def create_scene(request: web.Request) -> web.Response:
+    if request.content_type == "multipart/form-data":
+        return await upload_panorama(request)
+    body = await _json_body(request)
+    prompt, seed = prompt_fields(body, CREATE_FIELDS)
     width = _int(body, "width", 2048, 64, request.app[CONFIG].max_width)
     if width % 2:
         raise ApiError(400, "bad_field", "width must be even (the panorama is 2:1)", "width")
@@ -119,16 +129,7 @@ INTERPRET_FIELDS = {"prompt", "seed"}
 async def interpret_prompt(request: web.Request) -> web.Response:
     """What the offline generator reads in a prompt (scene type, objects with counts, words mapped or
     ignored, what it adds) and builds for this seed -- before any job, in milliseconds."""
-    body = await _json_body(request)
-    unknown = sorted(set(body) - INTERPRET_FIELDS)
-    if unknown:
-        raise ApiError(400, "unknown_field", f"unknown field '{unknown[0]}' (known: {', '.join(sorted(INTERPRET_FIELDS))})", unknown[0])
-    prompt = body.get("prompt", "")
-    if not isinstance(prompt, str):
-        raise ApiError(400, "bad_field", "prompt must be a string", "prompt")
-    if len(prompt) > MAX_PROMPT:
-        raise ApiError(400, "bad_field", f"prompt is {len(prompt)} characters; at most {MAX_PROMPT}", "prompt")
-    seed = _int(body, "seed", 0, 0, 2**32 - 1)
+    prompt, seed = prompt_fields(await _json_body(request), INTERPRET_FIELDS)
     return web.json_response({"prompt": prompt, "seed": seed, "interpretation": await asyncio.to_thread(_interpret, prompt, seed)})
 
 
@@ -306,7 +307,7 @@ class _Upload:
 
 
 def _validated_panorama(data: bytes) -> _Upload:
-    from PIL import Image, UnidentifiedImageError
+    from PIL import Image
 
     from ..ops.panorama_input import PanoramaInputError, normalise_panorama, panorama_size
 
@@ -325,8 +326,11 @@ def _validated_panorama(data: bytes) -> _Upload:
             probe.verify()
         with Image.open(io.BytesIO(data)) as img:
             original = np.asarray(img.convert("RGB"))
-    except (UnidentifiedImageError, OSError, Image.DecompressionBombError, SyntaxError) as exc:
-        raise ApiError(400, "bad_image", f"the image cannot be decoded ({exc})", "image") from None
+    except ApiError:
+        raise
+    except Exception as exc:  # noqa: BLE001 -- Pillow's failures on hostile bytes are not one type (fuzzed: ValueError on a cut
+        # IHDR, IndexError from verify() on a PNG without image data, besides OSError / SyntaxError): all mean "not an image"
+        raise ApiError(400, "bad_image", f"the image cannot be decoded ({type(exc).__name__}: {exc})", "image") from None
     try:
         rgb, unknown, notes = normalise_panorama(original)
     except PanoramaInputError as exc:

@@ -94,7 +94,7 @@ def parse_edit(raw, manifest: dict, field: str = "edit") -> Edit:
         raise EditError("object", "name exactly one of 'object' or 'layer'")
     target = "object" if "object" in raw else "layer"
     ids = {o["id"] for o in manifest[f"{target}s"]}
-    if raw[target] not in ids:
+    if not isinstance(raw[target], str) or raw[target] not in ids:  # a list or object id is unhashable: refused, not a 500
         raise EditError(target, f"no {target} '{str(raw[target])[:60]}' in this scene")
     edit: dict = {"target": target, "id": raw[target]}
     if "visible" in raw:
