@@ -148,7 +148,7 @@ describe('contact shadows', () => {
 });
 
 describe('FileTags', () => {
-  it('reports a file as changed when its ETag changes, not on the first look or when the HEAD fails', async () => {
+  it('reports a file as changed when its ETag changes or its HEAD fails, not on the first look', async () => {
     const tags: Record<string, string | null> = { '/a': '"1"', '/b': '"1"' };
     const fetcher = (async (url: string) => {
       const t = tags[url];
@@ -158,8 +158,10 @@ describe('FileTags', () => {
     expect([...(await ft.refresh(['/a', '/b']))]).toEqual([]);
     tags['/a'] = '"2"';
     tags['/b'] = null;
-    expect([...(await ft.refresh(['/a', '/b']))]).toEqual(['/a']);
+    expect([...(await ft.refresh(['/a', '/b']))].sort()).toEqual(['/a', '/b']); // '/b' may have been rewritten: fetched again
     tags['/b'] = '"1"';
-    expect([...(await ft.refresh(['/a', '/b']))]).toEqual([]);
+    expect([...(await ft.refresh(['/a', '/b']))]).toEqual([]); // its last known tag again: unchanged
+    const offline = new FileTags((async () => { throw new TypeError('network'); }) as unknown as typeof fetch);
+    expect([...(await offline.refresh(['/a']))]).toEqual([]); // never seen: nothing to compare (the first load fetches it)
   });
 });

@@ -78,13 +78,16 @@ export class FileTags {
 
   constructor(private readonly fetcher: typeof fetch = (...a) => fetch(...a)) {}
 
-  /** Record the current tags of `urls`; returns those whose tag differs from the one recorded before. */
+  /** Record the current tags of `urls`; returns those whose tag differs from the one recorded before, and
+   * those seen before whose HEAD failed now (or came without a tag): a rewritten file may hide behind a
+   * failed HEAD, so it is fetched again -- and if the fetch fails too, applySync's failures say so. The
+   * recorded tag stays, so the next good HEAD is compared with what was last known. */
   async refresh(urls: readonly string[]): Promise<Set<string>> {
     const changed = new Set<string>();
     await Promise.all(urls.map(async (url) => {
       const r = await this.fetcher(url, { method: 'HEAD', cache: 'no-store' }).catch(() => null);
       const tag = r?.ok ? r.headers.get('ETag') ?? r.headers.get('Last-Modified') : null;
-      if (this.tags.has(url) && tag !== null && this.tags.get(url) !== tag) changed.add(url);
+      if (this.tags.has(url) && this.tags.get(url) !== tag) changed.add(url);
       if (tag !== null) this.tags.set(url, tag);
     }));
     return changed;
