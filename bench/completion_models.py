@@ -27,7 +27,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from layered_panorama import PROMPTS  # noqa: E402  the same 8 scenes as the layered bench
+from layered_panorama import bench_scenes, stacked  # noqa: E402  the same 8 scenes as the layered bench
 from run_meta import machine  # noqa: E402
 
 from strata.backends.onnx.inpaint import view_for_hole  # noqa: E402
@@ -38,7 +38,6 @@ from strata.ops.erp import erp_pixel_directions, seam_components  # noqa: E402
 from strata.ops.tangent import erp_to_view  # noqa: E402
 from strata.pipeline.complete import CompleteConfig, complete_layers  # noqa: E402
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama  # noqa: E402
-from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama  # noqa: E402
 from strata.pipeline.segment import SegmentConfig  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -150,12 +149,7 @@ def main(width: int = 1024) -> None:
     dirs = erp_pixel_directions(width, width // 2)
     rows, crops = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        for name, prompt in PROMPTS.items():
-            folder = Path(tmp) / name.replace(" ", "_")
-            config = PanoramaConfig(width=width, supersample=2)
-            write_panorama(folder, generate_panorama(prompt, 7, config), config)
-            rgb = np.asarray(Image.open(folder / "panorama.png").convert("RGB"))
-            desc, _, gt_ids = read_ground_truth(folder)
+        for name, folder, rgb, desc, gt_ids in bench_scenes(Path(tmp), width):
             gt_rows = json.loads((folder / "ground_truth" / "instances.json").read_text())
             row: dict = {"scene": name, "indoor": name in INDOOR}
             fast = CompleteConfig(method="membrane")  # the base build's own fill is not scored: each method refills below
@@ -186,12 +180,7 @@ def main(width: int = 1024) -> None:
     out = {"machine": machine(), "width": width,
            "summary": {"estimated": summary(rows, "estimated"), "oracle_segment": summary(rows, "oracle_segment")}, "scenes": rows}
     if crops:
-        sheet = Image.new("RGB", (crops[0].width, sum(c.height for c in crops)))
-        y = 0
-        for c in crops:
-            sheet.paste(c, (0, y))
-            y += c.height
-        sheet.save(RESULTS / "completion_models.png")
+        stacked(crops).save(RESULTS / "completion_models.png")
     (RESULTS / "completion_models.json").write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out["summary"], indent=1))
 

@@ -3,6 +3,7 @@
 // canvas (`drags` times), then undoes `undos` edits with Ctrl+Z, and prints the viewer's own round-trip
 // record as one JSON line: per edit, drag release (or key) -> the server's revision drawn, and the part
 // spent waiting for the server's answer.
+import { browserEnvironment } from './browser_env.mjs';
 import { chromium } from 'playwright-core';
 
 const [base, sceneId, poseJson, width, height, drags, undos] = process.argv.slice(2);
@@ -17,6 +18,7 @@ try {
   const cam = `cam=${pose.position.join(',')},${pose.yaw},${pose.pitch},${pose.fovY}`;
   await page.goto(`${base}/scenes/${sceneId}#${cam}&ui=0`);
   await page.waitForFunction(() => window.strata !== undefined);
+  console.log(JSON.stringify({ environment: await browserEnvironment(browser, page) }));
   await page.evaluate(async () => {
     await window.strata.viewerReady;
     await window.strata.viewer.loaded;

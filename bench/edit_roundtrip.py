@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_meta import machine  # noqa: E402
 from viewer_render import free_port, wait_for_health  # noqa: E402  (one way to start and wait for strata serve)
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -52,7 +52,9 @@ def main() -> None:
             server.wait()
     if out.returncode != 0:
         sys.exit(f"edit benchmark failed:\n{out.stderr}")
-    run = json.loads(next(line for line in out.stdout.splitlines() if line.startswith("{")))
+    lines = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+    environment = next(x["environment"] for x in lines if "environment" in x)  # read from the page: browser, adapter
+    run = next(x for x in lines if "environment" not in x)
     trips, server_ms = run["roundTrips"], run["serverTimes"]
     client = [t - s for t, s in zip(trips, server_ms)]
     kinds = {"drag": slice(0, DRAGS), "undo": slice(DRAGS, DRAGS + UNDOS)}
@@ -71,8 +73,7 @@ def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     report = {"benchmark": "edit_roundtrip", "canvas": [meta["width"], meta["height"]], "drags": DRAGS, "undos": UNDOS,
               "final_revision": run["revision"], "messages": run["messages"],
-              "device": "SwiftShader (software WebGPU) in headless Chromium " + subprocess.run(["/usr/bin/chromium", "--version"], capture_output=True, text=True).stdout.strip(),
-              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+              "device": environment, "machine": machine(),
               "note": "loopback; round trip = drag release (or Ctrl+Z) -> the server's revision drawn (the viewer's own clock); server = PATCH / undo sent -> answer;"
                       " viewer = the rest (ETag checks, the re-baked shadow file fetched and decoded, the frame); idle_frame = viewer.frame() with nothing changed. Shared 2-core machine: noisy.",
               "rows": rows, "raw": {"round_trip_ms": trips, "server_ms": server_ms, "viewer_apply_ms": applied}}

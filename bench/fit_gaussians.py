@@ -8,14 +8,14 @@ baseline (true depth). Also the raw rasteriser speed (50k Gaussians at 256x256, 
 Writes bench/results/fit_gaussians.json and fit_gaussians.png (off-centre PSNR against fit time and
 Gaussian count: accuracy against cost).
 
-Usage: python bench/fit_gaussians.py [scene ...]   (default: all 8; named scenes are merged into the results)
+Usage: python bench/fit_gaussians.py [scene ...]   (default: all 8 -> fit_gaussians.json; named scenes are a run of
+their own -> fit_gaussians_partial.json: one file, one code version, never merged into an older run)
 """
 
 from __future__ import annotations
 
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -40,6 +40,7 @@ from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_gro
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from layered_panorama import PROMPTS  # noqa: E402  (the same 8 scenes)
+from run_meta import machine  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FIT = FitConfig()
@@ -182,16 +183,15 @@ def main(scenes: list[str] | None = None, width: int = 1024) -> None:
 
 
 def write_results(rows: list[dict], names: list[str], scenes: list[str] | None, width: int, eval_config: EvalConfig, speed: dict) -> None:
-    if scenes and (RESULTS / "fit_gaussians.json").exists():
-        previous = json.loads((RESULTS / "fit_gaussians.json").read_text())["rows"]
-        rows = [r for r in previous if r["scene"] not in names] + rows
+    stem = "fit_gaussians_partial" if scenes else "fit_gaussians"
     summary = summarise_rows(rows)
-    out = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": sys.version.split()[0],
-                       "note": "2 cores shared with other jobs while this ran: times are noisy; compare within one run"},
+    out = {"machine": {**machine(), "note": "cores shared with other jobs while this ran: times are noisy; compare within one run"},
            "width": width, "eval": eval_config.__dict__, "fit_config": FIT.__dict__, "raster_speed": speed,
            "scenes": sorted({r["scene"] for r in rows}), "ablation_scenes": list(ABLATION_SCENES), "summary": summary, "rows": rows}
-    (RESULTS / "fit_gaussians.json").write_text(json.dumps(out, indent=1) + "\n")
-    chart(summarise_rows([r for r in rows if r["scene"] in ABLATION_SCENES]), RESULTS / "fit_gaussians.png")
+    tmp = RESULTS / f".{stem}.json.tmp"
+    tmp.write_text(json.dumps(out, indent=1) + "\n")
+    os.replace(tmp, RESULTS / f"{stem}.json")
+    chart(summarise_rows([r for r in rows if r["scene"] in ABLATION_SCENES]), RESULTS / f"{stem}.png")
 
 
 def summarise_rows(rows: list[dict]) -> dict:

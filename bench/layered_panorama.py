@@ -47,6 +47,34 @@ PROMPTS = {
 }
 
 
+def render_prompt(folder: Path, prompt: str, width: int, seed: int = 7) -> np.ndarray:
+    """The bench scenes' panorama: the procedural generator at 2x supersampling, written to ``folder``
+    (with its ground truth); -> the [H, W, 3] uint8 panorama as stored."""
+    config = PanoramaConfig(width=width, supersample=2)
+    write_panorama(folder, generate_panorama(prompt, seed, config), config)
+    with Image.open(folder / "panorama.png") as im:
+        return np.asarray(im.convert("RGB"))
+
+
+def bench_scenes(tmp: Path, width: int):
+    """-> (name, folder, panorama, scene description, ground-truth instance ids) for each of PROMPTS."""
+    for name, prompt in PROMPTS.items():
+        folder = tmp / name.replace(" ", "_")
+        rgb = render_prompt(folder, prompt, width)
+        desc, _, gt_ids = read_ground_truth(folder)
+        yield name, folder, rgb, desc, gt_ids
+
+
+def stacked(rows: list[Image.Image]) -> Image.Image:
+    """A contact sheet: the bench's figure rows (one per scene, equal widths) top to bottom."""
+    sheet = Image.new("RGB", (rows[0].width, sum(r.height for r in rows)))
+    y = 0
+    for r in rows:
+        sheet.paste(r, (0, y))
+        y += r.height
+    return sheet
+
+
 def weighted(rows: list[dict], key: str) -> float | None:
     rows = [r for r in rows if r.get(key) is not None and np.isfinite(r[key])]
     total = sum(r["pixels"] for r in rows)
@@ -91,9 +119,7 @@ def main(width: int = 1024) -> None:
             timings = {}
             for w in (width, 2 * width):
                 folder = Path(tmp) / f"{name.replace(' ', '_')}_{w}"
-                config = PanoramaConfig(width=w, supersample=2)
-                write_panorama(folder, generate_panorama(prompt, 7, config), config)
-                rgb = np.asarray(Image.open(folder / "panorama.png").convert("RGB"))
+                rgb = render_prompt(folder, prompt, w)
                 t0 = time.perf_counter()
                 layered = build_layered_panorama(rgb)
                 timings[f"{w}x{w // 2}"] = {**layered.seconds, "total": round(time.perf_counter() - t0, 3)}

@@ -23,7 +23,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from layered_panorama import PROMPTS  # noqa: E402
+from layered_panorama import bench_scenes, stacked  # noqa: E402
 from run_meta import machine  # noqa: E402
 
 from strata.backends.onnx.inpaint import view_for_hole  # noqa: E402
@@ -35,7 +35,6 @@ from strata.pipeline.complete import CompleteConfig  # noqa: E402
 from strata.pipeline.layered import LayeredConfig, build_layered_panorama  # noqa: E402
 from strata.pipeline.object_masks import MaskRefineConfig  # noqa: E402
 from strata.pipeline.objects import ObjectConfig, extract_objects  # noqa: E402
-from strata.pipeline.panorama import PanoramaConfig, generate_panorama, read_ground_truth, write_panorama  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 INDOOR = {"living room", "bedroom", "kitchen", "office"}
@@ -108,12 +107,7 @@ def main(width: int = 1024) -> None:
     model = SaliencyModel()
     rows, figs = [], []
     with tempfile.TemporaryDirectory() as tmp:
-        for name, prompt in PROMPTS.items():
-            folder = Path(tmp) / name.replace(" ", "_")
-            config = PanoramaConfig(width=width, supersample=2)
-            write_panorama(folder, generate_panorama(prompt, 7, config), config)
-            rgb = np.asarray(Image.open(folder / "panorama.png").convert("RGB"))
-            desc, _, gt_ids = read_ground_truth(folder)
+        for name, folder, rgb, desc, gt_ids in bench_scenes(Path(tmp), width):
             background = {o.id for o in desc.objects if o.background}
             layered = build_layered_panorama(rgb, LayeredConfig(complete=CompleteConfig(method="membrane")))  # as measured
             instances = layers_instances(layered)
@@ -135,12 +129,7 @@ def main(width: int = 1024) -> None:
             print(name, {v: {k: row[v][k] for k in ("objects", "false_objects", "matched", "missed", "precision", "recall", "iou", "seconds")}
                          for v in VARIANTS}, flush=True)
     if figs:
-        sheet = Image.new("RGB", (figs[0].width, sum(f.height for f in figs)))
-        y = 0
-        for f in figs:
-            sheet.paste(f, (0, y))
-            y += f.height
-        sheet.save(RESULTS / "object_masks.png")
+        stacked(figs).save(RESULTS / "object_masks.png")
     out = {"machine": machine(), "width": width, "summary": summary(rows), "scenes": rows}
     (RESULTS / "object_masks.json").write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out["summary"], indent=1))

@@ -14,7 +14,6 @@ Writes bench/results/objects_detection.json. Machine: 2 cores.
 from __future__ import annotations
 
 import json
-import platform
 import sys
 import tempfile
 import time
@@ -24,6 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from objects import PROMPTS  # noqa: E402  (the same scenes)
+from run_meta import machine  # noqa: E402
 
 from strata.pipeline.build import layers_instances  # noqa: E402
 from strata.pipeline.layered import build_layered_panorama  # noqa: E402
@@ -74,7 +74,7 @@ def main() -> int:
         print(name, {v: (len(s["objects"]), sum(f["real"] for f in s["objects"])) for v, s in scenes[name].items()}, flush=True)
     for t in totals.values():
         t["precision"] = round(t["real"] / t["objects"], 3) if t["objects"] else None
-    report = {"machine": {"platform": platform.platform(), "cpus": 2}, "width": 1024, "totals": totals, "scenes": scenes,
+    report = {"machine": machine(), "width": 1024, "totals": totals, "scenes": scenes,
               "seconds": round(time.perf_counter() - start, 1)}
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "objects_detection.json").write_text(json.dumps(report, indent=1) + "\n")

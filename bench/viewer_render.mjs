@@ -3,6 +3,7 @@
 // 1.2.9 (WebGL2, sort in a WASM worker), served by a small static server here. The camera turns half a
 // degree per frame, so each frame re-projects (and in Strata re-sorts) everything. Prints one JSON line
 // per (viewer, file).
+import { browserEnvironment } from './browser_env.mjs';
 import { readFileSync } from 'node:fs';
 import { createServer } from 'node:http';
 import { join, normalize } from 'node:path';
@@ -98,6 +99,7 @@ try {
     await page.waitForFunction(() => window.strata?.viewerReady);
     await page.evaluate(async () => (await window.strata.viewerReady).loaded);
     const strataLoadS = (Date.now() - t0) / 1000;
+    if (scene === scenes[0]) console.log(JSON.stringify({ environment: await browserEnvironment(browser, page), path }));
     const strata = await page.evaluate(async (n) => {
       const v = await window.strata.viewerReady;
       const wall = [], sort = [], gpu = [], pre = [], draw = [];

@@ -14,7 +14,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import platform
 import socket
 import subprocess
 import sys
@@ -24,8 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from strata.bundle.io import write_splats
-from strata.bundle.splats import Splats
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_meta import machine  # noqa: E402
+
+from strata.bundle.io import write_splats  # noqa: E402
+from strata.bundle.splats import Splats  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "bench" / "results"
@@ -95,7 +97,9 @@ def main() -> None:
                                   str(WIDTH), str(HEIGHT), str(FRAMES)], cwd=ROOT, capture_output=True, text=True, timeout=3600)
     if out.returncode != 0:
         sys.exit(f"viewer benchmark failed:\n{out.stderr}")
-    runs = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+    lines = [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+    devices = {x["path"]: x["environment"] for x in lines if "environment" in x}  # read from the page: browser, adapter per path
+    runs = [x for x in lines if "environment" not in x]
     med = lambda v: float(np.median(v)) if v else None  # noqa: E731
     rows = []
     for n in SIZES:
@@ -118,8 +122,7 @@ def main() -> None:
         rows.append(row)
     RESULTS.mkdir(parents=True, exist_ok=True)
     report = {"benchmark": "viewer_render", "canvas": [WIDTH, HEIGHT], "frames": FRAMES, "fov_y": 60,
-              "device": "SwiftShader (software WebGPU / WebGL2) in headless Chromium " + subprocess.run(["/usr/bin/chromium", "--version"], capture_output=True, text=True).stdout.strip(),
-              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+              "device": devices, "machine": machine(),
               "anchor": "gsplat.js 1.2.9 (npm), WebGL2, sort in a WASM worker; its frame is timed from the camera change to the worker's sorted order drawn and read back (sort + render, as Strata's frame)",
               "note": "SwiftShader numbers are relative only. Frame = wall time from camera change to the frame finished on the (software) GPU; camera turned 0.5 deg per frame; median of the frames.",
               "rows": rows}

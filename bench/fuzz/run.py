@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -26,13 +25,11 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+from run_meta import machine  # noqa: E402
 from targets import load_targets  # noqa: E402
 
 FINAL = re.compile(r"#(\d+)\s+(?:DONE|pulse|NEW|REDUCE|INITED)\s+cov: (\d+) ft: (\d+)")
-
-
-def commit() -> str:
-    return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
 
 
 def main() -> None:
@@ -47,7 +44,7 @@ def main() -> None:
     work = args.out / "fuzz"
     work.mkdir(parents=True, exist_ok=True)
     rows = []
-    result = {"bench": "fuzz_python", "commit": commit(), "cpus": os.cpu_count(), "python": platform.python_version(),
+    result = {"bench": "fuzz_python", "machine": machine(),
               "atheris": metadata.version("atheris"), "runs_asked": args.runs, "seconds_limit": args.seconds,
               "rss_limit_mb": args.rss_mb, "rows": rows}
     for name in args.targets.split(","):
