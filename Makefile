@@ -193,7 +193,7 @@ lock:
 vectors: $(STAMPS)/venv $(STAMPS)/npm
 	$(VENV)/bin/python shared-formats/make_vectors.py
 
-bench: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp
+bench: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres
 	$(VENV)/bin/python bench/bundle_sizes.py
 	$(VENV)/bin/python bench/panorama_baseline.py
 	$(VENV)/bin/python bench/server_load.py
@@ -207,6 +207,8 @@ bench: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAM
 	$(VENV)/bin/python bench/completion_models.py
 	$(VENV)/bin/python bench/object_masks.py
 	$(VENV)/bin/python bench/noref_panoramas.py
+	$(VENV)/bin/python bench/superres_layers.py
+	$(VENV)/bin/python bench/superres_layers.py --scenes "living room,bedroom" --all-layers --only off,bicubic-all,realesrgan-all --no-photos --out bench/results/superres_layers_all.json
 
 # Viewer frame time vs splat count in headless Chromium (SwiftShader; minutes, needs the browser)
 bench-viewer: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/npm web/dist/index.html
