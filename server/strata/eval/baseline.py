@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..bundle.splats import Splats
 from ..ops.erp import erp_pixel_directions
-
-FOOTPRINT = 0.6  # tangential sigma in pixel widths: neighbours overlap, so the capture view has no cracks
-THICKNESS = 0.1  # sigma along the ray, relative to the tangential one (a disc facing the camera)
+from ..ops.lift import FOOTPRINT, THICKNESS  # the lift's own pixel footprint: one convention
 
 
 def lift_erp_pixels(rgb: np.ndarray,  # [H, W, 3] uint8 sRGB
@@ -33,30 +32,7 @@ def lift_erp_pixels(rgb: np.ndarray,  # [H, W, 3] uint8 sRGB
     return Splats(
         positions=d[keep] * r[:, None],
         scales=np.stack([sig_h, sig_v, np.minimum(sig_h, sig_v) * THICKNESS], 1),
-        rotations=_matrix_to_quat(rot),
+        rotations=Rotation.from_matrix(rot).as_quat(),
         colors=rgb[keep].astype(np.float64) / 255.0,
         alphas=np.full(len(r), 0.99),
     )
-
-
-def _matrix_to_quat(m: np.ndarray) -> np.ndarray:  # [N, 3, 3] rotations -> [N, 4] xyzw
-    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
-    q = np.zeros((len(m), 4))
-    # the numerically safest branch per row (Shepperd's method)
-    cases = np.argmax(np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], 1), axis=1)
-    for c in range(4):
-        s = cases == c
-        mm = m[s]
-        if c == 0:
-            t = np.sqrt(1 + tr[s]) * 2
-            q[s] = np.stack([(mm[:, 2, 1] - mm[:, 1, 2]) / t, (mm[:, 0, 2] - mm[:, 2, 0]) / t, (mm[:, 1, 0] - mm[:, 0, 1]) / t, t / 4], 1)
-        elif c == 1:
-            t = np.sqrt(1 + mm[:, 0, 0] - mm[:, 1, 1] - mm[:, 2, 2]) * 2
-            q[s] = np.stack([t / 4, (mm[:, 0, 1] + mm[:, 1, 0]) / t, (mm[:, 0, 2] + mm[:, 2, 0]) / t, (mm[:, 2, 1] - mm[:, 1, 2]) / t], 1)
-        elif c == 2:
-            t = np.sqrt(1 + mm[:, 1, 1] - mm[:, 0, 0] - mm[:, 2, 2]) * 2
-            q[s] = np.stack([(mm[:, 0, 1] + mm[:, 1, 0]) / t, t / 4, (mm[:, 1, 2] + mm[:, 2, 1]) / t, (mm[:, 0, 2] - mm[:, 2, 0]) / t], 1)
-        else:
-            t = np.sqrt(1 + mm[:, 2, 2] - mm[:, 0, 0] - mm[:, 1, 1]) * 2
-            q[s] = np.stack([(mm[:, 0, 2] + mm[:, 2, 0]) / t, (mm[:, 1, 2] + mm[:, 2, 1]) / t, t / 4, (mm[:, 1, 0] - mm[:, 0, 1]) / t], 1)
-    return q / np.linalg.norm(q, axis=1, keepdims=True)

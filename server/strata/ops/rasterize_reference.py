@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .sh import eval_sh
 
@@ -35,14 +36,8 @@ class RasterOutput:
     depth: np.ndarray  # [H, W] alpha-weighted radial depth of the Gaussian centres (nan where alpha == 0)
 
 
-def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:  # [N, 4] xyzw -> [N, 3, 3]
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], 1)
+def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:  # [N, 4] xyzw (any length) -> [N, 3, 3]
+    return Rotation.from_quat(q).as_matrix()
 
 
 def project(positions: np.ndarray,  # [N, 3] world metres
