@@ -7,11 +7,16 @@ import json
 import time
 from pathlib import Path
 
+import aiohttp
 import pytest
 
 from strata.api.app import create_app
 from strata.api.config import ServerConfig
 from strata.api.store import Store
+
+
+# an event stream lasts as long as its job: on two cores shared with other work that can pass aiohttp's 300 s default
+SSE_TIMEOUT = aiohttp.ClientTimeout(total=None, sock_read=None)
 
 
 def app_for(tmp_path: Path, runner: dict, **kw):
@@ -38,7 +43,7 @@ async def test_generate_streams_progress_to_a_ready_scene(aiohttp_client, tmp_pa
     assert created.status == 202
     ids = await created.json()
     assert set(ids) == {"job_id", "scene_id"}
-    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events", timeout=SSE_TIMEOUT))
     kinds = [e[1] for e in events]
     assert kinds[0] == "queued" and kinds[-1] == "done" and "running" in kinds and "progress" in kinds
     assert [e[0] for e in events] == list(range(1, len(events) + 1))
@@ -106,7 +111,7 @@ async def test_cancel_a_running_job(aiohttp_client, tmp_path: Path, runner: dict
         await asyncio.sleep(0.05)
     cancel = await client.delete(f"/api/jobs/{ids['job_id']}")
     assert cancel.status == 202
-    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events", timeout=SSE_TIMEOUT))
     assert events[-1][1] == "cancelled"
     assert (await (await client.get(f"/api/scenes/{ids['scene_id']}")).json())["status"] == "failed"
     again = await client.delete(f"/api/jobs/{ids['job_id']}")
@@ -125,7 +130,7 @@ async def test_interrupted_jobs_resume_on_restart(aiohttp_client, tmp_path: Path
     store.update_job(job_id, status="running", stage="panorama", progress=0.3)
     store.close()
     client = await aiohttp_client(app_for(tmp_path, runner))
-    events = await read_events(await client.get(f"/api/jobs/{job_id}/events"))
+    events = await read_events(await client.get(f"/api/jobs/{job_id}/events", timeout=SSE_TIMEOUT))
     kinds = [e[1] for e in events]
     assert kinds[0] == "queued" and events[0][2]["resumed"] is True and kinds[-1] == "done", events[-1]
     assert kinds.index("running") < kinds.index("progress")
@@ -145,7 +150,7 @@ async def test_a_stage_failing_twice_fails_the_job_with_its_error(aiohttp_client
     folder.mkdir(parents=True)
     (folder / "panorama.png").write_bytes(b"\x89PNG\r\n\x1a\n but no image")
     client = await aiohttp_client(app_for(tmp_path, runner))
-    events = await read_events(await client.get(f"/api/jobs/{job_id}/events"))
+    events = await read_events(await client.get(f"/api/jobs/{job_id}/events", timeout=SSE_TIMEOUT))
     assert events[-1][1] == "failed"
     job = await (await client.get(f"/api/jobs/{job_id}")).json()
     assert job["error"].startswith("StageFailed: stage 'panorama' failed twice: UnidentifiedImageError"), job["error"]
@@ -174,7 +179,7 @@ async def test_upload_a_panorama(aiohttp_client, tmp_path: Path, runner: dict) -
     created = await client.post("/api/scenes", data=form)
     assert created.status == 202, await created.text()
     ids = await created.json()
-    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    events = await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events", timeout=SSE_TIMEOUT))
     assert events[-1][1] == "done" and events[-1][2]["kind"] == "import"
     scene = await (await client.get(f"/api/scenes/{ids['scene_id']}")).json()
     assert scene["status"] == "ready" and scene["prompt"] == "my garden" and scene["settings"]["backend"] == "upload"
@@ -221,7 +226,7 @@ async def test_backends_lists_what_create_accepts(aiohttp_client, tmp_path: Path
         created = await client.post("/api/scenes", json={"prompt": "a desert", "width": 64, "backend": backend["id"]})
         assert created.status == 202
         job = (await created.json())["job_id"]
-        await read_events(await client.get(f"/api/jobs/{job}/events"))
+        await read_events(await client.get(f"/api/jobs/{job}/events", timeout=SSE_TIMEOUT))
 
 
 async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path: Path, runner: dict) -> None:
@@ -231,7 +236,7 @@ async def test_deleting_needs_the_token_when_one_is_set(aiohttp_client, tmp_path
         r = await client.delete(f"/api/scenes/{ids['scene_id']}", headers=headers)
         assert r.status == 401 and (await r.json())["error"]["field"] == "Authorization"
     assert (await client.get(f"/api/scenes/{ids['scene_id']}")).status == 200
-    await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events", timeout=SSE_TIMEOUT))
     r = await client.delete(f"/api/scenes/{ids['scene_id']}", headers={"Authorization": "Bearer s3cret"})
     assert r.status == 204
 
@@ -242,7 +247,7 @@ async def test_export_merges_the_bundle(aiohttp_client, tmp_path: Path, runner: 
 
     client = await aiohttp_client(app_for(tmp_path, runner))
     ids = await (await client.post("/api/scenes", json={"width": 64})).json()
-    await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events"))
+    await read_events(await client.get(f"/api/jobs/{ids['job_id']}/events", timeout=SSE_TIMEOUT))
     folder = tmp_path / "scenes" / ids["scene_id"]
     r = await client.get(f"/api/scenes/{ids['scene_id']}/export")  # the job wrote a layered bundle
     manifest = json.loads((folder / "scene.json").read_text())

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -19,15 +19,20 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start(data: Path, port: int) -> subprocess.Popen:
+def start(data: Path, port: int, runner: dict | None = None) -> subprocess.Popen:
+    extra = []
+    if (runner or {}).get("runner") == "ray":
+        extra = ["--runner", "ray", "--ray-address", runner["address"]]
     proc = subprocess.Popen([sys.executable, "-m", "strata.cli", "serve", "--port", str(port), "--data-dir", str(data),
-                             "--no-viewer"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 60
+                             "--no-viewer", *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         try:
             with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health", timeout=1):
                 return proc
         except OSError:
+            if proc.poll() is not None:
+                break
             time.sleep(0.1)
     proc.kill()
     raise AssertionError(f"server did not start: {proc.stdout.read().decode()[-2000:]}")
@@ -49,20 +54,63 @@ def children_of(pid: int) -> list[int]:
     return [int(x) for x in out.split()]
 
 
-def test_sigkill_during_a_job_then_restart(tmp_path: Path) -> None:
+def wait_done(port: int, job_id: str, seconds: float) -> dict:
+    deadline = time.monotonic() + seconds
+    while (job := call(port, "GET", f"/api/jobs/{job_id}")[1])["status"] not in ("done", "failed", "cancelled"):
+        assert time.monotonic() < deadline, job
+        time.sleep(0.1)
+    return job
+
+
+def folder_state(folder: Path) -> dict[str, tuple[int, int]]:
+    return {p.relative_to(folder).as_posix(): (p.stat().st_size, p.stat().st_mtime_ns) for p in folder.rglob("*") if p.is_file()}
+
+
+def without_timings(value, ids: dict[str, str]):
+    """A JSON document with every timing and timestamp dropped (keys naming seconds, created_at) and one
+    scene's id written as the other's."""
+    if isinstance(value, dict):
+        return {k: without_timings(v, ids) for k, v in value.items()
+                if "seconds" not in k and not k.endswith("_s") and k not in ("created_at", "updated_at")}
+    if isinstance(value, list):
+        return [without_timings(v, ids) for v in value]
+    return ids.get(value, value) if isinstance(value, str) else value
+
+
+def same_result(a: Path, b: Path, ids: dict[str, str]) -> None:
+    """Same files, same hashes (JSON compared without its timings; stage records are the runs' own)."""
+    files = sorted(p.relative_to(a).as_posix() for p in a.rglob("*") if p.is_file() and not p.relative_to(a).as_posix().startswith("stages/"))
+    assert files == sorted(p.relative_to(b).as_posix() for p in b.rglob("*") if p.is_file() and not p.relative_to(b).as_posix().startswith("stages/"))
+    for rel in files:
+        if rel.endswith(".json"):
+            assert without_timings(json.loads((a / rel).read_text()), ids) == without_timings(json.loads((b / rel).read_text()), {}), rel
+        else:
+            assert hashlib.sha256((a / rel).read_bytes()).digest() == hashlib.sha256((b / rel).read_bytes()).digest(), rel
+
+
+def stage_running(folder: Path) -> str | None:
+    """The stage after the panorama that has begun (its record says running), if any."""
+    records = {p.stem: json.loads(p.read_text())["status"] for p in (folder / "stages").glob("*.json")} if (folder / "stages").is_dir() else {}
+    if records.get("panorama") != "done":
+        return None
+    return next((name for name, status in records.items() if status == "running"), None)
+
+
+def test_sigkill_during_a_job_then_restart_resumes_it(tmp_path: Path, runner: dict) -> None:
+    if runner["runner"] == "ray":
+        runner = {**runner, "address": __import__("ray").get_runtime_context().gcs_address}
     port = free_port()
-    server = start(tmp_path, port)
+    server = start(tmp_path, port, runner)
+    body = {"prompt": "a kitchen", "seed": 2, "width": 64}
     try:
-        status, done = call(port, "POST", "/api/scenes", {"prompt": "a kitchen", "width": 128})
+        status, done = call(port, "POST", "/api/scenes", body)
         assert status == 202
-        deadline = time.monotonic() + 60
-        while call(port, "GET", f"/api/jobs/{done['job_id']}")[1]["status"] != "done":
-            assert time.monotonic() < deadline
-            time.sleep(0.1)
-        status, ids = call(port, "POST", "/api/scenes", {"prompt": "a forest", "width": 4096})
-        while call(port, "GET", f"/api/jobs/{ids['job_id']}")[1]["stage"] != "panorama":  # the worker is rendering
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
+        assert wait_done(port, done["job_id"], 600)["status"] == "done"  # the uninterrupted run
+        status, ids = call(port, "POST", "/api/scenes", body)
+        deadline = time.monotonic() + 600
+        while stage_running(tmp_path / "scenes" / ids["scene_id"]) is None:  # the panorama done, a later stage begun
+            assert time.monotonic() < deadline and call(port, "GET", f"/api/jobs/{ids['job_id']}")[1]["status"] == "running"
+            time.sleep(0.02)
         workers = children_of(server.pid)
         server.send_signal(signal.SIGKILL)
         server.wait(10)
@@ -70,6 +118,11 @@ def test_sigkill_during_a_job_then_restart(tmp_path: Path) -> None:
         if server.poll() is None:
             server.kill()
         server.stdout.close()
+    folder = tmp_path / "scenes" / ids["scene_id"]
+    records = {p.name: p.read_text() for p in (folder / "stages").glob("*.json")}
+    completed = {name for name, text in records.items() if json.loads(text)["status"] == "done"}
+    killed = next(name[:-5] for name, text in records.items() if json.loads(text)["status"] == "running")
+
     def alive(pid: int) -> bool:
         try:
             return "State:\tZ" not in Path(f"/proc/{pid}/status").read_text()
@@ -79,21 +132,31 @@ def test_sigkill_during_a_job_then_restart(tmp_path: Path) -> None:
     deadline = time.monotonic() + 10
     while any(alive(p) for p in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
-    # the rendering worker died with its server (PR_SET_PDEATHSIG): no orphan keeps writing
+    # the worker died with its server (local: PR_SET_PDEATHSIG; Ray: the dead driver's tasks are killed): no orphan keeps writing
     assert not any(alive(p) for p in workers), [Path(f"/proc/{p}/cmdline").read_bytes()[:80] for p in workers if alive(p)]
-    server = start(tmp_path, port)
+    before = folder_state(folder)
+    time.sleep(3)
+    assert folder_state(folder) == before
+    server = start(tmp_path, port, runner)
     try:
-        job = call(port, "GET", f"/api/jobs/{ids['job_id']}")[1]
-        assert job["status"] == "failed" and "server stopped" in job["error"]
-        assert call(port, "GET", f"/api/scenes/{ids['scene_id']}")[1]["status"] == "failed"
+        job = wait_done(port, ids["job_id"], 600)
+        assert (job["status"], job["error"]) == ("done", None), job
+        events = [json.loads(line[6:]) for line in urllib.request.urlopen(
+            f"http://127.0.0.1:{port}/api/jobs/{ids['job_id']}/events", timeout=10).read().decode().splitlines() if line.startswith("data: ")]
+        resumed = next(i for i, e in enumerate(events) if e.get("resumed"))
+        assert [e["type"] for e in events[resumed:]][:2] == ["queued", "running"] and events[-1]["type"] == "done"
+        assert call(port, "GET", f"/api/scenes/{ids['scene_id']}")[1]["status"] == "ready"
         kept = call(port, "GET", f"/api/scenes/{done['scene_id']}")[1]
         assert kept["status"] == "ready" and "panorama" in kept, "what was reported saved is still there"
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}{kept['panorama']}", timeout=10) as r:
-            assert r.read()[:4] == b"\x89PNG"
     finally:
         server.terminate()
-        server.wait(10)
+        server.wait(30)
         server.stdout.close()
+    # resumed from its last completed stage: those were not run again; the killed one ran a second time
+    assert "panorama.json" in completed and "scene.json" not in completed
+    assert {name: (folder / "stages" / name).read_text() for name in completed} == {name: records[name] for name in completed}
+    assert json.loads((folder / "stages" / f"{killed}.json").read_text())["attempts"] == 2
+    same_result(tmp_path / "scenes" / done["scene_id"], folder, {done["scene_id"]: ids["scene_id"]})
 
 
 def test_sigkill_during_edits_keeps_every_acknowledged_edit(tmp_path: Path) -> None:
