@@ -111,7 +111,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     import numpy as np
     from PIL import Image, UnidentifiedImageError
 
-    from .bundle.atomic import write_bytes_atomic
+    from .bundle.atomic import write_bytes_atomic, write_png_atomic
     from .pipeline.build import BuildConfig, build_scene, scene_id_for
     from .pipeline.superres import SuperResConfig
     from .pipeline.capture import CaptureRefineConfig
@@ -152,19 +152,12 @@ def cmd_generate(args: argparse.Namespace) -> int:
             return 2
         for note in notes:
             print(f"strata: note: {note}")
-        import io
-
-        def png(pixels: np.ndarray) -> bytes:
-            buf = io.BytesIO()
-            Image.fromarray(pixels).save(buf, format="PNG")
-            return buf.getvalue()
-
         meta = {"prompt": args.prompt, "source": str(args.image), "width": w, "height": h, "backend": "image",
                 "input_notes": notes}
         if rgb.shape != original.shape or unknown.any():  # keep what was given beside what is built from
-            write_bytes_atomic(out / "panorama.original.png", png(original))
+            write_png_atomic(out / "panorama.original.png", original)
             meta["original_size"] = [int(original.shape[1]), int(original.shape[0])]
-        write_bytes_atomic(out / "panorama.png", png(rgb))
+        write_png_atomic(out / "panorama.png", rgb)
         write_bytes_atomic(out / "panorama.json", (_json.dumps(meta, indent=1) + "\n").encode())
         print(f"strata: {w}x{h} panorama from {args.image}")
         settings = {"backend": "image", "width": w}

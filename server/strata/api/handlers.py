@@ -340,21 +340,14 @@ def _validated_panorama(data: bytes) -> _Upload:
 
 
 def _store_upload(folder, upload: _Upload, prompt: str) -> None:
-    from PIL import Image
-
-    from ..bundle.atomic import write_bytes_atomic
-
-    def png(pixels: np.ndarray) -> bytes:
-        buf = io.BytesIO()
-        Image.fromarray(pixels).save(buf, format="PNG")
-        return buf.getvalue()
+    from ..bundle.atomic import write_bytes_atomic, write_png_atomic
 
     height, width = upload.rgb.shape[:2]
     meta = {"prompt": prompt, "source": "upload", "width": width, "height": height, "input_notes": upload.notes}
     if upload.original is not None:  # keep what was given beside what is built from
-        write_bytes_atomic(folder / "panorama.original.png", png(upload.original))
+        write_png_atomic(folder / "panorama.original.png", upload.original)
         meta["original_size"] = [int(upload.original.shape[1]), int(upload.original.shape[0])]
-    write_bytes_atomic(folder / "panorama.png", png(upload.rgb))
+    write_png_atomic(folder / "panorama.png", upload.rgb)
     write_bytes_atomic(folder / "panorama.json", (json.dumps(meta, indent=1) + "\n").encode())
 
 

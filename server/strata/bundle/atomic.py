@@ -1,11 +1,14 @@
-"""Atomic file writes: a reader sees the old file or the new one, never half."""
+"""Atomic file writes: a reader sees the old file or the new one, never half; and the one PNG / NPY encoder."""
 
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import tempfile
 from pathlib import Path
+
+import numpy as np
 
 
 def _current_umask() -> int:
@@ -39,3 +42,25 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> None:
     finally:
         os.close(dir_fd)
 
+
+
+def png_bytes(array: np.ndarray) -> bytes:  # [H, W, 3] / [H, W] uint8 or [H, W] uint16 -> a PNG file's bytes
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(array).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def npy_bytes(array: np.ndarray) -> bytes:  # any array -> an .npy file's bytes (no pickles)
+    buf = io.BytesIO()
+    np.save(buf, array, allow_pickle=False)
+    return buf.getvalue()
+
+
+def write_png_atomic(path: str | os.PathLike[str], array: np.ndarray) -> None:
+    write_bytes_atomic(path, png_bytes(array))
+
+
+def write_npy_atomic(path: str | os.PathLike[str], array: np.ndarray) -> None:
+    write_bytes_atomic(path, npy_bytes(array))

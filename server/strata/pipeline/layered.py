@@ -17,7 +17,6 @@ Files (l = 0..N; layer 0 the completed background, N the reference panorama):
 
 from __future__ import annotations
 
-import io
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -27,7 +26,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..bundle.atomic import write_bytes_atomic
+from ..bundle.atomic import write_bytes_atomic, write_npy_atomic, write_png_atomic
 from .align import AlignConfig, align_layers
 from .complete import CompleteConfig, complete_layers
 from .depth import DepthConfig, DepthResult, check_rgb, estimate_depth
@@ -110,16 +109,6 @@ def build_layered_panorama(rgb: np.ndarray, config: LayeredConfig = LayeredConfi
                            filled.holes)
 
 
-def _png(array: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    Image.fromarray(array).save(buf, format="PNG")
-    return buf.getvalue()
-
-
-def _npy(array: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    np.save(buf, array, allow_pickle=False)
-    return buf.getvalue()
 
 
 def depth_image(depth: np.ndarray, far: float = 1500.0) -> np.ndarray:
@@ -192,13 +181,13 @@ def layers_manifest(layered: LayeredPanorama, config: LayeredConfig) -> dict:
 def write_layered(folder: Path, layered: LayeredPanorama, config: LayeredConfig) -> Path:
     out = Path(folder) / "layers"
     for layer in range(layered.count):
-        write_bytes_atomic(out / f"layer_{layer}.png", _png(layered.rgb[layer]))
-        write_bytes_atomic(out / f"layer_{layer}_depth.npy", _npy(layered.depth[layer].astype(np.float32)))
-        write_bytes_atomic(out / f"layer_{layer}_mask.png", _png(layered.plan.raw_masks[layer].astype(np.uint8) * 255))
-    write_bytes_atomic(out / "depth.npy", _npy(layered.depth_result.depth))
-    write_bytes_atomic(out / "layout.npy", _npy(layered.depth_result.layout))
-    write_bytes_atomic(out / "segmentation.png", _png(layered.segmentation.ids.astype(np.uint16)))
-    write_bytes_atomic(out / "contact_sheet.png", _png(contact_sheet(layered)))
+        write_png_atomic(out / f"layer_{layer}.png", layered.rgb[layer])
+        write_npy_atomic(out / f"layer_{layer}_depth.npy", layered.depth[layer].astype(np.float32))
+        write_png_atomic(out / f"layer_{layer}_mask.png", layered.plan.raw_masks[layer].astype(np.uint8) * 255)
+    write_npy_atomic(out / "depth.npy", layered.depth_result.depth)
+    write_npy_atomic(out / "layout.npy", layered.depth_result.layout)
+    write_png_atomic(out / "segmentation.png", layered.segmentation.ids.astype(np.uint16))
+    write_png_atomic(out / "contact_sheet.png", contact_sheet(layered))
     manifest = layers_manifest(layered, config)
     write_bytes_atomic(out / "layers.json", (json.dumps(manifest, indent=1) + "\n").encode())
     return out

@@ -16,7 +16,6 @@ Files written into the scene folder (atomically):
 
 from __future__ import annotations
 
-import io
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -29,7 +28,7 @@ from ..backends.diffusion.stage1 import DiffusionPanorama, DiffusionPanoramaConf
 from ..backends.procedural.layout import build_scene
 from ..backends.procedural.render import Render, render_erp
 from ..backends.procedural.scene import SceneDescription
-from ..bundle.atomic import write_bytes_atomic
+from ..bundle.atomic import write_bytes_atomic, write_npy_atomic, write_png_atomic
 from .errors import StageError
 
 BACKENDS = ("procedural",)  # offline: what every server runs
@@ -78,16 +77,6 @@ def generate_panorama(prompt: str, seed: int, config: PanoramaConfig = PanoramaC
     return PanoramaResult(render.rgb, description, render, time.perf_counter() - start)
 
 
-def _png(array: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    Image.fromarray(array).save(buf, format="PNG", optimize=False)
-    return buf.getvalue()
-
-
-def _npy(array: np.ndarray) -> bytes:
-    buf = io.BytesIO()
-    np.save(buf, array, allow_pickle=False)
-    return buf.getvalue()
 
 
 def write_panorama(out: Path, result: PanoramaResult, config: PanoramaConfig, prompt: str = "", seed: int = 0) -> None:
@@ -95,8 +84,8 @@ def write_panorama(out: Path, result: PanoramaResult, config: PanoramaConfig, pr
     out = Path(out)
     if result.description is None:  # diffusion: no ground truth; the anchor grid and the stage report
         d = result.diffusion
-        write_bytes_atomic(out / "anchors.png", _png(d.grid))
-        write_bytes_atomic(out / "panorama.png", _png(result.rgb))
+        write_png_atomic(out / "anchors.png", d.grid)
+        write_png_atomic(out / "panorama.png", result.rgb)
         meta = {"prompt": prompt, "seed": seed, "backend": config.backend, "config": asdict(config),
                 "width": int(result.rgb.shape[1]), "height": int(result.rgb.shape[0]), "seconds": round(result.seconds, 3),
                 "stages": {k: asdict(v) for k, v in d.stages.items()}, "coverage": d.coverage, "seam": d.seam}
@@ -104,12 +93,12 @@ def write_panorama(out: Path, result: PanoramaResult, config: PanoramaConfig, pr
         return
     gt = out / "ground_truth"
     desc = result.description
-    write_bytes_atomic(gt / "depth.npy", _npy(result.ground_truth.depth.astype(np.float32)))
-    write_bytes_atomic(gt / "instances.png", _png(result.ground_truth.instance.astype(np.uint16)))
+    write_npy_atomic(gt / "depth.npy", result.ground_truth.depth.astype(np.float32))
+    write_png_atomic(gt / "instances.png", result.ground_truth.instance.astype(np.uint16))
     instances = [{"id": o.id, "kind": o.kind, "label": o.label, "background": o.background} for o in desc.objects]
     write_bytes_atomic(gt / "instances.json", (json.dumps(instances, indent=1) + "\n").encode())
     write_bytes_atomic(gt / "scene_description.json", (desc.to_json() + "\n").encode())
-    write_bytes_atomic(out / "panorama.png", _png(result.rgb))
+    write_png_atomic(out / "panorama.png", result.rgb)
     meta = {"prompt": desc.prompt, "seed": desc.seed, "scene_type": desc.scene_type, "notes": desc.notes,
             "interpretation": desc.interpretation, "config": asdict(config), "width": int(result.rgb.shape[1]), "height": int(result.rgb.shape[0]),
             "seconds": round(result.seconds, 3)}
