@@ -5,6 +5,7 @@
 // at the start pose (base64 RGBA) for the PSNR against the full-detail frame. Also reads the browser version
 // and the GPU adapter from the page. Prints one JSON line per (scene, renderer, budget).
 import { chromium } from 'playwright-core';
+import { browserEnvironment } from './browser_env.mjs';
 
 const [base, scenesJson, budgetsJson, renderersJson, width, height, frames] = process.argv.slice(2);
 const FLAGS = ['--headless=new', '--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update',
@@ -15,19 +16,7 @@ const median = (v) => (v.length ? [...v].sort((a, b) => a - b)[Math.floor(v.leng
 const browser = await chromium.launch({ executablePath: process.env.STRATA_CHROMIUM ?? '/usr/bin/chromium', args: FLAGS, headless: true });
 const page = await browser.newPage({ viewport: { width: Number(width), height: Number(height) }, deviceScaleFactor: 1 });
 await page.goto(`${base}/`);
-const env = await page.evaluate(async () => {
-  const adapter = await navigator.gpu?.requestAdapter();
-  const info = adapter?.info ?? null;
-  const gl = document.createElement('canvas').getContext('webgl2');
-  const dbg = gl?.getExtension('WEBGL_debug_renderer_info');
-  return {
-    userAgent: navigator.userAgent,
-    brands: navigator.userAgentData?.brands?.map((b) => `${b.brand} ${b.version}`) ?? [],
-    webgpuAdapter: info ? { vendor: info.vendor, architecture: info.architecture, device: info.device, description: info.description } : null,
-    webglRenderer: gl ? gl.getParameter(dbg ? dbg.UNMASKED_RENDERER_WEBGL : gl.RENDERER) : null,
-  };
-});
-console.log(JSON.stringify({ env: { ...env, browserVersion: browser.version() } }));
+console.log(JSON.stringify({ env: await browserEnvironment(browser, page) }));
 
 for (const scene of JSON.parse(scenesJson)) {
   for (const renderer of JSON.parse(renderersJson)) {
