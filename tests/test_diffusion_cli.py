@@ -100,7 +100,8 @@ def test_gpu_check_skips_cleanly_without_cuda(capsys):
 
 
 def test_models_file_selects_the_learned_layered_backends(tmp_path):
-    from strata.backends.diffusion.models_file import layered_config, read_models
+    from strata.backends.diffusion.models_file import read_models
+    from strata.pipeline.models_config import layered_config
     from strata.backends.onnx.session import ModelError
 
     file = tmp_path / "models.json"

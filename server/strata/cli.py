@@ -30,7 +30,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         print(f"strata: editing and deleting need the header 'Authorization: Bearer {token}'", flush=True)
     try:
         models = _models(args)
-        from .backends.diffusion.models_file import layered_config, panorama_fields
+        from .pipeline.models_config import layered_config, panorama_fields
 
         layered_config(models)  # a bad field fails here, at start-up, not in the first job
         if "panorama" in models:
@@ -118,7 +118,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from .pipeline.keyframes import KeyframeConfig
     from .pipeline.fit import FitConfig
     from .pipeline.lift import LiftConfig
-    from .backends.diffusion.models_file import layered_config, panorama_fields
+    from .pipeline.models_config import layered_config, panorama_fields
     from .pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
 
     try:
@@ -424,7 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "see the README's super-resolution table)")
     gen.add_argument("--keyframes", type=int, default=None, metavar="N",
                      help="keyframes along the walkable region whose disocclusions are inpainted and lifted into the layers "
-                          "(default: KeyframeConfig's 8; 0 = off)")
+                          "(default: 8 from 512 px panoramas, none below; 0 = off)")
     gen.add_argument("--panorama-only", action="store_true", help="stop after the panorama (no layers, no bundle)")
     gen.set_defaults(func=cmd_generate)
 

@@ -142,7 +142,7 @@ def _interpret(prompt: str, seed: int) -> dict:
 def _learned_missing(backend: str, models: dict | None) -> list[str]:
     """What stops a learned panorama backend from running with this server's models file; [] = runnable."""
     from ..backends.diffusion.availability import diffusion_missing
-    from ..backends.diffusion.models_file import panorama_fields
+    from ..pipeline.models_config import panorama_fields
 
     if not models or "panorama" not in models:
         return diffusion_missing(None)

@@ -38,7 +38,7 @@ class GenerateSpec:
 
 
 def _build_config(spec: GenerateSpec):
-    from ..backends.diffusion.models_file import layered_config
+    from .models_config import layered_config
     from .build import BuildConfig
 
     layered = layered_config(spec.models or {})
@@ -61,7 +61,7 @@ def _panorama_rgb(folder: Path):
 def _panorama_params(spec: GenerateSpec) -> dict:
     if spec.backend == "upload":  # the stored upload is this stage's input
         return {"upload": file_sha256(Path(spec.folder) / "panorama.png")}
-    from ..backends.diffusion.models_file import panorama_fields
+    from .models_config import panorama_fields
     return {"prompt": spec.prompt, "seed": spec.seed, "width": spec.width, "backend": spec.backend,
             "fields": panorama_fields(spec.backend, spec.models or {})}
 
@@ -71,7 +71,7 @@ def run_panorama(ctx: StageContext) -> StageOutput:
     if spec.backend == "upload":
         rgb = _panorama_rgb(ctx.folder)
         return StageOutput({"width": int(rgb.shape[1]), "height": int(rgb.shape[0]), "seconds": 0.0})
-    from ..backends.diffusion.models_file import panorama_fields
+    from .models_config import panorama_fields
     from .panorama import PanoramaConfig, generate_panorama, write_panorama
 
     ctx.progress("panorama", 0.1)

@@ -8,7 +8,8 @@
 
 Keys are the fields of the stage's config dataclass (``DiffusionPanoramaConfig``,
 ``TransformersDepthConfig``, ``TransformersPanopticConfig``, ``DiffusionInpaintConfig``); an unknown
-key or a wrong type is an error naming ``models.<stage>.<key>``. Read once by the CLI.
+key or a wrong type is an error naming ``models.<stage>.<key>``. Read once by the CLI. The stages' configs
+are built from it in ``strata.pipeline.models_config`` (a backend does not build pipeline configs).
 """
 
 from __future__ import annotations
@@ -57,39 +58,3 @@ def config_from(cls: type[T], section: dict[str, Any], stage: str) -> T:
             raise ModelError(f"models.{stage}.{key}", f"expected {type(default).__name__}, got {type(value).__name__}")
         values[key] = value
     return cls(**values)
-
-
-def panorama_fields(backend: str, models: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """``PanoramaConfig`` keyword arguments of a learned panorama backend (none for the offline ones)."""
-    if backend != "diffusion":
-        return {}
-    from .stage1 import DiffusionPanoramaConfig
-
-    return {"diffusion": config_from(DiffusionPanoramaConfig, models.get("panorama", {}), "panorama")}
-
-
-def layered_config(models: dict[str, dict[str, Any]]):
-    """The layered stages' config with the learned backends the models file names (depth: transformers,
-    segment: transformers, complete: diffusion); the offline defaults for the stages it leaves out."""
-    from ...pipeline.layered import LayeredConfig
-
-    if not {"depth", "segment", "complete"} & set(models):
-        return LayeredConfig()
-    from ...pipeline.complete import CompleteConfig
-    from ...pipeline.depth import DepthConfig
-    from ...pipeline.segment import SegmentConfig
-    from ..transformers.depth import TransformersDepthConfig
-    from ..transformers.panoptic import TransformersPanopticConfig
-    from .inpaint import DiffusionInpaintConfig
-
-    parts = {}
-    if "depth" in models:
-        parts["depth"] = DepthConfig(backend="transformers", transformers=config_from(TransformersDepthConfig, models["depth"], "depth"))
-    if "segment" in models:
-        section = dict(models["segment"])
-        background = section.pop("background_classes", None)
-        extra = {} if background is None else {"background_classes": tuple(background)}
-        parts["segment"] = SegmentConfig(backend="transformers", transformers=config_from(TransformersPanopticConfig, section, "segment"), **extra)
-    if "complete" in models:
-        parts["complete"] = CompleteConfig(method="diffusion", diffusion=config_from(DiffusionInpaintConfig, models["complete"], "complete"))
-    return LayeredConfig(**parts)
