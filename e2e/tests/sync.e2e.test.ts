@@ -8,7 +8,8 @@ import type { Page } from 'playwright-core';
 import { beforeAll, describe, expect, inject, it } from 'vitest';
 import { launchPage, usePage } from '../src/browser';
 import { project, readEditScenes, renderReference, type EditScenes } from '../src/edit-scenes';
-import { camFragment, openViewer, psnr, readCanvas, viewerState } from '../src/viewer';
+import { drag, editState, entryOf, openEditor, waitRevision, type EditState, type Editor, type Transform, type Vec3 } from '../src/editor';
+import { camFragment, psnr, readCanvas, viewerState } from '../src/viewer';
 
 const base = inject('baseUrl');
 const dataDir = inject('dataDir');
@@ -18,41 +19,11 @@ const current = usePage({ viewport: { width: W, height: H }, deviceScaleFactor: 
 let page: Page;
 let meta: EditScenes;
 
-type Vec3 = [number, number, number];
-interface Transform { translation: Vec3; rotation: [number, number, number, number]; scale: number }
-interface EditState {
-  revision: number;
-  pending: number;
-  sync: 'push' | 'poll';
-  pushed: number;
-  messages: { kind: string; text: string }[];
-  revisions: { revision: number; source: string }[];
-  entries: { id: string; kind: string; transform: Transform; visible: boolean; url: string }[];
-}
-type Editor = { state(): EditState; setPollInterval(ms: number): void; setPush(on: boolean): void };
-declare const window: { strata: { viewer: { editing: Promise<Editor | null> } }; edit: Editor };
-
-async function openScene(p: Page, id: string, renderer = ''): Promise<EditState> {
-  await openViewer(p, `${base}/scenes/${id}${renderer ? `?renderer=${renderer}` : ''}#${camFragment(meta.pose)}&ui=0`);
-  return p.evaluate(async () => {
-    const e = await window.strata.viewer.editing;
-    if (!e) throw new Error('the page did not start editing');
-    window.edit = e;
-    return e.state();
-  });
-}
-const state = (p: Page) => p.evaluate(() => window.edit.state());
-const waitRevision = (p: Page, rev: number, timeout = 20_000) =>
-  p.waitForFunction((r) => window.edit.state().revision >= r && window.edit.state().pending === 0, rev, { timeout });
-const entryOf = (s: EditState, id: string) => s.entries.find((e) => e.id === id)!;
+declare const window: { edit: Editor };
+const openScene = (p: Page, id: string, renderer = '') =>
+  openEditor(p, `${base}/scenes/${id}${renderer ? `?renderer=${renderer}` : ''}#${camFragment(meta.pose)}&ui=0`);
+const state = editState;
 const crateCentre = (t: Transform): Vec3 => [t.translation[0], t.translation[1] + 0.25, t.translation[2]];
-
-async function drag(p: Page, from: [number, number], to: [number, number], steps = 6): Promise<void> {
-  await p.mouse.move(from[0], from[1]);
-  await p.mouse.down();
-  for (let k = 1; k <= steps; k++) await p.mouse.move(from[0] + ((to[0] - from[0]) * k) / steps, from[1] + ((to[1] - from[1]) * k) / steps);
-  await p.mouse.up();
-}
 
 /** Splats the scene's entries hold now (a replaced file's old splats are not among them). */
 async function liveSplats(p: Page, id: string): Promise<number> {

@@ -36,8 +36,10 @@ beforeAll(() => {
 
 describe('rendering against the Python reference rasteriser', () => {
   it('renders the reference bundle at the reference pose within 30 dB PSNR', async () => {
-    const state = await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+    // pinned: the WebGPU renderer against the reference (without ?renderer= a page without WebGPU would fall back to WebGL2)
+    const state = await openViewer(page, `${base}/scenes/viewer-ref?renderer=webgpu#${camFragment(meta.pose)}&ui=0`);
     expect(state.status).toBe('ready');
+    expect(await page.getAttribute('.viewer', 'data-renderer')).toBe('webgpu'); // the renderer that ran
     expect(state.splatsLoaded).toBe(meta.splats);
     const pixels = await readCanvas(page);
     expect([pixels.width, pixels.height]).toEqual([meta.width, meta.height]);
@@ -54,7 +56,8 @@ describe('rendering against the Python reference rasteriser', () => {
     const ref = JSON.parse(readFileSync(join(dataDir, 'viewer-ref.projection.json'), 'utf8')) as {
       index: number[]; mean: number[][]; cov: number[][]; rgb: number[][]; extent: number[][];
     };
-    await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+    await openViewer(page, `${base}/scenes/viewer-ref?renderer=webgpu#${camFragment(meta.pose)}&ui=0`);
+    expect(await page.getAttribute('.viewer', 'data-renderer')).toBe('webgpu');
     type Item = { index: number; mean: number[]; conic: number[]; extent: number[]; color: number[] };
     const got = await page.evaluate(() => (window as unknown as { strata: { viewer: { projected(): Promise<Item[]> } } }).strata.viewer.projected());
     expect(got.map((g) => g.index)).toEqual(ref.index);
@@ -81,7 +84,8 @@ describe('rendering against the Python reference rasteriser', () => {
   it('handles devicePixelRatio: a 128x96 CSS canvas at ratio 2 renders 256x192 device pixels, same image', async () => {
     const hi = await launchPage({ viewport: { width: WIDTH / 2, height: HEIGHT / 2 }, deviceScaleFactor: 2 });
     try {
-      await openViewer(hi.page, `${base}/scenes/viewer-ref#${camFragment(meta.pose)}&ui=0`);
+      await openViewer(hi.page, `${base}/scenes/viewer-ref?renderer=webgpu#${camFragment(meta.pose)}&ui=0`);
+      expect(await hi.page.getAttribute('.viewer', 'data-renderer')).toBe('webgpu');
       const pixels = await readCanvas(hi.page);
       expect([pixels.width, pixels.height]).toEqual([WIDTH, HEIGHT]);
       expect(psnr(pixels, reference)).toBeGreaterThanOrEqual(30);

@@ -51,6 +51,7 @@ describe('WebGL2 renderer against the Python reference rasteriser', () => {
     const turned: Pose = { ...meta.pose, yaw: meta.pose.yaw + 28, pitch: meta.pose.pitch + 10 };
     const render = async (path: string) => {
       await openViewer(page, url(`renderer=${path}`, meta.pose));
+      expect(await page.getAttribute('.viewer', 'data-renderer')).toBe(path); // the renderer that ran, not a fallback
       const at = await readCanvas(page);
       await setPose(page, turned);
       return [at, await readCanvas(page)];
