@@ -116,13 +116,15 @@ def test_stage_fills_holes_behind_the_pillar_and_keeps_the_capture_view(room):
 
 def test_stage_off_and_bad_config():
     with pytest.raises(StageError, match="keyframes.count"):
-        KeyframeConfig(count=-1).validate()
+        KeyframeConfig(count=-2).validate()
     with pytest.raises(StageError, match="keyframes.method"):
         KeyframeConfig(method="paint").validate()
     rgb, depth = room_panorama(64)
     splats = lift_erp_pixels(rgb, depth)
-    parts, report = complete_keyframes([ScenePart(splats)], 1, rgb, depth, CAM_H, None, None, KeyframeConfig(count=0))
-    assert parts[0].splats is splats and report["added"] == 0
+    for config in (KeyframeConfig(count=0), KeyframeConfig()):  # automatic: off under 512 px
+        parts, report = complete_keyframes([ScenePart(splats)], 1, rgb, depth, CAM_H, None, None, config)
+        assert parts[0].splats is splats and report["added"] == 0
+    assert KeyframeConfig().resolved(512) == 8 and KeyframeConfig().resolved(256) == 0 and KeyframeConfig(count=3).resolved(64) == 3
 
 
 def test_mosaic_fill_equals_one_fill_per_view():

@@ -150,7 +150,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         check("refine")
         keep_or_undo("refine", before, ("capture", "fit", "lift"))
     keyframes_report = None
-    if config.keyframes.count:
+    if config.keyframes.resolved(reference.shape[1]):
         report("keyframes", 0.945)
         start = time.perf_counter()
         before = scene_parts(lifted, extraction)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +50,7 @@ METHODS = ("migan", "membrane")
 
 @dataclass(frozen=True)
 class KeyframeConfig:
-    count: int = 8  # keyframes kept; 0: the stage is off
+    count: int = -1  # keyframes kept; -1: automatic (AUTO_COUNT from AUTO_MIN_WIDTH px panoramas, else 0); 0: off
     distances: tuple[float, ...] = (0.5, 1.0, 1.5)  # metres from the capture point along each path
     paths: int = 8  # straight paths out of the capture point (azimuths)
     yaws: int = 4  # view directions probed at each position (level yaws 0, 90, 180, 270)
@@ -72,8 +72,8 @@ class KeyframeConfig:
     sds: SdsConfig = field(default_factory=SdsConfig)  # score distillation in the refinement (a diffusers model; "": off)
 
     def validate(self) -> None:
-        if self.count < 0:
-            raise StageError("keyframes.count", f"{self.count} must be >= 0 (0: off)")
+        if self.count < -1:
+            raise StageError("keyframes.count", f"{self.count} must be -1 (automatic), 0 (off) or more")
         if not self.distances or any(not 0.05 <= d <= 10 for d in self.distances):
             raise StageError("keyframes.distances", f"{self.distances} must be metres within 0.05..10")
         for name in ("paths", "yaws", "per_position", "batch"):
@@ -94,6 +94,17 @@ class KeyframeConfig:
         if not self.stretch_px > 0:
             raise StageError("keyframes.stretch_px", f"{self.stretch_px} must be > 0")
         self.sds.validate()
+
+
+    def resolved(self, width: int) -> int:
+        """-> the keyframes this panorama width gets (``count``, or automatic)."""
+        if self.count >= 0:
+            return self.count
+        return AUTO_COUNT if width >= AUTO_MIN_WIDTH else 0
+
+
+AUTO_COUNT = 8
+AUTO_MIN_WIDTH = 512  # narrower panoramas are previews (keyframes under 128 px): automatic is off there (--keyframes N runs it)
 
 
 @dataclass
@@ -182,7 +193,9 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
     config.validate()
     start = time.perf_counter()
     report: dict = {"keyframes": [], "added": 0, "method": None}
-    if config.count == 0 or layers == 0:
+    count = config.resolved(panorama.shape[1])
+    config = replace(config, count=count)
+    if count == 0 or layers == 0:
         return parts, {**report, "seconds": 0.0}
     from .capture import merged
 
@@ -334,7 +347,7 @@ def run_keyframes(parts: list[ScenePart], layers: int, layered, depth_config, wa
     from .walkable import camera_height_of
 
     config.validate()
-    if config.count == 0:
+    if config.resolved(layered.rgb[-1].shape[1]) == 0:
         return parts, {"added": 0, "keyframes": [], "seconds": 0.0}
     cam_h = camera_height_of(layered, depth_config)
     depth = layered.depth_result
