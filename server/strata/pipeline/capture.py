@@ -34,6 +34,7 @@ from ..bundle.io import as_stored
 from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
+from ..ops.keyframes import pixel_rays
 from ..ops.raster_weights import render_weights
 from ..ops.tangent import cube_views, sample_erp, view_rotation
 from .errors import StageError
@@ -74,11 +75,7 @@ def solve_cameras(width: int, config: CaptureSolveConfig) -> list[rf.RasterCamer
 
 
 def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world unit directions of the pixel centres
-    xs = (np.arange(cam.width) + 0.5 - cam.width / 2) / cam.focal
-    ys = (np.arange(cam.height) + 0.5 - cam.height / 2) / cam.focal
-    x, y = np.meshgrid(xs, -ys)
-    d = np.stack([x, y, -np.ones_like(x)], -1) @ cam.rotation.T
-    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+    return pixel_rays(cam)
 
 
 def quantised(s: Splats) -> Splats:
