@@ -15,6 +15,23 @@ const dataDir = inject('dataDir');
 const WIDTH = 256;
 const HEIGHT = 192;
 const current = usePage({ viewport: { width: WIDTH, height: HEIGHT }, deviceScaleFactor: 1 });
+
+/** Hold `key` frame by frame until `reached(pose)` holds (or `ms` pass), then release it: the controls
+ * move by each drawn frame's time, and software rendering under load draws a frame a second or less,
+ * so a fixed hold time may see no frame at all. */
+const holdKeyUntil = async (page: Page, key: string, reached: (pose: Pose) => boolean, ms = 20000): Promise<Pose> => {
+  await page.keyboard.down(key);
+  const deadline = Date.now() + ms;
+  try {
+    for (;;) {
+      await page.evaluate(() => (window as unknown as { strata: { viewer: { frame(): Promise<unknown> } } }).strata.viewer.frame());
+      const pose = (await viewerState(page)).pose as Pose;
+      if (reached(pose) || Date.now() > deadline) return pose;
+    }
+  } finally {
+    await page.keyboard.up(key);
+  }
+};
 let page: Page;
 
 interface ReferenceMeta {
@@ -189,21 +206,13 @@ describe('navigation', () => {
   it('W moves forward (-Z at yaw 0), D to the right, E up; the pose is read back from the page', async () => {
     await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(origin)}&ui=0`);
     await page.click('#view');
-    await page.keyboard.down('KeyW');
-    await page.waitForTimeout(600);
-    await page.keyboard.up('KeyW');
-    let pose = (await viewerState(page)).pose;
+    let pose = await holdKeyUntil(page, 'KeyW', (p) => p.position[2] < -0.2);
     expect(pose.position[2]).toBeLessThan(-0.2);
     expect(Math.abs(pose.position[0])).toBeLessThan(1e-6);
     expect(pose.yaw).toBe(0);
     const z = pose.position[2];
-    await page.keyboard.down('KeyD');
-    await page.waitForTimeout(400);
-    await page.keyboard.up('KeyD');
-    await page.keyboard.down('KeyE');
-    await page.waitForTimeout(400);
-    await page.keyboard.up('KeyE');
-    pose = (await viewerState(page)).pose;
+    await holdKeyUntil(page, 'KeyD', (p) => p.position[0] > 0.1);
+    pose = await holdKeyUntil(page, 'KeyE', (p) => p.position[1] > 0.1);
     expect(pose.position[0]).toBeGreaterThan(0.1);
     expect(pose.position[1]).toBeGreaterThan(0.1);
     expect(pose.position[2]).toBeCloseTo(z, 6);
@@ -227,11 +236,11 @@ describe('navigation', () => {
     await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(origin)}&ui=0`);
     expect(await page.isHidden('.overlay')).toBe(true);
     await page.click('#view');
-    await page.keyboard.down('KeyS');
-    await page.waitForTimeout(500);
-    await page.keyboard.up('KeyS');
-    await page.waitForTimeout(400); // the throttled trailing write
-    const pose = (await viewerState(page)).pose;
+    const pose = await holdKeyUntil(page, 'KeyS', (p) => p.position[2] > 0.1);
+    // the throttled trailing write: wait until the fragment carries the pose the flight ended at
+    const ended = pose.position[2];
+    await page.waitForFunction((zEnd) => Math.abs(Number(location.hash.slice(5).split('&')[0].split(',')[2]) - zEnd) < 0.005, ended,
+      { timeout: 10000 });
     const hash = new URL(page.url()).hash;
     expect(hash).toMatch(/^#cam=[-0-9.,]+&ui=0$/);
     const values = hash.slice(5).split('&')[0].split(',').map(Number);
