@@ -214,3 +214,34 @@ def test_sigkill_during_edits_keeps_every_acknowledged_edit(tmp_path: Path) -> N
         server.terminate()
         server.wait(10)
         server.stdout.close()
+
+
+def test_a_local_ray_instance_listens_on_loopback_only(tmp_path: Path) -> None:
+    """strata serve --runner ray without an address: every socket its Ray processes listen on is 127.0.0.1."""
+    import psutil
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "strata.cli", "serve", "--port", str(port), "--data-dir", str(tmp_path),
+                             "--no-viewer", "--runner", "ray", "--ray-cpus", "1"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        deadline = time.monotonic() + 120
+        while call_ok(port) is False:
+            assert time.monotonic() < deadline and proc.poll() is None, proc.stdout.read().decode()[-2000:] if proc.poll() is not None else "no answer"
+            time.sleep(0.2)
+        tree = [psutil.Process(proc.pid), *psutil.Process(proc.pid).children(recursive=True)]
+        listening = [(p.name(), c.laddr.ip, c.laddr.port) for p in tree for c in p.net_connections(kind="inet")
+                     if c.status == psutil.CONN_LISTEN]
+        assert {"gcs_server", "raylet"} <= {name for name, _, _ in listening}, listening
+        assert all(ip in ("127.0.0.1", "::ffff:127.0.0.1", "::1") for _, ip, _ in listening), listening
+    finally:
+        proc.terminate()
+        proc.wait(60)
+        proc.stdout.close()
+
+
+def call_ok(port: int) -> bool:
+    try:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/health", timeout=1):
+            return True
+    except OSError:
+        return False

@@ -94,9 +94,9 @@ class RayJobRunner(JobRunner):
         self.remote = None
 
     def start(self) -> None:
+        self.owns_ray = connect(self.config)  # first: it sets the loopback switch that importing ray reads
         import ray
 
-        self.owns_ray = connect(self.config)
         self.remote = ray.remote(num_returns="streaming")(ray_stage)
         self._start_workers()
 
