@@ -28,9 +28,10 @@ import { REPO, loadVector, vectorStems } from '../../web/src/format/test-support
 
 const RUNS = Number(process.env.FUZZ_RUNS ?? 100_000);
 const SECONDS = Number(process.env.FUZZ_SECONDS ?? 900);
-const RESULTS = join(REPO, 'bench', 'results');
+const RESULTS = process.env.FUZZ_OUT ?? join(REPO, 'bench', 'results');
 const FINDINGS = join(RESULTS, 'fuzz', 'findings-web');
 const REGRESSIONS = join(REPO, 'tests', 'fuzz_vectors');
+const COMMIT = commit(); // the code that runs: read at the start, not when the run ends
 
 interface Row { target: string; inputs: number; refused: number; accepted: number; seconds: number; findings: { signature: string; count: number; file: string; message: string }[] }
 const rows: Row[] = [];
@@ -129,13 +130,17 @@ const sceneArb: fc.Arbitrary<Uint8Array> = fc.tuple(fc.array(fc.nat(), { minLeng
   });
 
 function commit(): string {
-  try { return execFileSync('git', ['rev-parse', 'HEAD'], { cwd: REPO }).toString().trim(); } catch { return 'unknown'; }
+  try {
+    const head = execFileSync('git', ['rev-parse', '--short', 'HEAD'], { cwd: REPO }).toString().trim();
+    const dirty = execFileSync('git', ['status', '--porcelain', '--untracked-files=no'], { cwd: REPO }).toString().trim();
+    return head + (dirty ? '+dirty' : '');
+  } catch { return 'unknown'; }
 }
 
 describe('fuzz bench: the viewer parsers raise only FormatError', () => {
   afterAll(() => {
     mkdirSync(RESULTS, { recursive: true });
-    const out = { bench: 'fuzz_web', commit: commit(), cpus: cpus().length, node: process.version, fast_check: '4.11.0',
+    const out = { bench: 'fuzz_web', commit: COMMIT, cpus: cpus().length, node: process.version, fast_check: '4.11.0',
       runs_asked: RUNS, seconds_limit: SECONDS, rows };
     writeFileSync(join(RESULTS, '.fuzz_web.json.tmp'), `${JSON.stringify(out, null, 1)}\n`);
     renameSync(join(RESULTS, '.fuzz_web.json.tmp'), join(RESULTS, 'fuzz_web.json'));
