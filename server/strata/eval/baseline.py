@@ -6,7 +6,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..bundle.splats import Splats
-from ..ops.erp import erp_pixel_directions
+from ..ops.erp import erp_latitudes, erp_pixel_directions
 from ..ops.lift import FOOTPRINT, THICKNESS  # the lift's own pixel footprint: one convention
 
 
@@ -15,8 +15,7 @@ def lift_erp_pixels(rgb: np.ndarray,  # [H, W, 3] uint8 sRGB
                     ) -> Splats:
     h, w = depth.shape
     d = erp_pixel_directions(w, h)  # [H, W, 3]
-    v = (np.arange(h) + 0.5) / h
-    lat = np.pi / 2 - np.pi * v
+    lat = erp_latitudes(h)
     east = np.stack([np.cos(np.linspace(-np.pi, np.pi, w, endpoint=False) + np.pi / w), np.zeros(w),
                      np.sin(np.linspace(-np.pi, np.pi, w, endpoint=False) + np.pi / w)], -1)  # d(theta) direction
     east = np.broadcast_to(east[None], (h, w, 3))

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..ops.erp import erp_pixel_directions
+from ..ops.erp import erp_latitudes, erp_pixel_directions
 from ..ops.lift import erp_points
 from ..ops.planes import Plane, PlaneFitConfig, fit_planes
 from ..ops.shadows import ShadowConfig
@@ -149,7 +149,7 @@ def group_fragments(ids: np.ndarray, depth: np.ndarray, instances: list[dict], t
 
 
 def _solid_angle_weights(h: int) -> np.ndarray:  # [H] share of the sphere of one pixel per row (times W)
-    lat = np.pi / 2 - np.pi * (np.arange(h) + 0.5) / h
+    lat = erp_latitudes(h)
     return np.cos(lat) / (np.cos(lat).sum())
 
 
