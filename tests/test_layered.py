@@ -42,9 +42,9 @@ def load(folder):
     return rgb, desc, depth, ids, rows
 
 
-# the street's bound: 0.29 measured since prompts are read as written (only trees and benches, #17; the
-# old scene with the generator's extra cars and lamps measured under 0.25): outdoor depth is the prior's
-# weak class (README "Depth beyond the generator's assumptions"); delta1 is unchanged at 0.95
+# the street's bound, given the true camera height: 0.071 measured since the outdoor sky is regrown with
+# its own smoothness (0.29 before: the houses' shaded walls joined the sky at 1500 m); outdoors the camera
+# height itself is not measured (README "Depth beyond the generator's assumptions")
 @pytest.mark.parametrize("name,absrel,delta1", [("bedroom", 0.12, 0.85), ("street", 0.12, 0.9)])
 def test_geometric_depth_is_close_to_the_ground_truth(scenes, name, absrel, delta1):
     """Indoors the camera height is measured (floor-ceiling ratio); outdoors nothing in the image
