@@ -64,7 +64,7 @@ def classes_of(name: str, layout: dict) -> list[str]:
 
 def depth_rows(width: int, seeds: int) -> list[dict]:
     from strata.eval.layered import depth_metrics
-    from strata.ops.depth_prior import estimate_prior_depth
+    from strata.ops.depth_prior import PriorParams, estimate_prior_depth
     from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
     rows = []
@@ -74,7 +74,10 @@ def depth_rows(width: int, seeds: int) -> list[dict]:
             layout = result.description.layout
             row = {"scene": name, "seed": seed, "truth": {k: v for k, v in layout.items() if k != "room_polygon"},
                    "classes": classes_of(name, layout)}
-            for key, params in priors().items():
+            # given the capture's true camera height: what the depth would be once the scale is known (outdoors
+            # nothing in the image measures it), so the shape error shows apart from the scale error
+            variants = {**priors(), "given_height": PriorParams(camera_height=layout["camera_height"])}
+            for key, params in variants.items():
                 start = time.perf_counter()
                 prior = estimate_prior_depth(result.rgb, params)
                 m = depth_metrics(prior.depth, result.ground_truth.depth)
@@ -187,7 +190,7 @@ def distribution(values: list[float]) -> dict | None:
 def summarise_depth(rows: list[dict]) -> dict:
     names = sorted({c for r in rows for c in r["classes"]})
     out = {}
-    keys = [k for k in ("before", "fixed", "estimated") if all(k in r for r in rows)]
+    keys = [k for k in ("before", "fixed", "estimated", "given_height") if all(k in r for r in rows)]
     for c in names:
         sel = [r for r in rows if c in r["classes"]]
         out[c] = {k: {"absrel": distribution([r[k]["absrel"] for r in sel]),
@@ -225,7 +228,8 @@ def chart(path: Path, png: Path) -> None:
     for i, c in enumerate(names):
         sel = [r for r in rows if c in r["classes"]]
         variants = [(k, o, c, l) for k, o, c, l in (("before", -0.27, "#999", f"before ({data.get('before_commit')})"),
-                                                      ("fixed", 0.0, "#c44", "today, box + 1.6 m"), ("estimated", 0.27, "#36c", "today, room layout"))
+                                                      ("fixed", -0.09, "#c44", "today, box + 1.6 m"), ("estimated", 0.09, "#36c", "today, room layout"),
+                                                      ("given_height", 0.27, "#3a3", "today, given the true camera height"))
                     if all(k in r for r in rows)]
         for key, off, colour, label in variants:
             v = [min(r[key]["absrel"], 1.0) for r in sel]
@@ -274,7 +278,8 @@ def main() -> None:
     orows = offcentre_rows(args.width, args.builds) if args.builds else []
     out = {"machine": machine(),
            "width": args.width, "seeds": args.seeds, "before_commit": before_commit, "priors": {"fixed": "walls='box', camera_height=1.6 (the prior before)",
-                                                                "estimated": "defaults (room layout, measured camera height)"},
+                                                                "estimated": "defaults (room layout, measured camera height)",
+                                                                "given_height": "defaults, given the capture's true camera height (depth part only)"},
            "summary": {"depth": summarise_depth(rows), "offcentre": summarise_offcentre(orows) if orows else None},
            "depth": rows, "offcentre": orows, "seconds": round(time.perf_counter() - start, 1)}
     args.out.parent.mkdir(parents=True, exist_ok=True)
