@@ -336,7 +336,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     pairs, _ = adjacency(labels)
     n = len(stats.count)
     row_centre = np.bincount(labels.ravel(), weights=np.repeat(np.arange(h), w), minlength=n) / np.maximum(stats.count, 1)
-    centre_lat = np.pi / 2 - np.pi * (row_centre + 0.5) / h  # of each region's mean row (fractional)
+    centre_lat = edge_latitude(row_centre + 0.5, h)  # of each region's mean row (fractional): the centre of row r is the edge r + 0.5
 
     upper, lower = _grow_surfaces(labels, stats, pairs, centre_lat, params)
 

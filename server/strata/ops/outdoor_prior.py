@@ -8,6 +8,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .erp import edge_latitude
 from .superpixels import RegionStats, grow_regions, region_components
 
 SKY_REFERENCE_LAT_DEG = 45.0  # outdoors, the sky's own texture is read from upper regions wholly above this latitude ...
@@ -37,7 +38,7 @@ def ground_tilt(floor_top: np.ndarray, upper_end: np.ndarray, dirs: np.ndarray) 
         return None, {**record, "reading": "level", "note": "the ground meets the sky in too few columns to read its tilt"}
     horiz = dirs[h // 2, cols][:, [0, 2]]
     horiz = horiz / np.linalg.norm(horiz, axis=1, keepdims=True)
-    target = np.tan(np.pi / 2 - np.pi * upper_end[cols] / h)  # the sky's lower edge, between its last row and the next
+    target = np.tan(edge_latitude(upper_end[cols], h))  # the sky's lower edge, between its last row and the next
     weight = np.ones(len(cols))
     for _ in range(8):
         a = horiz * weight[:, None]
