@@ -189,3 +189,24 @@ def test_closed_share_on_the_mask_rows_matches_the_whole_panorama() -> None:
         rows = np.flatnonzero(mask.any(axis=1))
         r0, r1 = max(rows[0] - 1, 0), min(rows[-1] + 2, h)
         assert closed_share(mask[r0:r1], near[r0:r1], 0.05) == closed_share(mask, near, 0.05), k
+
+
+def test_a_ransac_plane_refits_to_the_same_plane_from_any_nearby_start():
+    """Open3D's RANSAC runs on several threads and can return a slightly different plane from the same
+    seed; refine_plane settles any nearby start on one inlier set, so builds are reproducible."""
+    from strata.ops.planes import refine_plane
+
+    rng = np.random.default_rng(3)
+    floor = np.column_stack([rng.uniform(-3, 3, 4000), -1.6 + rng.normal(0, 0.004, 4000), rng.uniform(-3, 3, 4000)])
+    wall = np.column_stack([rng.uniform(-3, 3, 2000), rng.uniform(-1.6, 1.0, 2000), -2.5 + rng.normal(0, 0.004, 2000)])
+    points = np.concatenate([floor, wall])
+    results = []
+    for tilt in (0.0, 0.004, -0.006):
+        start = np.array([tilt, 1.0, 0.5 * tilt])
+        results.append(refine_plane(points, start / np.linalg.norm(start), -1.6 + 2 * tilt, 0.02))
+    for normal, offset, inlier in results[1:]:
+        assert np.array_equal(inlier, results[0][2]) and np.array_equal(normal, results[0][0]) and offset == results[0][1]
+    normal, offset, inlier = results[0]
+    far = np.abs(wall[:, 1] + 1.6) > 0.03
+    assert inlier[:4000].mean() > 0.99 and not inlier[4000:][far].any()  # the floor's points, none of the wall's above it
+    assert abs(normal[1]) > 0.9999 and offset == pytest.approx(-1.6, abs=2e-3)

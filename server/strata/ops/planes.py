@@ -79,6 +79,31 @@ class Plane:
         return {"kind": self.kind, "normal": [float(v) for v in self.normal], "offset": float(self.offset)}
 
 
+REFINE_STEPS = 10  # least-squares refits of a RANSAC plane at most (they stop once its inliers are stable)
+
+
+def refine_plane(points: np.ndarray, normal: np.ndarray, offset: float, distance: float,
+                 steps: int = REFINE_STEPS) -> tuple[np.ndarray, float, np.ndarray]:
+    """A RANSAC plane made exact and reproducible: the points within ``distance`` of it, the least-squares
+    plane through them, again until the inliers no longer change. Open3D's RANSAC runs its trials on
+    several threads, so the same seed can return a slightly different plane run to run; from any of
+    those, the refit settles on the same inliers and so the same plane (and the build's files stay the
+    same from run to run). -> unit normal, offset (normal . p = offset on the plane), inlier mask."""
+    inlier = np.abs(points @ normal - offset) < distance
+    for _ in range(steps):
+        if inlier.sum() < 3:
+            break
+        centre = points[inlier].mean(axis=0)
+        _, _, vt = np.linalg.svd(points[inlier] - centre, full_matrices=False)
+        fitted = vt[-1] if vt[-1] @ normal >= 0 else -vt[-1]
+        normal, offset = fitted, float(fitted @ centre)
+        again = np.abs(points @ normal - offset) < distance
+        if np.array_equal(again, inlier):
+            break
+        inlier = again
+    return normal, offset, inlier
+
+
 def fit_planes(points: np.ndarray,  # [N, 3] float, metres, background points
                config: PlaneFitConfig = PlaneFitConfig()) -> list[Plane]:
     """Dominant planes, largest first, then named by orientation and height (see the module docstring)."""
@@ -101,14 +126,13 @@ def fit_planes(points: np.ndarray,  # [N, 3] float, metres, background points
         a, b, c, d = model  # a x + b y + c z + d = 0
         normal = np.array([a, b, c], np.float64)
         length = np.linalg.norm(normal)
-        normal, offset = normal / length, -d / length
+        normal, offset, inlier = refine_plane(remaining, normal / length, -d / length, config.distance)
+        if inlier.sum() < config.min_share * total:
+            break
         if offset > 0:  # the capture point (the origin) is on the free side
             normal, offset = -normal, -offset
-        inlier_pts = remaining[np.asarray(inliers)]
-        found.append((normal, float(offset), inlier_pts))
-        keep = np.ones(len(remaining), bool)
-        keep[np.asarray(inliers)] = False
-        remaining = remaining[keep]
+        found.append((normal, float(offset), remaining[inlier]))
+        remaining = remaining[~inlier]
     return _name_planes(found, config)
 
 
