@@ -207,7 +207,7 @@ async def test_server_takes_a_nearly_2_to_1_upload(aiohttp_client, tmp_path: Pat
 
     given = scene(591, 1181)
     given[-5:] = 0
-    client = await aiohttp_client(app_for(tmp_path))
+    client = await aiohttp_client(app_for(tmp_path, {"runner": "local"}))  # uploads are read by the API, before any runner
     form = FormData()
     form.add_field("image", png_bytes(given), filename="pano.png", content_type="image/png")
     created = await client.post("/api/scenes", data=form)
@@ -231,7 +231,7 @@ async def test_server_refuses_an_upload_far_from_2_to_1(aiohttp_client, tmp_path
     from aiohttp import FormData
     from test_server import app_for
 
-    client = await aiohttp_client(app_for(tmp_path))
+    client = await aiohttp_client(app_for(tmp_path, {"runner": "local"}))  # uploads are read by the API, before any runner
     form = FormData()
     form.add_field("image", png_bytes(scene(400, 1000)), filename="pano.png", content_type="image/png")
     response = await client.post("/api/scenes", data=form)
