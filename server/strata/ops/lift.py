@@ -29,6 +29,12 @@ from .erp import erp_angles, erp_pixel_directions
 FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the capture view has no cracks
 THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
 BLOCK_SIGMA = FOOTPRINT * np.sqrt(12.0)  # a uniform square's std is side / sqrt(12): the same overlap for blocks
+# the sky's blocks (nothing lies behind them) overlap more: at 0.6 of a side, four blocks leave 6 % of
+# the view uncovered at their shared corner, a cellular pattern across every sky (seen in the renders);
+# at 0.7 it is 2 %. Capture-point LPIPS 0.07-0.12 -> 0.07-0.08 outdoors at 512 px, PSNR +0.3..+0.7 dB on
+# the procedural skies, -0.25 / -0.45 dB on two real photos' (their clouds blur a little)
+SKY_BLOCK_SIGMA = 0.7 * np.sqrt(12.0)
+SKY_BLOCK_DISTANCE = 1000.0  # metres: a block this far is the sky or the far field
 MIN_ASPECT = 1.0  # a pixel Gaussian's angular width is at least this share of its height (towards the poles)
 GRAZING = 4.0  # a pixel's footprint on a grazing surface is capped at this many camera-facing footprints (blocks: their extent along the ray)
 
@@ -210,8 +216,9 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             evals, evecs = np.linalg.eigh(cov)  # ascending: normal first
             n, y, x = evecs[:, :, 0], evecs[:, :, 1], evecs[:, :, 2]
             x = x * np.sign(np.einsum("mi,mi->m", np.cross(y, n), x))[:, None]  # right-handed (x = y cross n)
-            sx = BLOCK_SIGMA * np.sqrt(np.maximum(evals[:, 2], 0))
-            sy = BLOCK_SIGMA * np.sqrt(np.maximum(evals[:, 1], 0))
+            spread = np.where(np.linalg.norm(centre, axis=1) >= SKY_BLOCK_DISTANCE, SKY_BLOCK_SIGMA, BLOCK_SIGMA)
+            sx = spread * np.sqrt(np.maximum(evals[:, 2], 0))
+            sy = spread * np.sqrt(np.maximum(evals[:, 1], 0))
             floor = 1e-4 * np.linalg.norm(centre, axis=1)
             sx, sy = np.maximum(sx, floor), np.maximum(sy, floor)
             sz = np.maximum(THICKNESS * np.minimum(sx, sy), np.sqrt(np.maximum(evals[:, 0], 0)))
