@@ -13,6 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .erp import erp_latitudes
 from .fill import laplace_fill
 from .tangent import TangentView, blend_weight, erp_footprint, erp_to_view, view_to_erp
 
@@ -131,7 +132,7 @@ def inpaint_erp(rgb: np.ndarray,  # [H, W, 3] uint8
             source = None  # the whole surface is hidden: fill from whatever borders it
         filled = _fill_erp(rgb, hole, method, pad, radius, source)
         out = np.where(hole[..., None], filled, out)
-    lat = np.degrees(np.pi / 2 - np.pi * (np.arange(h) + 0.5) / h)
+    lat = np.degrees(erp_latitudes(h))
     band = 10.0
     for sign in (1.0, -1.0):
         polar = mask & (sign * lat[:, None] > pole_latitude - band)

@@ -24,7 +24,7 @@ from scipy.spatial import cKDTree
 
 from scipy.spatial.transform import Rotation
 
-from .erp import erp_angles, erp_pixel_directions
+from .erp import erp_angles, erp_latitudes, erp_pixel_directions
 
 FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the capture view has no cracks
 THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
@@ -64,7 +64,7 @@ def stretched_points(depth: np.ndarray, mask: np.ndarray, beta1: float = 4.0, be
     pts = erp_points(depth).reshape(-1, 3)[idx]
     d = depth.ravel()[idx].astype(np.float64)
     r, c = np.divmod(idx, w)
-    lat = np.pi / 2 - np.pi * (r + 0.5) / h
+    lat = erp_latitudes(h)[r]
     foot = d * pixel_angle(h) * np.maximum(np.cos(lat), 1.0 / h)  # the smaller side of the pixel's footprint
     tree = cKDTree(pts)
     dist, _ = tree.query(pts, k=2, workers=-1)

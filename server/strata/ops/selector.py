@@ -16,7 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .erp import directions_to_erp, erp_pixel_directions
+from .erp import directions_to_erp, erp_latitudes, erp_pixel_directions
 
 
 RATIO = 2 ** 0.5  # window radii grow by this factor from level to level (a window overshoots a footprint by < 41 %)
@@ -78,7 +78,7 @@ def blocking_gaussians(positions: np.ndarray,  # [N, 3] earlier layers' Gaussian
     u, v = directions_to_erp(positions, w, h)
     col = np.mod(np.round(u).astype(np.int64), w)
     row = np.clip(np.round(v).astype(np.int64), 0, h - 1)
-    lat = np.pi / 2 - np.pi * (row + 0.5) / h
+    lat = erp_latitudes(h)[row]
     s_max = scales.max(axis=1)
     radius = 3.0 * s_max / np.maximum(d_g, 1e-9) / (np.pi / h) / np.maximum(np.cos(lat), 1.0 / h)  # pixels
     radius = np.minimum(radius, w / 2)

@@ -15,6 +15,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .erp import erp_latitudes
+
 
 def slic_labels(rgb: np.ndarray,  # [H, W, 3] uint8
                 region_size: int, ruler: float = 10.0, iterations: int = 10) -> np.ndarray:  # [H, W] int32, 0..n-1
@@ -68,7 +70,7 @@ def region_stats(labels: np.ndarray, rgb: np.ndarray) -> RegionStats:
     flat = labels.ravel()
     lab = cv2.cvtColor(np.ascontiguousarray(rgb).astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64)
     count = np.bincount(flat, minlength=n).astype(np.float64)
-    lat = np.pi / 2 - np.pi * (np.arange(h) + 0.5) / h
+    lat = erp_latitudes(h)
     weight = np.bincount(flat, weights=np.repeat(np.cos(lat), w), minlength=n)
     safe = np.maximum(count, 1)
     mean = np.stack([np.bincount(flat, weights=lab[:, c], minlength=n) / safe for c in range(3)], axis=1)
