@@ -16,11 +16,11 @@ const WIDTH = 256;
 const HEIGHT = 192;
 const current = usePage({ viewport: { width: WIDTH, height: HEIGHT }, deviceScaleFactor: 1 });
 
-/** Hold `key` frame by frame until `reached(pose)` holds (or `ms` pass), then release it: the controls
- * move by each drawn frame's time, and software rendering under load draws a frame a second or less,
- * so a fixed hold time may see no frame at all. */
-const holdKeyUntil = async (page: Page, key: string, reached: (pose: Pose) => boolean, ms = 20000): Promise<Pose> => {
-  await page.keyboard.down(key);
+/** Hold `keys` frame by frame until `reached(pose)` holds (or `ms` pass), then release them: the
+ * controls move by each drawn frame's time, and software rendering under load draws a frame a second
+ * or less, so a fixed hold time may see no frame at all. */
+const holdKeysUntil = async (page: Page, keys: string[], reached: (pose: Pose) => boolean, ms = 20000): Promise<Pose> => {
+  for (const k of keys) await page.keyboard.down(k);
   const deadline = Date.now() + ms;
   try {
     for (;;) {
@@ -29,9 +29,10 @@ const holdKeyUntil = async (page: Page, key: string, reached: (pose: Pose) => bo
       if (reached(pose) || Date.now() > deadline) return pose;
     }
   } finally {
-    await page.keyboard.up(key);
+    for (const k of keys) await page.keyboard.up(k);
   }
 };
+const holdKeyUntil = (page: Page, key: string, reached: (pose: Pose) => boolean) => holdKeysUntil(page, [key], reached);
 let page: Page;
 
 interface ReferenceMeta {
@@ -266,19 +267,15 @@ describe('walking inside scene.json "walkable"', () => {
 
   /** hold `keys` until the pose is the same over 3 frames in a row (or 8 s pass): frame by frame, since
    * software rendering draws a few frames a second and the controls move by each frame's time */
-  const holdUntilStill = async (keys: string[]) => {
-    for (const k of keys) await page.keyboard.down(k);
+  const holdUntilStill = (keys: string[]) => {
     let last = '';
     let same = 0;
-    const deadline = Date.now() + 8000;
-    while (same < 3 && Date.now() < deadline) {
-      await page.evaluate(() => (window as unknown as { strata: { viewer: { frame(): Promise<unknown> } } }).strata.viewer.frame());
-      const now = JSON.stringify((await viewerState(page)).pose.position);
+    return holdKeysUntil(page, keys, (pose) => {
+      const now = JSON.stringify(pose.position);
       same = now === last ? same + 1 : 0;
       last = now;
-    }
-    for (const k of keys) await page.keyboard.up(k);
-    return (await viewerState(page)).pose;
+      return same >= 3;
+    }, 8000);
   };
 
   it('G walks: W stops at the boundary, a push into it slides along, E stops at the eye band; flying is free again', async () => {

@@ -216,10 +216,11 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             evals, evecs = np.linalg.eigh(cov)  # ascending: normal first
             n, y, x = evecs[:, :, 0], evecs[:, :, 1], evecs[:, :, 2]
             x = x * np.sign(np.einsum("mi,mi->m", np.cross(y, n), x))[:, None]  # right-handed (x = y cross n)
-            spread = np.where(np.linalg.norm(centre, axis=1) >= SKY_BLOCK_DISTANCE, SKY_BLOCK_SIGMA, BLOCK_SIGMA)
+            centre_dist = np.linalg.norm(centre, axis=1)
+            spread = np.where(centre_dist >= SKY_BLOCK_DISTANCE, SKY_BLOCK_SIGMA, BLOCK_SIGMA)
             sx = spread * np.sqrt(np.maximum(evals[:, 2], 0))
             sy = spread * np.sqrt(np.maximum(evals[:, 1], 0))
-            floor = 1e-4 * np.linalg.norm(centre, axis=1)
+            floor = 1e-4 * centre_dist
             sx, sy = np.maximum(sx, floor), np.maximum(sy, floor)
             sz = np.maximum(THICKNESS * np.minimum(sx, sy), np.sqrt(np.maximum(evals[:, 0], 0)))
             out.append((centre, np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n), colour, np.full(len(bi), s * s)))

@@ -5,11 +5,10 @@ horizon (a plane rising uphill, level downhill)."""
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from .erp import edge_latitude
-from .superpixels import RegionStats, grow_regions, region_components
+from .superpixels import RegionStats, grow_regions, lab_pixels, region_components
 
 SKY_REFERENCE_LAT_DEG = 45.0  # outdoors, the sky's own texture is read from upper regions wholly above this latitude ...
 SKY_TEXTURE_FACTOR = 3.0  # ... and a region rougher than this many times its 90th percentile (RMS Lab) is structure, not sky:
@@ -87,7 +86,7 @@ def sky_fringe(rgb: np.ndarray, labels: np.ndarray, stats: RegionStats, pairs: n
     if not near.any():
         return np.zeros(labels.shape, bool)
     ref[near] /= cnt[near, None]
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb).astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB).astype(np.float64)
+    lab = lab_pixels(rgb)
     h = labels.shape[0]
     above = (np.arange(h) < h // 2)[:, None]
     px = near[labels] & above

@@ -64,11 +64,16 @@ class RegionStats:
     row_max: np.ndarray  # [n]
 
 
+def lab_pixels(rgb: np.ndarray) -> np.ndarray:
+    """[H, W, 3] float64 CIELAB (L 0..100) of a uint8 RGB image: the colour space the regions are compared in."""
+    return cv2.cvtColor(np.ascontiguousarray(rgb).astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB).astype(np.float64)
+
+
 def region_stats(labels: np.ndarray, rgb: np.ndarray) -> RegionStats:
     h, w = labels.shape
     n = int(labels.max()) + 1
     flat = labels.ravel()
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb).astype(np.float32) / 255.0, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64)
+    lab = lab_pixels(rgb).reshape(-1, 3)
     count = np.bincount(flat, minlength=n).astype(np.float64)
     lat = erp_latitudes(h)
     weight = np.bincount(flat, weights=np.repeat(np.cos(lat), w), minlength=n)
