@@ -21,7 +21,7 @@ later stages (segmentation, layer completion) can use the layout as the backgrou
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -55,6 +55,21 @@ class PriorParams:
     walls: str = "polygon"  # "polygon": walls at any angles and the ceiling's planes (room_layout) | "box": one Manhattan box
     outdoor_sky: str = "regrown"  # outdoors: "regrown" (the sky regrown with its own texture and step, its fringe pixels) | "grown" (as grown with the room tolerances)
     ground_tilt: bool = True  # outdoors: read the ground's tilt from its horizon (else level ground)
+    seed_lat_deg: float = 1.0  # degrees: the regions grown from the zenith / nadir keep their centres this far from the horizon
+    horizon_band_deg: float = 3.0  # degrees: regions centred this near the horizon join whichever surface continues into them
+    floor_min_cover: float = 0.4  # share of the azimuth a one-colour surface below the horizon, touching the floor, runs round to be more floor (beyond a rug), not furniture
+    zenith_band: float = 0.2  # share of the rows, from the top, whose median CIELAB b* is the zenith's colour
+    blue_sky_b: float = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
+    ceiling_line_min_deg: float = 2.0  # degrees: the Manhattan box placed from the ceiling line reads edges at least this high
+    box_ceiling_lat_deg: tuple[float, float] = (5.0, 80.0)  # degrees: the box's ceiling height is read from ceiling edges between these latitudes
+    min_ceiling_y: float = 0.3  # metres above the camera, at least, for a ceiling read from the image
+    no_room_radius: float = 2.5  # metres: the walls of a room whose walls were not found (or misread) stand this far round the camera (a room 5 m across)
+    contact_share: float = 0.3  # a standing region meeting the floor along less than this share of its bottom edge takes the distance of what it stands on
+    ground_below_deg: float = 0.2  # degrees: a flat wide surface (water, a path, a sidewalk) lies wholly below the horizon by this much ...
+    ground_min_arc_deg: float = 20.0  # degrees: ... spans at least this much azimuth ...
+    ground_aspect: float = 4.0  # ... and is this many times wider (in angle) than tall
+    on_wall: float = 0.97  # indoors, regions standing on nothing known hang on the wall, this share of its depth in front of the camera
+    min_depth: float = 0.05  # metres: the nearest depth the prior returns
 
 
 @dataclass
@@ -86,7 +101,7 @@ def _run_from_top(mask: np.ndarray) -> np.ndarray:  # [W] one past the last row 
 
 
 def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,
-                       row_max: np.ndarray, contact_share: float = 0.3) -> np.ndarray:
+                       row_max: np.ndarray, contact_share: float) -> np.ndarray:
     """Horizontal distance of each standing region: the median floor contact of the columns where it
     meets the floor, or else (or when it meets the floor along less than ``contact_share`` of its
     bottom edge) the weighted median of the regions it stands on. NaN: stands on nothing known."""
@@ -125,25 +140,10 @@ def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndar
     return region_r
 
 
-SEED_LAT_DEG = 1.0  # the regions grown from the zenith / nadir keep their centres this far from the horizon
-HORIZON_BAND_DEG = 3.0  # regions centred this near the horizon join whichever surface continues into them
-CONTACT_MIN_DEG = room_layout.CONTACT_MIN_DEG  # a floor edge nearer the horizon than this is too far to place anything on
-CEILING_LINE_MIN_DEG = 2.0  # the Manhattan box placed from the ceiling line reads edges at least this high
-BOX_CEILING_LAT_DEG = (5.0, 80.0)  # the box's ceiling height is read from ceiling edges between these latitudes
-MIN_CEILING_Y = 0.3  # metres above the camera, at least, for a ceiling read from the image
-NO_ROOM_RADIUS = 2.5  # metres: the walls of a room whose walls were not found (or misread) stand this far round the camera (a room 5 m across)
-GROUND_BELOW_DEG = 0.2  # a flat wide surface lies wholly below the horizon by this much ...
-GROUND_MIN_ARC_DEG = 20.0  # ... spans at least this much azimuth ...
-GROUND_ASPECT = 4.0  # ... and is this many times wider (in angle) than tall: water, a path, a sidewalk
-ON_WALL = 0.97  # indoors, regions standing on nothing known hang on the wall, just in front of it
-MIN_DEPTH = 0.05  # metres
-BLUE_SKY_B = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
-
-
 def _contact_distance(floor_lat: np.ndarray, cam_h: float, max_distance: float) -> np.ndarray:
     """[W] horizontal metres to where each column's floor ends, for a camera ``cam_h`` up (inf: no edge)."""
     with np.errstate(divide="ignore"):
-        r = np.where(floor_lat < -np.radians(CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf)
+        r = np.where(floor_lat < -np.radians(room_layout.CONTACT_MIN_DEG), cam_h / np.tan(-floor_lat), np.inf)
     return np.minimum(r, max_distance)
 
 
@@ -162,17 +162,17 @@ def _grow_surfaces(labels: np.ndarray, stats: RegionStats, pairs: np.ndarray, ce
     top_seeds[np.unique(labels[0])] = True
     bottom_seeds = np.zeros(n, bool)
     bottom_seeds[np.unique(labels[-1])] = True
-    seed_lat = np.radians(SEED_LAT_DEG)
+    seed_lat = np.radians(params.seed_lat_deg)
     upper = _grow(top_seeds, pairs, stats, centre_lat > seed_lat, params.grow_delta_e, params.grow_texture)
     lower = _grow(bottom_seeds, pairs, stats, centre_lat < -seed_lat, params.grow_delta_e, None)
-    band = np.abs(centre_lat) <= np.radians(HORIZON_BAND_DEG)
+    band = np.abs(centre_lat) <= np.radians(params.horizon_band_deg)
     upper = _grow(upper, pairs, stats, upper | (band & ~lower & (centre_lat >= 0)), params.grow_delta_e, params.grow_texture)
     lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
-    return upper, _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e)
+    return upper, _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e, params.floor_min_cover)
 
 
 def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats,
-                  delta_e: float, min_cover: float = 0.4) -> np.ndarray:
+                  delta_e: float, min_cover: float) -> np.ndarray:
     """The floor beyond a rug: a rug under the camera (or a floor of two materials) stops the grown
     floor at its edge, which would read as walls a metre away. A surface of one colour lying wholly
     below the horizon, touching the floor found so far and running round at least ``min_cover`` of
@@ -237,7 +237,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
         # hidden; with an assumed room height it gives the walls' distances the same way
         ceiling_y0 = params.default_room_height - cam_h
         with np.errstate(divide="ignore"):
-            wall_r0 = np.where(upper_lat > np.radians(CEILING_LINE_MIN_DEG), ceiling_y0 / np.tan(upper_lat), np.inf)
+            wall_r0 = np.where(upper_lat > np.radians(params.ceiling_line_min_deg), ceiling_y0 / np.tan(upper_lat), np.inf)
         ok_c = np.isfinite(wall_r0) & (wall_r0 < params.max_room_size)
         if ok_c.mean() > 0.5:
             box = fit_room(wall_r0[ok_c] * np.sin(lon[ok_c]), -wall_r0[ok_c] * np.cos(lon[ok_c]))
@@ -291,28 +291,28 @@ def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat
         # ceiling height: where the upper region meets the walls, the wall's horizontal distance times tan(latitude)
         wall_r = box_wall_distances(box, lon)
         heights = wall_r * np.tan(upper_lat)
-        lo, hi = np.radians(BOX_CEILING_LAT_DEG)
+        lo, hi = np.radians(params.box_ceiling_lat_deg)
         good = (upper_lat > lo) & (upper_lat < hi) & np.isfinite(heights)
         ceiling_y = float(np.median(heights[good])) if good.sum() > w // 8 and not box_from_ceiling else params.default_room_height - cam_h
-        layout = box_depth(dirs, box, -cam_h, max(ceiling_y, MIN_CEILING_Y))
-        surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, MIN_CEILING_Y))
+        layout = box_depth(dirs, box, -cam_h, max(ceiling_y, params.min_ceiling_y))
+        surfaces = box_surface(dirs, box, -cam_h, max(ceiling_y, params.min_ceiling_y))
         room = {"walls_from": "box", "box": [float(v) for v in box], "ceiling_y": ceiling_y, "camera_height": cam_h, "cues": cues}
     else:
         ceiling = np.where(sin_lat > 1e-6, (params.default_room_height - cam_h) / np.maximum(sin_lat, 1e-6), np.inf)
-        walls = NO_ROOM_RADIUS / np.maximum(np.cos(latitudes(h)), 1e-6)[:, None]
+        walls = params.no_room_radius / np.maximum(np.cos(latitudes(h)), 1e-6)[:, None]
         layout = np.minimum(np.minimum(ground_plane, ceiling), walls) * np.ones((1, w))
         surfaces = np.where(walls * np.ones((1, w)) <= np.minimum(ground_plane, ceiling), 2, flat).astype(np.uint8)
-        room = {"walls_from": "assumed", "radius": NO_ROOM_RADIUS, "camera_height": cam_h, "cues": cues}
+        room = {"walls_from": "assumed", "radius": params.no_room_radius, "camera_height": cam_h, "cues": cues}
     return np.minimum(layout, params.max_distance), surfaces, room
 
 
 def _flat_ground(other: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats, centre_lat: np.ndarray,
-                 delta_e: float) -> np.ndarray:
+                 params: PriorParams) -> np.ndarray:
     """[n] regions of flat, wide surfaces below the horizon (water, paths, sidewalks): ground, not structure."""
     h, w = labels.shape
     n = len(stats.count)
-    low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(GROUND_BELOW_DEG))
-    comp = _components(pairs, low[pairs[:, 0]] & low[pairs[:, 1]] & _similar(pairs, stats, delta_e), n)
+    low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(params.ground_below_deg))
+    comp = _components(pairs, low[pairs[:, 0]] & low[pairs[:, 1]] & _similar(pairs, stats, params.grow_delta_e), n)
     out = np.zeros(n, bool)
     for g in np.unique(comp[low]):
         regs = np.flatnonzero(low & (comp == g))
@@ -320,37 +320,46 @@ def _flat_ground(other: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats
         cols_covered = mask.any(axis=0).sum() / w * 2 * np.pi
         rows = np.flatnonzero(mask.any(axis=1))
         rows_covered = (rows.max() - rows.min() + 1) / h * np.pi
-        if cols_covered > np.radians(GROUND_MIN_ARC_DEG) and cols_covered > GROUND_ASPECT * rows_covered:
+        if cols_covered > np.radians(params.ground_min_arc_deg) and cols_covered > params.ground_aspect * rows_covered:
             out[regs] = True
     return out
 
 
-def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
+@dataclass
+class _Regions:
+    labels: np.ndarray  # [H, W] int32 superpixel of each pixel
+    stats: RegionStats
+    pairs: np.ndarray  # [P, 2] int adjacent regions
+    centre_lat: np.ndarray  # [n] radians: latitude of each region's mean row
+
+
+def _superpixels(rgb: np.ndarray, params: PriorParams) -> _Regions:
+    """SLIC regions of the panorama, their colour statistics, adjacency and centre latitudes."""
     h, w = rgb.shape[:2]
-    lat = latitudes(h)
-    lon = longitudes(w)
-    cam_h = params.camera_height if params.camera_height is not None else params.default_camera_height
-    region = params.region_size or max(6, w // 96)
-    labels = slic_labels(rgb, region)
+    labels = slic_labels(rgb, params.region_size or max(6, w // 96))
     stats = region_stats(labels, rgb)
     pairs, _ = adjacency(labels)
-    n = len(stats.count)
-    row_centre = np.bincount(labels.ravel(), weights=np.repeat(np.arange(h), w), minlength=n) / np.maximum(stats.count, 1)
+    row_centre = np.bincount(labels.ravel(), weights=np.repeat(np.arange(h), w), minlength=len(stats.count)) / np.maximum(stats.count, 1)
     centre_lat = edge_latitude(row_centre + 0.5, h)  # of each region's mean row (fractional): the centre of row r is the edge r + 0.5
+    return _Regions(labels, stats, pairs, centre_lat)
 
-    upper, lower = _grow_surfaces(labels, stats, pairs, centre_lat, params)
 
-    edges = room_edges.horizontal_edges(rgb)
-    lower_px = lower[labels]
-    floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
-    floor_lat = edge_latitude(floor_top, h)
-    upper_end = _run_from_top(upper[labels])
+def _zenith_b(rgb: np.ndarray, params: PriorParams) -> float:
+    """Median CIELAB b* of the top rows (negative: blue)."""
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb[: max(1, int(rgb.shape[0] * params.zenith_band))]), cv2.COLOR_RGB2LAB)
+    return float(np.median(lab[..., 2].astype(np.float64))) - 128.0
+
+
+def _read_scene(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, floor_top: np.ndarray, edges: np.ndarray,
+                cam_h: float, params: PriorParams, blue_sky: bool) -> _Reading:
+    """Indoors or out, and the room: when the upper region runs down to the horizon (walls and ceiling
+    of one colour), it is first cut back to the ceiling edge the floor line predicts, and read again
+    uncut if the cut room is no room the layout can stand in. A blue zenith is always outdoors."""
+    h, w = labels.shape
+    lon = longitudes(w)
     cut = None
-    # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
-    lab = cv2.cvtColor(np.ascontiguousarray(rgb[: max(1, h // 5)]), cv2.COLOR_RGB2LAB)
-    zenith_b = float(np.median(lab[..., 2].astype(np.float64))) - 128.0
-    blue_sky = zenith_b <= BLUE_SKY_B and params.scene == "auto"
-    if not blue_sky and params.scene != "outdoor" and np.median(edge_latitude(upper_end, h)) <= np.radians(params.outdoor_horizon_deg):
+    if not blue_sky and params.scene != "outdoor" and \
+            np.median(edge_latitude(_run_from_top(upper[labels]), h)) <= np.radians(params.outdoor_horizon_deg):
         cut = room_edges.ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h)
     reading = _read_room(cut if cut is not None else upper, labels, floor_lat, floor_top, lon, edges, cam_h, params,
                          room_edges.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
@@ -361,91 +370,115 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         # misread, not the sky): that is a room of unknown walls under a ceiling the zenith says is no sky
         if not (reading.misread and not retry.indoor):
             reading = retry
-    upper, upper_px, upper_end, upper_lat = reading.upper, reading.upper[labels], reading.upper_end, reading.upper_lat
-    contact_r, box, box_from_ceiling, indoor, layout_room = reading.contact_r, reading.box, reading.box_from_ceiling, reading.indoor, reading.room
-    if blue_sky:
-        indoor, layout_room = False, None
-    sky_pruned = None
-    if not indoor and params.outdoor_sky == "regrown":
-        upper, sky_pruned = outdoor_prior.prune_sky(upper, labels, stats, pairs, h, params.grow_delta_e)
-        upper_px = upper[labels]
+    return replace(reading, indoor=False, room=None) if blue_sky else reading
 
-    dirs = erp_pixel_directions(w, h)
-    cos_lat = np.maximum(np.cos(lat), 1e-6)[:, None]
-    classes = np.full((h, w), VERTICAL, np.uint8)
-    room = None
-    cues: list[dict] = []
+
+def _height_cues(reading: _Reading, floor_lat: np.ndarray, cam_h: float, params: PriorParams,
+                 zenith_b: float | None) -> tuple[float, list[dict], np.ndarray]:
+    """The camera height as used, the cues that decided it, and the floor contacts' horizontal metres at that height:
+    the room layout's measurement, else the given / prompted / default height with the reason nothing measured it
+    (``zenith_b``: the blue zenith that made the scene outdoors)."""
+    if reading.room is not None:
+        cam_h = reading.room.camera_height
+        return cam_h, reading.room.cues, _contact_distance(floor_lat, cam_h, params.max_distance)
     fallback = "given" if params.camera_height is not None else "prompt" if params.default_camera_source else "default"
     source = f" ({params.default_camera_source})" if fallback == "prompt" else ""
-    if layout_room is not None:
-        cam_h = layout_room.camera_height
-        cues = layout_room.cues
-        contact_r = _contact_distance(floor_lat, cam_h, params.max_distance)
-    elif indoor:
+    if reading.indoor:
         misread = "; ".join(f"the room layout was misread ({c['note']})" for c in reading.misread or [] if c.get("cue") == "room size")
-        why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if box_from_ceiling else \
-            (f"{misread}; walls assumed {NO_ROOM_RADIUS} m round" if misread else "no room box was found") if box is None else \
+        why = "the floor line is hidden all round (the walls were placed from the ceiling line)" if reading.box_from_ceiling else \
+            (f"{misread}; walls assumed {params.no_room_radius} m round" if misread else "no room box was found") if reading.box is None else \
             f"{misread}; the walls are the floor contacts' Manhattan box" if misread else "box walls were asked for"
-        cues = [{"cue": "default", "camera_height": cam_h, "note": f"{why}: the camera height is not measured; assumed {cam_h} m{source}"},
-                {"decided": fallback, "camera_height": cam_h}]
+        note = f"{why}: the camera height is not measured; assumed {cam_h} m{source}"
     else:
-        sky = f"; the zenith is sky blue (b* {zenith_b:.0f}): outdoors whatever the skyline" if blue_sky else ""
-        cues = [{"cue": "default", "camera_height": cam_h,
-                 "note": f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}{sky}"},
-                {"decided": fallback, "camera_height": cam_h}]
-    sky_cue = None if sky_pruned is None else {"cue": "sky texture", **sky_pruned}
-    if sky_cue is not None:
-        cues = [sky_cue, *cues]
-    tilt = None
+        sky = f"; the zenith is sky blue (b* {zenith_b:.0f}): outdoors whatever the skyline" if zenith_b is not None else ""
+        note = f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}{sky}"
+    return cam_h, [{"cue": "default", "camera_height": cam_h, "note": note}, {"decided": fallback, "camera_height": cam_h}], reading.contact_r
+
+
+def _ground_plane(floor_top: np.ndarray, upper_px: np.ndarray, dirs: np.ndarray, cam_h: float, contact_r: np.ndarray,
+                  indoor: bool, params: PriorParams) -> tuple[np.ndarray, np.ndarray, dict | None]:
+    """[H, W] depth of the ground plane (outdoors tilted as its horizon says), the floor contacts on it
+    ([W] horizontal metres) and the tilt's cue (None indoors or with ``ground_tilt`` off)."""
+    h, w = upper_px.shape
+    tilt, tilt_cue = None, None
     if not indoor and params.ground_tilt:
         tilt, tilt_cue = outdoor_prior.ground_tilt(floor_top, _run_from_top(upper_px), dirs)
-        cues = [tilt_cue, *cues]
-    ground_plane = outdoor_prior.ground_depth(dirs, cam_h, tilt, params.max_distance)
+    ground = outdoor_prior.ground_depth(dirs, cam_h, tilt, params.max_distance)
     if tilt is not None:  # the standing regions' contacts on the tilted ground
         rows = np.clip(floor_top, 0, h - 1)
-        contact_r = np.where(floor_top < h, ground_plane[rows, np.arange(w)] * np.cos(lat[rows]), np.inf)
-    layout, surfaces, room = _enclosure(indoor, layout_room, box, box_from_ceiling, upper_lat, ground_plane, dirs, lon, cam_h, cues, params)
+        contact_r = np.where(floor_top < h, ground[rows, np.arange(w)] * np.cos(latitudes(h)[rows]), np.inf)
+    return ground, contact_r, tilt_cue
+
+
+def _place_structure(reg: _Regions, other: np.ndarray, upper_end: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,
+                     layout: np.ndarray, ground_plane: np.ndarray, indoor: bool, depth: np.ndarray, classes: np.ndarray,
+                     params: PriorParams) -> np.ndarray:
+    """Depth of the vertical structure (``other``: regions of neither surface), ``classes`` set in place: indoors the
+    walls grown from the ceiling's edge; a group standing on the floor at its contact's distance; flat wide surfaces
+    below the horizon are ground; the rest hangs on the wall indoors, or stands at ``max_distance`` outdoors."""
+    labels, h, w = reg.labels, *reg.labels.shape
+    if indoor:
+        wall_seed = np.zeros(len(other), bool)
+        wall_seed[np.unique(labels[np.clip(upper_end, 0, h - 1), np.arange(w)])] = True
+        walls = _grow(wall_seed & other, reg.pairs, reg.stats, other, params.grow_delta_e, params.grow_texture)
+        classes[walls[labels]] = WALL
+        depth = np.where(walls[labels], layout, depth)
+        other = other & ~walls
+    region_r = _standing_distance(labels, other, floor_top, contact_r, reg.stats.row_max, params.contact_share)
+    if not indoor:
+        region_r[_flat_ground(other, labels, reg.pairs, reg.stats, reg.centre_lat, params)] = np.inf  # marker: ground
+    r_px, vertical = region_r[labels], other[labels]
+    ground_like, standing, unknown = vertical & np.isinf(r_px), vertical & np.isfinite(r_px), vertical & np.isnan(r_px)
+    depth = np.where(ground_like, ground_plane, depth)
+    classes[ground_like] = GROUND
+    cos_lat = np.maximum(np.cos(latitudes(h)), 1e-6)[:, None]
+    depth = np.where(standing, np.minimum(np.nan_to_num(r_px, nan=1.0, posinf=1.0) / cos_lat, layout), depth)
+    # indoors on the wall (paintings, shelves above the floor line); outdoors on nothing known
+    return np.where(unknown, params.on_wall * layout if indoor else params.max_distance, depth)
+
+
+def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -> PriorResult:
+    """The geometric prior of an ERP image ``rgb`` ([H, W, 3] uint8): the surfaces grown from the poles, indoors or
+    out and the room, the camera height, the enclosure, then the structure standing in it (see the module's docstring)."""
+    h, w = rgb.shape[:2]
+    reg = _superpixels(rgb, params)
+    labels, stats, pairs = reg.labels, reg.stats, reg.pairs
+    upper, lower = _grow_surfaces(labels, stats, pairs, reg.centre_lat, params)
+    lower_px = lower[labels]
+    floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
+    floor_lat = edge_latitude(floor_top, h)
+    cam_h = params.camera_height if params.camera_height is not None else params.default_camera_height
+    # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
+    zenith_b = _zenith_b(rgb, params)
+    blue_sky = zenith_b <= params.blue_sky_b and params.scene == "auto"
+    reading = _read_scene(upper, labels, floor_lat, floor_top, room_edges.horizontal_edges(rgb), cam_h, params, blue_sky)
+    indoor, upper = reading.indoor, reading.upper
+    sky_cue = None
+    if not indoor and params.outdoor_sky == "regrown":
+        upper, sky_pruned = outdoor_prior.prune_sky(upper, labels, stats, pairs, h, params.grow_delta_e)
+        sky_cue = None if sky_pruned is None else {"cue": "sky texture", **sky_pruned}
+    upper_px = upper[labels]
+
+    cam_h, cues, contact_r = _height_cues(reading, floor_lat, cam_h, params, zenith_b if blue_sky else None)
+    dirs = erp_pixel_directions(w, h)
+    ground_plane, contact_r, tilt_cue = _ground_plane(floor_top, upper_px, dirs, cam_h, contact_r, indoor, params)
+    cues = [c for c in (tilt_cue, sky_cue) if c is not None] + cues
+    layout, surfaces, room = _enclosure(indoor, reading.room, reading.box, reading.box_from_ceiling, reading.upper_lat,
+                                        ground_plane, dirs, longitudes(w), cam_h, cues, params)
+    classes = np.full((h, w), VERTICAL, np.uint8)
     classes[upper_px] = CEILING if indoor else SKY
     classes[lower_px] = GROUND
     depth = np.where(lower_px, np.minimum(ground_plane, layout) if indoor else ground_plane, 0.0)
-    if indoor:
-        depth = np.where(upper_px, layout, depth)
-    else:
-        depth = np.where(upper_px, params.sky_distance, depth)
-
-    # vertical structure: groups of the remaining regions
-    other = ~(upper | lower)
-    if indoor:
-        wall_seed = np.zeros(n, bool)
-        edge_rows = np.clip(upper_end, 0, h - 1)
-        wall_seed[np.unique(labels[edge_rows, np.arange(w)])] = True
-        walls = _grow(wall_seed & other, pairs, stats, other, params.grow_delta_e, params.grow_texture)
-        classes[walls[labels]] = WALL
-        depth = np.where(walls[labels], layout, depth)
-        other &= ~walls
-    region_r = _standing_distance(labels, other, floor_top, contact_r, stats.row_max)
-    # flat, wide surfaces below the horizon (water, paths, sidewalks) are ground, not standing structure
-    if not indoor:
-        region_r[_flat_ground(other, labels, pairs, stats, centre_lat, params.grow_delta_e)] = np.inf  # marker: ground
-    r_px = region_r[labels]
-    vertical = other[labels]
-    ground_like = vertical & np.isinf(r_px)
-    standing = vertical & np.isfinite(r_px)
-    unknown = vertical & np.isnan(r_px)
-    depth = np.where(ground_like, ground_plane, depth)
-    classes[ground_like] = GROUND
-    depth = np.where(standing, np.minimum(np.nan_to_num(r_px, nan=1.0, posinf=1.0) / cos_lat, layout), depth)
-    if indoor:
-        depth = np.where(unknown, ON_WALL * layout, depth)  # on the wall (paintings, shelves above the floor line)
-    else:
-        depth = np.where(unknown, params.max_distance, depth)
+    depth = np.where(upper_px, layout if indoor else params.sky_distance, depth)
+    depth = _place_structure(reg, ~(upper | lower), reading.upper_end, floor_top, contact_r, layout, ground_plane, indoor,
+                             depth, classes, params)
     if sky_cue is not None and "step_limit" in sky_cue:
         fringe = outdoor_prior.sky_fringe(rgb, labels, stats, pairs, upper, ~upper & ~lower, sky_cue["step_limit"])
         classes[fringe] = SKY
         depth = np.where(fringe, params.sky_distance, depth)
         layout = np.where(fringe, params.sky_distance, layout)
         sky_cue["fringe_pixels"] = int(fringe.sum())
-    depth = np.clip(depth, MIN_DEPTH, max(params.sky_distance, params.max_distance))
+    depth = np.clip(depth, params.min_depth, max(params.sky_distance, params.max_distance))
     return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room,
                        float(cam_h), cues)
 
