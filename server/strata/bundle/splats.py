@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..ops.sh import C0 as SH_C0  # colour = 0.5 + SH_C0 * f_dc
 from .errors import BundleFormatError
 
-SH_C0 = 0.28209479177387814  # Y_0^0 = 1 / (2 sqrt(pi)); colour = 0.5 + SH_C0 * f_dc
 MAX_SH_DEGREE = 3
 
 

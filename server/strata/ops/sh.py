@@ -1,9 +1,14 @@
-"""Real spherical harmonics colour, degrees 0-3, in the 3DGS basis order (SPEC.md section 1)."""
+"""Real spherical harmonics colour, degrees 0-3, in the 3DGS basis order (SPEC.md section 1).
+
+C0..C3 are the server's one definition of the basis constants; the viewer's table is
+web/src/format/sh-basis.ts, its shaders' declarations are generated from that table, and
+web/src/render/sh-constants.test.ts fails if either differs from these."""
 
 from __future__ import annotations
 
 import numpy as np
 
+C0 = 0.28209479177387814  # Y_0^0 = 1 / (2 sqrt(pi)); base colour = 0.5 + C0 * f_dc
 C1 = 0.4886025119029199
 C2 = (1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396)
 C3 = (-0.5900435899266435, 2.890611442640554, -0.4570457994644658, 0.3731763325901154, -0.4570457994644658,

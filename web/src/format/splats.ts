@@ -2,7 +2,9 @@
  * The decoded splat layout every reader produces and the renderer consumes
  * (SPEC.md "Decoded splats"; the Python twin is strata/bundle/splats.py).
  */
-export const SH_C0 = 0.28209479177387814;
+import { SH_BASIS } from './sh-basis';
+
+export const SH_C0 = SH_BASIS.C0;
 export const MAX_SH_DEGREE = 3;
 
 export interface SplatData {

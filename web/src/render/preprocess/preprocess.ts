@@ -5,6 +5,7 @@
  */
 import { ANTIALIASED_BIT, MODEL_INDEX_BITS, PROJECTED, SH_DEGREE_SHIFT, WGSL_STRUCTS } from '../gpu-layout';
 import { REFERENCE } from '../raster-constants';
+import { WGSL_SH_BASIS } from '../sh-constants';
 import source from './preprocess.wgsl?raw';
 
 export const PREPROCESS_WORKGROUP = 256;
@@ -21,7 +22,7 @@ export class PreprocessPass {
   readonly layouts: { camera: GPUBindGroupLayout; scene: GPUBindGroupLayout; output: GPUBindGroupLayout };
 
   constructor(private readonly device: GPUDevice, cameraLayout: GPUBindGroupLayout) {
-    const module = device.createShaderModule({ label: 'preprocess', code: `${WGSL_STRUCTS}\n${source}` });
+    const module = device.createShaderModule({ label: 'preprocess', code: `${WGSL_STRUCTS}\n${WGSL_SH_BASIS}\n${source}` });
     const C = GPUShaderStage.COMPUTE;
     const storage = (binding: number, type: GPUBufferBindingType) => ({ binding, visibility: C, buffer: { type } });
     this.layouts = {

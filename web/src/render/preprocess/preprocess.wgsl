@@ -3,7 +3,8 @@
 // the 0.3 px^2 low-pass (strata/ops/rasterize_reference.py project()), the reference's culling (near,
 // det, 3-sigma radius outside the image, alpha <= 1/255), colour from SH in the model's frame, and a
 // back-to-front depth key. Visible Gaussians are compacted through an atomic counter.
-// The structs (Camera, Splat, Model, Projected) are prepended from gpu-layout.ts.
+// The structs (Camera, Splat, Model, Projected) are prepended from gpu-layout.ts, the SH basis constants
+// (C1, C2, C3) from sh-constants.ts.
 
 override WORKGROUP_SIZE: u32;
 override LOW_PASS: f32;
@@ -24,10 +25,6 @@ override ANTIALIASED_BIT: u32;
 @group(2) @binding(2) var<storage, read_write> values: array<u32>;
 @group(2) @binding(3) var<storage, read_write> visible_count: array<atomic<u32>>;
 
-const C1: f32 = 0.4886025119029199;
-const C2 = array<f32, 5>(1.0925484305920792, -1.0925484305920792, 0.31539156525252005, -1.0925484305920792, 0.5462742152960396);
-const C3 = array<f32, 7>(-0.5900435899266435, 2.890611442640554, -0.4570457994644658, 0.3731763325901154, -0.4570457994644658,
-                         1.445305721320277, -0.5900435899266435);
 
 fn sh_coeff(base: u32, k: u32) -> vec3f {
   let o = base + k * 3u;

@@ -1,11 +1,12 @@
 /**
  * The WebGL2 renderer's two programs: the splat program (splat.vert / splat.frag, the shared constants
  * injected as #defines from the TS that owns them: the EWA reference's numbers and the Splat struct's bit
- * fields) and the composite program (composite.vert / composite.frag: the float accumulation over the
+ * fields; the SH basis constants from sh-constants.ts) and the composite program (composite.vert / composite.frag: the float accumulation over the
  * background), with their uniform locations.
  */
 import { ANTIALIASED_BIT, MODEL_INDEX_BITS, NO_SH, SH_DEGREE_SHIFT } from '../gpu-layout';
 import { REFERENCE } from '../raster-constants';
+import { GLSL_SH_BASIS, floatLiteral as glsl } from '../sh-constants';
 import compositeFrag from './composite.frag?raw';
 import compositeVert from './composite.vert?raw';
 import splatFrag from './splat.frag?raw';
@@ -27,14 +28,11 @@ export function createPrograms(gl: WebGL2RenderingContext): GlPrograms {
     `#define SMALL_RADIUS ${glsl(REFERENCE.SMALL_RADIUS)}`, `#define MAX_RADIUS ${glsl(REFERENCE.MAX_RADIUS)}`, `#define FRUSTUM_CLAMP ${glsl(REFERENCE.FRUSTUM_CLAMP)}`,
     `#define MODEL_INDEX_BITS ${MODEL_INDEX_BITS}u`, `#define SH_DEGREE_SHIFT ${SH_DEGREE_SHIFT}u`, `#define ANTIALIASED_BIT ${ANTIALIASED_BIT}u`, `#define NO_SH ${NO_SH}u`,
   ].join('\n');
-  const splat = program(gl, 'splat', withDefines(splatVert, defines), withDefines(splatFrag, defines));
+  const splat = program(gl, 'splat', withDefines(splatVert, `${defines}\n${GLSL_SH_BASIS}`), withDefines(splatFrag, defines));
   const composite = program(gl, 'composite', compositeVert, compositeFrag);
   const loc = <K extends string>(p: WebGLProgram, names: readonly K[]) => Object.fromEntries(names.map((n) => [n, gl.getUniformLocation(p, n)])) as Record<K, WebGLUniformLocation | null>;
   return { splat, composite, uniforms: loc(splat, SPLAT_UNIFORMS), compositeUniforms: loc(composite, COMPOSITE_UNIFORMS) };
 }
-
-/** A number as a GLSL float literal. */
-export const glsl = (v: number) => (Number.isInteger(v) ? `${v}.0` : String(v));
 
 /** `defines` inserted after the source's first line (its #version). */
 export function withDefines(source: string, defines: string): string {

@@ -3,7 +3,8 @@
 // worker's back-to-front order, projected here per vertex (EWA with the Jacobian clamped to 1.3x the
 // frustum, the 0.3 px^2 low-pass, the reference's culling and pixel box, SH colour in the model's frame).
 // The camera is general (fx, fy, principal point) so an XR view's asymmetric projection works too.
-// Constants are #defines prepended from webgl2-renderer.ts (REFERENCE, the Splat layout).
+// Constants are #defines prepended from gl-program.ts (REFERENCE, the Splat layout), and the SH basis
+// constants (C1, C2, C3) from sh-constants.ts.
 precision highp float;
 precision highp int;
 precision highp usampler2D;
@@ -25,8 +26,6 @@ flat out vec3 v_conic;
 flat out vec4 v_color;
 flat out vec2 v_box_lo;
 flat out vec2 v_box_hi;
-
-const float C1 = 0.4886025119029199;
 
 ivec2 at(uint texel, int width) {
   return ivec2(int(texel % uint(width)), int(texel / uint(width)));
@@ -54,14 +53,13 @@ vec3 sh_color(vec3 color, uint base, uint degree, vec3 d) {
   c += -C1 * y * sh_coeff(base, 0u) + C1 * z * sh_coeff(base, 1u) - C1 * x * sh_coeff(base, 2u);
   if (degree == 1u) return c;
   float xx = x * x, yy = y * y, zz = z * z;
-  c += 1.0925484305920792 * x * y * sh_coeff(base, 3u) - 1.0925484305920792 * y * z * sh_coeff(base, 4u)
-     + 0.31539156525252005 * (2.0 * zz - xx - yy) * sh_coeff(base, 5u) - 1.0925484305920792 * x * z * sh_coeff(base, 6u)
-     + 0.5462742152960396 * (xx - yy) * sh_coeff(base, 7u);
+  c += C2[0] * x * y * sh_coeff(base, 3u) + C2[1] * y * z * sh_coeff(base, 4u) + C2[2] * (2.0 * zz - xx - yy) * sh_coeff(base, 5u)
+     + C2[3] * x * z * sh_coeff(base, 6u) + C2[4] * (xx - yy) * sh_coeff(base, 7u);
   if (degree == 2u) return c;
-  c += -0.5900435899266435 * y * (3.0 * xx - yy) * sh_coeff(base, 8u) + 2.890611442640554 * x * y * z * sh_coeff(base, 9u)
-     - 0.4570457994644658 * y * (4.0 * zz - xx - yy) * sh_coeff(base, 10u) + 0.3731763325901154 * z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh_coeff(base, 11u)
-     - 0.4570457994644658 * x * (4.0 * zz - xx - yy) * sh_coeff(base, 12u) + 1.445305721320277 * z * (xx - yy) * sh_coeff(base, 13u)
-     - 0.5900435899266435 * x * (xx - 3.0 * yy) * sh_coeff(base, 14u);
+  c += C3[0] * y * (3.0 * xx - yy) * sh_coeff(base, 8u) + C3[1] * x * y * z * sh_coeff(base, 9u)
+     + C3[2] * y * (4.0 * zz - xx - yy) * sh_coeff(base, 10u) + C3[3] * z * (2.0 * zz - 3.0 * xx - 3.0 * yy) * sh_coeff(base, 11u)
+     + C3[4] * x * (4.0 * zz - xx - yy) * sh_coeff(base, 12u) + C3[5] * z * (xx - yy) * sh_coeff(base, 13u)
+     + C3[6] * x * (xx - 3.0 * yy) * sh_coeff(base, 14u);
   return c;
 }
 
