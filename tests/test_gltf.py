@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from splat_compare import assert_within
 
 from strata.bundle import BundleFormatError, SH_C0, decode_splats, encode_splats, random_splats, write_splats
@@ -143,6 +144,29 @@ def test_nested_nodes_compose_their_matrices() -> None:
     got = world_splats(decode_glb(glb)[1])
     want = object_to_world(object_to_world(s, inner), outer)
     assert_same_gaussians(got, want, "parent x child")
+
+
+def _hamilton(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # xyzw, a [4] times b [N, 4]: the product written out
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b.T
+    return np.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz], 1)
+
+
+def test_placed_rotations_are_the_quaternion_product() -> None:
+    """scipy's Rotation composition in object_to_world and node_to_world against the Hamilton product
+    written out: the same quaternions, sign included (not only the same turn)."""
+    s = random_splats(2000, 0, seed=12)
+    rng = np.random.default_rng(5)
+    for q in rng.normal(size=(4, 4)):
+        q /= np.linalg.norm(q)
+        want = _hamilton(q, s.rotations.astype(np.float64))
+        t = {"translation": [0.0, 0.0, 0.0], "rotation": q.tolist(), "scale": 0.7}
+        assert np.abs(object_to_world(s, t).rotations - want).max() < 2e-7
+        m = np.eye(4)
+        m[:3, :3] = 0.7 * quaternion_to_matrix(q[None])[0]
+        node_q = Rotation.from_matrix(m[:3, :3] / 0.7).as_quat()  # a matrix gives the turn up to sign: scipy's choice
+        assert np.abs(node_to_world(SplatNode("n", s, m)).rotations - _hamilton(node_q, s.rotations.astype(np.float64))).max() < 2e-7
 
 
 def test_uniform_fast_path_matches_the_covariance_reference() -> None:

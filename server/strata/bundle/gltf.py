@@ -434,14 +434,12 @@ def node_to_world(node: SplatNode) -> Splats:
     (uniform scale: quaternion product, exact; otherwise ``_world_by_covariance``)."""
     from scipy.spatial.transform import Rotation
 
-    from .scene_bundle import _quat_mul
-
     a, lengths, rot = _decomposed(node)
     if not (np.allclose(lengths, lengths[0], rtol=1e-6) and np.allclose(rot.T @ rot, np.eye(3), atol=1e-6)):
         return _world_by_covariance(node)
     s = node.splats
     return _placed(node, s.scales.astype(np.float64) * lengths[0],
-                   _quat_mul(Rotation.from_matrix(rot).as_quat(), s.rotations.astype(np.float64)), rot)
+                   (Rotation.from_matrix(rot) * Rotation.from_quat(s.rotations.astype(np.float64))).as_quat(), rot)
 
 
 def world_splats(nodes: list[SplatNode]) -> Splats:

@@ -6,6 +6,7 @@ import datetime as dt
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..ops.rasterize_reference import quaternion_to_matrix
 from ..ops.sh import rotate_sh
@@ -82,20 +83,13 @@ def write_layer_bundle(folder: str | Path, scene_id: str, prompt: str, settings:
     return manifest
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # xyzw, a [4] times b [N, 4]
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack([aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz], 1)
-
-
 def object_to_world(s: Splats, t: dict) -> Splats:
     """An object's Gaussians (its local frame) in world space under ``t`` (translation, rotation xyzw, scale)."""
     rot = quaternion_to_matrix(np.asarray([t["rotation"]], np.float64))[0]
     sh = rotate_sh(s.sh, rot).astype(np.float32) if s.sh is not None and s.sh.shape[1] else s.sh  # view-dependent colour turns with it
     return Splats((s.positions.astype(np.float64) @ rot.T * t["scale"] + np.asarray(t["translation"])).astype(np.float32),
                   (s.scales * t["scale"]).astype(np.float32),
-                  _quat_mul(np.asarray(t["rotation"], np.float64), s.rotations.astype(np.float64)).astype(np.float32),
+                  (Rotation.from_quat(t["rotation"]) * Rotation.from_quat(s.rotations.astype(np.float64))).as_quat().astype(np.float32),
                   s.colors, s.alphas, sh, s.antialiased)
 
 

@@ -11,9 +11,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..ops.sh import C0 as SH_C0  # colour = 0.5 + SH_C0 * f_dc
+from ..ops.sh import C0
 from .errors import BundleFormatError
 
+SH_C0 = C0  # Y_0^0 (ops.sh's one definition); colour = 0.5 + SH_C0 * f_dc
 MAX_SH_DEGREE = 3
 
 
