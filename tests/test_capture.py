@@ -209,6 +209,29 @@ def test_the_culled_refinement_step_is_the_full_one() -> None:
     assert np.abs(g_f["colors"]).sum() > 0
 
 
+def test_adam_on_every_row_in_place_is_the_row_indexed_step() -> None:
+    """The refinement's step (every row, in place, groups with learning rate 0 skipped: no gradient needed)
+    equals the fit's row-indexed step (the reference) over several steps; the frozen groups never move."""
+    from strata.pipeline.fit import Adam
+
+    rng = np.random.default_rng(9)
+    n = 50
+    base = rf.GaussianParams(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 4)), rng.uniform(size=(n, 3)),
+                             rng.normal(size=n))
+    lrs = {"means": 0.0, "quats": 0.0, "colors": 0.02, "opacity_logits": 0.1, "log_scales": np.linspace(0.01, 0.03, n)}
+    a, b = (dataclasses.replace(base, **{k: getattr(base, k).copy() for k in ("means", "log_scales", "quats", "colors", "opacity_logits")})
+            for _ in range(2))
+    adam_a, adam_b = Adam(a, lrs), Adam(b, lrs)
+    for _ in range(4):
+        full = {k: rng.normal(size=getattr(base, k).shape) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
+        adam_a.step(a, full, np.arange(n))
+        adam_b.step(b, {k: full[k] for k in ("log_scales", "colors", "opacity_logits")}, None)
+    for k in ("log_scales", "colors", "opacity_logits"):
+        assert np.allclose(getattr(a, k), getattr(b, k), rtol=1e-12, atol=1e-15), k
+        assert not np.allclose(getattr(b, k), getattr(base, k)), k
+    assert np.array_equal(b.means, base.means) and np.array_equal(b.quats, base.quats)
+
+
 @pytest.mark.skipif(not __import__("strata.pipeline.fit", fromlist=["gsplat_available"]).gsplat_available(), reason="needs CUDA and gsplat")
 def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
     from strata.eval.baseline import lift_erp_pixels

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 import scipy.sparse as sp
@@ -224,6 +225,7 @@ def give_back(stored: list[ScenePart], colors: np.ndarray, alphas: np.ndarray | 
 
 REFINE_GPU_ITERATIONS = 300  # the automatic count where gsplat runs (CUDA): seconds there, minutes on 2 CPU cores
 OPACITY_RANGE = (0.02, 0.995)  # a refined opacity stays within this (never gone: the pixel it stands for is seen)
+REFINED = ("log_scales", "colors", "opacity_logits")  # what the refinement steps (means and rotations never)
 
 
 @dataclass(frozen=True)
@@ -302,12 +304,11 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
     pano = panorama.astype(np.float32) / 255.0
     rng = np.random.default_rng(config.seed)
-    rows = np.arange(params.count)
-    views_grads = gsplat_views_grads if backend == "gsplat" else cpu_views_grads
+    views_grads = gsplat_views_grads if backend == "gsplat" else partial(cpu_views_grads, groups=REFINED)
     history = []
     for _ in range(iterations):
         loss, grads = views_grads(params, refine_cameras(panorama.shape[1], config, rng), pano)
-        adam.step(params, grads, rows)
+        adam.step(params, grads, None)
         np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
         np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
         history.append(round(float(10 * np.log10(1.0 / max(loss, 1e-12))), 3))
@@ -319,13 +320,13 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
 
 
 def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray,  # [H, W, 3] float 0..1
-                    cull: bool = True) -> tuple[float, dict[str, np.ndarray]]:
-    """-> (the mean squared error over ``cams``, its gradient per parameter group) on raster_fast. With
-    ``cull`` each view renders only the Gaussians that can reach it (a cube face sees ~1/5 of the sphere:
-    half the time of projecting everything six times); without, every Gaussian (the reference)."""
+                    cull: bool = True, groups: tuple[str, ...] | None = None) -> tuple[float, dict[str, np.ndarray]]:
+    """-> (the mean squared error over ``cams``, its gradient per parameter group: ``groups``, default all) on
+    raster_fast. With ``cull`` each view renders only the Gaussians that can reach it (a cube face sees ~1/5
+    of the sphere: half the time of projecting everything six times); without, every Gaussian (the reference)."""
     from .fit import _GROUPS, _cull, _subset
 
-    grads = {k: np.zeros_like(getattr(params, k)) for k in _GROUPS}
+    grads = {k: np.zeros_like(getattr(params, k)) for k in (groups or _GROUPS)}
     loss = 0.0
     every = np.arange(params.count)
     for cam, sel in zip(cams, _cull(params, [(None, c) for c in cams]) if cull else [every] * len(cams)):

@@ -234,17 +234,30 @@ class Adam:
         self.v = {k: np.zeros_like(getattr(params, k)) for k in _GROUPS}
         self.t = 0
 
-    def step(self, params: rf.GaussianParams, grads: dict[str, np.ndarray], rows: np.ndarray) -> None:
-        """``grads[k]``: the gradients of ``rows`` only."""
+    def step(self, params: rf.GaussianParams, grads: dict[str, np.ndarray], rows: np.ndarray | None) -> None:
+        """``grads[k]``: the gradients of ``rows`` only (``rows`` None: of every row, stepped in place). A group
+        whose learning rate is the scalar 0 is never stepped (its parameters could not move), so it needs no
+        gradient."""
         self.t += 1
         c1, c2 = 1 - self.b1**self.t, 1 - self.b2**self.t
         for k in _GROUPS:
+            lr = self.lrs[k]
+            if not isinstance(lr, np.ndarray) and lr == 0:
+                continue
             g = grads[k]
+            if rows is None:
+                m, v = self.m[k], self.v[k]
+                m *= self.b1
+                m += (1 - self.b1) * g
+                v *= self.b2
+                v += (1 - self.b2) * g * g
+                getattr(params, k)[...] -= (lr.reshape(-1, *([1] * (g.ndim - 1))) if isinstance(lr, np.ndarray) else lr) \
+                    * (m / c1) / (np.sqrt(v / c2) + self.eps)
+                continue
             m = self.b1 * self.m[k][rows] + (1 - self.b1) * g
             v = self.b2 * self.v[k][rows] + (1 - self.b2) * g * g
             self.m[k][rows] = m
             self.v[k][rows] = v
-            lr = self.lrs[k]
             if isinstance(lr, np.ndarray):
                 lr = lr[rows].reshape(-1, *([1] * (g.ndim - 1)))
             getattr(params, k)[rows] -= lr * (m / c1) / (np.sqrt(v / c2) + self.eps)
