@@ -82,7 +82,7 @@ def fill_comparison(splats, record: dict, arrays, size: int, fov: float) -> list
     rows = []
     for frame in record.get("keyframes", []):
         cam = rf.RasterCamera.from_fov(kf.look_rotation(frame["yaw"], frame["pitch"]), np.array(frame["position"]), fov, size, size)
-        out, holes, _ = kf.thin_maps(params, cam, 3.0)
+        out, holes = kf.view_render(params, cam)
         if holes.sum() < 4:
             continue
         gt = render(arrays, Camera(tuple(frame["position"]), frame["yaw"], frame["pitch"], fov), size, size, erp=False, supersample=2).rgb
@@ -117,10 +117,11 @@ def run_one(name: str, kind: str, prompt: str, width: int, view: int, compare_fi
         result = generate_panorama(prompt, 7, config)
         write_panorama(base, result, config, prompt, 7)
         rgb = result.rgb
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         layered = build_layers(base, rgb, prompt, BuildConfig())
         layered_s = time.perf_counter() - start
-        out: dict = {"name": name, "class": kind, "width": width, "layered_s": round(layered_s, 2), "subjects": {}}
+        out: dict = {"name": name, "class": kind, "width": width, "layered_s": round(layered_s, 2),
+                     "layered_cpu_s": round(time.process_time() - cpu, 2), "subjects": {}}
         folders = {}
         for label, cfg in (("without", BuildConfig(keyframes=KeyframeConfig(count=0))), ("with", BuildConfig())):
             folder = Path(tmp) / label
@@ -128,9 +129,11 @@ def run_one(name: str, kind: str, prompt: str, width: int, view: int, compare_fi
             for f in ("panorama.png", "ground_truth"):
                 os.symlink(base / f, folder / f)
             shutil.copytree(base / "layers", folder / "layers")  # the build records into layers.json
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             summary = build_scene(folder, rgb, "bench", prompt, {"width": width}, cfg, layered=layered)
             out[f"build_{label}_s"] = round(time.perf_counter() - start, 2)
+            out[f"build_{label}_cpu_s"] = round(time.process_time() - cpu, 2)  # this process's CPU seconds: what others' load does not inflate
+            out[f"load_{label}"] = round(os.getloadavg()[0], 1)  # the machine's 1-minute load average as the build ended
             out[f"stages_{label}"] = summary["seconds"]
             out[f"checks_{label}"] = summary["capture"]
             folders[label] = folder
@@ -190,13 +193,20 @@ def table(path: Path) -> str:
                          f"({100 * avg('true_depth_single_layer', 'holes'):.2f}) | {avg('without', 'psnr'):.2f} → {avg('with', 'psnr'):.2f} "
                          f"({avg('true_depth_single_layer', 'psnr'):.2f}) | {avg('without', 'lpips'):.3f} → {avg('with', 'lpips'):.3f} |")
     lines.append("")
-    lines.append("| scene | capture PSNR without → with | build s without → with (+%) | keyframes / Gaussians added |")
-    lines.append("|---|---|---|---|")
+    lines.append("| scene | capture PSNR without → with | build wall s without → with (+%) | build CPU s without → with (+%) | keyframes / Gaussians added |")
+    lines.append("|---|---|---|---|---|")
     for row in data["rows"]:
         s = row["subjects"]
-        t0, t1 = row["layered_s"] + row["build_without_s"], row["layered_s"] + row["build_with_s"]
+        cells = []
+        for suffix in ("_s", "_cpu_s"):
+            if f"build_with{suffix}" not in row:
+                cells.append("-")
+                continue
+            t0 = row[f"layered{suffix}"] + row[f"build_without{suffix}"]
+            t1 = row[f"layered{suffix}"] + row[f"build_with{suffix}"]
+            cells.append(f"{t0:.0f} → {t1:.0f} (+{100 * (t1 - t0) / t0:.0f} %)")
         lines.append(f"| {row['name']} | {s['without']['capture']['psnr']:.2f} → {s['with']['capture']['psnr']:.2f} | "
-                     f"{t0:.0f} → {t1:.0f} (+{100 * (t1 - t0) / t0:.0f} %) | {row.get('keyframes', {}).get('count')} / {row.get('keyframes', {}).get('added')} |")
+                     f"{cells[0]} | {cells[1]} | {row.get('keyframes', {}).get('count')} / {row.get('keyframes', {}).get('added')} |")
     return "\n".join(lines)
 
 

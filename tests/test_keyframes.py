@@ -146,3 +146,86 @@ def test_mosaic_fill_equals_one_fill_per_view():
         slow = membrane(im, m)
         assert np.array_equal(got[~m], im[~m])
         assert np.abs(got.astype(int) - slow.astype(int)).max() <= 1
+
+
+def _along_rays(points: np.ndarray, long: float, across: float) -> rf.GaussianParams:
+    """Gaussians at ``points`` long along the capture point's ray through each (what the capture point saw edge-on)."""
+    from scipy.spatial.transform import Rotation
+
+    d = points / np.linalg.norm(points, axis=1, keepdims=True)
+    axis = np.cross(np.array([0.0, 0.0, 1.0]), d)
+    angle = np.arccos(np.clip(d[:, 2], -1, 1))
+    quats = Rotation.from_rotvec(axis / np.linalg.norm(axis, axis=1, keepdims=True) * angle[:, None]).as_quat()
+    n = len(points)
+    return rf.GaussianParams(points, np.log(np.tile([across, across, long], (n, 1))), quats, np.full((n, 3), 0.5), np.full(n, 4.0))
+
+
+def test_probe_maps_equal_two_renders(room):
+    from strata.ops import keyframe_probe as kp
+
+    _, _, splats = room
+    xs, zs = np.meshgrid(np.linspace(-0.3, 0.3, 21), np.linspace(-2.8, -1.6, 13))
+    edge_on = _along_rays(np.stack([xs.ravel(), np.full(xs.size, -CAM_H + 0.02), zs.ravel()], 1), 0.15, 0.02)
+    base = _params(splats)
+    params = rf.GaussianParams(*(np.concatenate([getattr(base, k), getattr(edge_on, k)])
+                                 for k in ("means", "log_scales", "quats", "colors", "opacity_logits")))
+    scene = kp.ProbeScene.of(params)
+    np.testing.assert_allclose(scene.capture_extent, kp.capture_extents_reference(params), rtol=1e-9, atol=1e-15)
+    cam = rf.RasterCamera.from_fov(kf.look_rotation(10.0, -30.0), np.array([0.9, 0.0, -0.4]), 90.0, 48, 48)
+    shares = {}
+    for ratio in (2.0, 50.0):
+        holes, stretched = kp.probe_maps(scene, cam, ratio, 0.5)
+        ref_holes, ref_stretched = kp.probe_maps_reference(scene, cam, ratio, 0.5)
+        assert np.array_equal(holes, ref_holes) and np.array_equal(stretched, ref_stretched)
+        shares[ratio] = stretched.mean()
+    flags = kp.stretched_flags(scene, cam, 2.0, 0.5)
+    assert flags[base.count:].mean() > 0.5 and flags[:base.count].mean() < 0.01, "edge-on Gaussians are stretched, the lift's are not"
+    assert shares[2.0] > 0.002 and shares[50.0] == 0
+
+
+def test_joint_membrane_equals_one_solve_per_component():
+    cam = rf.RasterCamera.from_fov(kf.look_rotation(0.0, 0.0), np.zeros(3), 90.0, 40, 40)
+    cos = kf.pixel_rays(cam) @ np.array([0.0, 0.0, -1.0])
+    cols = np.arange(40)[None, :] * np.ones((40, 1))
+    z = np.where(cols < 12, 1.0, 3.0 + 0.05 * np.arange(40)[:, None])  # a near edge, a sloping far wall
+    holes = np.zeros((40, 40), bool)
+    holes[5:30, 12:16] = True  # behind the edge
+    holes[10:14, 17:20] = True  # one known column from the first: its rim pixel belongs to both
+    holes[33:36, 30:34] = True
+    holes[2, 25] = True
+    depth = np.where(holes, np.nan, z / cos)
+    alpha = np.where(holes, 0.0, 1.0)
+    planes = kf.layout_planes(1.0, None)
+    joint, src_joint = kf.hole_depth(cam, alpha, depth, holes, planes)
+    solo, src_solo = kf.hole_depth(cam, alpha, depth, holes, planes, joint=False)
+    assert np.array_equal(np.isfinite(joint), np.isfinite(solo)) and np.isfinite(joint[holes]).all()
+    np.testing.assert_allclose(joint[holes], solo[holes], rtol=1e-9)
+    assert np.array_equal(src_joint, src_solo)
+
+
+def test_refinement_subset_keeps_the_new_gaussians_gradients(room):
+    from strata.ops.keyframe_probe import reaching_new
+
+    _, _, splats = room
+    params = _params(splats)
+    rng = np.random.default_rng(5)
+    m = 60
+    new = rf.GaussianParams(rng.uniform([-1.0, -1.4, -2.9], [1.0, 0.5, -2.0], (m, 3)), np.log(rng.uniform(0.01, 0.05, (m, 3))),
+                            rng.normal(size=(m, 4)), rng.uniform(0, 1, (m, 3)), rng.normal(1.0, 1.0, m))
+    both = rf.GaussianParams(*(np.concatenate([getattr(params, k), getattr(new, k)])
+                               for k in ("means", "log_scales", "quats", "colors", "opacity_logits")))
+    cam = rf.RasterCamera.from_fov(kf.look_rotation(0.0, -10.0), np.array([0.2, 0.0, -0.3]), 90.0, 64, 64)
+    index, mask = reaching_new(both, params.count, cam, grow=0.0)
+    assert len(index) < params.count and 0 < mask.mean() < 1
+    target = rng.uniform(0, 1, (64, 64, 3))
+    full = rf.render(both, cam)
+    part = rf.render(kf.subset(both, index), cam)
+    np.testing.assert_allclose(part.rgb[mask], full.rgb[mask], atol=1e-12)
+    g_full = rf.render_backward(full, np.where(mask[..., None], full.rgb - target, 0.0))
+    g_part = rf.render_backward(part, np.where(mask[..., None], part.rgb - target, 0.0))
+    g_all = rf.render_backward(full, full.rgb - target)
+    for key in ("colors", "log_scales", "opacity_logits"):
+        want = getattr(g_all, key)[params.count:]
+        assert np.abs(want).max() > 0
+        np.testing.assert_allclose(getattr(g_part, key)[-m:], want, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(getattr(g_full, key)[params.count:], want, rtol=1e-9, atol=1e-12)

@@ -2,10 +2,9 @@
 thin, what depth its missing pixels get, and the Gaussians that fill them.
 
 A keyframe is a pinhole camera (``raster_fast.RasterCamera``: camera -> world rotation, position) off the
-capture point. Its *holes* are pixels whose accumulated alpha is under ``HOLE_ALPHA``; its *stretched*
-pixels are covered only by Gaussians whose projected size exceeds ``stretch_px`` keyframe pixels (the
-capture point saw that surface at a grazing angle or from afar: one ERP pixel smeared over many here).
-Both make the view thin; holes are what gets filled.
+capture point. Its *holes* are pixels whose accumulated alpha is under ``HOLE_ALPHA``: what gets filled.
+(Where the view shows stretched Gaussians, the other way a view is thin, is measured while probing:
+``strata.ops.keyframe_probe``.)
 
 Depth of a hole (``hole_depth``): a disocclusion is what a nearer edge hid, so each hole component takes
 its depth from the *far* side of its rim only (the rim's depths split at the widest gap in log depth when
@@ -21,6 +20,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from scipy.spatial.transform import Rotation
 
 from . import raster_fast as rf
@@ -31,6 +32,8 @@ HOLE_ALPHA = 0.9  # accumulated alpha under this: the pixel is missing (the issu
 FOOTPRINT = 0.6  # a new Gaussian's tangential sigma per keyframe pixel footprint (as the lift's)
 THICKNESS = 0.1  # sigma along the normal, relative to the tangential one
 GRAZING = 0.25  # |ray . normal| under this: the Gaussian faces the keyframe instead of lying on the surface
+CULL_MARGIN = 3.5  # sigmas of a Gaussian's largest scale it can reach a view from (alpha 1/255 at 3.33 for opacity 0.99)
+CULL_PAD_PX = 4.0  # pixels the cull widens a view's frustum by (the rasteriser's low-pass)
 
 
 def pixel_rays(cam: rf.RasterCamera) -> np.ndarray:
@@ -42,7 +45,7 @@ def pixel_rays(cam: rf.RasterCamera) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = 3.5, pad_px: float = 4.0) -> np.ndarray:
+def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = CULL_MARGIN, pad_px: float = CULL_PAD_PX) -> np.ndarray:
     """Indices of the Gaussians that can reach ``cam``'s image: in front of it and inside its frustum widened
     by ``pad_px`` pixels (the rasteriser's low-pass) and ``margin`` sigmas of each one's largest scale (an
     opacity-0.99 Gaussian falls under alpha 1/255 at 3.33 sigma). The slow path: render everything."""
@@ -60,27 +63,10 @@ def subset(params: rf.GaussianParams, index: np.ndarray) -> rf.GaussianParams:
                                for k in ("means", "log_scales", "quats", "colors", "opacity_logits")))
 
 
-def projected_sigma_px(params: rf.GaussianParams, cam: rf.RasterCamera) -> np.ndarray:
-    """[N] the largest sigma of each Gaussian in ``cam``'s pixels at its view depth (inf behind the camera)."""
-    z = -((params.means - cam.position) @ np.asarray(cam.rotation, np.float64))[:, 2]
-    return np.where(z > 1e-3, np.exp(params.log_scales.max(axis=1)) * cam.focal / np.maximum(z, 1e-3), np.inf)
-
-
-def thin_maps(params: rf.GaussianParams, cam: rf.RasterCamera, stretch_px: float) -> tuple[rf.RasterResult, np.ndarray, np.ndarray]:
-    """-> (the render, holes [H, W] bool (alpha < HOLE_ALPHA), stretched [H, W] bool: covered, and what shows
-    is Gaussians larger than ``stretch_px`` pixels: they alone cover at least half of the pixel and lie no
-    deeper than the render's depth there (a second render of only those, usually few)."""
-    sel = view_cull(params, cam)
-    part = subset(params, sel)
-    out = rf.render(part, cam)
-    holes = out.alpha < HOLE_ALPHA
-    large = np.flatnonzero(projected_sigma_px(part, cam) > stretch_px)
-    if len(large) == 0:
-        return out, holes, np.zeros_like(holes)
-    big = rf.render(subset(part, large), cam)
-    with np.errstate(invalid="ignore"):
-        front = np.nan_to_num(big.depth, nan=np.inf) <= np.nan_to_num(out.depth, nan=np.inf) * 1.02
-    return out, holes, ~holes & (big.alpha >= 0.5) & front
+def view_render(params: rf.GaussianParams, cam: rf.RasterCamera) -> tuple[rf.RasterResult, np.ndarray]:
+    """-> (the render of what can reach ``cam`` (``view_cull``), holes [H, W] bool: alpha < HOLE_ALPHA)."""
+    out = rf.render(subset(params, view_cull(params, cam)), cam)
+    return out, out.alpha < HOLE_ALPHA
 
 
 def mosaic_fill(fill, images: list[np.ndarray], masks: list[np.ndarray], gap: int = 8) -> list[np.ndarray]:
@@ -146,19 +132,73 @@ def _far_rim(depths: np.ndarray, split_ratio: float) -> np.ndarray:
 def _supported(planes, pts: np.ndarray, origin: np.ndarray, tol: float, least: float = 0.2):
     """The planes holding at least ``least`` of ``pts`` (within ``tol`` x (1 + distance)), most held first:
     (n, d, share)."""
-    found = []
-    for n, d, _ in planes:
-        share = float(np.mean(np.abs(pts @ n - d) <= tol * (1 + np.linalg.norm(pts - origin, axis=1))))
-        if share >= least:
-            found.append((n, d, share))
+    if not planes:
+        return []
+    normals = np.array([n for n, _, _ in planes])
+    offsets = np.array([d for _, d, _ in planes])
+    bound = tol * (1 + np.linalg.norm(pts - origin, axis=1))
+    shares = np.mean(np.abs(pts @ normals.T - offsets) <= bound[:, None], axis=0)
+    found = [(normals[i], offsets[i], float(shares[i])) for i in range(len(planes)) if shares[i] >= least]
     return sorted(found, key=lambda t: -t[2])
+
+
+def far_membrane(inv_z: np.ndarray,  # [H, W] float: the known inverse view depths (boundary values)
+                 labels: np.ndarray,  # [H, W] int: hole components (0: none)
+                 far_pixels: np.ndarray,  # [F] flat pixel indices of the far rims ...
+                 far_labels: np.ndarray,  # [F] ... and the component each belongs to (a pixel may serve several)
+                 ) -> np.ndarray:  # [H, W]: inv_z with every component that has a far rim filled
+    """Every component's membrane (``laplace_fill`` over the component, its far rim the boundary, all else a
+    barrier) as one sparse solve: each pixel's equation reads its own component's far rim only, so the
+    system is block-diagonal and equals one solve per component (``hole_depth(joint=False)``)."""
+    h, w = labels.shape
+    flat_labels = labels.ravel()
+    solve = np.zeros(int(flat_labels.max()) + 1, bool)
+    solve[far_labels] = True
+    solve[0] = False
+    idx = np.flatnonzero(solve[flat_labels])
+    out = np.asarray(inv_z, np.float64).copy()
+    if len(idx) == 0:
+        return out
+    flat_v = out.ravel()
+    pos = np.full(h * w, -1, np.int64)
+    pos[idx] = np.arange(len(idx))
+    lab = flat_labels[idx]
+    n_lab = len(solve)
+    keys = np.unique(far_pixels.astype(np.int64) * n_lab + far_labels)
+    rows, cols, diag, rhs = [], [], np.zeros(len(idx)), np.zeros(len(idx))
+    r, c = np.divmod(idx, w)
+    for nb, ok in ((idx + 1, c < w - 1), (idx - 1, c > 0), (idx - w, r > 0), (idx + w, r < h - 1)):
+        nbc = np.where(ok, nb, 0)
+        same = ok & (flat_labels[nbc] == lab)
+        key = nbc * n_lab + lab
+        at = np.minimum(np.searchsorted(keys, key), len(keys) - 1)
+        far = ok & ~same & (keys[at] == key)
+        diag += same | far
+        rows.append(np.flatnonzero(same))
+        cols.append(pos[nbc[same]])
+        rhs[far] += flat_v[nbc[far]]
+    # laplace_fill's weak pull to the mean boundary value (of each component's far rim)
+    eps = 1e-8
+    sums = np.bincount(far_labels, flat_v[far_pixels], n_lab)
+    counts = np.bincount(far_labels, None, n_lab)
+    means = sums / np.maximum(counts, 1)
+    diag += eps
+    rhs += eps * means[lab]
+    rows.append(np.arange(len(idx)))
+    cols.append(np.arange(len(idx)))
+    data = [-np.ones(len(x)) for x in rows[:-1]] + [diag]
+    a = sp.csc_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape=(len(idx), len(idx)))
+    flat_v[idx] = spla.splu(a).solve(rhs)
+    return out
 
 
 def hole_depth(cam: rf.RasterCamera, alpha: np.ndarray, depth: np.ndarray, holes: np.ndarray,
                planes: list[tuple[np.ndarray, float, str]], rim_px: int = 2, split_ratio: float = 1.15,
-               plane_tol: float = 0.05, snap: float = 0.15) -> tuple[np.ndarray, np.ndarray]:
+               plane_tol: float = 0.05, snap: float = 0.15, joint: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """-> (radial depth [H, W] (nan where none could be given), source [H, W] int8: 0 none, 1 the far rim's
-    membrane, 2 a layout plane). ``depth``: the render's radial depth (nan where nothing shows)."""
+    membrane, 2 a layout plane). ``depth``: the render's radial depth (nan where nothing shows).
+    ``joint``: every component's membrane in one solve (``far_membrane``); False: one ``laplace_fill`` a
+    component (the slow reference)."""
     rays = pixel_rays(cam)
     forward = -np.asarray(cam.rotation, np.float64)[:, 2]
     cosang = rays @ forward  # radial -> view depth
@@ -166,22 +206,31 @@ def hole_depth(cam: rf.RasterCamera, alpha: np.ndarray, depth: np.ndarray, holes
     inv_z = np.where(known, 1.0 / np.maximum(np.nan_to_num(depth, nan=1.0) * cosang, 1e-6), 0.0)
     out = np.full(holes.shape, np.nan)
     source = np.zeros(holes.shape, np.int8)
-    count, labels = cv2.connectedComponents(holes.astype(np.uint8), connectivity=8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=8)
     kernel = np.ones((2 * rim_px + 1, 2 * rim_px + 1), np.uint8)
+    h, w = holes.shape
+    comps, far_pixels, far_labels = [], [], []
     for k in range(1, count):
-        comp = labels == k
-        ys, xs = np.nonzero(comp)
-        y0, y1 = max(0, ys.min() - rim_px - 1), min(comp.shape[0], ys.max() + rim_px + 2)
-        x0, x1 = max(0, xs.min() - rim_px - 1), min(comp.shape[1], xs.max() + rim_px + 2)
-        c = comp[y0:y1, x0:x1]
+        bx, by, bw, bh = stats[k, :4]
+        y0, y1 = max(0, by - rim_px - 1), min(h, by + bh + rim_px + 1)
+        x0, x1 = max(0, bx - rim_px - 1), min(w, bx + bw + rim_px + 1)
+        c = labels[y0:y1, x0:x1] == k
         rim = cv2.dilate(c.astype(np.uint8), kernel).astype(bool) & ~c & known[y0:y1, x0:x1]
         if not rim.any():
             continue
-        rim_depth = depth[y0:y1, x0:x1][rim]
         far = np.zeros_like(rim)
-        far[rim] = _far_rim(rim_depth, split_ratio)
-        # the membrane: unknown = the component, boundary = the far rim, barrier = everything else
-        filled = laplace_fill(inv_z[y0:y1, x0:x1], c, wrap=False, ignore=~c & ~far)
+        far[rim] = _far_rim(depth[y0:y1, x0:x1][rim], split_ratio)
+        fy, fx = np.nonzero(far)
+        far_pixels.append((fy + y0) * w + fx + x0)
+        far_labels.append(np.full(len(fy), k))
+        comps.append((k, y0, y1, x0, x1, c, far))
+    if joint and comps:
+        filled_all = far_membrane(inv_z, labels, np.concatenate(far_pixels), np.concatenate(far_labels))
+    for k, y0, y1, x0, x1, c, far in comps:
+        if joint:
+            filled = filled_all[y0:y1, x0:x1]
+        else:  # the membrane: unknown = the component, boundary = the far rim, barrier = everything else
+            filled = laplace_fill(inv_z[y0:y1, x0:x1], c, wrap=False, ignore=~c & ~far)
         z = 1.0 / np.maximum(filled[c], 1e-6)
         radial = z / np.maximum(cosang[y0:y1, x0:x1][c], 1e-6)
         src = np.ones(len(radial), np.int8)

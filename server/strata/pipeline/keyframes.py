@@ -7,9 +7,11 @@ After the layered fit and the capture solve / refinement this stage
 1. places candidate keyframes on straight paths out of the capture point inside the walkable region
    (``strata.ops.walkable``; without one, where the panorama's own depth leaves room), at ``distances``
    0.5 / 1.0 / 1.5 m, at the capture height, each looking in ``yaws`` directions a little downwards;
-2. probes each at low resolution and keeps the ``count`` that see the most of a thin scene (holes:
-   accumulated alpha < 0.9; stretched: covered only by Gaussians larger than ``stretch_px`` pixels),
-   at most ``per_position`` from one position;
+2. probes each at ``probe_size`` pixels (one compiled coverage pass, no compositing:
+   ``strata.ops.keyframe_probe``) and keeps the ``count`` that see the most of a thin scene, holes first
+   (accumulated alpha < 0.9), then, weighted by ``stretch_weight``, stretched pixels (covered only by
+   Gaussians seen ``stretch_ratio`` times wider than the capture point saw them), at most
+   ``per_position`` from one position;
 3. for each keyframe in turn (later ones see the earlier ones' Gaussians): renders it, inpaints its holes
    (MI-GAN in the view, or the membrane), gives them depth from the far side of their rim or the layout
    plane there (``strata.ops.keyframes.hole_depth``: never in front of what the view shows), and lifts
@@ -17,7 +19,9 @@ After the layered fit and the capture solve / refinement this stage
    point would see in front of its panorama is dropped (it would break the capture-point invariant); one
    on the capture point's visible surface takes the panorama's colour there;
 4. refines the new Gaussians' colours, opacities and sizes (means and rotations fixed) for a few Adam
-   steps over the keyframes (their completed images) and the capture cube (the panorama).
+   steps over the keyframes (their completed images) and the capture cube (the panorama), each view
+   rendered from only the Gaussians that meet a pixel the new ones reach (the same gradients:
+   ``keyframe_probe.reaching_new``).
 
 The build checks the capture point after it and undoes it if the check falls (``build.keep_or_undo``).
 Every new Gaussian's keyframe is recorded: per layer, (keyframe, first index, count) runs of the
@@ -38,6 +42,7 @@ from scipy.spatial import cKDTree
 from ..backends.diffusion.sds import SdsConfig
 from ..bundle.splats import Splats
 from ..ops import keyframes as kf
+from ..ops.keyframe_probe import ProbeScene, probe_maps, reaching_new
 from ..ops import raster_fast as rf
 from ..ops.erp import directions_to_erp
 from ..ops.inpaint import inpaint_view
@@ -57,11 +62,14 @@ class KeyframeConfig:
     pitch: float = -20.0  # degrees: walkers look a little down (the floor is where most disocclusions are)
     fov: float = 90.0
     size: int = 0  # keyframe side, pixels; 0: the panorama width / 4 (its angular resolution), within 64..256
-    probe_size: int = 48  # the probes' side, pixels
+    probe_rings: int = 0  # positions probed on each path, the farthest first; 0: every distance
+    probe_size: int = 96  # the probes' side, pixels (at 48 the low-pass closes the cracks a 256 px keyframe sees)
     per_position: int = 2  # keyframes at most from one position
     batch: int = 8  # keyframes rendered, inpainted (one MI-GAN call on their mosaic) and lifted together; a next batch sees them
     min_thin: float = 0.002  # a keyframe must see at least this share of thin pixels
-    stretch_px: float = 3.0  # a Gaussian with a sigma larger than this many keyframe pixels is stretched
+    stretch_ratio: float = 2.0  # a Gaussian seen this many times wider across the probe's ray than across the capture point's is stretched ...
+    stretch_px: float = 1.0  # ... if it also covers this many keyframe pixels (sigma)
+    stretch_weight: float = 0.25  # a probe's score: its hole share + this x its stretched share (holes first)
     method: str = "migan"  # "migan" (MI-GAN in the view; the membrane where it is not installed) | "membrane"
     opacity: float = 0.99  # the new Gaussians' opacity (as the lift's)
     iterations: int = 2  # refinement steps over the keyframes and the capture cube; 0: none
@@ -76,6 +84,8 @@ class KeyframeConfig:
             raise StageError("keyframes.count", f"{self.count} must be -1 (automatic), 0 (off) or more")
         if not self.distances or any(not 0.05 <= d <= 10 for d in self.distances):
             raise StageError("keyframes.distances", f"{self.distances} must be metres within 0.05..10")
+        if self.probe_rings < 0:
+            raise StageError("keyframes.probe_rings", f"{self.probe_rings} must be >= 0 (0: every distance)")
         for name in ("paths", "yaws", "per_position", "batch"):
             if getattr(self, name) < 1:
                 raise StageError(f"keyframes.{name}", f"{getattr(self, name)} must be >= 1")
@@ -91,8 +101,11 @@ class KeyframeConfig:
             raise StageError("keyframes.opacity", f"{self.opacity} must be within (0, 1)")
         if self.iterations < 0:
             raise StageError("keyframes.iterations", f"{self.iterations} must be >= 0")
-        if not self.stretch_px > 0:
-            raise StageError("keyframes.stretch_px", f"{self.stretch_px} must be > 0")
+        for name in ("stretch_ratio", "stretch_px"):
+            if not getattr(self, name) > 0:
+                raise StageError(f"keyframes.{name}", f"{getattr(self, name)} must be > 0")
+        if not self.stretch_weight >= 0:
+            raise StageError("keyframes.stretch_weight", f"{self.stretch_weight} must be >= 0")
         self.sds.validate()
 
 
@@ -113,7 +126,9 @@ class Keyframe:
     camera: rf.RasterCamera
     position: tuple[float, float, float]
     yaw: float
-    thin: float  # the probe's thin share
+    thin: float  # the probe's score: holes + stretch_weight x stretched
+    probe_holes: float = 0.0  # the probe's hole share
+    probe_stretched: float = 0.0  # the probe's stretched share
     target: np.ndarray | None = None  # [S, S, 3] float 0..1: the completed keyframe (the refinement's target)
     holes: np.ndarray | None = None  # [S, S] bool: what the stage filled
 
@@ -121,7 +136,7 @@ class Keyframe:
 def positions(front_depth: np.ndarray, region, config: KeyframeConfig) -> list[np.ndarray]:
     """Points at capture height along ``config.paths`` straight paths, at each of ``config.distances``
     while the path so far stays inside ``region`` (a WalkableRegion; None: while the panorama's level depth
-    in that direction leaves ``body_radius``)."""
+    in that direction leaves ``body_radius``); of each path only its ``probe_rings`` farthest (0: all)."""
     h, w = front_depth.shape
     out = []
     for k in range(config.paths):
@@ -129,6 +144,7 @@ def positions(front_depth: np.ndarray, region, config: KeyframeConfig) -> list[n
         d = np.array([np.sin(az), 0.0, -np.cos(az)])
         u, _ = directions_to_erp(d, w, h)
         room = float(front_depth[h // 2, int(np.floor(u)) % w])
+        path = []
         for dist in sorted(config.distances):
             steps = np.linspace(0.0, dist, max(2, int(np.ceil(dist / 0.1)) + 1))
             if region is not None:
@@ -136,7 +152,8 @@ def positions(front_depth: np.ndarray, region, config: KeyframeConfig) -> list[n
                     break
             elif dist + config.body_radius > room:
                 break
-            out.append(d * dist)
+            path.append(d * dist)
+        out.extend(path[-config.probe_rings:] if config.probe_rings else path)
     return out
 
 
@@ -146,24 +163,28 @@ def keyframe_size(width: int, config: KeyframeConfig) -> int:
 
 
 def choose(params: rf.GaussianParams, front_depth: np.ndarray, region, config: KeyframeConfig) -> list[Keyframe]:
-    """The ``config.count`` probes that see the most thin pixels (at most ``per_position`` a position)."""
+    """The ``config.count`` probes that see the most of a thin scene (at most ``per_position`` a position):
+    holes first, stretched weighted by ``stretch_weight`` (``strata.ops.keyframe_probe``: one render each)."""
+    scene = ProbeScene.of(params)
+    min_px = config.stretch_px * config.probe_size / keyframe_size(front_depth.shape[1], config)
     probes = []
     for p, pos in enumerate(positions(front_depth, region, config)):
         for j in range(config.yaws):
             yaw = 360.0 * j / config.yaws
             cam = rf.RasterCamera.from_fov(kf.look_rotation(yaw, config.pitch), pos, config.fov, config.probe_size, config.probe_size)
-            _, holes, stretched = kf.thin_maps(params, cam, config.stretch_px * config.probe_size / keyframe_size(front_depth.shape[1], config))
-            probes.append((float(holes.mean() + 0.5 * stretched.mean()), p, pos, yaw))
+            holes, stretched = probe_maps(scene, cam, config.stretch_ratio, min_px)
+            h, st = float(holes.mean()), float(stretched.mean())
+            probes.append((h + config.stretch_weight * st, h, st, p, pos, yaw))
     probes.sort(key=lambda t: -t[0])
     chosen: list[Keyframe] = []
     used: dict[int, int] = {}
-    for thin, p, pos, yaw in probes:
+    for thin, h, st, p, pos, yaw in probes:
         if len(chosen) >= config.count or thin < config.min_thin:
             break
         if used.get(p, 0) >= config.per_position:
             continue
         used[p] = used.get(p, 0) + 1
-        chosen.append(Keyframe(len(chosen), None, tuple(float(v) for v in pos), yaw, round(thin, 5)))
+        chosen.append(Keyframe(len(chosen), None, tuple(float(v) for v in pos), yaw, round(thin, 5), round(h, 5), round(st, 5)))
     return chosen
 
 
@@ -224,14 +245,14 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
         renders = []
         for frame in batch:
             frame.camera = rf.RasterCamera.from_fov(kf.look_rotation(frame.yaw, config.pitch), np.array(frame.position), config.fov, size, size)
-            renders.append(kf.thin_maps(current, frame.camera, config.stretch_px))
-        images = [np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8) for out, _, _ in renders]
-        fills = fill([im for im in images], [h for _, h, _ in renders])
+            renders.append(kf.view_render(current, frame.camera))
+        images = [np.clip(out.rgb * 255 + 0.5, 0, 255).astype(np.uint8) for out, _ in renders]
+        fills = fill(images, [h for _, h in renders])
         made = []
-        for frame, (out, holes, stretched), filled in zip(batch, renders, fills):
+        for frame, (out, holes), filled in zip(batch, renders, fills):
             row = {"keyframe": frame.index, "position": [round(v, 3) for v in frame.position], "yaw": round(frame.yaw, 1),
-                   "pitch": config.pitch, "probe_thin": frame.thin, "holes": round(float(holes.mean()), 5),
-                   "stretched": round(float(stretched.mean()), 5), "added": 0}
+                   "pitch": config.pitch, "probe_thin": frame.thin, "probe_holes": frame.probe_holes,
+                   "probe_stretched": frame.probe_stretched, "holes": round(float(holes.mean()), 5), "added": 0}
             report["keyframes"].append(row)
             frame.target = np.where(holes[..., None], filled.astype(np.float64) / 255.0, out.rgb)
             frame.holes = holes
@@ -316,25 +337,37 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
                          "log_scales": config.lr_log_scale})
     lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
     history = []
-    culled = [kf.view_cull(params, cam) for cam, _ in views]
+    # per view: only what meets a pixel the new Gaussians reach (their scales can grow by at most about a
+    # learning rate a step): those pixels render exactly as in the whole scene, so the gradients are the same
+    grow = 2.0 * config.iterations * config.lr_log_scale
+    reach = []
+    for j, (cam, target) in enumerate(views):
+        culled = kf.view_cull(params, cam)
+        first = int(np.searchsorted(culled, first_new))
+        if first == len(culled):
+            continue  # no new Gaussian can reach this view
+        part = kf.subset(params, culled)
+        index, mask = reaching_new(part, first, cam, grow)
+        reach.append((j, cam, target, culled[index], mask))
     for _ in range(config.iterations):
         grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
-        loss = 0.0
-        for k, ((cam, target), sel) in enumerate(zip(views, culled)):
+        loss, pixels = 0.0, 0
+        for k, cam, target, sel, mask in reach:
             out = rf.render(kf.subset(params, sel), cam)
-            diff = out.rgb - target
-            loss += float(np.mean(diff * diff)) / len(views)
+            diff = np.where(mask[..., None], out.rgb - target, 0.0)
+            loss += float(np.sum(diff * diff))
+            pixels += int(mask.sum()) * 3
             pixel_grad = 2.0 * diff / diff.size
             if guidance is not None and k < len(masks) and masks[k] is not None and masks[k].any():
-                pixel_grad = pixel_grad + config.sds.weight * guidance.grad(out.rgb, masks[k]) / diff.size
+                pixel_grad = pixel_grad + config.sds.weight * mask[..., None] * guidance.grad(out.rgb, masks[k]) / diff.size
             g = rf.render_backward(out, pixel_grad)
-            for k in grads:
-                grads[k][sel] += getattr(g, k)
+            for key in grads:
+                grads[key][sel] += getattr(g, key)
         adam.step(params, {k: v[rows] for k, v in grads.items()}, rows)
         np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
         np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
-        history.append(round(float(10 * np.log10(1.0 / max(loss, 1e-12))), 3))
-    return {"iterations": config.iterations, "views": len(views), "sds_calls": getattr(guidance, "calls", 0), "psnr_first": history[0], "psnr_last": history[-1],
+        history.append(round(float(10 * np.log10(pixels / max(loss, 1e-12))), 3) if pixels else None)
+    return {"iterations": config.iterations, "views": len(reach), "sds_calls": getattr(guidance, "calls", 0), "psnr_first": history[0], "psnr_last": history[-1],
             "seconds": round(time.perf_counter() - start, 3)}
 
 
