@@ -29,6 +29,19 @@ describe('camera', () => {
     cam.forEach((c) => expect(c).toBeCloseTo(0, 5)); // the camera's own position maps to the origin
   });
 
+  it('builds the view matrix (gl-matrix) as R^T and -R^T p written out, float for float', () => {
+    for (const p of [pose(37, -12, [1, 2, 3]), pose(-170.5, 64, [-40.25, 1.6, 1e3]), pose(0.01, -89, [0.3, -0.2, 0.1])]) {
+      const r = cameraRotation(p);
+      const want = new Float32Array(16);
+      for (let row = 0; row < 3; row++) {
+        for (let col = 0; col < 3; col++) want[col * 4 + row] = r[col * 3 + row];
+        want[12 + row] = -(r[row] * p.position[0] + r[3 + row] * p.position[1] + r[6 + row] * p.position[2]);
+      }
+      want[15] = 1;
+      expect(viewMatrix(p)).toEqual(want);
+    }
+  });
+
   it('projects the near and far planes to depth 0 and 1 (WebGPU clip space)', () => {
     const m = projectionMatrix(60, 1.5, 0.1, 100);
     const depth = (z: number) => (m[10] * z + m[14]) / (m[11] * z);

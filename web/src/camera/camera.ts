@@ -3,6 +3,8 @@
  * -Z, positive turns towards +X), pitch (degrees, positive looks up), vertical FOV. The same
  * convention as the Python ground-truth camera (strata.backends.procedural.render.Camera).
  */
+import { mat4, vec3 } from 'gl-matrix';
+
 export interface CameraPose {
   position: [number, number, number];
   yaw: number;
@@ -57,30 +59,17 @@ export function cameraRotation(pose: CameraPose): Mat3 {
   return [cy, -sy * sp, -sy * cp, 0, cp, -sp, sy, cy * sp, cy * cp];
 }
 
-/** World -> camera view matrix (column-major 4x4). */
+/** World -> camera view matrix (column-major 4x4): R^T T(-position), built in double precision. */
 export function viewMatrix(pose: CameraPose): Mat4 {
   const r = cameraRotation(pose);
-  const [px, py, pz] = pose.position;
-  const m = new Float32Array(16);
-  // rows of the view rotation are the columns of R (R^T)
-  for (let row = 0; row < 3; row++) {
-    for (let col = 0; col < 3; col++) m[col * 4 + row] = r[col * 3 + row];
-    m[12 + row] = -(r[0 * 3 + row] * px + r[1 * 3 + row] * py + r[2 * 3 + row] * pz);
-  }
-  m[15] = 1;
-  return m;
+  // the row-major R laid out column-major is R^T, the view's rotation
+  const view = mat4.set(new Array<number>(16), r[0], r[1], r[2], 0, r[3], r[4], r[5], 0, r[6], r[7], r[8], 0, 0, 0, 0, 1);
+  return new Float32Array(mat4.translate(view, view, vec3.negate([0, 0, 0], pose.position)));
 }
 
 /** Perspective projection for WebGPU clip space (z in [0, 1]), column-major. */
 export function projectionMatrix(fovYDeg: number, aspect: number, near: number, far: number): Mat4 {
-  const f = 1 / Math.tan(rad(fovYDeg) / 2);
-  const m = new Float32Array(16);
-  m[0] = f / aspect;
-  m[5] = f;
-  m[10] = far / (near - far);
-  m[11] = -1;
-  m[14] = (near * far) / (near - far);
-  return m;
+  return mat4.perspectiveZO(new Float32Array(16), rad(fovYDeg), aspect, near, far) as Mat4;
 }
 
 /** Focal length in pixels for an image of the given height (the rasterisers' convention). */
