@@ -61,6 +61,7 @@ def test_cull_renders_what_everything_renders(room):
     cam = rf.RasterCamera.from_fov(kf.look_rotation(30.0, -20.0), np.array([0.8, 0.0, 0.4]), 90.0, 48, 48)
     sel = kf.view_cull(params, cam)
     assert 0 < len(sel) < params.count
+    assert np.array_equal(sel, kf.view_cull_reference(params, cam))
     full, part = rf.render(params, cam), rf.render(kf.subset(params, sel), cam)
     np.testing.assert_allclose(part.rgb, full.rgb, atol=1e-6)
     np.testing.assert_allclose(part.alpha, full.alpha, atol=1e-6)

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit
 from scipy.spatial.transform import Rotation
 
 from . import raster_fast as rf
@@ -45,10 +46,10 @@ def pixel_rays(cam: rf.RasterCamera) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = CULL_MARGIN, pad_px: float = CULL_PAD_PX) -> np.ndarray:
+def view_cull_reference(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = CULL_MARGIN, pad_px: float = CULL_PAD_PX) -> np.ndarray:
     """Indices of the Gaussians that can reach ``cam``'s image: in front of it and inside its frustum widened
     by ``pad_px`` pixels (the rasteriser's low-pass) and ``margin`` sigmas of each one's largest scale (an
-    opacity-0.99 Gaussian falls under alpha 1/255 at 3.33 sigma). The slow path: render everything."""
+    opacity-0.99 Gaussian falls under alpha 1/255 at 3.33 sigma). Numpy; the slower path still: render everything."""
     local = (params.means - cam.position) @ np.asarray(cam.rotation, np.float64)  # camera frame
     z = -local[:, 2]
     r = margin * np.exp(params.log_scales.max(axis=1))
@@ -56,6 +57,28 @@ def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = C
     ok = (z + r > 1e-3) & (np.abs(local[:, 0]) <= tx * np.maximum(z, 0) + r * np.sqrt(1 + tx * tx)) \
         & (np.abs(local[:, 1]) <= ty * np.maximum(z, 0) + r * np.sqrt(1 + ty * ty))
     return np.flatnonzero(ok)
+
+
+def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = CULL_MARGIN, pad_px: float = CULL_PAD_PX) -> np.ndarray:
+    """``view_cull_reference`` in one compiled pass."""
+    keep = np.zeros(params.count, np.bool_)
+    tx, ty = (cam.width / 2 + pad_px) / cam.focal, (cam.height / 2 + pad_px) / cam.focal
+    _cull(params.means, params.log_scales, np.asarray(cam.rotation, np.float64), np.asarray(cam.position, np.float64),
+          margin, tx, ty, keep)
+    return np.flatnonzero(keep)
+
+
+@njit(cache=True, error_model="numpy", fastmath=False)
+def _cull(means, log_scales, rot, pos, margin, tx, ty, keep):  # pragma: no cover - compiled
+    sx, sy = np.sqrt(1 + tx * tx), np.sqrt(1 + ty * ty)
+    for i in range(means.shape[0]):
+        d0, d1, d2 = means[i, 0] - pos[0], means[i, 1] - pos[1], means[i, 2] - pos[2]
+        lx = d0 * rot[0, 0] + d1 * rot[1, 0] + d2 * rot[2, 0]
+        ly = d0 * rot[0, 1] + d1 * rot[1, 1] + d2 * rot[2, 1]
+        z = -(d0 * rot[0, 2] + d1 * rot[1, 2] + d2 * rot[2, 2])
+        r = margin * np.exp(max(log_scales[i, 0], log_scales[i, 1], log_scales[i, 2]))
+        zp = max(z, 0.0)
+        keep[i] = z + r > 1e-3 and abs(lx) <= tx * zp + r * sx and abs(ly) <= ty * zp + r * sy
 
 
 def subset(params: rf.GaussianParams, index: np.ndarray) -> rf.GaussianParams:

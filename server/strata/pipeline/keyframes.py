@@ -62,7 +62,7 @@ class KeyframeConfig:
     pitch: float = -20.0  # degrees: walkers look a little down (the floor is where most disocclusions are)
     fov: float = 90.0
     size: int = 0  # keyframe side, pixels; 0: the panorama width / 4 (its angular resolution), within 64..256
-    probe_rings: int = 0  # positions probed on each path, the farthest first; 0: every distance
+    probe_rings: int = 1  # positions probed on each path, the farthest first (0: every distance; the farthest see the most holes)
     probe_size: int = 96  # the probes' side, pixels (at 48 the low-pass closes the cracks a 256 px keyframe sees)
     per_position: int = 2  # keyframes at most from one position
     batch: int = 8  # keyframes rendered, inpainted (one MI-GAN call on their mosaic) and lifted together; a next batch sees them
@@ -332,11 +332,7 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
     for face in cube_views(90.0):  # at half the keyframes' size: they only keep the new Gaussians out of the capture view
         cam = rf.RasterCamera.from_fov(view_rotation(face), np.zeros(3), 90.0, max(32, size // 2), max(32, size // 2))
         views.append((cam, sample_erp(pano, kf.pixel_rays(cam))))
-    rows = np.arange(first_new, params.count)
-    adam = Adam(params, {"means": 0.0, "quats": 0.0, "colors": config.lr_color, "opacity_logits": config.lr_opacity,
-                         "log_scales": config.lr_log_scale})
     lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
-    history = []
     # per view: only what meets a pixel the new Gaussians reach (their scales can grow by at most about a
     # learning rate a step): those pixels render exactly as in the whole scene, so the gradients are the same
     grow = 2.0 * config.iterations * config.lr_log_scale
@@ -346,14 +342,26 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
         first = int(np.searchsorted(culled, first_new))
         if first == len(culled):
             continue  # no new Gaussian can reach this view
-        part = kf.subset(params, culled)
-        index, mask = reaching_new(part, first, cam, grow)
+        index, mask = reaching_new(kf.subset(params, culled), first, cam, grow)
         reach.append((j, cam, target, culled[index], mask))
+    history: list = []
+    if not reach:
+        return {"iterations": 0, "views": 0, "sds_calls": 0, "psnr_first": None, "psnr_last": None,
+                "seconds": round(time.perf_counter() - start, 3)}
+    # the optimisation runs on the Gaussians some view uses (the new ones last), then writes the new ones back
+    union = np.unique(np.concatenate([sel for _, _, _, sel, _ in reach]))
+    local = kf.subset(params, union)
+    first_local = int(np.searchsorted(union, first_new))
+    rows = np.arange(first_local, len(union))
+    reach = [(j, cam, target, np.searchsorted(union, sel), mask) for j, cam, target, sel, mask in reach]
+    adam = Adam(local, {"means": 0.0, "quats": 0.0, "colors": config.lr_color, "opacity_logits": config.lr_opacity,
+                        "log_scales": config.lr_log_scale})
+    keys = ("means", "log_scales", "quats", "colors", "opacity_logits")
     for _ in range(config.iterations):
-        grads = {k: np.zeros_like(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")}
+        grads = {k: np.zeros_like(getattr(local, k)) for k in keys}
         loss, pixels = 0.0, 0
         for k, cam, target, sel, mask in reach:
-            out = rf.render(kf.subset(params, sel), cam)
+            out = rf.render(kf.subset(local, sel), cam)
             diff = np.where(mask[..., None], out.rgb - target, 0.0)
             loss += float(np.sum(diff * diff))
             pixels += int(mask.sum()) * 3
@@ -361,12 +369,14 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
             if guidance is not None and k < len(masks) and masks[k] is not None and masks[k].any():
                 pixel_grad = pixel_grad + config.sds.weight * mask[..., None] * guidance.grad(out.rgb, masks[k]) / diff.size
             g = rf.render_backward(out, pixel_grad)
-            for key in grads:
+            for key in keys:
                 grads[key][sel] += getattr(g, key)
-        adam.step(params, {k: v[rows] for k, v in grads.items()}, rows)
-        np.clip(params.opacity_logits, lo, hi, out=params.opacity_logits)
-        np.clip(params.colors, CLIP_LO, CLIP_HI, out=params.colors)
+        adam.step(local, {k: v[rows] for k, v in grads.items()}, rows)
+        np.clip(local.opacity_logits, lo, hi, out=local.opacity_logits)
+        np.clip(local.colors, CLIP_LO, CLIP_HI, out=local.colors)
         history.append(round(float(10 * np.log10(pixels / max(loss, 1e-12))), 3) if pixels else None)
+    for key in keys:
+        getattr(params, key)[union[first_local:]] = getattr(local, key)[first_local:]
     return {"iterations": config.iterations, "views": len(reach), "sds_calls": getattr(guidance, "calls", 0), "psnr_first": history[0], "psnr_last": history[-1],
             "seconds": round(time.perf_counter() - start, 3)}
 
