@@ -13,7 +13,7 @@ from strata.ops import raster_fast as rf
 from strata.ops.erp import erp_pixel_directions
 from strata.pipeline.capture import ScenePart
 from strata.pipeline.errors import StageError
-from strata.pipeline.keyframes import KeyframeConfig, complete_keyframes
+from strata.pipeline.keyframes import KeyframeConfig, complete_keyframes, positions
 
 HALF = 3.0  # the room's walls at |x|, |z| = 3 m
 CAM_H = 1.5  # floor at y = -1.5, ceiling at +1.5
@@ -120,11 +120,20 @@ def test_stage_off_and_bad_config():
         KeyframeConfig(count=-2).validate()
     with pytest.raises(StageError, match="keyframes.method"):
         KeyframeConfig(method="paint").validate()
+    with pytest.raises(StageError, match="keyframes.probe_rings"):
+        KeyframeConfig(probe_rings=-1).validate()
+    with pytest.raises(StageError, match="keyframes.stretch_weight"):
+        KeyframeConfig(stretch_weight=-0.1).validate()
     rgb, depth = room_panorama(64)
     splats = lift_erp_pixels(rgb, depth)
     for config in (KeyframeConfig(count=0), KeyframeConfig()):  # automatic: off under 512 px
         parts, report = complete_keyframes([ScenePart(splats)], 1, rgb, depth, CAM_H, None, None, config)
         assert parts[0].splats is splats and report["added"] == 0
+    every, farthest = positions(depth, None, KeyframeConfig(probe_rings=0)), positions(depth, None, KeyframeConfig())
+    assert len(farthest) == KeyframeConfig().paths < len(every)
+    for p in farthest:  # the farthest point of its path (the pillar's path stops at 0.5 m)
+        same = [q for q in every if np.allclose(q / np.linalg.norm(q), p / np.linalg.norm(p))]
+        assert max(np.linalg.norm(q) for q in same) == pytest.approx(np.linalg.norm(p))
     assert KeyframeConfig().resolved(512) == 8 and KeyframeConfig().resolved(256) == 0 and KeyframeConfig(count=3).resolved(64) == 3
 
 
