@@ -1,5 +1,5 @@
 import { describe, expect, it } from 'vitest';
-import { cameraRotation, formatCameraFragment, parseCameraFragment, projectionMatrix, viewMatrix, type CameraPose } from './camera';
+import { cameraRotation, cameraToWorld, formatCameraFragment, parseCameraFragment, projectionMatrix, toCameraFrame, viewMatrix, type CameraPose } from './camera';
 
 const pose = (yaw: number, pitch: number, position: [number, number, number] = [0, 0, 0]): CameraPose => ({ position, yaw, pitch, fovY: 60 });
 const forward = (p: CameraPose) => {
@@ -40,6 +40,17 @@ describe('camera', () => {
       want[15] = 1;
       expect(viewMatrix(p)).toEqual(want);
     }
+  });
+
+  it('takes points into the camera frame as the view matrix does, and camera directions back out', () => {
+    const p = pose(-63, 21, [0.4, 1.6, -2]);
+    const v = viewMatrix(p);
+    const q: [number, number, number] = [1.5, -0.25, 3];
+    const cam = toCameraFrame(p, q);
+    cam.forEach((c, row) => expect(c).toBeCloseTo(v[row] * q[0] + v[4 + row] * q[1] + v[8 + row] * q[2] + v[12 + row], 5));
+    const back = cameraToWorld(p, cam).map((d, a) => d + p.position[a]);
+    back.forEach((c, a) => expect(c).toBeCloseTo(q[a], 12));
+    cameraToWorld(p, [0, 0, -1]).forEach((c, a) => expect(c).toBeCloseTo(forward(p)[a], 12));
   });
 
   it('projects the near and far planes to depth 0 and 1 (WebGPU clip space)', () => {

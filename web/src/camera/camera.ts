@@ -3,7 +3,7 @@
  * -Z, positive turns towards +X), pitch (degrees, positive looks up), vertical FOV. The same
  * convention as the Python ground-truth camera (strata.backends.procedural.render.Camera).
  */
-import { mat4, vec3 } from 'gl-matrix';
+import { mat3, mat4, vec3, type ReadonlyVec3 } from 'gl-matrix';
 
 export interface CameraPose {
   position: [number, number, number];
@@ -57,6 +57,18 @@ export function cameraRotation(pose: CameraPose): Mat3 {
   const cy = Math.cos(y), sy = Math.sin(y), cp = Math.cos(p), sp = Math.sin(p);
   // R = Ry(yaw towards +X) * Rx(pitch up)
   return [cy, -sy * sp, -sy * cp, 0, cp, -sp, sy, cy * sp, cy * cp];
+}
+
+/** A world point in the camera frame (x right, y up, z back): R^T (p - position), in double precision. */
+export function toCameraFrame(pose: CameraPose, p: ReadonlyVec3): [number, number, number] {
+  // the row-major R laid out column-major (gl-matrix's order) is R^T
+  return vec3.transformMat3([0, 0, 0], vec3.subtract([0, 0, 0], p, pose.position), cameraRotation(pose)) as [number, number, number];
+}
+
+/** A camera-frame direction (x right, y up, z back) in the world: R d. */
+export function cameraToWorld(pose: CameraPose, d: ReadonlyVec3): [number, number, number] {
+  const r = cameraRotation(pose);
+  return vec3.transformMat3([0, 0, 0], d, mat3.transpose(new Array<number>(9), r)) as [number, number, number];
 }
 
 /** World -> camera view matrix (column-major 4x4): R^T T(-position), built in double precision. */

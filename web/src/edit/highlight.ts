@@ -3,22 +3,15 @@
  * drawn as a wireframe on a 2D canvas over the 3D view, so the splat image itself is never altered.
  * `boxSegments` is the projection (near-plane clipped), tested; `drawHighlight` only strokes them.
  */
-import { cameraRotation, focalPixels, type CameraPose } from '../camera/camera';
+import { focalPixels, toCameraFrame, type CameraPose } from '../camera/camera';
 import type { Transform } from '../scene/scene';
 import { toWorld } from './drag';
 import type { Aabb } from './picking';
-import { sub, type Vec3 } from './vec';
+import type { Vec3 } from './vec';
 
 export type Segment = [number, number, number, number];
 
 const EDGES = [[0, 1], [2, 3], [4, 5], [6, 7], [0, 2], [1, 3], [4, 6], [5, 7], [0, 4], [1, 5], [2, 6], [3, 7]];
-
-/** World point -> camera frame (x right, y up, z back; visible points have z < 0). */
-export function toCamera(pose: CameraPose, p: Vec3): Vec3 {
-  const r = cameraRotation(pose);
-  const d = sub(p, pose.position);
-  return [r[0] * d[0] + r[3] * d[1] + r[6] * d[2], r[1] * d[0] + r[4] * d[1] + r[7] * d[2], r[2] * d[0] + r[5] * d[1] + r[8] * d[2]];
-}
 
 /** Camera-frame point in front of the camera -> device pixels (the rasterisers' convention). */
 export function projectCamera(c: Vec3, focal: number, width: number, height: number): [number, number] {
@@ -27,7 +20,7 @@ export function projectCamera(c: Vec3, focal: number, width: number, height: num
 
 /** The 12 edges of `box` (object frame) under `transform`, in device pixels; edges behind `near` are clipped. */
 export function boxSegments(pose: CameraPose, transform: Transform, box: Aabb, width: number, height: number, near = 0.05): Segment[] {
-  const corners = [0, 1, 2, 3, 4, 5, 6, 7].map((k) => toCamera(pose, toWorld(transform, [
+  const corners = [0, 1, 2, 3, 4, 5, 6, 7].map((k) => toCameraFrame(pose, toWorld(transform, [
     k & 1 ? box.max[0] : box.min[0], k & 2 ? box.max[1] : box.min[1], k & 4 ? box.max[2] : box.min[2],
   ])));
   const f = focalPixels(pose.fovY, height);

@@ -1,9 +1,9 @@
 import { describe, expect, it } from 'vitest';
-import { cameraRotation, type CameraPose } from '../camera/camera';
+import { cameraRotation, toCameraFrame, type CameraPose } from '../camera/camera';
 import { allocSplats, type SplatData } from '../format/splats';
 import { transformMatrix, type Transform } from '../scene/scene';
 import { gaussianResponse, pick, pickBounds, pickReference, pixelRay, rayAabb, PICK_MIN_RESPONSE, type Pickable } from './picking';
-import { projectCamera, toCamera } from './highlight';
+import { projectCamera } from './highlight';
 import { quatAxisAngle, type Vec3 } from './vec';
 
 /** A small deterministic generator (mulberry32). */
@@ -40,7 +40,7 @@ describe('pixelRay', () => {
   it('passes through the pixel a world point projects to (the rasterisers\' projection)', () => {
     const pose: CameraPose = { position: [0.3, -0.2, 1], yaw: 25, pitch: -10, fovY: 55 };
     const p: Vec3 = [1.2, -0.8, -3.5];
-    const [x, y] = projectCamera(toCamera(pose, p), 240 / 2 / Math.tan((55 * Math.PI) / 360), 320, 240);
+    const [x, y] = projectCamera(toCameraFrame(pose, p), 240 / 2 / Math.tan((55 * Math.PI) / 360), 320, 240);
     const ray = pixelRay(pose, x, y, 320, 240);
     const d = [0, 1, 2].map((a) => p[a] - pose.position[a]);
     const len = Math.hypot(...d);

@@ -6,7 +6,7 @@
  * as ray-traced 3DGS evaluates it). The nearest hit with a response of at least PICK_MIN_RESPONSE wins.
  * `pickReference` tests every Gaussian of every object with no bounds: the fast path's slow reference.
  */
-import { cameraRotation, focalPixels, type CameraPose } from '../camera/camera';
+import { cameraToWorld, focalPixels, type CameraPose } from '../camera/camera';
 import type { SplatData } from '../format/splats';
 import type { Transform } from '../scene/scene';
 import { dot, normalize, quatConjugate, quatRotate, scale, sub, type Vec3 } from './vec';
@@ -50,9 +50,7 @@ const SIGMAS = 3;
 export function pixelRay(pose: CameraPose, x: number, y: number, width: number, height: number): Ray {
   const f = focalPixels(pose.fovY, height);
   const c: Vec3 = [(x - width / 2) / f, -(y - height / 2) / f, -1];
-  const r = cameraRotation(pose);
-  const d: Vec3 = [r[0] * c[0] + r[1] * c[1] + r[2] * c[2], r[3] * c[0] + r[4] * c[1] + r[5] * c[2], r[6] * c[0] + r[7] * c[1] + r[8] * c[2]];
-  return { origin: [...pose.position], dir: normalize(d) };
+  return { origin: [...pose.position], dir: normalize(cameraToWorld(pose, c)) };
 }
 
 /** Slab test: the ray's [tNear, tFar] inside the box (tNear clamped to 0), or null when it misses. */

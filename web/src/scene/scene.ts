@@ -4,6 +4,7 @@
  * decode worker and go to the GPU as each one arrives, so the scene fills in progressively. Hiding a
  * layer or moving an object rewrites one model, never the splats.
  */
+import { mat4, quat } from 'gl-matrix';
 import type { CameraPose } from '../camera/camera';
 import type { SceneManifest } from '../format/manifest';
 import type { LoadProgress } from '../format/splat-loader';
@@ -97,23 +98,11 @@ export const shadowId = (objectId: string) => `${objectId}/shadow`;
 export const IDENTITY: Transform = { translation: [0, 0, 0], rotation: [0, 0, 0, 1], scale: 1 };
 const CONCURRENT_FILES = 3;
 
-/** Model -> world matrix (column-major 4x4) of x' = s R x + t, as strata/bundle/scene_bundle.py applies it. */
+/** Model -> world matrix (column-major 4x4) of x' = s R x + t, as strata/bundle/scene_bundle.py applies it
+ * (the rotation normalised here; a zero quaternion is no turn). */
 export function transformMatrix(t: Transform): Float32Array {
-  const [x, y, z, w] = t.rotation;
-  const n = Math.hypot(x, y, z, w) || 1;
-  const [qx, qy, qz, qw] = [x / n, y / n, z / n, w / n];
-  const r = [
-    1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
-    2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
-    2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy),
-  ];
-  const m = new Float32Array(16);
-  for (let col = 0; col < 3; col++) for (let row = 0; row < 3; row++) m[col * 4 + row] = r[row * 3 + col] * t.scale;
-  m[12] = t.translation[0];
-  m[13] = t.translation[1];
-  m[14] = t.translation[2];
-  m[15] = 1;
-  return m;
+  const q = quat.normalize([0, 0, 0, 0], t.rotation);
+  return mat4.fromRotationTranslationScale(new Float32Array(16), q, t.translation, [t.scale, t.scale, t.scale]) as Float32Array;
 }
 
 function entry(kind: SceneEntry['kind'], id: string, name: string, url: string, model: number, partial: Partial<SceneEntry> = {}): SceneEntry {

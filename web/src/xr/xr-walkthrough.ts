@@ -17,12 +17,13 @@
  * (one focal length, centred principal point) with no per-eye viewport, and no browser here exposes the
  * binding to test against; a VR-capable browser gets the WebGL2 path (choose-renderer.ts).
  */
+import { vec3 } from 'gl-matrix';
 import type { CameraPose } from '../camera/camera';
 import type { Pick, Ray } from '../edit/picking';
 import { viewFromProjection, type GlView } from '../render/webgl2/gl-view';
 import type { WebGl2Renderer } from '../render/webgl2/webgl2-renderer';
 import { Locomotion, thumbstick } from './locomotion';
-import { alignRig, headingOf, invertRigid, multiply, poseOfHead, rigMatrix, transformDirection, transformPoint, type Rig } from './xr-math';
+import { alignRig, headingOf, invertRigid, multiply, poseOfHead, rigMatrix, transformDirection, transformPoint, type Rig, type Vec3 } from './xr-math';
 
 export interface XrSelectionListener {
   onSelect?(objectId: string | null, ray: Ray, hit: Pick | null): void;
@@ -193,8 +194,7 @@ export class XrWalkthrough {
     if (!pose) return null;
     const world = multiply(rigMatrix(rig), pose.transform.matrix);
     const dir = transformDirection(world, [0, 0, -1]);
-    const n = Math.hypot(dir[0], dir[1], dir[2]);
-    return { origin: transformPoint(world, [0, 0, 0]), dir: [dir[0] / n, dir[1] / n, dir[2] / n] };
+    return { origin: transformPoint(world, [0, 0, 0]), dir: vec3.normalize(dir, dir) as Vec3 };
   }
 
   private selectStart(event: XRInputSourceEvent): void {

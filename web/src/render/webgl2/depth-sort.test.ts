@@ -1,7 +1,7 @@
 import { describe, expect, it } from 'vitest';
 import { viewMatrix } from '../../camera/camera';
 import { transformMatrix } from '../../scene/scene';
-import { radixSort, sortByDepth, sortReference, type SortInput, type SortModels } from './depth-sort';
+import { covariance6, radixSort, sortByDepth, sortReference, type SortInput, type SortModels } from './depth-sort';
 
 function rng(seed: number) {
   let s = seed >>> 0;
@@ -86,6 +86,29 @@ describe('worker depth sort', () => {
     for (let k = 1; k < out.length; k++) {
       const [a, b] = [keys[out[k - 1]], keys[out[k]]];
       expect(a < b || (a === b && out[k - 1] < out[k])).toBe(true);
+    }
+  });
+});
+
+describe('covariance6 (gl-matrix fromQuat)', () => {
+  it('is R S S R^T with R written out from the normalised quaternion (any length; zero is no turn)', () => {
+    const r = rng(3);
+    const out = new Float32Array(6);
+    for (let k = 0; k < 200; k++) {
+      const q = k === 0 ? [0, 0, 0, 0] : [r() - 0.5, r() - 0.5, r() - 0.5, r() - 0.5].map((v) => v * 3);
+      const s = [r() + 0.01, r() * 2 + 0.01, r() * 0.1 + 0.01];
+      covariance6(s, q, out, 0);
+      const n = Math.hypot(...q) || 1;
+      const [x, y, z, w] = q.map((v) => v / n);
+      const rm = [
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+      ];
+      const e = (i: number, j: number) => [0, 1, 2].reduce((a, c) => a + rm[i * 3 + c] * rm[j * 3 + c] * s[c] * s[c], 0);
+      const want = [e(0, 0), e(0, 1), e(0, 2), e(1, 1), e(1, 2), e(2, 2)];
+      const big = Math.max(...s) ** 2;
+      want.forEach((v, i) => expect(Math.abs(out[i] - v) / big).toBeLessThan(1e-6));
     }
   });
 });

@@ -8,6 +8,7 @@
  * floats order as their bits) take two counting passes, 16-bit keys (z quantised over this frame's depth
  * range) one. Both are stable, so equal keys keep index order, as the reference does.
  */
+import { mat3, quat, type ReadonlyQuat } from 'gl-matrix';
 import { REFERENCE } from '../raster-constants';
 
 export type KeyBits = 16 | 32;
@@ -78,17 +79,14 @@ export interface SortResult {
   count: number;
 }
 
-/** Sigma = R S S R^T of a Gaussian (quaternion xyzw, normalised here) as its 6 unique entries. */
-export function covariance6(scale: ArrayLike<number>, q: ArrayLike<number>, out: Float32Array, at: number): void {
-  const n = Math.hypot(q[0], q[1], q[2], q[3]) || 1;
-  const [x, y, z, w] = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
-  const r = [
-    1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-    2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-    2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-  ];
-  const m = r.map((v, k) => v * scale[k % 3]); // R S, row-major
-  const e = (i: number, j: number) => m[i * 3] * m[j * 3] + m[i * 3 + 1] * m[j * 3 + 1] + m[i * 3 + 2] * m[j * 3 + 2];
+const R = new Float64Array(9); // covariance6's scratch: one Gaussian at a time
+const Q = new Float64Array(4);
+
+/** Sigma = R S S R^T of a Gaussian (quaternion xyzw, normalised here; zero: no turn) as its 6 unique entries. */
+export function covariance6(scale: ArrayLike<number>, q: ReadonlyQuat, out: Float32Array, at: number): void {
+  const r = mat3.fromQuat(R, quat.normalize(Q, q)); // column-major: R[k * 3 + i] is row i of column k
+  const [s0, s1, s2] = [scale[0] * scale[0], scale[1] * scale[1], scale[2] * scale[2]];
+  const e = (i: number, j: number) => r[i] * r[j] * s0 + r[3 + i] * r[3 + j] * s1 + r[6 + i] * r[6 + j] * s2;
   out[at] = e(0, 0);
   out[at + 1] = e(0, 1);
   out[at + 2] = e(0, 2);
