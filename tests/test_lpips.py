@@ -76,6 +76,21 @@ def test_identical_images_are_at_zero_and_threads_are_left_alone(model, image):
     assert torch.get_num_threads() == 1
 
 
+def test_its_own_thread_count_is_restored_and_changes_nothing(model, image):
+    """The forward runs on ``threads`` torch threads and gives the caller's count back afterwards."""
+    import torch
+
+    other = noisy(image, 8)
+    torch.set_num_threads(2)
+    try:
+        on_one = Lpips(model.weights, threads=1).distance(image, other)
+        assert torch.get_num_threads() == 2
+        on_callers = Lpips(model.weights, threads=None).distance(image, other)
+    finally:
+        torch.set_num_threads(1)
+    assert on_one == pytest.approx(on_callers, rel=1e-5, abs=1e-7)
+
+
 def test_distance_rises_with_noise(model, image):
     d = [model.distance(image, noisy(image, s)) for s in (2, 8, 32)]
     assert 0 < d[0] < d[1] < d[2], d

@@ -107,12 +107,13 @@ def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig
     renders = render_views(splats, views, size)
     model, why = _lpips_model() if config.lpips else (None, "off")
     rows = []
-    for view, ref, (img, alpha) in zip(views, refs, renders):
+    distances = model.distances([(ref, img) for ref, (img, _) in zip(refs, renders)]) if model is not None else None
+    for i, (view, ref, (img, alpha)) in enumerate(zip(views, refs, renders)):
         row = {"yaw": view.yaw, "pitch": view.pitch, "psnr": round(psnr(ref, img), 3),
                "ssim": round(float(structural_similarity(ref, img, channel_axis=2, data_range=255)), 4),
                "holes": round(float((alpha < 0.5).mean()), 5)}
-        if model is not None:
-            row["lpips"] = round(float(model.distance(ref, img)), 4)
+        if distances is not None:
+            row["lpips"] = round(float(distances[i]), 4)
         rows.append(row)
     out = {"psnr": round(float(np.mean([r["psnr"] for r in rows])), 3),
            "psnr_min": round(float(min(r["psnr"] for r in rows)), 3),

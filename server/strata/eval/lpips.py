@@ -124,15 +124,17 @@ def _scaled(img: np.ndarray) -> np.ndarray:  # uint8 [H, W, 3] -> float32 [3, H,
 class Lpips:
     """LPIPS distances between uint8 sRGB images; 0 for identical images, larger = more different.
 
-    Runs under ``torch.no_grad()`` on the CPU in float32 and leaves torch's thread count as the
-    caller set it.
+    Runs under ``torch.no_grad()`` on the CPU in float32, on ``threads`` torch threads (restored after
+    each pass; None: the caller's count). One thread by default: on two shared cores the 14 capture views
+    at 1024 px took 1.4 s on two threads and 0.9 s on one (batched; 3.0 and 1.1 s a pair at a time).
     """
 
-    def __init__(self, weights: LpipsWeights | None = None, batch: int = 8):
+    def __init__(self, weights: LpipsWeights | None = None, batch: int = 8, threads: int | None = 1):
         import torch
 
         self.weights = load_lpips() if weights is None else weights
         self.batch = max(1, batch)  # image pairs per forward pass in `distances`
+        self.threads = threads
         self._w = [torch.from_numpy(np.ascontiguousarray(w, np.float32)) for w in self.weights.conv_weights]
         self._b = [torch.from_numpy(np.ascontiguousarray(b, np.float32)) for b in self.weights.conv_biases]
         self._lin = [torch.from_numpy(np.ascontiguousarray(l, np.float32)).view(1, -1, 1, 1) for l in self.weights.lins]
@@ -163,6 +165,15 @@ class Lpips:
 
         n = len(pairs)
         x = np.stack([_scaled(a) for a, _ in pairs] + [_scaled(b) for _, b in pairs])
+        caller = torch.get_num_threads()
+        if self.threads is not None:
+            torch.set_num_threads(self.threads)
+        try:
+            return self._forward(torch, F, x, n)
+        finally:
+            torch.set_num_threads(caller)
+
+    def _forward(self, torch, F, x: np.ndarray, n: int) -> list[float]:
         with torch.no_grad():
             h = torch.from_numpy(x)
             total = torch.zeros(n, dtype=torch.float32)
