@@ -33,6 +33,7 @@ from .manhattan import box_depth, box_lines, box_surface, fit_room
 from . import outdoor_prior
 from .superpixels import RegionStats, adjacency, region_stats, slic_labels
 from .superpixels import grow_regions as _grow, region_components as _components
+from .surface_runs import floor_islands, region_share, run_from_bottom, run_from_top
 
 SKY, GROUND, CEILING, WALL, VERTICAL = 0, 1, 2, 3, 4
 CLASS_NAMES = ("sky", "ground", "ceiling", "wall", "vertical")
@@ -57,6 +58,8 @@ class PriorParams:
     ground_tilt: bool = True  # outdoors: read the ground's tilt from its horizon (else level ground)
     seed_lat_deg: float = 1.0  # degrees: the regions grown from the zenith / nadir keep their centres this far from the horizon
     horizon_band_deg: float = 3.0  # degrees: regions centred this near the horizon join whichever surface continues into them
+    run_gap_deg: float = 3.0  # degrees: the runs of floor and ceiling from the poles step over a thin break (a cove's strip, a carpet's pattern) this short, when the surface carries on twice as far beyond it
+    floor_island_share: float = 0.0015  # of the image: smaller pieces of something else wholly inside the floor below the horizon are floor (a carpet's pattern)
     floor_min_cover: float = 0.4  # share of the azimuth a one-colour surface below the horizon, touching the floor, runs round to be more floor (beyond a rug), not furniture
     zenith_band: float = 0.2  # share of the rows, from the top, whose median CIELAB b* is the zenith's colour
     blue_sky_b: float = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
@@ -86,18 +89,6 @@ class PriorResult:
 
 
 latitudes, longitudes = erp_latitudes, erp_longitudes  # the prior's names for ops.erp's rows and columns
-
-
-def _run_from_bottom(mask: np.ndarray) -> np.ndarray:  # [W] first row (from the top) of the run of True touching the bottom
-    h = mask.shape[0]
-    flipped = ~mask[::-1]
-    first_false = np.where(flipped.any(axis=0), flipped.argmax(axis=0), h)
-    return h - first_false
-
-
-def _run_from_top(mask: np.ndarray) -> np.ndarray:  # [W] one past the last row of the run of True touching the top
-    blocked = ~mask
-    return np.where(blocked.any(axis=0), blocked.argmax(axis=0), mask.shape[0])
 
 
 def _standing_distance(labels: np.ndarray, other: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,
@@ -168,7 +159,8 @@ def _grow_surfaces(labels: np.ndarray, stats: RegionStats, pairs: np.ndarray, ce
     band = np.abs(centre_lat) <= np.radians(params.horizon_band_deg)
     upper = _grow(upper, pairs, stats, upper | (band & ~lower & (centre_lat >= 0)), params.grow_delta_e, params.grow_texture)
     lower = _grow(lower, pairs, stats, lower | (band & ~upper & (centre_lat < 0)), params.grow_delta_e, None)
-    return upper, _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e, params.floor_min_cover)
+    lower = _floor_around(lower, upper, labels, pairs, stats, params.grow_delta_e, params.floor_min_cover)
+    return upper, lower | (region_share(labels, floor_islands(lower[labels], params.floor_island_share), n) > 0.5)
 
 
 def _floor_around(lower: np.ndarray, upper: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats,
@@ -225,7 +217,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
     the room layout (walls at any angles) -- a room is one whose ceiling ends high above the horizon
     all round and where either finds walls near by."""
     h = labels.shape[0]
-    upper_end = _run_from_top(upper[labels])  # [W] rows 0..upper_end-1 are the upper region
+    upper_end = run_from_top(upper[labels], params.run_gap_deg)  # [W] rows 0..upper_end-1 are the upper region
     upper_lat = edge_latitude(upper_end, h)  # latitude of the boundary
     contact_r = _contact_distance(floor_lat, cam_h, params.max_distance)  # [W] horizontal metres
     ok = np.isfinite(contact_r) & (contact_r < params.max_room_size)
@@ -359,7 +351,7 @@ def _read_scene(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, fl
     lon = longitudes(w)
     cut = None
     if not blue_sky and params.scene != "outdoor" and \
-            np.median(edge_latitude(_run_from_top(upper[labels]), h)) <= np.radians(params.outdoor_horizon_deg):
+            np.median(edge_latitude(run_from_top(upper[labels], params.run_gap_deg), h)) <= np.radians(params.outdoor_horizon_deg):
         cut = room_edges.ceiling_above_walls(upper, labels, edges, floor_lat, floor_top < h)
     reading = _read_room(cut if cut is not None else upper, labels, floor_lat, floor_top, lon, edges, cam_h, params,
                          room_edges.CUT_HORIZON_DEG if cut is not None else params.outdoor_horizon_deg)
@@ -402,7 +394,7 @@ def _ground_plane(floor_top: np.ndarray, upper_px: np.ndarray, dirs: np.ndarray,
     h, w = upper_px.shape
     tilt, tilt_cue = None, None
     if not indoor and params.ground_tilt:
-        tilt, tilt_cue = outdoor_prior.ground_tilt(floor_top, _run_from_top(upper_px), dirs)
+        tilt, tilt_cue = outdoor_prior.ground_tilt(floor_top, run_from_top(upper_px, params.run_gap_deg), dirs)
     ground = outdoor_prior.ground_depth(dirs, cam_h, tilt, params.max_distance)
     if tilt is not None:  # the standing regions' contacts on the tilted ground
         rows = np.clip(floor_top, 0, h - 1)
@@ -441,16 +433,18 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     """The geometric prior of an ERP image ``rgb`` ([H, W, 3] uint8): the surfaces grown from the poles, indoors or
     out and the room, the camera height, the enclosure, then the structure standing in it (see the module's docstring)."""
     h, w = rgb.shape[:2]
+    # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
+    zenith_b = _zenith_b(rgb, params)
+    blue_sky = zenith_b <= params.blue_sky_b and params.scene == "auto"
+    if blue_sky or params.scene == "outdoor":  # a cove's strip and a carpet's pattern are a room's (outdoors they measured worse)
+        params = replace(params, run_gap_deg=0.0, floor_island_share=0.0)
     reg = _superpixels(rgb, params)
     labels, stats, pairs = reg.labels, reg.stats, reg.pairs
     upper, lower = _grow_surfaces(labels, stats, pairs, reg.centre_lat, params)
     lower_px = lower[labels]
-    floor_top = _run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
+    floor_top = run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
     floor_lat = edge_latitude(floor_top, h)
     cam_h = params.camera_height if params.camera_height is not None else params.default_camera_height
-    # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
-    zenith_b = _zenith_b(rgb, params)
-    blue_sky = zenith_b <= params.blue_sky_b and params.scene == "auto"
     reading = _read_scene(upper, labels, floor_lat, floor_top, room_edges.horizontal_edges(rgb), cam_h, params, blue_sky)
     indoor, upper = reading.indoor, reading.upper
     sky_cue = None

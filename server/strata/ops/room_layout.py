@@ -38,6 +38,7 @@ PLAUSIBLE = (0.8, 3.0)  # metres: a measured indoor camera height outside this i
 FLOOR_BEYOND_CAP = 20.0  # the most a column's seen floor beyond its wall costs (wall_costs)
 CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's
 CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
+MIN_WALL = 0.5  # metres: no wall line stands nearer the camera than this (nothing one photographs does)
 MIN_ROOM = 0.9  # metres: a room whose walls stand a median nearer than this is a misread (floor and ceiling read as small caps round the poles), not a room one stands in
 
 
@@ -282,7 +283,9 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
             ok = np.isfinite(reach) & (reach < max_room / default_height)
             if ok.sum() >= 16:
                 lines = np.concatenate([lines, candidate_lines(reach[ok, None] * dirs[ok])])
-        lines = lines[lines[:, 2] <= max_room / default_height]  # no wall farther than a room can be
+        # no wall farther than a room can be, nor, once the ceiling has placed walls, at the camera (floor contacts
+        # cut short by a carpet's pattern; the first pass keeps them, its ceiling is fitted on whatever walls it has)
+        lines = lines[(lines[:, 2] <= max_room / default_height) & ((step == 0) | (lines[:, 2] * default_height >= MIN_WALL))]
         if len(lines) < 3:
             return None
         # nor, along a column grazing a wall line, farther than that
@@ -299,8 +302,8 @@ def estimate_room(floor_lat: np.ndarray, ceiling_lat: np.ndarray, *, room_height
         planes, kind, residual = fit_ceiling(edge)
         relative = residual / max(float(np.median(edge[:, 1])), 1e-3)
         passes.append((relative, lines, labels, wall_r, planes, kind, residual))
-    if passes:  # the pass whose walls carry the ceiling edge most consistently
-        _, lines, labels, wall_r, planes, kind, residual = min(passes, key=lambda p: p[0])
+    if passes:  # the pass whose walls carry the ceiling edge most consistently, of those with no wall at the camera
+        _, lines, labels, wall_r, planes, kind, residual = min(passes, key=lambda p: (p[3].min() * default_height < MIN_WALL, p[0]))
     used = np.unique(labels)
     remap = np.full(len(lines), -1, np.int32)
     remap[used] = np.arange(len(used))
