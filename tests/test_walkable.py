@@ -185,3 +185,30 @@ def test_the_build_takes_the_depth_stages_camera_height_when_it_has_one() -> Non
     config = DepthConfig(prior=PriorParams(camera_height=1.3))
     assert camera_height_of(SimpleNamespace(depth_result=SimpleNamespace(camera_height=1.75)), config) == 1.75
     assert camera_height_of(SimpleNamespace(depth_result=SimpleNamespace()), config) == 1.3  # a DepthResult without one
+
+
+def test_floor_grown_up_a_wall_of_its_colour_counts_only_as_far_as_seen_either_side():
+    """A round room 2 m across the camera, but for a quarter of the azimuth the floor region ran up a wall of its
+    colour to the horizon and the ceiling ran down to 2 degrees (the bathroom photo): the layout put that
+    wall at 10 m, so the depth sees floor out to 10 m there. Nothing seen ends that floor, so it counts
+    only as far as the floor ends in the columns either side; elsewhere the region reaches the walls."""
+    from strata.ops.depth_prior import CEILING, WALL
+
+    w, h, cam_h, ceil_y = 720, 360, 1.6, 1.1
+    dirs = erp_pixel_directions(w, h)
+    horiz = np.hypot(dirs[..., 0], dirs[..., 2])
+    lon = np.arctan2(dirs[0, :, 0], -dirs[0, :, 2])
+    misread = (lon > np.radians(45)) & (lon < np.radians(135))  # round +x
+    wall_r = np.where(misread, 10.0, 2.0)[None, :]
+    floor_t = np.where(dirs[..., 1] < 0, cam_h / np.maximum(-dirs[..., 1], 1e-9), np.inf)
+    ceil_t = np.where(dirs[..., 1] > 0, ceil_y / np.maximum(dirs[..., 1], 1e-9), np.inf)
+    depth = np.minimum(np.minimum(floor_t, ceil_t), wall_r / horiz).astype(np.float32)
+    lat = np.arcsin(dirs[..., 1])
+    classes = np.where(floor_t <= depth + 1e-6, GROUND, np.where(ceil_t <= depth + 1e-6, CEILING, WALL)).astype(np.uint8)
+    classes[:, misread] = np.where(lat[:, misread] < 0, GROUND, np.where(lat[:, misread] > np.radians(2.0), CEILING, WALL))
+    region = walkable_region(depth, depth, classes, cam_h, True)
+    x, z = _cell_centres(region)
+    toward = np.abs(np.arctan2(x, -z) - np.pi / 2) < np.radians(30)
+    assert toward.any() and np.hypot(x, z)[toward].max() < 2.0, "the floor counts no farther than the walls either side"
+    assert np.hypot(x, z)[~toward].max() > 1.6, "the rest of the room is walkable to its walls"
+    assert region.note and "nothing seen ends the floor" in region.note

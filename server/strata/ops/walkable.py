@@ -6,7 +6,9 @@ that plane sees a floor point there (looked up cell -> pixel, so distant floor l
 a cell is *blocked* when a surface point between ``block_low`` above the floor and ``block_high``
 above the camera falls in it (walls, furniture; ceiling and sky never block). The walkable region is
 the 4-connected component of the camera's cell among seen-floor cells farther than ``body_radius``
-from every blocked cell. Its scene.json encoding is ``strata.bundle.walkable`` (SPEC.md "scene.json").
+from every blocked cell. Indoors, floor whose end nothing seen in the image marks (the floor region grown up a
+wall of its colour, only the room layout's wall ending it) counts only as far as the seen ends either side
+(``floor_runs``). Its scene.json encoding is ``strata.bundle.walkable`` (SPEC.md "scene.json").
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ import numpy as np
 from scipy import ndimage
 
 from .depth_prior import CEILING, GROUND, SKY
-from .erp import directions_to_erp, erp_pixel_directions
+from .erp import directions_to_erp, edge_latitude, erp_pixel_directions
+from .room_edges import CEILING_EDGE_DEG
+from .surface_runs import run_from_top
 
 
 @dataclass(frozen=True)
@@ -39,6 +43,10 @@ class WalkableConfig:
     min_area: float = 1.0  # square metres; a smaller region comes with a note
     speckle_fraction: float = 3e-4  # of the image's pixels: a smaller blocking blob that also ...
     speckle_rise: float = 0.3  # ... spans less height than this (metres) is texture the depth stage mistook for an object
+    max_floor_run: float = 12.0  # metres, indoors: a floor end farther than this is not seen (a room's floor ends at a wall
+    # seen well below the horizon; farther, it is a wall of the floor's colour read as floor: see floor_runs)
+    wall_agree: float = 1.25  # a floor run the layout's wall ends counts as seen where the ceiling's edge is this near that wall (ratio)
+    min_clip_deg: float = 2.0  # degrees of azimuth: fewer columns together whose floor's end is unseen are left as seen
 
     def validate(self) -> None:
         checks = {"cell": 0.01 <= self.cell <= 1.0, "body_radius": 0.0 <= self.body_radius <= 2.0,
@@ -48,7 +56,9 @@ class WalkableConfig:
                   "floor_tolerance": 0.0 <= self.floor_tolerance <= 1.0, "ground_slope": 0.0 <= self.ground_slope <= 1.0,
                   "close_radius": 0.0 <= self.close_radius <= 2.0, "open_radius": 0.0 <= self.open_radius <= 2.0,
                   "min_area": self.min_area >= 0.0,
-                  "speckle_fraction": 0.0 <= self.speckle_fraction <= 0.01, "speckle_rise": 0.0 <= self.speckle_rise <= 5.0}
+                  "speckle_fraction": 0.0 <= self.speckle_fraction <= 0.01, "speckle_rise": 0.0 <= self.speckle_rise <= 5.0,
+                  "max_floor_run": self.max_floor_run > 0.0, "wall_agree": self.wall_agree >= 1.0,
+                  "min_clip_deg": 0.0 <= self.min_clip_deg <= 90.0}
         for name, ok in checks.items():
             if not ok:
                 raise ValueError(f"walkable.{name}: {getattr(self, name)} is out of range")
@@ -123,6 +133,9 @@ def walkable_region(background_depth: np.ndarray,  # [H, W] float32 radial metre
     ui = np.mod(np.rint(u).astype(np.int64), w_img)
     vi = np.clip(np.rint(v).astype(np.int64), 0, h_img - 1)
     seen = floor_px[vi, ui]
+    runaway, reach = floor_runs(floor_px, fg_horiz, classes, cam_h, config) if indoor else (np.zeros(w_img, bool), np.full(w_img, np.inf))
+    if runaway.any():
+        seen &= ~(runaway[ui] & (np.hypot(cx, cz) > reach[ui]))
 
     blocked = np.zeros((n, n), bool)
     not_over = ~np.isin(classes, (SKY, CEILING))
@@ -163,10 +176,13 @@ def walkable_region(background_depth: np.ndarray,  # [H, W] float32 radial metre
     region = labels == labels[k, k]
 
     note = None
+    if runaway.any():
+        note = f"indoors nothing seen ends the floor in {100 * runaway.mean():.1f} % of the columns (a wall of the floor's colour read as floor): " \
+               "there it counts only as far as the nearer seen end either side"
     area = float(region.sum()) * config.cell ** 2
     if area < config.min_area:
         reason = "no floor seen around the capture point" if not floor_px.any() else "the seen floor near the capture point is enclosed by obstacles"
-        note = f"almost nothing is walkable ({area:.2f} m^2): {reason}; the walker stays at the capture point"
+        note = f"almost nothing is walkable ({area:.2f} m^2): {reason}; the walker stays at the capture point" + (f"; {note}" if note else "")
     rows, cols = np.nonzero(region)
     j0, j1 = max(0, rows.min() - 1), min(n, rows.max() + 2)
     i0, i1 = max(0, cols.min() - 1), min(n, cols.max() + 2)
@@ -174,7 +190,60 @@ def walkable_region(background_depth: np.ndarray,  # [H, W] float32 radial metre
     origin = (x0 + i0 * config.cell, z0 + j0 * config.cell)
     return WalkableRegion(-cam_h, config.cell, (round(float(origin[0]), 6), round(float(origin[1]), 6)), crop,
                           region_outline(crop, origin, config.cell), cam_h, note,
-                          {"seen": seen, "blocked": blocked, "region": region, "origin": (x0, z0)})
+                          {"seen": seen, "blocked": blocked, "region": region, "origin": (x0, z0), "runaway": runaway, "reach": reach})
+
+
+def floor_runs(floor_px: np.ndarray,  # [H, W] bool, pixels seeing the floor plane
+               horiz: np.ndarray,  # [H, W] float64 horizontal metres from the camera of each pixel's point
+               classes: np.ndarray,  # [H, W] uint8 strata.ops.depth_prior class per pixel
+               cam_h: float,  # metres above the floor
+               config: WalkableConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Indoors, how far the seen floor counts in each column. The floor's end is *seen* where something
+    other than floor stands just above it in the image, or the floor class above it ends below the
+    horizon (at something seen: furniture the prior took for floor), or the ceiling's edge (read well
+    above the horizon) stands over it within ``wall_agree``; it is not where the floor class runs on to
+    the horizon and only the room layout's wall ended the floor -- a wall of the floor's colour read as
+    floor -- nor farther than ``max_floor_run``. A column counts all its floor when its farthest floor's end is seen, else as far as
+    the farthest floor end seen in it, else as far as the nearer seen end in the columns either side.
+    -> ([W] columns clipped, [W] metres they count to (inf elsewhere))."""
+    h, w = floor_px.shape
+    cols = np.arange(w)
+    ceiling_end = run_from_top(classes == CEILING)  # one past the ceiling's last row from the zenith
+    # an edge read near the horizon places no wall (room_edges reads ceiling edges from CEILING_EDGE_DEG up)
+    high = edge_latitude(ceiling_end, h) >= np.radians(CEILING_EDGE_DEG[0])
+    ceiling_r = np.where((ceiling_end > 0) & high, horiz[np.clip(ceiling_end - 1, 0, h - 1), cols], np.inf)
+
+    # the top edge of each run of floor pixels in a column, and whether something seen ends it there
+    edge = np.zeros_like(floor_px)
+    edge[1:] = floor_px[1:] & ~floor_px[:-1]
+    above = np.zeros_like(classes)
+    above[1:] = classes[:-1]
+    agree = np.abs(np.log(np.maximum(ceiling_r[None, :], 1e-6) / np.maximum(horiz, 1e-6))) <= np.log(config.wall_agree)
+    # where the floor class itself ends above each pixel: a run of it reaching on to the horizon is a wall read as floor
+    rows = np.arange(h)[:, None]
+    last_other = np.maximum.accumulate(np.where(classes != GROUND, rows, -1), axis=0)
+    ground_end = np.zeros((h, w), np.int64)
+    ground_end[1:] = last_other[:-1] + 1  # the first row of the floor class's run that holds the row above
+    lat_end = edge_latitude(ground_end, h)
+    with np.errstate(divide="ignore"):
+        ground_r = np.where(lat_end < 0, cam_h / np.tan(np.maximum(-lat_end, 1e-9)), np.inf)
+    seen_edge = edge & ((above != GROUND) | (ground_r <= config.max_floor_run) | agree) & (horiz <= config.max_floor_run)
+    has = floor_px.any(axis=0)
+    top = np.where(has, floor_px.argmax(axis=0), 0)  # the topmost floor pixel: the farthest floor
+    far_seen = has & seen_edge[top, cols]
+    seen_r = np.where(seen_edge, horiz, -np.inf).max(axis=0)  # [W] the farthest floor end seen in each column
+    clipped = has & ~far_seen
+    k = max(1, int(round(config.min_clip_deg / 360.0 * w)))  # a wall spans degrees; a column or two is an edge's misread pixel
+    clipped = ndimage.binary_opening(np.concatenate([clipped[-k:], clipped, clipped[:k]]), np.ones(k, bool))[k:-k]
+    known = far_seen | (seen_r > 0)
+    if not clipped.any() or not known.any():
+        return np.zeros(w, bool), np.full(w, np.inf)  # nothing unseen, or nothing seen to measure by: left as seen
+    idx = np.flatnonzero(known)
+    ref = np.where(far_seen, horiz[top, cols], seen_r)[idx]
+    after = np.searchsorted(idx, cols) % len(idx)  # the next column whose end was seen, round the seam
+    either_side = np.minimum(ref[after], ref[after - 1])  # ... and the one before
+    reach = np.where(~clipped, np.inf, np.where(seen_r > 0, seen_r, either_side))
+    return clipped, reach
 
 
 def _without_speckles(mask: np.ndarray,  # [H, W] bool, blocking pixels
