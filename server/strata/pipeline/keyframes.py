@@ -6,7 +6,8 @@ After the layered fit and the capture solve / refinement this stage
 
 1. places candidate keyframes on straight paths out of the capture point inside the walkable region
    (``strata.ops.walkable``; without one, where the panorama's own depth leaves room), at ``distances``
-   0.5 / 1.0 / 1.5 m, at the capture height, each looking in ``yaws`` directions a little downwards;
+   0.5 / 1.0 / 1.5 m, at the capture height, each looking in ``yaws`` directions a little downwards; the
+   ``probe_rings`` farthest positions of each path are candidates (1: the farthest, which sees the most);
 2. probes each at ``probe_size`` pixels (one compiled coverage pass, no compositing:
    ``strata.ops.keyframe_probe``) and keeps the ``count`` that see the most of a thin scene, holes first
    (accumulated alpha < 0.9), then, weighted by ``stretch_weight``, stretched pixels (covered only by
