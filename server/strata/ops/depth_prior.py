@@ -436,8 +436,8 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     # a blue zenith is sky (rooms are not painted sky blue overhead): the scene is outdoors whatever its skyline
     zenith_b = _zenith_b(rgb, params)
     blue_sky = zenith_b <= params.blue_sky_b and params.scene == "auto"
-    if blue_sky or params.scene == "outdoor":  # a cove's strip and a carpet's pattern are a room's (outdoors they measured worse)
-        params = replace(params, run_gap_deg=0.0, floor_island_share=0.0)
+    if blue_sky or params.scene == "outdoor":  # a cove's strip is a room's (outdoors the runs over breaks measured worse)
+        params = replace(params, run_gap_deg=0.0)
     reg = _superpixels(rgb, params)
     labels, stats, pairs = reg.labels, reg.stats, reg.pairs
     upper, lower = _grow_surfaces(labels, stats, pairs, reg.centre_lat, params)
