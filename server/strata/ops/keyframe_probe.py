@@ -27,9 +27,9 @@ from numba import njit
 
 from . import raster_fast as rf
 from .keyframes import CULL_MARGIN, CULL_PAD_PX, HOLE_ALPHA, subset
-from .raster_forward import _row_span
-from .raster_project import NEAR, _camera_covariance, _cov2d, _to_camera
-from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, FRUSTUM_CLAMP, MAX_RADIUS, SMALL_RADIUS
+from .raster_forward import _pair_alpha, _row_span
+from .raster_project import NEAR, _camera_covariance, _footprint, _to_camera
+from .rasterize_reference import ALPHA_MIN, FRUSTUM_CLAMP
 
 JIT = dict(cache=True, error_model="numpy", fastmath=False)
 
@@ -142,43 +142,6 @@ def _capture_extents(means, log_scales, quats, out):  # pragma: no cover - compi
 
 
 @njit(**JIT)
-def _footprint(i, means, log_scales, quats, logits, wc, campos, focal, width, height, lim_x, lim_y, opacity_test,
-               rot, m, sig, tmp, sigc):  # pragma: no cover - compiled
-    """Gaussian i as ``raster_fast`` projects it -> (reaches the image, u, v, conic A, B, C, opacity, pixel box
-    x0, x1, y0, y1, view depth z); ``sig`` holds its world covariance after the call. ``opacity_test``:
-    False ignores the opacity (a box of a Gaussian whose opacity will be optimised)."""
-    _, _, _, p0, p1, p2 = _to_camera(i, means, campos, wc)
-    z = -p2
-    nothing = (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, -1, 0, -1, z)
-    if not z > NEAR:
-        return nothing
-    o = 1.0 / (1.0 + np.exp(-logits[i]))
-    if opacity_test and not o > ALPHA_MIN:
-        return nothing
-    u = width / 2 + focal * p0 / z
-    v = height / 2 - focal * p1 / z
-    _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc)
-    c00, c01, c11, _, _, _, _ = _cov2d(p0, p1, z, focal, lim_x, lim_y, sigc)
-    det = c00 * c11 - c01 * c01
-    if not det > 1e-12:
-        return nothing
-    lam = 0.5 * (c00 + c11) + np.sqrt(max(0.25 * (c00 - c11) ** 2 + c01 * c01, 0.0))
-    rad = np.ceil(3.0 * np.sqrt(max(lam, 0.0)))
-    if not (u + rad > 0 and u - rad < width and v + rad > 0 and v - rad < height):
-        return nothing
-    ex = min(np.ceil(3.0 * np.sqrt(c00)), MAX_RADIUS)  # the rasteriser's pixel box
-    ey = min(np.ceil(3.0 * np.sqrt(c11)), MAX_RADIUS)
-    if max(ex, ey) <= SMALL_RADIUS:
-        ex = max(ex, ey)
-        ey = ex
-    x0, x1 = int(max(np.floor(u) - ex, 0.0)), int(min(np.floor(u) + ex, width - 1.0))
-    y0, y1 = int(max(np.floor(v) - ey, 0.0)), int(min(np.floor(v) + ey, height - 1.0))
-    if x0 > x1 or y0 > y1:
-        return nothing
-    return True, u, v, c11 / det, -c01 / det, c00 / det, o, x0, x1, y0, y1, z
-
-
-@njit(**JIT)
 def _coverage(means, log_scales, quats, logits, radius, capture_extent, wc, campos, focal, width, height,
               tx, ty, ratio, min_px, t_all, t_plain):  # pragma: no cover - compiled
     lim_x = FRUSTUM_CLAMP * (width / 2) / focal
@@ -192,7 +155,7 @@ def _coverage(means, log_scales, quats, logits, radius, capture_extent, wc, camp
         if not (-p2 + r > 1e-3 and abs(p0) <= tx * zp + r * sx and abs(p1) <= ty * zp + r * sy):
             continue  # outside the frustum (view_cull's test)
         ok, u, v, ca, cb, cc, o, x0, x1, y0, y1, z = _footprint(i, means, log_scales, quats, logits, wc, campos, focal, width,
-                                                                height, lim_x, lim_y, True, rot, m, sig, tmp, sigc)
+                                                                height, NEAR, lim_x, lim_y, True, rot, m, sig, tmp, sigc)
         if not ok:
             continue
         dist = max(np.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-9)
@@ -203,12 +166,8 @@ def _coverage(means, log_scales, quats, logits, radius, capture_extent, wc, camp
             dy = py + 0.5 - v
             xa, xb = _row_span(dy, u, ca, cb, cc, floor, x0, x1)
             for px in range(xa, xb + 1):
-                dx = px + 0.5 - u
-                power = -0.5 * (ca * dx * dx + 2 * cb * dx * dy + cc * dy * dy)
-                if power > 0 or power < floor:
-                    continue
-                a = min(ALPHA_MAX, o * np.exp(power))
-                if a < ALPHA_MIN:
+                a = _pair_alpha(px + 0.5 - u, dy, ca, cb, cc, o, floor)
+                if a == 0.0:
                     continue
                 t_all[py, px] *= 1.0 - a
                 if not stretched:
@@ -255,6 +214,6 @@ def _boxes(means, log_scales, quats, logits, wc, campos, focal, width, height, o
     rot, m, sig, tmp, sigc = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     for i in range(means.shape[0]):
         ok, _, _, _, _, _, _, x0, x1, y0, y1, _ = _footprint(i, means, log_scales, quats, logits, wc, campos, focal, width,
-                                                             height, lim_x, lim_y, opacity_test, rot, m, sig, tmp, sigc)
+                                                             height, NEAR, lim_x, lim_y, opacity_test, rot, m, sig, tmp, sigc)
         if ok:
             box[i, 0], box[i, 1], box[i, 2], box[i, 3] = x0, x1, y0, y1

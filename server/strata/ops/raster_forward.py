@@ -69,6 +69,17 @@ def _row_span(dy, u, ca, cb, cc, floor, x0, x1):
 
 
 @njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _pair_alpha(dx, dy, ca, cb, cc, o, floor):
+    """The alpha of one (Gaussian, pixel) pair at offset (dx, dy) from its image mean: min(ALPHA_MAX, o exp(power)),
+    or 0 where the pair is dropped (power above 0 or under the floor, alpha under ALPHA_MIN)."""
+    power = -0.5 * (ca * dx * dx + 2 * cb * dx * dy + cc * dy * dy)
+    if power > 0 or power < floor:
+        return 0.0
+    a = min(ALPHA_MAX, o * np.exp(power))
+    return a if a >= ALPHA_MIN else 0.0
+
+
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
 def _tile_rect(t, tile, tiles_x, width, height):
     """Tile t's pixels: -> (tx0, ty0, tx1, ty1) inclusive, its width tw and its pixel count."""
     tx0 = (t % tiles_x) * tile
@@ -110,12 +121,8 @@ def _forward(start, entries, spacked, sbox, tile, tiles_x, width, height, bg, rg
                     T = tt[li]
                     if T < T_MIN:
                         continue
-                    dx = px + 0.5 - u
-                    power = -0.5 * (ca * dx * dx + 2 * cb * dx * dy + cc * dy * dy)
-                    if power > 0 or power < floor:
-                        continue
-                    a = min(ALPHA_MAX, o * np.exp(power))
-                    if a < ALPHA_MIN:
+                    a = _pair_alpha(px + 0.5 - u, dy, ca, cb, cc, o, floor)
+                    if a == 0.0:
                         continue
                     w = T * a
                     col[li, 0] += w * spacked[e, _R]

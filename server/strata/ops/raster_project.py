@@ -107,55 +107,68 @@ def _project(means, log_scales, quats, colors, logits, wc, campos, focal, width,
                          lim_x, lim_y, packed, box, visible, z_out, rot, m, sig, tmp, sigc)
 
 
-@njit(cache=True, error_model="numpy", fastmath=False)
-def _project_one(i, means, log_scales, quats, colors, logits, wc, campos, focal, width, height, near,
-             lim_x, lim_y, packed, box, visible, z_out, rot, m, sig, tmp, sigc):
-    visible[i] = False
-    d0, d1, d2, p0, p1, p2 = _to_camera(i, means, campos, wc)
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _footprint(i, means, log_scales, quats, logits, wc, campos, focal, width, height, near, lim_x, lim_y, opacity_test,
+               rot, m, sig, tmp, sigc):
+    """Gaussian i's footprint on the image -> (reaches the image, u, v, conic A, B, C, opacity, pixel box
+    x0, x1, y0, y1 (the reference's enumeration), view depth z); ``sig`` holds its world covariance after
+    the call. ``opacity_test``: False ignores the opacity (a box of a Gaussian whose opacity will be optimised)."""
+    _, _, _, p0, p1, p2 = _to_camera(i, means, campos, wc)
     z = -p2
-    z_out[i] = z
+    nothing = (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, -1, 0, -1, z)
     if not z > near:
-        return
+        return nothing
+    o = 1.0 / (1.0 + np.exp(-logits[i]))
+    if opacity_test and not o > ALPHA_MIN:
+        return nothing
     u = width / 2 + focal * p0 / z
     v = height / 2 - focal * p1 / z
     _camera_covariance(i, log_scales, quats, wc, rot, m, sig, tmp, sigc)
     c00, c01, c11, _, _, _, _ = _cov2d(p0, p1, z, focal, lim_x, lim_y, sigc)
     det = c00 * c11 - c01 * c01
     if not det > 1e-12:
-        return
+        return nothing
     lam = 0.5 * (c00 + c11) + np.sqrt(max(0.25 * (c00 - c11) ** 2 + c01 * c01, 0.0))
-    radius = np.ceil(3.0 * np.sqrt(max(lam, 0.0)))
-    if not (u + radius > 0 and u - radius < width and v + radius > 0 and v - radius < height):
-        return
-    o = 1.0 / (1.0 + np.exp(-logits[i]))
-    if not o > ALPHA_MIN:
-        return
+    rad = np.ceil(3.0 * np.sqrt(max(lam, 0.0)))
+    if not (u + rad > 0 and u - rad < width and v + rad > 0 and v - rad < height):
+        return nothing
     ex = min(np.ceil(3.0 * np.sqrt(c00)), MAX_RADIUS)
     ey = min(np.ceil(3.0 * np.sqrt(c11)), MAX_RADIUS)
     if max(ex, ey) <= SMALL_RADIUS:  # the reference splats small footprints over a square of their larger extent
         ex = max(ex, ey)
         ey = ex
-    bx = np.floor(u)
-    by = np.floor(v)
-    x0 = max(bx - ex, 0.0)
-    x1 = min(bx + ex, width - 1.0)
-    y0 = max(by - ey, 0.0)
-    y1 = min(by + ey, height - 1.0)
+    x0, x1 = int(max(np.floor(u) - ex, 0.0)), int(min(np.floor(u) + ex, width - 1.0))
+    y0, y1 = int(max(np.floor(v) - ey, 0.0)), int(min(np.floor(v) + ey, height - 1.0))
     if x0 > x1 or y0 > y1:
+        return nothing
+    return True, u, v, c11 / det, -c01 / det, c00 / det, o, x0, x1, y0, y1, z
+
+
+@njit(cache=True, error_model="numpy", fastmath=False)
+def _project_one(i, means, log_scales, quats, colors, logits, wc, campos, focal, width, height, near,
+             lim_x, lim_y, packed, box, visible, z_out, rot, m, sig, tmp, sigc):
+    visible[i] = False
+    ok, u, v, ca, cb, cc, o, x0, x1, y0, y1, z = _footprint(i, means, log_scales, quats, logits, wc, campos, focal, width,
+                                                            height, near, lim_x, lim_y, True, rot, m, sig, tmp, sigc)
+    z_out[i] = z
+    if not ok:
         return
-    box[i, 0] = int(x0)
-    box[i, 1] = int(x1)
-    box[i, 2] = int(y0)
-    box[i, 3] = int(y1)
+    box[i, 0] = x0
+    box[i, 1] = x1
+    box[i, 2] = y0
+    box[i, 3] = y1
     packed[i, _U] = u
     packed[i, _V] = v
-    packed[i, _A] = c11 / det
-    packed[i, _B] = -c01 / det
-    packed[i, _C] = c00 / det
+    packed[i, _A] = ca
+    packed[i, _B] = cb
+    packed[i, _C] = cc
     packed[i, _O] = o
     packed[i, _R] = max(colors[i, 0], 0.0)
     packed[i, _G] = max(colors[i, 1], 0.0)
     packed[i, _BL] = max(colors[i, 2], 0.0)
+    d0 = means[i, 0] - campos[0]
+    d1 = means[i, 1] - campos[1]
+    d2 = means[i, 2] - campos[2]
     packed[i, _D] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     packed[i, _P] = np.log(ALPHA_MIN / o) - 1e-9
     visible[i] = True

@@ -16,9 +16,9 @@ import scipy.sparse as sp
 from numba import njit, prange
 
 from .raster_fast import GaussianParams, RasterCamera, _checked
-from .raster_forward import _bin, _entry, _gather, _row_span, _tile_rect
+from .raster_forward import _bin, _entry, _gather, _pair_alpha, _row_span, _tile_rect
 from .raster_project import _NP, NEAR, TILE, _project
-from .rasterize_reference import ALPHA_MAX, ALPHA_MIN, T_MIN
+from .rasterize_reference import T_MIN
 
 JIT = dict(parallel=True, cache=True, error_model="numpy", fastmath=False)
 
@@ -46,12 +46,8 @@ def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, counts, o
                     T = tt[li]
                     if T < T_MIN:
                         continue
-                    dx = px + 0.5 - u
-                    power = -0.5 * (ca * dx * dx + 2 * cb * dx * dy + cc * dy * dy)
-                    if power > 0 or power < floor:
-                        continue
-                    a = min(ALPHA_MAX, o * np.exp(power))
-                    if a < ALPHA_MIN:
+                    a = _pair_alpha(px + 0.5 - u, dy, ca, cb, cc, o, floor)
+                    if a == 0.0:
                         continue
                     if write:
                         out_pix[base + n] = py * width + px
