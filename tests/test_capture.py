@@ -323,7 +323,7 @@ def _build(tmp_path: Path, rgb: np.ndarray, prompt: str) -> dict:
     return read_manifest(folder / "scene.json")["metrics"]
 
 
-def _assert_invariant(m: dict, floor: float) -> None:
+def _assert_invariant(m: dict, floor: float, max_per_pixel: float = 1.2) -> None:
     stages = ("lift", "fit", "capture", "bundle")
     assert all(f"capture.{s}.psnr" in m for s in stages), "every stage is checked"
     assert m["capture.bundle.holes"] < 0.01, "no sector of the sphere comes out empty"
@@ -334,7 +334,7 @@ def _assert_invariant(m: dict, floor: float) -> None:
     if not m.get("capture.capture.reverted"):  # the solve works on the quantised geometry: the file costs little
         assert m["capture.bundle.psnr"] >= kept - 0.2, "the bundle's quantisation costs little"
     assert m["capture.bundle.psnr"] >= floor and m["capture.bundle.psnr_min"] >= floor - 8
-    assert m["capture.bundle.gaussians_per_pixel"] <= 1.2
+    assert m["capture.bundle.gaussians_per_pixel"] <= max_per_pixel
 
 
 @pytest.mark.parametrize("kind,prompt", SCENES, ids=[k for k, _ in SCENES])
@@ -354,7 +354,10 @@ def test_every_procedural_scene_type_reproduces_its_panorama(tmp_path: Path, kin
 def test_every_real_panorama_reproduces_itself(tmp_path: Path, name: str) -> None:
     with Image.open(PANORAMAS / name) as im:
         rgb = np.asarray(im.convert("RGB").resize((256, 128), Image.Resampling.BOX))
-    _assert_invariant(_build(tmp_path, rgb, name), floor=21.0)
+    # at 256 px an object's hidden sides, sampled at its pixel footprint along its depth, add Gaussians in
+    # proportion to its size in metres, not to its pixels: the master bedroom read at its real size (a
+    # 14-wall room since 4b08d3d, not a box of walls 0.44 m away) has a 2 m bed and a 3 m canopy, 1.37 per pixel
+    _assert_invariant(_build(tmp_path, rgb, name), floor=21.0, max_per_pixel=1.5)
 
 
 def test_degenerate_panoramas_keep_the_invariant(tmp_path: Path) -> None:
