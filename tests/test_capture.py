@@ -209,8 +209,8 @@ def test_the_culled_refinement_step_is_the_full_one() -> None:
     assert np.abs(g_f["colors"]).sum() > 0
 
 
-def test_adam_on_every_row_in_place_is_the_row_indexed_step() -> None:
-    """The refinement's step (every row, in place, groups with learning rate 0 skipped: no gradient needed)
+def test_adam_on_every_row_is_the_row_indexed_step() -> None:
+    """The refinement's step (every row through a slice, groups with learning rate 0 skipped: no gradient needed)
     equals the fit's row-indexed step (the reference) over several steps; the frozen groups never move."""
     from strata.pipeline.fit import Adam
 

@@ -161,7 +161,6 @@ class Lpips:
 
     def _forward_pairs(self, pairs: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[float]:
         import torch
-        import torch.nn.functional as F
 
         n = len(pairs)
         x = np.stack([_scaled(a) for a, _ in pairs] + [_scaled(b) for _, b in pairs])
@@ -169,11 +168,14 @@ class Lpips:
         if self.threads is not None:
             torch.set_num_threads(self.threads)
         try:
-            return self._forward(torch, F, x, n)
+            return self._forward(x, n)
         finally:
             torch.set_num_threads(caller)
 
-    def _forward(self, torch, F, x: np.ndarray, n: int) -> list[float]:
+    def _forward(self, x: np.ndarray, n: int) -> list[float]:
+        import torch
+        import torch.nn.functional as F
+
         with torch.no_grad():
             h = torch.from_numpy(x)
             total = torch.zeros(n, dtype=torch.float32)

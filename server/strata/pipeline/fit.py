@@ -235,32 +235,24 @@ class Adam:
         self.t = 0
 
     def step(self, params: rf.GaussianParams, grads: dict[str, np.ndarray], rows: np.ndarray | None) -> None:
-        """``grads[k]``: the gradients of ``rows`` only (``rows`` None: of every row, stepped in place). A group
+        """``grads[k]``: the gradients of ``rows`` only (``rows`` None: of every row, through a slice). A group
         whose learning rate is the scalar 0 is never stepped (its parameters could not move), so it needs no
         gradient."""
         self.t += 1
         c1, c2 = 1 - self.b1**self.t, 1 - self.b2**self.t
+        sel = slice(None) if rows is None else rows  # a slice: no gather / scatter copies of every row
         for k in _GROUPS:
             lr = self.lrs[k]
             if not isinstance(lr, np.ndarray) and lr == 0:
                 continue
             g = grads[k]
-            if rows is None:
-                m, v = self.m[k], self.v[k]
-                m *= self.b1
-                m += (1 - self.b1) * g
-                v *= self.b2
-                v += (1 - self.b2) * g * g
-                getattr(params, k)[...] -= (lr.reshape(-1, *([1] * (g.ndim - 1))) if isinstance(lr, np.ndarray) else lr) \
-                    * (m / c1) / (np.sqrt(v / c2) + self.eps)
-                continue
-            m = self.b1 * self.m[k][rows] + (1 - self.b1) * g
-            v = self.b2 * self.v[k][rows] + (1 - self.b2) * g * g
-            self.m[k][rows] = m
-            self.v[k][rows] = v
+            m = self.b1 * self.m[k][sel] + (1 - self.b1) * g
+            v = self.b2 * self.v[k][sel] + (1 - self.b2) * g * g
+            self.m[k][sel] = m
+            self.v[k][sel] = v
             if isinstance(lr, np.ndarray):
-                lr = lr[rows].reshape(-1, *([1] * (g.ndim - 1)))
-            getattr(params, k)[rows] -= lr * (m / c1) / (np.sqrt(v / c2) + self.eps)
+                lr = lr[sel].reshape(-1, *([1] * (g.ndim - 1)))
+            getattr(params, k)[sel] -= lr * (m / c1) / (np.sqrt(v / c2) + self.eps)
 
     def reindex(self, index: np.ndarray, added: int) -> None:
         for state in (self.m, self.v):
