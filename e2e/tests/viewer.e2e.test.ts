@@ -33,6 +33,11 @@ const holdKeysUntil = async (page: Page, keys: string[], reached: (pose: Pose) =
   }
 };
 const holdKeyUntil = (page: Page, key: string, reached: (pose: Pose) => boolean) => holdKeysUntil(page, [key], reached);
+// the pose once the keys are up: the page's own frames can still move it between the last read and the release
+const poseAfterRelease = async (page: Page): Promise<Pose> => {
+  await page.evaluate(() => (window as unknown as { strata: { viewer: { frame(): Promise<unknown> } } }).strata.viewer.frame());
+  return (await viewerState(page)).pose as Pose;
+};
 let page: Page;
 
 interface ReferenceMeta {
@@ -211,7 +216,7 @@ describe('navigation', () => {
     expect(pose.position[2]).toBeLessThan(-0.2);
     expect(Math.abs(pose.position[0])).toBeLessThan(1e-6);
     expect(pose.yaw).toBe(0);
-    const z = pose.position[2];
+    const z = (await poseAfterRelease(page)).position[2];
     await holdKeyUntil(page, 'KeyD', (p) => p.position[0] > 0.1);
     pose = await holdKeyUntil(page, 'KeyE', (p) => p.position[1] > 0.1);
     expect(pose.position[0]).toBeGreaterThan(0.1);
