@@ -77,7 +77,7 @@ def test_complete_layers_records_the_method_of_every_hole(model):
     completion = complete_layers(rgb, plan, config)
     records = sorted(completion.holes, key=lambda r: r["pixels"])
     assert [r["method"] for r in records] == ["migan", "membrane"]
-    assert records[0]["pixels"] == 16 * 20 and set(records[0]["view"]) == {"yaw", "pitch", "fov"}
+    assert records[0]["pixels"] == 16 * 20 and set(records[0]["view"]) == {"yaw", "pitch", "fov", "size"}
     assert records[1]["pixels"] == 8 * w and "surrounds the viewer" in records[1]["reason"]
     out = completion.panoramas[0]
     np.testing.assert_array_equal(out[~hole], rgb[~hole])

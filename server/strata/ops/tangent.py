@@ -87,7 +87,12 @@ class ViewFootprint:
 
 
 def erp_footprint(view: TangentView, size: int, width: int, height: int) -> ViewFootprint:
-    d = erp_pixel_directions(width, height)
+    return direction_footprint(view, size, erp_pixel_directions(width, height))
+
+
+def direction_footprint(view: TangentView, size: int, d: np.ndarray,  # [..., 2 or more dims, 3] unit world directions
+                        ) -> ViewFootprint:
+    """``erp_footprint`` for any grid of directions (e.g. [K, 1, 3]: only a hole's ERP pixels)."""
     cam = d @ view_rotation(view)  # world -> camera (rotation is orthonormal)
     z = -cam[..., 2]
     f = focal(view, size)

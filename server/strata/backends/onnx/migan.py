@@ -39,6 +39,7 @@ class MiganInpaintConfig:
     margin: float = 1.6  # the view spans this many times the hole's angular size
     max_fov: float = 120.0  # degrees; wider holes are filled by the membrane (and layers.json says so)
     rim: int = 0  # pixels the mask is grown by before the graph sees it (see above); 0: input_size // 64
+    density: float = 2.0  # view pixels per panorama pixel, small holes' views packed several to a call (OnnxInpaintConfig.density); 0: one 512 px view a hole
 
     def resolved(self) -> Path:
         return Path(self.model) if self.model else migan_model_path()
@@ -50,6 +51,8 @@ class MiganInpaintModel(OnnxInpaintModel):
     def __init__(self, config: MiganInpaintConfig = MiganInpaintConfig()):
         if config.input_size < 64:
             raise ModelError("complete.migan.input_size", f"{config.input_size} must be >= 64")
+        if config.density < 0:
+            raise ModelError("complete.migan.density", f"{config.density} must be >= 0 (0: one full-size view a hole)")
         if config.rim < 0:
             raise ModelError("complete.migan.rim", f"{config.rim} must be >= 0 (0: input_size // 64)")
         path = config.resolved()
@@ -59,7 +62,7 @@ class MiganInpaintModel(OnnxInpaintModel):
             raise ModelError(FIELD, hint)
         self.migan = config
         self.config = OnnxInpaintConfig(model=str(path), input_size=config.input_size, margin=config.margin,
-                                        max_fov=config.max_fov)
+                                        max_fov=config.max_fov, density=config.density)
         self.session = load_session(path, FIELD)
         names = {i.name: i for i in self.session.get_inputs()}
         if set(names) != {"image", "mask"} or any(i.type != "tensor(uint8)" for i in names.values()):
