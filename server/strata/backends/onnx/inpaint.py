@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ...ops.erp import erp_pixel_directions, seam_components
+from ...ops.erp import erp_to_directions, seam_components
 from ...ops.tangent import TangentView, direction_footprint, erp_to_view, view_to_erp
 from .session import ModelError, load_session
 
@@ -156,10 +156,10 @@ class OnnxInpaintModel:
         records: list[dict] = []
         jobs: list[tuple[np.ndarray, np.ndarray, TangentView, dict]] = []  # (hole, its pixels' directions, view, record)
         _, comp = seam_components(mask)  # a hole crossing the seam in several pieces is one hole
-        dirs = erp_pixel_directions(w, h)
         for label in np.unique(comp[mask]):
             hole = mask & (comp == label)
-            d = dirs[hole]
+            rows, cols = np.nonzero(hole)
+            d = erp_to_directions(cols, rows, w, h)  # = erp_pixel_directions(w, h)[hole], for the hole's pixels only
             record = {"pixels": int(hole.sum()), "method": self.method}
             records.append(record)
             view = view_for_hole(d, self.config.margin)
