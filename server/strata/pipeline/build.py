@@ -16,7 +16,7 @@ import numpy as np
 
 from ..bundle.manifest import write_manifest
 from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
-from ..eval.capture import CaptureConfig, capture_fidelity
+from ..eval.capture import CaptureConfig, capture_fidelity, capture_views, reference_views, size_for
 from .capture import CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, refine_parts, solve_parts
 from .errors import StageError
 from .fit import FitConfig, backend_name, fit_lifted, step_for
@@ -97,11 +97,14 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     reference = layered.rgb[-1]
     checks: dict[str, dict] = {}
     stage_check = CaptureConfig(lpips=False, max_size=256)
+    stage_refs: list[np.ndarray] = []  # the panorama's views, resampled once for every stage's check
 
     def check(stage: str) -> None:
         if config.check == "stages":
             start = time.perf_counter()
-            score = capture_fidelity(merged(scene_parts(lifted, extraction)), reference, stage_check)
+            if not stage_refs:
+                stage_refs.extend(reference_views(reference, capture_views(stage_check.fov), size_for(reference.shape[1], stage_check)))
+            score = capture_fidelity(merged(scene_parts(lifted, extraction)), reference, stage_check, references=stage_refs)
             checks[stage] = {k: score[k] for k in ("psnr", "psnr_min", "ssim", "holes", "gaussians_per_pixel")}
             seconds[f"check_{stage}"] = round(time.perf_counter() - start, 3)
     check("lift")
@@ -177,7 +180,9 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     if config.check != "off":
         start = time.perf_counter()
         _, stored = load_bundle_splats(folder)
-        final = capture_fidelity(stored, reference, CaptureConfig())
+        full = CaptureConfig()
+        same = bool(stage_refs) and size_for(reference.shape[1], full) == size_for(reference.shape[1], stage_check) and full.fov == stage_check.fov
+        final = capture_fidelity(stored, reference, full, references=stage_refs if same else None)
         checks["bundle"] = {k: v for k, v in final.items() if k != "per_view"}
         seconds["check_bundle"] = round(time.perf_counter() - start, 3)
         manifest["metrics"].update(flat_metrics("capture", checks))
