@@ -188,6 +188,13 @@ def test_probe_maps_equal_two_renders(room):
         ref_holes, ref_stretched = kp.probe_maps_reference(scene, cam, ratio, 0.5)
         assert np.array_equal(holes, ref_holes) and np.array_equal(stretched, ref_stretched)
         shares[ratio] = stretched.mean()
+    cams = [rf.RasterCamera.from_fov(kf.look_rotation(yaw, -20.0), np.array([x, 0.0, -0.4]), 90.0, 48, 48)
+            for yaw in (0.0, 90.0, 200.0) for x in (0.0, 0.9)]
+    many = kp.probe_maps_many(scene, cams, 2.0, 0.5)  # the probes spread over the threads: each one's own maps
+    for c, (holes, stretched) in zip(cams, many):
+        one_holes, one_stretched = kp.probe_maps(scene, c, 2.0, 0.5)
+        assert np.array_equal(holes, one_holes) and np.array_equal(stretched, one_stretched)
+    assert any(h.any() for h, _ in many) and any(st.any() for _, st in many)
     flags = kp.stretched_flags(scene, cam, 2.0, 0.5)
     assert flags[base.count:].mean() > 0.5 and flags[:base.count].mean() < 0.01, "edge-on Gaussians are stretched, the lift's are not"
     assert shares[2.0] > 0.002 and shares[50.0] == 0

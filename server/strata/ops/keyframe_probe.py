@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from . import raster_fast as rf
 from .keyframes import CULL_MARGIN, CULL_PAD_PX, HOLE_ALPHA, subset
@@ -139,6 +139,37 @@ def _capture_extents(means, log_scales, quats, out):  # pragma: no cover - compi
         _camera_covariance(i, log_scales, quats, eye, rot, m, sig, tmp, sigc)
         d = max(np.sqrt(means[i, 0] ** 2 + means[i, 1] ** 2 + means[i, 2] ** 2), 1e-9)
         out[i] = _extent_across(sig, means[i, 0] / d, means[i, 1] / d, means[i, 2] / d)
+
+
+def probe_maps_many(scene: ProbeScene, cams: list[rf.RasterCamera], ratio: float, min_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``probe_maps`` for several cameras of one size, the probes spread over the threads; each probe's
+    pass is ``probe_maps``'s own (the same maps, bit for bit)."""
+    if not cams:
+        return []
+    h, w = cams[0].height, cams[0].width
+    if any((c.height, c.width) != (h, w) for c in cams):
+        raise ValueError("probe_maps_many: the cameras must share one size")
+    p = scene.params
+    t_all, t_plain = np.ones((len(cams), h, w)), np.ones((len(cams), h, w))
+    wcs = np.ascontiguousarray(np.stack([np.asarray(c.rotation, np.float64).T for c in cams]))
+    pos = np.ascontiguousarray(np.stack([np.asarray(c.position, np.float64) for c in cams]))
+    focals = np.array([c.focal for c in cams], np.float64)
+    tx, ty = (w / 2 + CULL_PAD_PX) / focals, (h / 2 + CULL_PAD_PX) / focals
+    _coverage_many(p.means, p.log_scales, p.quats, p.opacity_logits, scene.radius, scene.capture_extent, wcs, pos, focals,
+                   w, h, tx, ty, ratio, min_px, t_all, t_plain)
+    out = []
+    for k in range(len(cams)):
+        holes = 1.0 - t_all[k] < HOLE_ALPHA
+        out.append((holes, ~holes & (1.0 - t_plain[k] < HOLE_ALPHA)))
+    return out
+
+
+@njit(parallel=True, **JIT)
+def _coverage_many(means, log_scales, quats, logits, radius, capture_extent, wcs, campos, focals, width, height,
+                   tx, ty, ratio, min_px, t_all, t_plain):  # pragma: no cover - compiled
+    for k in prange(wcs.shape[0]):
+        _coverage(means, log_scales, quats, logits, radius, capture_extent, wcs[k], campos[k], focals[k], width, height,
+                  tx[k], ty[k], ratio, min_px, t_all[k], t_plain[k])
 
 
 @njit(**JIT)

@@ -43,7 +43,7 @@ from scipy.spatial import cKDTree
 from ..backends.diffusion.sds import SdsConfig
 from ..bundle.splats import Splats
 from ..ops import keyframes as kf
-from ..ops.keyframe_probe import ProbeScene, probe_maps, reaching_new
+from ..ops.keyframe_probe import ProbeScene, probe_maps_many, reaching_new
 from ..ops import raster_fast as rf
 from ..ops.erp import directions_to_erp
 from ..ops.inpaint import inpaint_view
@@ -168,14 +168,14 @@ def choose(params: rf.GaussianParams, front_depth: np.ndarray, region, config: K
     holes first, stretched weighted by ``stretch_weight`` (``strata.ops.keyframe_probe``: one render each)."""
     scene = ProbeScene.of(params)
     min_px = config.stretch_px * config.probe_size / keyframe_size(front_depth.shape[1], config)
+    candidates = [(p, pos, 360.0 * j / config.yaws) for p, pos in enumerate(positions(front_depth, region, config))
+                  for j in range(config.yaws)]
+    cams = [rf.RasterCamera.from_fov(kf.look_rotation(yaw, config.pitch), pos, config.fov, config.probe_size, config.probe_size)
+            for _, pos, yaw in candidates]
     probes = []
-    for p, pos in enumerate(positions(front_depth, region, config)):
-        for j in range(config.yaws):
-            yaw = 360.0 * j / config.yaws
-            cam = rf.RasterCamera.from_fov(kf.look_rotation(yaw, config.pitch), pos, config.fov, config.probe_size, config.probe_size)
-            holes, stretched = probe_maps(scene, cam, config.stretch_ratio, min_px)
-            h, st = float(holes.mean()), float(stretched.mean())
-            probes.append((h + config.stretch_weight * st, h, st, p, pos, yaw))
+    for (p, pos, yaw), (holes, stretched) in zip(candidates, probe_maps_many(scene, cams, config.stretch_ratio, min_px)):
+        h, st = float(holes.mean()), float(stretched.mean())
+        probes.append((h + config.stretch_weight * st, h, st, p, pos, yaw))
     probes.sort(key=lambda t: -t[0])
     chosen: list[Keyframe] = []
     used: dict[int, int] = {}
