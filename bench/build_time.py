@@ -12,7 +12,7 @@ written bundle (capture.bundle.psnr / psnr_min / lpips: fidelity must not drop),
 Usage:
   python bench/build_time.py --trees BEFORE_DIR AFTER_DIR [--inputs living_room outdoor-lakeshore-sunset]
                              [--widths 1024 2048] [--repeat 1] [--out bench/results/build_time.json]
-A tree is a directory holding ``server/strata`` (e.g. ``git archive <rev> server | tar -x -C DIR``); each tree
+A tree is a directory holding ``server/`` and ``shared-formats/`` (``git archive <rev> server shared-formats | tar -x -C DIR``); each tree
 first builds the first input once at ``--warmup`` px, untimed (numba compiles into the tree's caches).
 """
 
@@ -124,8 +124,8 @@ def main() -> int:
         ap.error("--trees BEFORE AFTER is required")
     trees = [t.resolve() for t in args.trees]
     for t in trees:
-        if not (t / "server" / "strata" / "__init__.py").is_file():
-            ap.error(f"{t}: no server/strata here")
+        if not (t / "server" / "strata" / "__init__.py").is_file() or not (t / "shared-formats").is_dir():
+            ap.error(f"{t}: no server/strata and shared-formats/ here")
     meta = {**machine(), "cpus": os.cpu_count(), "labels": dict(zip(args.labels, map(str, trees))),
             "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     for tree in trees:  # numba caches beside each tree's sources: compile them before anything is timed
