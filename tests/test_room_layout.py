@@ -173,9 +173,7 @@ def test_the_prompt_camera_words_set_the_default_where_the_image_measures_none()
 
 
 PANORAMAS = Path(__file__).resolve().parents[2] / "shared" / "panoramas"
-KNOWN_MISREAD = {  # name -> why, for a photo the prior is known to misread (at this test's 512 px)
-    "indoor-hotel-suite.jpg": "white walls under a white ceiling: the ceiling edge the floor line predicts is confirmed "
-                              "at 1024 px, not at 512 or 2048, so the room reads as outdoors there"}
+KNOWN_MISREAD: dict[str, str] = {}  # name -> why, for a photo the prior is known to misread (at this test's 512 px)
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in PANORAMAS.glob("*") if p.suffix in (".png", ".jpg")

@@ -91,5 +91,5 @@ def test_the_patterned_carpet_bedroom_is_a_room_one_can_walk_in():
     assert 1.2 <= np.median(np.asarray(prior.layout)[256]) <= 6.0  # the walls at eye level, metres
     region = walkable_region(prior.depth, prior.depth, prior.classes, prior.camera_height, prior.indoor)
     assert region.area_m2 >= 2.0, region.note
-    before = estimate_prior_depth(rgb, PriorParams(run_gap_deg=0.0, floor_island_share=0.0))
+    before = estimate_prior_depth(rgb, PriorParams(run_gap_deg=0.0, floor_island_share=0.0, room_lines_share=2.0))
     assert before.room["walls_from"] != "polygon"  # the test could fail: without the two, the layout is misread

@@ -60,6 +60,7 @@ class PriorParams:
     horizon_band_deg: float = 3.0  # degrees: regions centred this near the horizon join whichever surface continues into them
     run_gap_deg: float = 3.0  # degrees: the runs of floor and ceiling from the poles step over a thin break (a cove's strip, a carpet's pattern) this short, when the surface carries on twice as far beyond it
     floor_island_share: float = 0.0015  # of the image: smaller pieces of something else wholly inside the floor below the horizon are floor (a carpet's pattern)
+    room_lines_share: float = 0.25  # share of the columns whose ceiling runs on to within horizon_band_deg of the horizon, from which the room's lines found in the edges cut it and the floor (walls of their colour)
     floor_min_cover: float = 0.4  # share of the azimuth a one-colour surface below the horizon, touching the floor, runs round to be more floor (beyond a rug), not furniture
     zenith_band: float = 0.2  # share of the rows, from the top, whose median CIELAB b* is the zenith's colour
     blue_sky_b: float = -5.0  # CIELAB b* of the zenith at or below which the upper region is sky (clear skies -8 .. -36, ceilings 0 .. +8 here)
@@ -298,25 +299,6 @@ def _enclosure(indoor: bool, layout_room, box, box_from_ceiling: bool, upper_lat
     return np.minimum(layout, params.max_distance), surfaces, room
 
 
-def _flat_ground(other: np.ndarray, labels: np.ndarray, pairs: np.ndarray, stats: RegionStats, centre_lat: np.ndarray,
-                 params: PriorParams) -> np.ndarray:
-    """[n] regions of flat, wide surfaces below the horizon (water, paths, sidewalks): ground, not structure."""
-    h, w = labels.shape
-    n = len(stats.count)
-    low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(params.ground_below_deg))
-    comp = _components(pairs, low[pairs[:, 0]] & low[pairs[:, 1]] & _similar(pairs, stats, params.grow_delta_e), n)
-    out = np.zeros(n, bool)
-    for g in np.unique(comp[low]):
-        regs = np.flatnonzero(low & (comp == g))
-        mask = np.isin(labels, regs)
-        cols_covered = mask.any(axis=0).sum() / w * 2 * np.pi
-        rows = np.flatnonzero(mask.any(axis=1))
-        rows_covered = (rows.max() - rows.min() + 1) / h * np.pi
-        if cols_covered > np.radians(params.ground_min_arc_deg) and cols_covered > params.ground_aspect * rows_covered:
-            out[regs] = True
-    return out
-
-
 @dataclass
 class _Regions:
     labels: np.ndarray  # [H, W] int32 superpixel of each pixel
@@ -363,6 +345,24 @@ def _read_scene(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, fl
         if not (reading.misread and not retry.indoor):
             reading = retry
     return replace(reading, indoor=False, room=None) if blue_sky else reading
+
+
+def _read_surfaces(upper: np.ndarray, lower: np.ndarray, reg: _Regions, edges: np.ndarray, cam_h: float,
+                   params: PriorParams, blue_sky: bool) -> tuple[_Reading, np.ndarray, np.ndarray, dict | None]:
+    """The scene's reading (``_read_scene``) from the grown surfaces, or from them cut at the room's lines
+    (``room_edges.cut_at_room_lines``) where that reads as a room the layout stands in. -> (reading, lower, floor_top, cue)."""
+    h = reg.labels.shape[0]
+    floor_top = run_from_bottom(lower[reg.labels])  # [W] rows floor_top..h-1 are the lower region
+    reading = _read_scene(upper, reg.labels, edge_latitude(floor_top, h), floor_top, edges, cam_h, params, blue_sky)
+    cut = None if blue_sky or params.scene == "outdoor" else room_edges.cut_at_room_lines(
+        upper, lower, reg.labels, edges, params.horizon_band_deg, params.run_gap_deg, params.room_lines_share)
+    if cut is None:
+        return reading, lower, floor_top, None
+    cut_top = run_from_bottom(cut[1][reg.labels])
+    cut_reading = _read_scene(cut[0], reg.labels, edge_latitude(cut_top, h), cut_top, edges, cam_h, params, blue_sky)
+    if not (cut_reading.indoor and cut_reading.plausible):
+        return reading, lower, floor_top, None
+    return cut_reading, cut[1], cut_top, cut[2]
 
 
 def _height_cues(reading: _Reading, floor_lat: np.ndarray, cam_h: float, params: PriorParams,
@@ -418,7 +418,8 @@ def _place_structure(reg: _Regions, other: np.ndarray, upper_end: np.ndarray, fl
         other = other & ~walls
     region_r = _standing_distance(labels, other, floor_top, contact_r, reg.stats.row_max, params.contact_share)
     if not indoor:
-        region_r[_flat_ground(other, labels, reg.pairs, reg.stats, reg.centre_lat, params)] = np.inf  # marker: ground
+        region_r[outdoor_prior.flat_ground(other, labels, reg.pairs, reg.stats, reg.centre_lat, params.grow_delta_e, params.ground_below_deg,
+                                           params.ground_min_arc_deg, params.ground_aspect)] = np.inf  # marker: ground
     r_px, vertical = region_r[labels], other[labels]
     ground_like, standing, unknown = vertical & np.isinf(r_px), vertical & np.isfinite(r_px), vertical & np.isnan(r_px)
     depth = np.where(ground_like, ground_plane, depth)
@@ -441,11 +442,10 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     reg = _superpixels(rgb, params)
     labels, stats, pairs = reg.labels, reg.stats, reg.pairs
     upper, lower = _grow_surfaces(labels, stats, pairs, reg.centre_lat, params)
-    lower_px = lower[labels]
-    floor_top = run_from_bottom(lower_px)  # [W] rows floor_top..h-1 are the lower region
-    floor_lat = edge_latitude(floor_top, h)
     cam_h = params.camera_height if params.camera_height is not None else params.default_camera_height
-    reading = _read_scene(upper, labels, floor_lat, floor_top, room_edges.horizontal_edges(rgb), cam_h, params, blue_sky)
+    reading, lower, floor_top, lines_cue = _read_surfaces(upper, lower, reg, room_edges.horizontal_edges(rgb), cam_h, params, blue_sky)
+    lower_px = lower[labels]
+    floor_lat = edge_latitude(floor_top, h)
     indoor, upper = reading.indoor, reading.upper
     sky_cue = None
     if not indoor and params.outdoor_sky == "regrown":
@@ -456,7 +456,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     cam_h, cues, contact_r = _height_cues(reading, floor_lat, cam_h, params, zenith_b if blue_sky else None)
     dirs = erp_pixel_directions(w, h)
     ground_plane, contact_r, tilt_cue = _ground_plane(floor_top, upper_px, dirs, cam_h, contact_r, indoor, params)
-    cues = [c for c in (tilt_cue, sky_cue) if c is not None] + cues
+    cues = [c for c in (tilt_cue, sky_cue, lines_cue) if c is not None] + cues
     layout, surfaces, room = _enclosure(indoor, reading.room, reading.box, reading.box_from_ceiling, reading.upper_lat,
                                         ground_plane, dirs, longitudes(w), cam_h, cues, params)
     classes = np.full((h, w), VERTICAL, np.uint8)

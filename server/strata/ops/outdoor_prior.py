@@ -125,3 +125,31 @@ def prune_sky(upper: np.ndarray, labels: np.ndarray, stats: RegionStats, pairs: 
     share = float(stats.weight[taken].sum() / max(stats.weight[upper].sum(), 1e-9))
     return kept, {"pruned_regions": int(taken.sum()), "texture_limit": round(texture, 2), "step_limit": round(step, 2),
                   "pruned_share": round(share, 4)}
+
+
+def flat_ground(other: np.ndarray,  # [n] bool, regions of neither surface (standing structure so far)
+                labels: np.ndarray,  # [H, W] int superpixels
+                pairs: np.ndarray,  # [P, 2] adjacent regions
+                stats: RegionStats,
+                centre_lat: np.ndarray,  # [n] radians, each region's mean row
+                delta_e: float,  # CIELAB step that keeps one surface together
+                below_deg: float,  # degrees: the surface lies wholly below the horizon by this much ...
+                min_arc_deg: float,  # ... spans at least this much azimuth ...
+                aspect: float,  # ... and is this many times wider (in angle) than tall
+                ) -> np.ndarray:  # [n] bool
+    """Regions of flat, wide surfaces below the horizon (water, paths, sidewalks): ground, not structure."""
+    h, w = labels.shape
+    n = len(stats.count)
+    low = other & (stats.row_min >= h // 2 - 1) & (centre_lat < -np.radians(below_deg))
+    similar = np.linalg.norm(stats.lab[pairs[:, 0]] - stats.lab[pairs[:, 1]], axis=1) < delta_e
+    comp = region_components(pairs, low[pairs[:, 0]] & low[pairs[:, 1]] & similar, n)
+    out = np.zeros(n, bool)
+    for g in np.unique(comp[low]):
+        regs = np.flatnonzero(low & (comp == g))
+        mask = np.isin(labels, regs)
+        cols_covered = mask.any(axis=0).sum() / w * 2 * np.pi
+        rows = np.flatnonzero(mask.any(axis=1))
+        rows_covered = (rows.max() - rows.min() + 1) / h * np.pi
+        if cols_covered > np.radians(min_arc_deg) and cols_covered > aspect * rows_covered:
+            out[regs] = True
+    return out

@@ -6,13 +6,19 @@ that height (and, for a gable, the ridge) for the prediction that runs along the
 horizontal edges finds the floor line past a rug or a tile seam (``ceiling_from_floor_line``, the
 room layout's first ceiling) and the ceiling edge of a room whose walls are the ceiling's colour
 (``ceiling_line_from_floor``, ``ceiling_above_walls``: the depth prior's cut of the grown ceiling).
+Where the floor line is lost too (floor, walls and ceiling of one colour, both grown regions running on
+to the horizon), both lines are searched together (``room_lines``) and cut both regions
+(``cut_at_room_lines``).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from .erp import column_directions, latitude_to_row
+from .erp import column_directions, edge_latitude, latitude_to_row
+from .surface_runs import region_share, run_from_bottom, run_from_top
 
 CEILING_EDGE_DEG = (4.0, 80.0)  # ceiling edges read between these latitudes (nearer the horizon or the zenith: no edge)
 CUT_HORIZON_DEG = 5.0  # a ceiling edge the image's edges confirm may stand this low (a high camera under low eaves)
@@ -27,9 +33,9 @@ def ceiling_tangents(ceiling_lat: np.ndarray) -> np.ndarray:
         return np.where((ceiling_lat > lo) & (ceiling_lat < hi), np.tan(ceiling_lat), np.nan)
 
 
-def _capped(edges: np.ndarray) -> np.ndarray:
+def _capped(edges: np.ndarray, quantile: float = 0.98) -> np.ndarray:
     """Edges capped at their 98th percentile: a few very strong ones (a lamp, a window) do not outvote a line."""
-    return np.minimum(edges, np.quantile(edges, 0.98) + 1e-6)
+    return np.minimum(edges, np.quantile(edges, quantile) + 1e-6)
 
 
 def _smooth(score: np.ndarray) -> np.ndarray:
@@ -175,3 +181,110 @@ def ceiling_above_walls(upper: np.ndarray, labels: np.ndarray, edges: np.ndarray
     n = int(labels.max()) + 1
     share = np.bincount(labels.ravel(), weights=above, minlength=n) / np.maximum(np.bincount(labels.ravel(), minlength=n), 1)
     return upper & (share >= 0.5)
+
+
+ROOM_LINES_CONFIDENCE = 0.2  # the joint search's peak over its median, below which it names no room lines
+ROOM_LINES_CAP = 0.995  # quantile of the edges the joint search caps them at
+ROOM_LINES_STEP = 0.015  # DP cost per step of the wall's distance grid between neighbouring columns (walls are smooth) ...
+ROOM_LINES_JUMP = 0.12  # ... and of any larger jump (a corner seen edge-on, a doorway)
+
+
+@dataclass
+class RoomLines:
+    floor_lat: np.ndarray  # [W] radians, the floor-wall line in every column
+    ceiling_lat: np.ndarray  # [W] radians, the wall-ceiling line in every column
+    ceiling_over_camera: float  # the ceiling's height over the camera, in camera heights (the search's k)
+    confidence: float  # 0..1: how far the best k's score stands above the median k's
+
+
+def _line_rows(edges: np.ndarray, lat: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Edge strength (the strongest of three rows) along latitudes ``lat`` [..., C] in columns ``cols`` [C]."""
+    h = edges.shape[0]
+    rows = np.clip(np.round(latitude_to_row(lat, h)).astype(np.int64), 1, h - 2)
+    return np.maximum.reduce([edges[rows + o, cols] for o in (-1, 0, 1)])
+
+
+def _smooth_path(score: np.ndarray, step: float, jump: float) -> np.ndarray:
+    """[C] the state per column maximising the summed ``score`` [S, C] less ``step`` per state moved
+    between neighbouring columns (``jump`` at most): a Viterbi pass over the columns."""
+    s, c = score.shape
+    d = np.abs(np.arange(s)[:, None] - np.arange(s)[None, :])
+    cost = np.minimum(step * d, jump)
+    total = score[:, 0].copy()
+    back = np.zeros((c, s), np.int64)
+    for j in range(1, c):
+        cand = total[None, :] - cost  # [to, from]
+        back[j] = np.argmax(cand, axis=1)
+        total = cand[np.arange(s), back[j]] + score[:, j]
+    path = np.empty(c, np.int64)
+    path[-1] = int(np.argmax(total))
+    for j in range(c - 1, 0, -1):
+        path[j - 1] = back[j, path[j]]
+    return path
+
+
+def room_lines(edges: np.ndarray,  # [H, W] float, |d/dy| of the grey image (horizontal_edges)
+               max_columns: int = 1024,
+               ) -> RoomLines | None:
+    """The floor-wall and wall-ceiling lines found together, without the grown regions: for a room whose
+    floor, walls and ceiling share one colour the regions grown from the poles run past both lines to the
+    horizon, but on a wall at horizontal distance R (in camera heights) the floor line is seen at
+    -atan(1 / R) and the ceiling edge at atan(k / R) for the one k of the room. For each k, each column
+    scores its best R by the geometric mean of the edges on both lines (one strong edge alone -- a rug's,
+    a shelf's -- does not count); the k whose columns score best wins, and its R per column is smoothed
+    along the columns (walls are continuous, corners and doorways jump). None: no k stands out."""
+    h, w = edges.shape
+    cols = np.unique(np.linspace(0, w - 1, min(w, max_columns)).round().astype(np.int64))
+    capped = _capped(edges, ROOM_LINES_CAP)  # two lines are ~1.5 % of a plain room's pixels: the 98th percentile would cap them
+    capped = (capped / max(float(capped.max()), 1e-9)).astype(np.float32)
+    r = np.exp(np.linspace(np.log(0.35), np.log(10.0), 90))  # horizontal distance in camera heights
+    k = np.exp(np.linspace(np.log(0.2), np.log(3.0), 70))  # ceiling over camera in camera heights
+    floor_lat = -np.arctan(1.0 / r)  # [R]
+    floor = _line_rows(capped, np.broadcast_to(floor_lat[:, None], (len(r), len(cols))), cols)  # [R, C]
+    ceil_lat = np.arctan(k[:, None] / r[None, :])  # [K, R]
+    ceiling = _line_rows(capped, np.broadcast_to(ceil_lat[..., None], (*ceil_lat.shape, len(cols))), cols)  # [K, R, C]
+    ceiling = np.where((ceil_lat > np.radians(CEILING_EDGE_DEG[0]))[..., None], ceiling, 0.0)
+    pair = np.sqrt(floor[None] * ceiling)  # [K, R, C]
+    score = _smooth(pair.max(axis=1).mean(axis=1))
+    best = int(np.argmax(score))
+    if best < 3 or best > len(k) - 4:
+        return None
+    confidence = float(np.clip(2.0 * (score[best] - np.median(score)) / max(score[best], 1e-9), 0.0, 1.0))
+    if confidence < ROOM_LINES_CONFIDENCE:
+        return None
+    path = _smooth_path(pair[best], ROOM_LINES_STEP, ROOM_LINES_JUMP)
+    r_all = np.exp(np.interp(np.arange(w), cols, np.log(r[path]), period=w))
+    return RoomLines(-np.arctan(1.0 / r_all), np.arctan(k[best] / r_all), float(k[best]), confidence)
+
+
+def cut_at_room_lines(upper: np.ndarray,  # [n] bool, regions grown from the zenith
+                      lower: np.ndarray,  # [n] bool, regions grown from the nadir
+                      labels: np.ndarray,  # [H, W] int superpixels
+                      edges: np.ndarray,  # [H, W] horizontal_edges
+                      band_deg: float,  # degrees: a surface whose run from its pole ends this near the horizon runs on to it
+                      run_gap_deg: float,  # the ceiling's run steps over breaks this short (surface_runs.run_from_top)
+                      share: float,  # of the columns, at least, whose ceiling runs on to the horizon
+                      ) -> tuple[np.ndarray, np.ndarray, dict] | None:
+    """A room whose walls share the ceiling's colour (and often the floor's): the ceiling grown from the zenith
+    runs down the walls to the horizon in many columns (and the floor grown from the nadir up them), and the room
+    reads as sky or its walls stand at the horizon. There the regions beyond the wall-ceiling and floor-wall lines
+    found together (``room_lines``) leave the surface. -> (upper, lower, cue), or None (too few such columns, no lines)."""
+    h = labels.shape[0]
+    band = np.radians(band_deg)
+    floor_open = edge_latitude(run_from_bottom(lower[labels]), h) > -band  # [W] the floor runs on to the horizon
+    ceiling_open = edge_latitude(run_from_top(upper[labels], run_gap_deg), h) < band
+    # a floor run up the walls alone is the room layout's to correct (its walls follow the ceiling's edge where the
+    # two disagree; cutting it too measured worse on the varied rooms): only a ceiling run down them needs the lines
+    if ceiling_open.mean() < share:
+        return None
+    lines = room_lines(edges)
+    if lines is None:
+        return None
+    rows, n = np.arange(h)[:, None] + 0.5, len(upper)
+    beyond_floor = floor_open & (rows < latitude_to_row(lines.floor_lat, h))
+    beyond_ceiling = ceiling_open & (rows > latitude_to_row(lines.ceiling_lat, h) + 1.0)
+    cue = {"cue": "room lines", "ceiling_over_camera": round(lines.ceiling_over_camera, 3), "confidence": round(lines.confidence, 3),
+           "floor_columns": round(float(floor_open.mean()), 3), "ceiling_columns": round(float(ceiling_open.mean()), 3),
+           "note": "the ceiling ran on down the walls to the horizon (walls of its colour): it and the floor are cut at "
+                   "the floor and ceiling lines found together in the image's edges"}
+    return upper & (region_share(labels, beyond_ceiling, n) < 0.5), lower & (region_share(labels, beyond_floor, n) < 0.5), cue
