@@ -76,6 +76,8 @@ def main() -> int:
     args = ap.parse_args()
     import torch
     torch.set_num_threads(1)
+    meta = {**machine(), "cpus": os.cpu_count(), "width": args.width, "densities": args.densities,  # read before the run
+            "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     lpips = Lpips()
     width = args.width
     dirs = erp_pixel_directions(width, width // 2)
@@ -112,9 +114,7 @@ def main() -> int:
             row["difference"] = difference(pans[args.densities[0]], pans[args.densities[-1]], base.plan)
             rows.append(row)
             print(json.dumps(row), flush=True)
-    meta = {**machine(), "cpus": os.cpu_count(), "width": width, "densities": args.densities,
-            "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")},
-            "load_average": os.getloadavg(), "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    meta["load_average_at_end"] = os.getloadavg()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp_out = args.out.with_suffix(".tmp")
     tmp_out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
