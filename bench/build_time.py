@@ -30,6 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 from run_meta import machine  # noqa: E402
 
+from strata.bundle.atomic import write_bytes_atomic  # noqa: E402
+
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
 PROMPTS = {"living_room": "a cozy living room with a sofa, a coffee table and a lamp",
            "street": "a city street with cars and street lamps"}
@@ -138,10 +140,8 @@ def main() -> int:
                     row = {"label": label, **run_tree(tree, name, width)}
                     rows.append(row)
                     print(json.dumps({k: row[k] for k in ("label", "name", "width", "wall_s", "cpu_s", "capture")}), flush=True)
-                    args.out.parent.mkdir(parents=True, exist_ok=True)
-                    tmp = args.out.with_suffix(".tmp")
-                    tmp.write_text(json.dumps({"meta": meta, "rows": rows, "summary": summary(rows, args.labels)}, indent=1) + "\n")
-                    os.replace(tmp, args.out)
+                    write_bytes_atomic(args.out, (json.dumps({"meta": meta, "rows": rows, "summary": summary(rows, args.labels)},
+                                                             indent=1) + "\n").encode())
     print(json.dumps(summary(rows, args.labels), indent=1))
     return 0
 

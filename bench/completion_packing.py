@@ -30,6 +30,7 @@ from layered_panorama import bench_scenes  # noqa: E402
 from run_meta import machine  # noqa: E402
 
 from strata.backends.onnx.migan import MiganInpaintConfig, MiganInpaintModel  # noqa: E402
+from strata.bundle.atomic import write_bytes_atomic  # noqa: E402
 from strata.eval.lpips import Lpips  # noqa: E402
 from strata.ops.erp import erp_pixel_directions  # noqa: E402
 from strata.pipeline.complete import CompleteConfig, complete_layers  # noqa: E402
@@ -115,10 +116,7 @@ def main() -> int:
             rows.append(row)
             print(json.dumps(row), flush=True)
     meta["load_average_at_end"] = os.getloadavg()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp_out = args.out.with_suffix(".tmp")
-    tmp_out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-    os.replace(tmp_out, args.out)
+    write_bytes_atomic(args.out, (json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n").encode())
     print(f"wrote {args.out}")
     return 0
 
