@@ -91,5 +91,35 @@ def test_structure_of_the_sky_colour_is_not_placed_at_the_sky_distance():
 def test_an_unknown_outdoor_sky_mode_is_refused_by_name():
     with pytest.raises(DepthError, match="depth.prior.outdoor_sky"):
         DepthConfig(prior=PriorParams(outdoor_sky="clouds")).validate()
+    with pytest.raises(DepthError, match="depth.prior.unsupported"):
+        DepthConfig(prior=PriorParams(unsupported="sky")).validate()
+    with pytest.raises(DepthError, match="depth.prior.room_lines_share"):
+        DepthConfig(prior=PriorParams(room_lines_share=-1.0)).validate()
 
 
+
+
+def test_structure_on_nothing_known_takes_its_standing_neighbours_distance():
+    """Regions 0-4 in a row: 0 stands at 10 m, 1 and 2 on nothing known beside it (a palm's fronds), 3 is ground,
+    4 on nothing known beside only ground and sky (a cloud piece): 1 takes 10 m, 2 its neighbour 1's, 4 nothing."""
+    region_r = np.array([10.0, np.nan, np.nan, np.inf, np.nan])
+    unknown = np.isnan(region_r)
+    pairs = np.array([[0, 1], [1, 2], [2, 3], [3, 4]])
+    out = outdoor_prior.unsupported_distance(region_r, unknown, pairs)
+    assert out[1] == 10.0 and out[2] == 10.0 and np.isnan(out[4]) and np.isnan(out[0])
+    assert np.isnan(outdoor_prior.unsupported_distance(region_r, unknown, pairs, rounds=1)[2])
+    # the median of several standing neighbours
+    out = outdoor_prior.unsupported_distance(np.array([4.0, 9.0, 30.0, np.nan]), np.array([0, 0, 0, 1], bool),
+                                             np.array([[3, 0], [1, 3], [3, 2]]))
+    assert out[3] == 9.0
+
+
+def test_a_beach_parasol_on_nothing_known_is_not_placed_500_m_away():
+    """The varied set's beach 2 (512 px): a parasol's canopy and palm fronds stood on nothing known at 500 m
+    (AbsRel 0.69 with them there, 0.33 beside their standing neighbours)."""
+    result = generate_panorama("a beach with palms, an umbrella and a boat", 2, PanoramaConfig(width=512))  # the bench prompt
+    truth = result.ground_truth.depth
+    beside, far = (estimate_prior_depth(result.rgb, PriorParams(unsupported=u)) for u in ("beside", "far"))
+    valid = truth < SKY_DEPTH
+    absrel = [float(np.mean(np.abs(p.depth - truth)[valid] / truth[valid])) for p in (beside, far)]
+    assert absrel[0] < 0.8 * absrel[1], absrel

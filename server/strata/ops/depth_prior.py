@@ -72,6 +72,7 @@ class PriorParams:
     ground_below_deg: float = 0.2  # degrees: a flat wide surface (water, a path, a sidewalk) lies wholly below the horizon by this much ...
     ground_min_arc_deg: float = 20.0  # degrees: ... spans at least this much azimuth ...
     ground_aspect: float = 4.0  # ... and is this many times wider (in angle) than tall
+    unsupported: str = "beside"  # outdoors, structure on nothing known: "beside" (a standing neighbour's distance, outdoor_prior.unsupported_distance, else max_distance) | "far" (max_distance)
     on_wall: float = 0.97  # indoors, regions standing on nothing known hang on the wall, this share of its depth in front of the camera
     min_depth: float = 0.05  # metres: the nearest depth the prior returns
 
@@ -407,7 +408,8 @@ def _place_structure(reg: _Regions, other: np.ndarray, upper_end: np.ndarray, fl
                      params: PriorParams) -> np.ndarray:
     """Depth of the vertical structure (``other``: regions of neither surface), ``classes`` set in place: indoors the
     walls grown from the ceiling's edge; a group standing on the floor at its contact's distance; flat wide surfaces
-    below the horizon are ground; the rest hangs on the wall indoors, or stands at ``max_distance`` outdoors."""
+    below the horizon are ground; the rest hangs on the wall indoors, or outdoors takes a standing neighbour's distance
+    (``outdoor_prior.unsupported_distance``) or stands at ``max_distance``."""
     labels, h, w = reg.labels, *reg.labels.shape
     if indoor:
         wall_seed = np.zeros(len(other), bool)
@@ -420,6 +422,9 @@ def _place_structure(reg: _Regions, other: np.ndarray, upper_end: np.ndarray, fl
     if not indoor:
         region_r[outdoor_prior.flat_ground(other, labels, reg.pairs, reg.stats, reg.centre_lat, params.grow_delta_e, params.ground_below_deg,
                                            params.ground_min_arc_deg, params.ground_aspect)] = np.inf  # marker: ground
+    if not indoor and params.unsupported == "beside":
+        unknown_reg = other & np.isnan(region_r)
+        region_r = np.where(unknown_reg, outdoor_prior.unsupported_distance(region_r, unknown_reg, reg.pairs), region_r)
     r_px, vertical = region_r[labels], other[labels]
     ground_like, standing, unknown = vertical & np.isinf(r_px), vertical & np.isfinite(r_px), vertical & np.isnan(r_px)
     depth = np.where(ground_like, ground_plane, depth)

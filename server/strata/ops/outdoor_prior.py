@@ -153,3 +153,29 @@ def flat_ground(other: np.ndarray,  # [n] bool, regions of neither surface (stan
         if cols_covered > np.radians(min_arc_deg) and cols_covered > aspect * rows_covered:
             out[regs] = True
     return out
+
+
+def unsupported_distance(region_r: np.ndarray,  # [n] horizontal metres of standing regions (NaN: on nothing known, inf: ground)
+                         unknown: np.ndarray,  # [n] bool, structure standing on nothing known
+                         pairs: np.ndarray,  # [P, 2] adjacent regions
+                         rounds: int = 2,
+                         ) -> np.ndarray:  # [n] horizontal metres for the ``unknown`` regions (NaN: still nothing known)
+    """Outdoors, structure that meets neither the ground nor anything below it that stands takes the distance of a
+    neighbour beside it that stands (the median of them; a palm's fronds beside the one over its trunk, a parasol's
+    canopy beside its pole), ``rounds`` times over: beside it, not at the 500 m of things standing on nothing."""
+    r = np.where(unknown, np.nan, region_r)
+    out = np.full(len(region_r), np.nan)
+    todo = unknown.copy()
+    a, b = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
+    for _ in range(rounds):
+        known = todo[a] & np.isfinite(r[b])
+        if not known.any():
+            break
+        order = np.lexsort((r[b][known], a[known]))
+        ra, rb = a[known][order], r[b][known][order]
+        starts = np.flatnonzero(np.r_[True, ra[1:] != ra[:-1]])
+        regs = ra[starts]
+        out[regs] = rb[starts + np.diff(np.r_[starts, len(ra)]) // 2]  # each region's median standing neighbour
+        r[regs] = out[regs]
+        todo[regs] = False
+    return out

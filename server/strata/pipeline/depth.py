@@ -65,6 +65,10 @@ class DepthConfig:
             raise DepthError("depth.prior.walls", f"'{self.prior.walls}' must be 'polygon' or 'box'")
         if self.prior.outdoor_sky not in ("regrown", "grown"):
             raise DepthError("depth.prior.outdoor_sky", f"'{self.prior.outdoor_sky}' must be 'regrown' or 'grown'")
+        if self.prior.unsupported not in ("beside", "far"):
+            raise DepthError("depth.prior.unsupported", f"'{self.prior.unsupported}' must be 'beside' or 'far'")
+        if not 0.0 <= self.prior.room_lines_share <= 2.0:
+            raise DepthError("depth.prior.room_lines_share", f"{self.prior.room_lines_share} is outside 0..2 (above 1: never cut)")
         if not 45.0 <= self.view_fov < 150.0:
             raise DepthError("depth.view_fov", f"{self.view_fov} must be within [45, 150) degrees")
         if self.backend == "onnx":
