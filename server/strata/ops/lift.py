@@ -13,6 +13,8 @@
   ``color_tol = 0`` keeps one Gaussian per pixel ("pixel-tight"): each then spans its own pixel's
   footprint on the surface, oriented by the depth gradient, so the capture view is already
   nearly exact before any fitting.
+- ``backdrop_gaussians``: a coarse shell of camera-facing Gaussians behind the background layer, so the
+  blocks' edges (a Gaussian has no flat top) show the local colour, not the empty background.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 from scipy.spatial import cKDTree
 
 from scipy.spatial.transform import Rotation
@@ -29,12 +32,6 @@ from .erp import erp_angles, erp_latitudes, erp_pixel_directions
 FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the capture view has no cracks
 THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
 BLOCK_SIGMA = FOOTPRINT * np.sqrt(12.0)  # a uniform square's std is side / sqrt(12): the same overlap for blocks
-# the sky's blocks (nothing lies behind them) overlap more: at 0.6 of a side, four blocks leave 6 % of
-# the view uncovered at their shared corner, a cellular pattern across every sky (seen in the renders);
-# at 0.7 it is 2 %. Capture-point LPIPS 0.07-0.12 -> 0.07-0.08 outdoors at 512 px, PSNR +0.3..+0.7 dB on
-# the procedural skies, -0.25 / -0.45 dB on two real photos' (their clouds blur a little)
-SKY_BLOCK_SIGMA = 0.7 * np.sqrt(12.0)
-SKY_BLOCK_DISTANCE = 1000.0  # metres: a block this far is the sky or the far field
 MIN_ASPECT = 1.0  # a pixel Gaussian's angular width is at least this share of its height (towards the poles)
 GRAZING = 4.0  # a pixel's footprint on a grazing surface is capped at this many camera-facing footprints (blocks: their extent along the ray)
 
@@ -145,6 +142,78 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     return scales, Rotation.from_matrix(evecs).as_quat()
 
 
+BACKDROP_CELL = 8  # pixels a side of the backdrop's cells
+BACKDROP_SIGMA = 0.7  # ... their sigma per cell side: neighbours overlap enough that the backdrop itself is even
+# ... and their distance per the farthest point within two cells, so they are behind everything their tails
+# reach; far enough behind that no view's depth order (by distance along the view axis, not along each ray)
+# puts one in front: towards a 120 degree view's corners a tail two cells wide at 512 px needs 1.5x
+BACKDROP_PUSH = 3.0
+BACKDROP_FARTHEST = 2000.0  # metres: the sky's shell no farther (SPZ keeps 0.24 mm steps up to 2048 m; the sky is at 1500)
+
+
+def _farthest_within_reach(far: np.ndarray, cell: int, h: int, w: int) -> np.ndarray:
+    """[rows, columns] of cells: the farthest depth of the cells a cell's Gaussian reaches (3 sigma, plus half
+    a cell), so one beside a depth edge lies behind both sides. Towards the poles a row's cells crowd
+    together and a Gaussian as wide as high reaches across more of them; columns wrap at the seam."""
+    reach = 3.0 * BACKDROP_SIGMA + 0.5  # cells, along a row at the equator and along a column everywhere
+    out = maximum_filter1d(far, size=2 * int(np.ceil(reach)) + 1, axis=0, mode="nearest")
+    hs, ws = far.shape
+    rows = np.arange(hs) * cell
+    poleward = np.maximum(np.abs(rows - h / 2), np.abs(np.minimum(rows + cell, h) - h / 2))  # pixels from the equator to the row's edge nearest its pole
+    lat_far = np.minimum((poleward + np.ceil(reach) * cell) * np.pi / h, np.pi / 2)  # ... and past it, as far as the reach
+    cos = np.maximum(np.cos(lat_far), 1e-6)
+    for i in range(hs):
+        k = int(np.ceil(reach * max(1.0, w / (2.0 * h * cos[i]))))  # the pixels' width at that latitude, never narrower than high
+        out[i] = out[i].max() if 2 * k + 1 >= ws else maximum_filter1d(out[i], size=2 * k + 1, mode="wrap")
+    return out
+
+
+def backdrop_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, cell: int = BACKDROP_CELL,
+                       where: np.ndarray | None = None) -> InitGaussians:
+    """A coarse shell behind a layer, facing the capture point: one Gaussian per ``cell`` x ``cell`` pixels
+    with any pixel in ``mask`` (and, given ``where`` [H, W] bool, any pixel in ``where``: the merged blocks'
+    pixels, the only ones whose edges need it -- one Gaussian per pixel covers its own pixel's centre), on the cell's mean ray, BACKDROP_PUSH x the farthest depth its tail reaches
+    (``_farthest_within_reach``; at most BACKDROP_FARTHEST), the cell's mean colour, BACKDROP_SIGMA x the
+    cell's angular size across (never narrower than high, as the pixel Gaussians).
+
+    Why: a Gaussian's alpha falls to 0.7 at its block's side and one Gaussian cannot have a flat top, so
+    where merged blocks meet, what lies behind shows through (~6-9 % of it along every block edge, more at
+    the corners); behind the deepest layer that is the empty background, and every block's outline shows
+    on walls, ceilings and skies. With the shell it is the local colour. Off the capture point the shell
+    lies behind the layer's surfaces (a crack shows a blurred colour, not black; the keyframe stage's
+    probes leave it out, so such places are still completed)."""
+    h, w = depth.shape
+    hs, ws = -(-h // cell), -(-w // cell)
+    rows, cols = np.nonzero(mask)
+    if len(rows) == 0:
+        z = np.zeros((0, 3))
+        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0))
+    key = (rows // cell) * ws + cols // cell
+    count = np.bincount(key, minlength=hs * ws)
+    dirs = erp_pixel_directions(w, h)[rows, cols]
+    d = depth[rows, cols].astype(np.float64)
+    far = np.zeros(hs * ws)
+    np.maximum.at(far, key, d)
+    far = _farthest_within_reach(far.reshape(hs, ws), cell, h, w).ravel()
+    ray = np.stack([np.bincount(key, weights=dirs[:, k], minlength=hs * ws) for k in range(3)], 1)
+    colour = np.stack([np.bincount(key, weights=rgb[rows, cols, k].astype(np.float64), minlength=hs * ws) for k in range(3)], 1)
+    used = np.flatnonzero(count)
+    if where is not None:
+        wr, wc = np.nonzero(where & mask)
+        used = np.intersect1d(used, (wr // cell) * ws + wc // cell)
+    ray = ray[used] / np.linalg.norm(ray[used], axis=1, keepdims=True)
+    colour = colour[used] / count[used, None] / 255.0
+    dist = np.minimum(far[used] * BACKDROP_PUSH, np.maximum(BACKDROP_FARTHEST, 1.1 * far[used]))
+    lat = np.arcsin(np.clip(ray[:, 1], -1.0, 1.0))
+    theta = np.arctan2(ray[:, 0], -ray[:, 2])
+    east = np.stack([np.cos(theta), np.zeros_like(theta), np.sin(theta)], -1)
+    down = np.cross(ray, east)  # completes a right-handed frame (east, down, ray)
+    sig_v = BACKDROP_SIGMA * dist * cell * np.pi / h
+    sig_h = BACKDROP_SIGMA * dist * cell * np.maximum(2 * np.pi / w * np.cos(lat), MIN_ASPECT * np.pi / h)
+    scales = np.stack([sig_h, sig_v, THICKNESS * np.minimum(sig_h, sig_v)], 1)
+    return InitGaussians(ray * dist[:, None], scales, _frame_quaternions(east, down, ray), colour, np.zeros(len(used)))
+
+
 @dataclass
 class InitGaussians:
     positions: np.ndarray  # [N, 3]
@@ -152,6 +221,7 @@ class InitGaussians:
     rotations: np.ndarray  # [N, 4] xyzw
     colors: np.ndarray  # [N, 3] 0..1
     pixels: np.ndarray  # [N] pixels each Gaussian stands for
+    merged: np.ndarray | None = None  # [H, W] bool: the pixels some block of more than one pixel stands for
 
 
 def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, color_tol: float = 6.0,
@@ -161,6 +231,7 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
     pts = erp_points(depth)
     col = rgb.astype(np.float64)
     covered = ~mask.copy()
+    merged = np.zeros((h, w), bool)
     out: list[tuple] = []
     levels = range(max_level, -1, -1) if color_tol > 0 else [0]
     for level in levels:
@@ -217,16 +288,18 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             n, y, x = evecs[:, :, 0], evecs[:, :, 1], evecs[:, :, 2]
             x = x * np.sign(np.einsum("mi,mi->m", np.cross(y, n), x))[:, None]  # right-handed (x = y cross n)
             centre_dist = np.linalg.norm(centre, axis=1)
-            spread = np.where(centre_dist >= SKY_BLOCK_DISTANCE, SKY_BLOCK_SIGMA, BLOCK_SIGMA)
-            sx = spread * np.sqrt(np.maximum(evals[:, 2], 0))
-            sy = spread * np.sqrt(np.maximum(evals[:, 1], 0))
+            sx = BLOCK_SIGMA * np.sqrt(np.maximum(evals[:, 2], 0))
+            sy = BLOCK_SIGMA * np.sqrt(np.maximum(evals[:, 1], 0))
             floor = 1e-4 * centre_dist
             sx, sy = np.maximum(sx, floor), np.maximum(sy, floor)
             sz = np.maximum(THICKNESS * np.minimum(sx, sy), np.sqrt(np.maximum(evals[:, 0], 0)))
             out.append((centre, np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n), colour, np.full(len(bi), s * s)))
         mark = np.zeros((hs, ws), bool)
         mark[bi, bj] = True
-        covered[crop] |= np.repeat(np.repeat(mark, s, axis=0), s, axis=1)
+        cover = np.repeat(np.repeat(mark, s, axis=0), s, axis=1)
+        covered[crop] |= cover
+        if level > 0:
+            merged[crop] |= cover
     # pixels past the last full block row / column (sizes not divisible by 2^max_level) are single pixels
     if (~covered).any():
         rest = ~covered
@@ -234,5 +307,5 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         out.append((sub.positions, sub.scales, sub.rotations, sub.colors, sub.pixels))
     if not out:
         z = np.zeros((0, 3))
-        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0))
-    return InitGaussians(*(np.concatenate([o[k] for o in out]) for k in range(5)))
+        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0), merged)
+    return InitGaussians(*(np.concatenate([o[k] for o in out]) for k in range(5)), merged=merged)

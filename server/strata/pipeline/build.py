@@ -157,7 +157,10 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         report("keyframes", 0.945)
         start = time.perf_counter()
         before = scene_parts(lifted, extraction)
-        parts, keyframes_report = run_keyframes(before, len(lifted), layered, config.layered.depth, config.walkable, config.keyframes, folder)
+        # the background's backdrop (its first Gaussians) stays out of the hole probes; a fit may reorder them
+        backdrop = 0 if config.fit.enabled and config.fit.iterations else lifted[0].report.get("backdrop", 0)
+        parts, keyframes_report = run_keyframes(before, len(lifted), layered, config.layered.depth, config.walkable, config.keyframes, folder,
+                                                backdrop=backdrop)
         set_scene_parts(lifted, extraction, parts)
         seconds["keyframes"] = round(time.perf_counter() - start, 3)
         check("keyframes")

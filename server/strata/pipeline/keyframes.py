@@ -209,9 +209,12 @@ def _inpainter(config: KeyframeConfig):
 def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray,  # [H, W, 3] uint8 reference
                        front_depth: np.ndarray,  # [H, W] metres, the reference (frontmost) depth
                        camera_height: float, room: dict | None, region,
-                       config: KeyframeConfig = KeyframeConfig(), inpainter=None) -> tuple[list[ScenePart], dict]:
+                       config: KeyframeConfig = KeyframeConfig(), inpainter=None, backdrop: int = 0) -> tuple[list[ScenePart], dict]:
     """-> (the parts with the new Gaussians appended to their layers (the first ``layers`` parts: world
-    frame); objects untouched, the report). ``inpainter``: (fill, name, note) to use instead of config's."""
+    frame); objects untouched, the report). ``inpainter``: (fill, name, note) to use instead of config's.
+    ``backdrop``: the background layer's first Gaussians that are its backdrop (``strata.ops.lift.
+    backdrop_gaussians``): left out of the probes and keyframe renders, so what the backdrop would show
+    through a disocclusion (a blurred, far shell) still counts as a hole to complete."""
     config.validate()
     start = time.perf_counter()
     report: dict = {"keyframes": [], "added": 0, "method": None}
@@ -221,7 +224,10 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
         return parts, {**report, "seconds": 0.0}
     from .capture import merged
 
-    scene = merged(parts)
+    probed = parts
+    if backdrop and parts[0].splats.count:
+        probed = [ScenePart(parts[0].splats.subset(np.arange(backdrop, parts[0].splats.count)), parts[0].transform)] + parts[1:]
+    scene = merged(probed)
     params = rf.GaussianParams.from_linear(scene.positions, np.maximum(scene.scales, 1e-9), scene.rotations,
                                            np.clip(scene.colors, 0, 1), scene.alphas)
     frames = choose(params, front_depth, region, config)
@@ -383,7 +389,7 @@ def refine_new(params: rf.GaussianParams, first_new: int, frames: list[Keyframe]
 
 
 def run_keyframes(parts: list[ScenePart], layers: int, layered, depth_config, walkable_config,
-                  config: KeyframeConfig = KeyframeConfig(), folder=None) -> tuple[list[ScenePart], dict]:
+                  config: KeyframeConfig = KeyframeConfig(), folder=None, backdrop: int = 0) -> tuple[list[ScenePart], dict]:
     """The build's entry: the walkable region, the camera height and the room layout from the layered
     panorama (``strata.pipeline.walkable``), then ``complete_keyframes``; the per-keyframe record goes to
     ``folder``/keyframes.json when a folder is given."""
@@ -402,7 +408,7 @@ def run_keyframes(parts: list[ScenePart], layers: int, layered, depth_config, wa
         except ValueError as exc:
             raise StageError("keyframes.walkable", str(exc)) from None
     room = depth.room if depth.indoor else None
-    out, report = complete_keyframes(parts, layers, layered.rgb[-1], layered.depth[-1], cam_h, room, region, config)
+    out, report = complete_keyframes(parts, layers, layered.rgb[-1], layered.depth[-1], cam_h, room, region, config, backdrop=backdrop)
     report["walkable"] = region is not None
     if folder is not None:
         write_record(Path(folder) / RECORD, report)

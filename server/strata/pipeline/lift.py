@@ -7,10 +7,12 @@ or a crack at the capture point; a disc on its own ray streaks in no view), then
 quadtree builds the Gaussians: one knob, ``detail`` (the colour
 tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (large), so flat
 walls and sky become a few large Gaussians and textured or curved places many small ones.
-The default (3) is adaptive: unfitted, merged blocks leave their edges partly transparent, but
-the fitting stage (``strata.pipeline.fit``) closes them, and fitted adaptive Gaussians beat
-unfitted pixel-tight ones at under half the count (bench/fit_gaussians.py). With fitting
-off, ``detail=0`` is the better choice. The bundle is written by ``strata.pipeline.scene_writer``.
+The default (3) is adaptive: merged blocks leave their edges partly transparent (one Gaussian has
+no flat top), so the background layer gets a backdrop, a coarse shell behind it
+(``strata.ops.lift.backdrop_gaussians``, its first Gaussians; the count is reported as "backdrop"):
+the edges show the local colour instead of the empty background (living room at 512 px, after the
+colour solve: 33.2 -> 35.2 dB, LPIPS 0.107 -> 0.049). The bundle is written by
+``strata.pipeline.scene_writer``.
 
 Before each layer l > 0 the Gaussian selector (``strata.ops.selector``) finds the earlier layers'
 Gaussians that reach in front of its points; their count is reported here, and the fitting stage
@@ -26,7 +28,7 @@ import cv2
 import numpy as np
 
 from ..bundle.splats import Splats
-from ..ops.lift import erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
+from ..ops.lift import backdrop_gaussians, erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
 from ..ops.selector import blocking_gaussians
 from .errors import StageError
 
@@ -47,6 +49,7 @@ class LiftConfig:
     beta1: float = 4.0  # nearest neighbour farther than this many pixel footprints: removed
     beta2: int = 2  # fewer points than this in the point's grid cell: removed
     opacity: float = 0.99
+    backdrop: bool = True  # a coarse shell behind the background layer (``strata.ops.lift.backdrop_gaussians``): block seams show it, not the empty background
     max_width: int = 2048  # wider panoramas are lifted at this width (4096 px would be ~4x the Gaussians for detail a viewer cannot resolve)
 
     def validate(self) -> None:
@@ -102,6 +105,10 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
             sc, q = pixel_gaussians(pts, rows, cols, *d.shape, facing=True)
             splats = Splats.concat([splats, Splats(pts[rows, cols], sc, q, image[rows, cols] / 255.0, np.full(len(rows), config.opacity))])
             report["stretched_as_discs"] = int(len(rows))
+        if layer == 0 and config.backdrop:
+            b = backdrop_gaussians(image, d, keep | stretched, where=g.merged)
+            splats = Splats.concat([Splats(b.positions, b.scales, b.rotations, b.colors, np.full(len(b.positions), config.opacity)), splats])
+            report["backdrop"] = int(len(b.positions))
         dists = np.linalg.norm(g.positions, axis=1) if len(g.positions) else np.array([0.0, 0.0])
         if layer > 0 and out:
             # the selector: earlier Gaussians that reach in front of this layer's points (to re-activate when fitting)
