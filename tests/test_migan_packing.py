@@ -61,16 +61,18 @@ def test_view_size_follows_the_panorama_resolution():
     assert view_size(wide, 1024, 512, 2.0) == 512  # no room beside it: alone, as the reference
 
 
-def test_view_samples_are_view_to_erp_at_the_holes_pixels():
-    w, h = 256, 128
+@pytest.mark.parametrize("w, rows, cols", [(256, (20, 60), (130, 190)), (1024, (40, 300), (300, 520))])  # the second: 57,200 pixels
+def test_view_samples_are_view_to_erp_at_the_holes_pixels(w, rows, cols):
+    h = w // 2
     rng = np.random.default_rng(3)
     image = rng.integers(0, 256, (96, 96, 3)).astype(np.uint8)
-    view = TangentView(40, 25, 50.0)
+    view = TangentView(40 if w == 256 else 20, 25 if w == 256 else 0, 50.0 if w == 256 else 110.0)
     hole = np.zeros((h, w), bool)
-    hole[20:60, 130:190] = True
+    hole[rows[0]:rows[1], cols[0]:cols[1]] = True
     full = view_to_erp(image, erp_footprint(view, 96, w, h))
     fp_inside = erp_footprint(view, 96, w, h).inside
     values, inside = view_samples(image, view, erp_pixel_directions(w, h)[hole])
+    assert values.shape == (int(hole.sum()), 3) and inside.any()
     np.testing.assert_array_equal(inside, fp_inside[hole])
     np.testing.assert_array_equal(values[inside], full[hole][inside])
 

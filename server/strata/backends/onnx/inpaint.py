@@ -108,8 +108,15 @@ def pack_views(fill, faces: list[np.ndarray],  # [S_i, S_i, 3] uint8 views
 def view_samples(view_image: np.ndarray,  # [S, S, 3] a filled view
                  view: TangentView, d: np.ndarray,  # [K, 3] unit directions of ERP pixels
                  ) -> tuple[np.ndarray, np.ndarray]:  # [K, 3] the view resampled there (``view_to_erp``), [K] inside the view
-    fp = direction_footprint(view, view_image.shape[0], d[:, None, :])
-    return view_to_erp(view_image, fp)[:, 0], fp.inside[:, 0]
+    n = len(d)
+    cols = max(1, min(n, REMAP_COLS))  # OpenCV's remap takes maps under 32767 rows: the samples as a grid of rows
+    rows = -(-n // cols)
+    grid = np.concatenate([d, np.repeat(d[-1:], rows * cols - n, axis=0)]).reshape(rows, cols, 3) if n else d.reshape(0, 1, 3)
+    fp = direction_footprint(view, view_image.shape[0], grid)
+    return view_to_erp(view_image, fp).reshape(rows * cols, -1)[:n], fp.inside.reshape(-1)[:n]
+
+
+REMAP_COLS = 1024
 
 
 class OnnxInpaintModel:
