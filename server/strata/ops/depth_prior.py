@@ -350,8 +350,8 @@ def _read_scene(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, fl
 
 def _read_surfaces(upper: np.ndarray, lower: np.ndarray, reg: _Regions, edges: np.ndarray, cam_h: float,
                    params: PriorParams, blue_sky: bool) -> tuple[_Reading, np.ndarray, np.ndarray, dict | None]:
-    """The scene's reading (``_read_scene``) from the grown surfaces, or from them cut at the room's lines
-    (``room_edges.cut_at_room_lines``) where that reads as a room the layout stands in. -> (reading, lower, floor_top, cue)."""
+    """The reading (``_read_scene``) of the grown surfaces, or where they read no room or the floor too runs on to the
+    horizon, of them cut at the room's lines (``room_edges.cut_at_room_lines``) if that is a room. -> (reading, lower, floor_top, cue)."""
     h = reg.labels.shape[0]
     floor_top = run_from_bottom(lower[reg.labels])  # [W] rows floor_top..h-1 are the lower region
     reading = _read_scene(upper, reg.labels, edge_latitude(floor_top, h), floor_top, edges, cam_h, params, blue_sky)
@@ -359,6 +359,8 @@ def _read_surfaces(upper: np.ndarray, lower: np.ndarray, reg: _Regions, edges: n
         upper, lower, reg.labels, edges, params.horizon_band_deg, params.run_gap_deg, params.room_lines_share)
     if cut is None:
         return reading, lower, floor_top, None
+    if reading.indoor and reading.plausible and cut[2]["floor_columns"] < params.room_lines_share:
+        return reading, lower, floor_top, None  # the grown surfaces already read a room: the lines are for where they fail
     cut_top = run_from_bottom(cut[1][reg.labels])
     cut_reading = _read_scene(cut[0], reg.labels, edge_latitude(cut_top, h), cut_top, edges, cam_h, params, blue_sky)
     if not (cut_reading.indoor and cut_reading.plausible):
