@@ -49,6 +49,20 @@ def test_the_weights_reproduce_the_fast_rasteriser_and_the_reference() -> None:
     assert np.abs((weights @ other.colors).reshape(53, 71, 3) - rf.render(other, cam).rgb).max() < 1e-12
 
 
+def test_weights_under_a_floor_are_left_out_and_nothing_else_changes() -> None:
+    params = _cloud(2500, 0)
+    cam = rf.RasterCamera.from_fov(view_rotation(TangentView(10, -5, 80)), np.array([0.05, 0.0, 0.1]), 80, 71, 53)
+    exact, t_exact = render_weights(params, cam)
+    pruned, t_pruned = render_weights(params, cam, min_weight=1e-3)
+    kept = exact.multiply(exact >= 1e-3).tocsr()
+    kept.eliminate_zeros()
+    assert pruned.nnz == kept.nnz < exact.nnz
+    assert abs(pruned - kept).max() == 0.0  # the same weights, each where it was
+    assert np.abs(t_pruned - t_exact).max() < 1e-12  # the transmittance still takes every alpha
+    err = np.abs((pruned @ params.colors) - (exact @ params.colors))
+    assert err.max() <= np.asarray(abs(exact - kept).sum(axis=1)).max() + 1e-12  # bounded by what was left out
+
+
 def test_pixel_gaussians_cover_their_pixel_from_the_capture_point_whatever_the_tilt() -> None:
     """A tilted plane's surfels project back to the footprint a camera-facing disc would have."""
     h, w = 32, 64

@@ -55,6 +55,7 @@ class CaptureSolveConfig:
     iterations: int = 80  # most conjugate-gradient iterations
     tolerance: float = 1e-4  # stop when the residual norm falls below this share of the right-hand side's
     held_out_scale: float = 0.278  # the held-out views' side per panorama width: at fov 96 the evaluation's angular resolution (W / 4 per 90 degrees)
+    min_weight: float = 1e-3  # compositing weights under this are left out (``render_weights``): ~40 % of them, 0.4 % of a pixel's colour
 
     def validate(self) -> None:
         if not 0.05 <= self.scale <= 1.0:
@@ -67,6 +68,8 @@ class CaptureSolveConfig:
             raise StageError("capture.regularization", f"{self.regularization} must be > 0")
         if self.iterations < 1:
             raise StageError("capture.iterations", f"{self.iterations} must be >= 1")
+        if not 0 <= self.min_weight < 0.1:
+            raise StageError("capture.min_weight", f"{self.min_weight} must be within [0, 0.1)")
 
 
 def solve_cameras(width: int, config: CaptureSolveConfig) -> list[rf.RasterCamera]:
@@ -98,7 +101,7 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     pano = panorama.astype(np.float32) / 255.0
     mats, targets = [], []
     for cam in solve_cameras(panorama.shape[1], config):
-        w, _ = render_weights(params, cam)
+        w, _ = render_weights(params, cam, min_weight=config.min_weight)
         mats.append(w)
         targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
     a = sp.vstack(mats).tocsr()
@@ -164,7 +167,7 @@ def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, 
     held = replace(config, tilt=HELD_OUT_TILT, scale=config.held_out_scale)
     mats, targets = [], []
     for cam in solve_cameras(pano.shape[1], held):
-        w, _ = render_weights(params, cam)
+        w, _ = render_weights(params, cam, min_weight=config.min_weight)
         mats.append(w)
         targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
     a = sp.vstack(mats).tocsr()  # every Gaussian's column: what only these views see counts too
