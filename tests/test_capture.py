@@ -49,6 +49,24 @@ def test_the_weights_reproduce_the_fast_rasteriser_and_the_reference() -> None:
     assert np.abs((weights @ other.colors).reshape(53, 71, 3) - rf.render(other, cam).rgb).max() < 1e-12
 
 
+def test_capture_views_rendered_culled_equal_everything_rendered() -> None:
+    from strata.eval.capture import render_views
+    from strata.ops.tangent import cube_views
+    rng = np.random.default_rng(4)
+    n = 4000
+    pos = rng.normal(size=(n, 3))
+    pos = pos / np.linalg.norm(pos, axis=1, keepdims=True) * rng.uniform(1.0, 6.0, (n, 1))  # all around the capture point
+    splats = Splats(pos.astype(np.float32), np.exp(rng.normal(-2.5, 0.5, (n, 3))).astype(np.float32),
+                    rng.normal(size=(n, 4)).astype(np.float32), rng.uniform(size=(n, 3)).astype(np.float32),
+                    rng.uniform(0.2, 0.99, n).astype(np.float32))
+    params = rf.GaussianParams.from_linear(splats.positions, splats.scales, splats.rotations, splats.colors, splats.alphas)
+    views = cube_views(96.0)
+    for view, (img, alpha) in zip(views, render_views(splats, views, 40)):
+        full = rf.render(params, rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), view.fov, 40, 40))
+        assert np.abs(img.astype(int) - np.clip(full.rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)).max() <= 1
+        assert np.abs(alpha - full.alpha).max() < 1e-6
+
+
 def test_weights_under_a_floor_are_left_out_and_nothing_else_changes() -> None:
     params = _cloud(2500, 0)
     cam = rf.RasterCamera.from_fov(view_rotation(TangentView(10, -5, 80)), np.array([0.05, 0.0, 0.1]), 80, 71, 53)
