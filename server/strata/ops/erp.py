@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
@@ -38,9 +40,14 @@ def erp_to_directions(u: np.ndarray, v: np.ndarray, width: int, height: int) -> 
     return np.stack([cos_phi * np.sin(theta), np.sin(phi), -cos_phi * np.cos(theta)], axis=-1)
 
 
+@functools.lru_cache(maxsize=2)
 def erp_pixel_directions(width: int, height: int) -> np.ndarray:  # [H, W, 3] float64, direction of every pixel centre
+    """Computed once per size (a build asks for its panorama's grid a few dozen times: 50 MB and ~0.13 s
+    at 2048 each); read-only, so no caller can change what the next one gets."""
     v, u = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
-    return erp_to_directions(u, v, width, height)
+    out = erp_to_directions(u, v, width, height)
+    out.setflags(write=False)
+    return out
 
 
 def directions_to_erp(d: np.ndarray,  # [..., 3] (need not be unit), RUB
