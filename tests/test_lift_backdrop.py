@@ -6,6 +6,7 @@ with the backdrop it is the wall's colour. The backdrop must lie behind everythi
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from strata.bundle.splats import Splats
 from strata.eval.capture import render_views
@@ -56,10 +57,9 @@ def test_the_backdrop_lies_behind_everything_its_tails_reach():
     assert nearest_behind.min() >= 1.1 - 1e-9
     assert dist.max() <= lift.BACKDROP_FARTHEST + 1e-6
     # facing the capture point: the thin axis along the ray
-    from scipy.spatial.transform import Rotation
     normal = Rotation.from_quat(g.rotations).as_matrix()[:, :, 2]
     assert np.abs((normal * ray).sum(1)).min() > 0.9999
-    assert np.allclose(g.colors.max(), g.colors.max()) and g.colors.min() >= 0 and g.colors.max() <= 1
+    assert g.colors.min() >= 0 and g.colors.max() <= 1
 
 
 def test_nothing_in_the_mask_gives_no_backdrop():

@@ -7,16 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_lift_backdrop import _splats
 
 from strata.bundle.splats import Splats
 from strata.eval.capture import render_views
 from strata.ops import lift
 from strata.ops.tangent import TangentView
-
-
-def _splats(g: lift.InitGaussians) -> Splats:
-    return Splats(g.positions.astype(np.float32), g.scales.astype(np.float32), g.rotations.astype(np.float32),
-                  g.colors.astype(np.float32), np.full(len(g.positions), 0.99, np.float32))
 
 
 def _render(distance: float, backdrop: bool) -> tuple[np.ndarray, np.ndarray]:

@@ -42,8 +42,8 @@ def erp_to_directions(u: np.ndarray, v: np.ndarray, width: int, height: int) -> 
 
 @functools.lru_cache(maxsize=2)
 def erp_pixel_directions(width: int, height: int) -> np.ndarray:  # [H, W, 3] float64, direction of every pixel centre
-    """Computed once per size (a build asks for its panorama's grid a few dozen times: 50 MB and ~0.13 s
-    at 2048 each); read-only, so no caller can change what the next one gets."""
+    """Computed once per size (a build asks for its panorama's grid a few dozen times: 50 MB and 0.6 CPU s
+    at 2048 each, measured under load); read-only, so no caller can change what the next one gets."""
     v, u = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
     out = erp_to_directions(u, v, width, height)
     out.setflags(write=False)

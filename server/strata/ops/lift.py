@@ -172,9 +172,10 @@ def backdrop_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, cel
                        where: np.ndarray | None = None) -> InitGaussians:
     """A coarse shell behind a layer, facing the capture point: one Gaussian per ``cell`` x ``cell`` pixels
     with any pixel in ``mask`` (and, given ``where`` [H, W] bool, any pixel in ``where``: the merged blocks'
-    pixels, the only ones whose edges need it -- one Gaussian per pixel covers its own pixel's centre), on the cell's mean ray, BACKDROP_PUSH x the farthest depth its tail reaches
-    (``_farthest_within_reach``; at most BACKDROP_FARTHEST), the cell's mean colour, BACKDROP_SIGMA x the
-    cell's angular size across (never narrower than high, as the pixel Gaussians).
+    pixels, the only ones whose edges need it -- one Gaussian per pixel covers its own pixel's centre), on
+    the cell's mean ray, BACKDROP_PUSH x the farthest depth its tail reaches (``_farthest_within_reach``;
+    at most BACKDROP_FARTHEST), the cell's mean colour, BACKDROP_SIGMA x the cell's angular size across
+    (never narrower than high, as the pixel Gaussians).
 
     Why: a Gaussian's alpha falls to 0.7 at its block's side and one Gaussian cannot have a flat top, so
     where merged blocks meet, what lies behind shows through (~6-9 % of it along every block edge, more at
