@@ -7,6 +7,12 @@ returns those weights as a sparse matrix (rows: pixels, row-major; columns: Gaus
 colour fit is a linear least-squares problem (``strata.pipeline.capture``) instead of an iterative
 non-linear one. Colours are clamped at 0 when rendered; the weights are those of unclamped colours,
 so callers keep colours non-negative. Checked against ``raster_fast.render`` by the tests.
+
+How it runs: each view renders only what can reach it (``ops.keyframes.view_cull``); one walk per tile
+stores its pairs in an arena (``capacity`` a pixel), then they are placed straight into their CSR rows
+(no COO sort); a tile that met more walks a second time into its rows. The products the colour solve
+takes (``WeightProducts``: W^T W x in one sweep, no stored transpose, float32 weights, float64 sums)
+are compiled and parallel; ``ScipyWeightProducts`` is their reference.
 """
 
 from __future__ import annotations
@@ -18,24 +24,35 @@ from numba import njit, prange
 from .raster_fast import GaussianParams, RasterCamera, _checked
 from .raster_forward import _bin, _entry, _gather, _pair_alpha, _row_span, _tile_rect
 from .raster_project import _NP, NEAR, TILE, _project
+from .keyframes import subset as view_subset
+from .keyframes import view_cull
 from .rasterize_reference import T_MIN
 
 JIT = dict(parallel=True, cache=True, error_model="numpy", fastmath=False)
 
 
 @njit(**JIT)
-def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, counts, offsets, out_pix, out_entry, out_w, write, min_w, out_t):
-    """One traversal per tile (as ``raster_forward._forward``): with ``write`` False it only counts the
-    pairs of each tile into ``counts``; with ``write`` True it stores them from ``offsets[tile]`` on.
-    Weights under ``min_w`` are not stored (the transmittance still takes their alpha); with ``write`` the
-    final transmittance of every pixel goes to ``out_t``."""
+def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, cols, min_w, arena, cap, arena_pix, arena_col,
+          arena_w, tile_n, rowptr, out_col, out_w, out_t):
+    """One traversal per tile (as ``raster_forward._forward``), storing every pair whose weight reaches ``min_w``
+    (the transmittance still takes every alpha) -- with ``arena`` into the tile's ``cap`` slots from
+    ``t * cap`` (its local pixel, column ``cols[entry]``, weight; ``tile_n[t]``: how many it met, more than
+    ``cap``: not all stored), each pixel's count into ``rowptr[pixel + 1]`` and its final transmittance into
+    ``out_t``; without, straight into the CSR rows from ``rowptr[pixel]`` on, only the tiles whose
+    ``tile_n`` is over ``cap`` (the tiles the arena could not hold). A pixel's pairs are front to back."""
     ntiles = start.shape[0] - 1
     for t in prange(ntiles):
+        if not arena and tile_n[t] <= cap:
+            continue
         tx0, ty0, tx1, ty1, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
         tt = np.ones(npix)
+        cursor = np.zeros(npix, np.int64)
+        if not arena:
+            for li in range(npix):
+                cursor[li] = rowptr[(ty0 + li // tw) * width + tx0 + li % tw]
         done = 0
         n = 0
-        base = offsets[t] if write else 0
+        base = t * cap
         for k in range(start[t], start[t + 1]):
             e = entries[k]
             x0, x1, y0, y1, u, v, ca, cb, cc, o, floor = _entry(e, sbox, spacked, tx0, ty0, tx1, ty1)
@@ -52,10 +69,14 @@ def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, counts, o
                     if a == 0.0:
                         continue
                     if T * a >= min_w:
-                        if write:
-                            out_pix[base + n] = py * width + px
-                            out_entry[base + n] = e
-                            out_w[base + n] = T * a
+                        if not arena:
+                            out_col[cursor[li]] = cols[e]
+                            out_w[cursor[li]] = T * a
+                        elif n < cap:
+                            arena_pix[base + n] = li
+                            arena_col[base + n] = cols[e]
+                            arena_w[base + n] = T * a
+                        cursor[li] += 1
                         n += 1
                     T *= 1.0 - a
                     tt[li] = T
@@ -63,21 +84,39 @@ def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, counts, o
                         done += 1
             if done == npix:
                 break
-        counts[t] = n
-        if write:
+        if arena:
+            tile_n[t] = n
             for li in range(npix):
-                out_t[(ty0 + li // tw) * width + tx0 + li % tw] = tt[li]
+                pixel = (ty0 + li // tw) * width + tx0 + li % tw
+                rowptr[pixel + 1] = cursor[li]
+                out_t[pixel] = tt[li]
 
 
-def render_weights(params: GaussianParams, camera: RasterCamera, tile: int = TILE,
-                   min_weight: float = 0.0) -> tuple[sp.csr_matrix, np.ndarray]:
-    """-> (W [H*W pixels, N Gaussians] float64 CSR: the compositing weights; T [H, W] the final
-    transmittance, what the background gets). ``W @ colors`` is ``raster_fast.render(...).rgb`` on
-    a black background, for colours >= 0. ``min_weight`` > 0 leaves out the weights under it (a
-    Gaussian all but hidden behind others: at 1e-3 about 40 % of a solve view's weights, 0.4 % of a
-    pixel's colour on average); T is exact either way."""
-    p = _checked(params)
-    n = p.count
+@njit(**JIT)
+def _place(tile, tiles_x, width, height, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, out_col, out_w):
+    """The arena's pairs into their CSR rows, tile by tile (the tiles it held whole), in the order they were met."""
+    for t in prange(tile_n.shape[0]):
+        if tile_n[t] > cap:
+            continue
+        tx0, ty0, _, _, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
+        cursor = np.empty(npix, np.int64)
+        for li in range(npix):
+            cursor[li] = rowptr[(ty0 + li // tw) * width + tx0 + li % tw]
+        for m in range(t * cap, t * cap + tile_n[t]):
+            li = arena_pix[m]
+            out_col[cursor[li]] = arena_col[m]
+            out_w[cursor[li]] = arena_w[m]
+            cursor[li] += 1
+
+
+def _view_weights(p: GaussianParams, camera: RasterCamera, tile: int, min_weight: float, dtype, index_dtype,
+                  capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One view's weights -> (rowptr [H*W + 1] int64, columns, weights, T [H, W]): a walk into an arena of
+    ``capacity`` pairs a pixel (a tile's share), then the pairs placed in their rows; the tiles that met
+    more walk a second time, straight into their rows."""
+    index = view_cull(p, camera)  # conservative: what it leaves out projects outside the image anyway
+    q = view_subset(p, index)
+    n = q.count
     w, h = camera.width, camera.height
     wc = np.ascontiguousarray(camera.rotation.T, np.float64)
     campos = np.ascontiguousarray(camera.position, np.float64)
@@ -85,25 +124,230 @@ def render_weights(params: GaussianParams, camera: RasterCamera, tile: int = TIL
     box = np.zeros((n, 4), np.int64)
     visible = np.zeros(n, np.bool_)
     z = np.zeros(n)
-    _project(p.means, p.log_scales, p.quats, p.colors, p.opacity_logits, wc, campos, camera.focal, w, h, NEAR, packed, box, visible, z)
+    _project(q.means, q.log_scales, q.quats, q.colors, q.opacity_logits, wc, campos, camera.focal, w, h, NEAR, packed, box, visible, z)
     vis = np.flatnonzero(visible)
-    order = vis[np.argsort(z[vis], kind="stable")].astype(np.int64)
+    order = vis[np.argsort(z[vis], kind="stable")].astype(np.int64)  # the subset keeps the whole set's order
     tiles_x, tiles_y = (w + tile - 1) // tile, (h + tile - 1) // tile
     spacked = np.empty((len(order), _NP))
     sbox = np.empty((len(order), 4), np.int64)
     _gather(order, packed, box, spacked, sbox)
     start, entries = _bin(np.arange(len(order), dtype=np.int64), sbox, tile, tiles_x, tiles_y)
+    cols = index[order].astype(index_dtype)  # list entry -> the Gaussian's index in ``p``
     ntiles = tiles_x * tiles_y
-    counts = np.zeros(ntiles, np.int64)
-    none_i = np.zeros(0, np.int64)
-    none_f = np.zeros(0)
-    _walk(start, entries, spacked, sbox, tile, tiles_x, w, h, counts, counts, none_i, none_i, none_f, False, min_weight, none_f)
-    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    total = int(offsets[-1])
-    pix = np.empty(total, np.int64)
-    ent = np.empty(total, np.int64)
-    wts = np.empty(total)
+    cap = capacity * tile * tile
+    arena_pix = np.empty(ntiles * cap, np.int32)
+    arena_col = np.empty(ntiles * cap, index_dtype)
+    arena_w = np.empty(ntiles * cap, dtype)
+    tile_n = np.zeros(ntiles, np.int64)
+    rowptr = np.zeros(h * w + 1, np.int64)
     t_final = np.ones(h * w)
-    _walk(start, entries, spacked, sbox, tile, tiles_x, w, h, counts, offsets, pix, ent, wts, True, min_weight, t_final)
-    matrix = sp.csr_matrix((wts, (pix, order[ent])), shape=(h * w, n))
-    return matrix, t_final.reshape(h, w)
+    args = (start, entries, spacked, sbox, tile, tiles_x, w, h, cols, min_weight)
+    _walk(*args, True, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, arena_col[:0], arena_w[:0], t_final)
+    np.cumsum(rowptr, out=rowptr)
+    out_col = np.empty(int(rowptr[-1]), index_dtype)
+    out_w = np.empty(int(rowptr[-1]), dtype)
+    _place(tile, tiles_x, w, h, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, out_col, out_w)
+    if np.any(tile_n > cap):
+        _walk(*args, False, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, out_col, out_w, t_final)
+    return rowptr, out_col, out_w, t_final.reshape(h, w)
+
+
+def render_weights_views(params: GaussianParams, cameras: list[RasterCamera], tile: int = TILE, min_weight: float = 0.0,
+                         dtype=np.float64, capacity: int = 32) -> tuple[sp.csr_matrix, list[np.ndarray]]:
+    """-> (W [sum of the views' H*W pixels, N Gaussians] CSR of ``dtype``: every view's compositing weights,
+    the views' pixel rows one after the other, row-major; each view's final transmittance T [H, W], what the
+    background gets). ``W @ colors`` is ``raster_fast.render(...).rgb`` of each view on a black background,
+    for colours >= 0. ``min_weight`` > 0 leaves out the weights under it (a Gaussian all but hidden behind
+    others: at 1e-3 about 40 % of a solve view's weights, 0.4 % of a pixel's colour on average); T is exact
+    either way. Within a row the columns are in depth order, not sorted (``sort_indices`` sorts them).
+    ``capacity``: pairs a pixel the one-walk arena holds (a tile that meets more walks twice: same result)."""
+    p = _checked(params)
+    n = p.count
+    index_dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
+    parts = [_view_weights(p, cam, tile, min_weight, dtype, index_dtype, capacity) for cam in cameras]
+    nnz = sum(len(c) for _, c, _, _ in parts)
+    if nnz >= np.iinfo(index_dtype).max:
+        index_dtype = np.int64
+    rowptr = np.zeros(sum(len(r) - 1 for r, _, _, _ in parts) + 1, index_dtype)
+    at = 0
+    for rows, _, _, _ in parts:
+        rowptr[at + 1:at + len(rows)] = rows[1:] + rowptr[at]
+        at += len(rows) - 1
+    matrix = sp.csr_matrix((np.concatenate([w for _, _, w, _ in parts]), np.concatenate([c for _, c, _, _ in parts]).astype(index_dtype, copy=False),
+                            rowptr), shape=(len(rowptr) - 1, n))
+    matrix.has_sorted_indices = False
+    return matrix, [t for _, _, _, t in parts]
+
+
+def render_weights(params: GaussianParams, camera: RasterCamera, tile: int = TILE,
+                   min_weight: float = 0.0) -> tuple[sp.csr_matrix, np.ndarray]:
+    """One view's ``render_weights_views``: -> (W [H*W pixels, N Gaussians] float64 CSR, T [H, W])."""
+    matrix, (t_final,) = render_weights_views(params, [camera], tile, min_weight)
+    return matrix, t_final
+
+
+
+# ---------------------------------------------------------------- products with W (the colour solve's)
+
+def _chunks(indptr: np.ndarray, parts: int) -> np.ndarray:
+    """Row bounds [parts + 1] splitting a CSR matrix into ``parts`` runs of about equal stored entries."""
+    return np.unique(np.searchsorted(indptr, np.linspace(0, indptr[-1], parts + 1), side="left").clip(0, len(indptr) - 1))
+
+
+@njit(**JIT)
+def _normal_products(indptr, indices, data, x, bounds, acc):
+    """acc[c] = the part of W^T (W x) from rows bounds[c]..bounds[c + 1] (x, acc[c]: [N, 3]): one sweep of W,
+    each row's dot product then its scatter (no transpose stored; one accumulator a chunk, no atomics)."""
+    for c in prange(len(bounds) - 1):
+        out = acc[c]
+        out[:] = 0.0
+        for r in range(bounds[c], bounds[c + 1]):
+            s0 = s1 = s2 = 0.0
+            for j in range(indptr[r], indptr[r + 1]):
+                w = np.float64(data[j])
+                col = indices[j]
+                s0 += w * x[col, 0]
+                s1 += w * x[col, 1]
+                s2 += w * x[col, 2]
+            for j in range(indptr[r], indptr[r + 1]):
+                w = np.float64(data[j])
+                col = indices[j]
+                out[col, 0] += w * s0
+                out[col, 1] += w * s1
+                out[col, 2] += w * s2
+
+
+@njit(**JIT)
+def _column_sums(indptr, indices, data, bounds, acc):
+    """acc[c, :, 0] / acc[c, :, 1]: the sums of w / w^2 of each column over rows bounds[c]..bounds[c + 1]."""
+    for c in prange(len(bounds) - 1):
+        out = acc[c]
+        out[:] = 0.0
+        for j in range(indptr[bounds[c]], indptr[bounds[c + 1]]):
+            w = np.float64(data[j])
+            out[indices[j], 0] += w
+            out[indices[j], 1] += w * w
+
+
+@njit(**JIT)
+def _transpose_products(indptr, indices, data, y, bounds, acc):
+    """acc[c] = the part of W^T y from rows bounds[c]..bounds[c + 1] (y [M, 3], acc[c] [N, 3])."""
+    for c in prange(len(bounds) - 1):
+        out = acc[c]
+        out[:] = 0.0
+        for r in range(bounds[c], bounds[c + 1]):
+            y0, y1, y2 = y[r, 0], y[r, 1], y[r, 2]
+            for j in range(indptr[r], indptr[r + 1]):
+                w = np.float64(data[j])
+                col = indices[j]
+                out[col, 0] += w * y0
+                out[col, 1] += w * y1
+                out[col, 2] += w * y2
+
+
+@njit(**JIT)
+def _products(indptr, indices, data, x, out):
+    """out = W x (x [N, 3], out [M, 3]), rows in parallel."""
+    for r in prange(len(indptr) - 1):
+        s0 = s1 = s2 = 0.0
+        for j in range(indptr[r], indptr[r + 1]):
+            w = np.float64(data[j])
+            col = indices[j]
+            s0 += w * x[col, 0]
+            s1 += w * x[col, 1]
+            s2 += w * x[col, 2]
+        out[r, 0] = s0
+        out[r, 1] = s1
+        out[r, 2] = s2
+
+
+@njit(cache=True, error_model="numpy", fastmath=False)
+def _first_seen(indices, n, renumber):
+    """renumber[g] = the order in which the stored entries first meet column g (-1: never); -> how many met."""
+    renumber[:] = -1
+    k = 0
+    for j in range(indices.shape[0]):
+        g = indices[j]
+        if renumber[g] < 0:
+            renumber[g] = k
+            k += 1
+    return k
+
+
+def seen_columns(matrix: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
+    """-> (``matrix`` with only the columns some row stores, numbered in the order the rows first meet them,
+    their old indices [K]). Pixel by pixel a view meets its Gaussians in about that order, so products
+    with the renumbered matrix read and write memory nearly in sequence (~2x faster than the lift's order)."""
+    renumber = np.empty(matrix.shape[1], matrix.indices.dtype)
+    k = _first_seen(matrix.indices, matrix.shape[1], renumber)
+    columns = np.empty(k, np.int64)
+    columns[renumber[renumber >= 0]] = np.flatnonzero(renumber >= 0)
+    out = sp.csr_matrix((matrix.data, renumber[matrix.indices], matrix.indptr), shape=(matrix.shape[0], k))
+    out.has_sorted_indices = False
+    return out, columns
+
+
+class WeightProducts:
+    """The products the colour solve takes with a weights matrix W (CSR, float32 or float64), compiled and
+    spread over the cores, for three colour channels: ``normal(x)`` = W^T W x in one sweep of W (no
+    transpose stored), ``transpose(y)`` = W^T y, ``column_sums()`` = (sum_i w_ij, sum_i w_ij^2), ``W @ x``.
+    Accumulation in float64 whatever W's dtype. The reference is scipy's ``ScipyWeightProducts``."""
+
+    def __init__(self, matrix: sp.csr_matrix, parts: int | None = None):
+        import numba
+
+        self.matrix = matrix
+        self.shape = matrix.shape
+        self.bounds = _chunks(matrix.indptr, parts or max(1, numba.get_num_threads()))
+
+    def _acc(self, k: int) -> np.ndarray:
+        return np.empty((len(self.bounds) - 1, self.shape[1], k))
+
+    def normal(self, x: np.ndarray) -> np.ndarray:  # [N, 3] -> [N, 3]
+        m = self.matrix
+        acc = self._acc(3)
+        _normal_products(m.indptr, m.indices, m.data, np.ascontiguousarray(x, np.float64), self.bounds, acc)
+        return acc.sum(0)
+
+    def transpose(self, y: np.ndarray) -> np.ndarray:  # [M, 3] -> [N, 3]
+        m = self.matrix
+        acc = self._acc(3)
+        _transpose_products(m.indptr, m.indices, m.data, np.ascontiguousarray(y, np.float64), self.bounds, acc)
+        return acc.sum(0)
+
+    def column_sums(self) -> tuple[np.ndarray, np.ndarray]:  # -> (sum w [N], sum w^2 [N])
+        m = self.matrix
+        acc = self._acc(2)
+        _column_sums(m.indptr, m.indices, m.data, self.bounds, acc)
+        total = acc.sum(0)
+        return total[:, 0], total[:, 1]
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:  # [N, 3] -> [M, 3]
+        m = self.matrix
+        out = np.empty((self.shape[0], 3))
+        _products(m.indptr, m.indices, m.data, np.ascontiguousarray(x, np.float64), out)
+        return out
+
+
+class ScipyWeightProducts:
+    """``WeightProducts`` through scipy's single-threaded CSR products on float64 (the transpose stored): the
+    reference."""
+
+    def __init__(self, matrix: sp.csr_matrix):
+        self.matrix = matrix.astype(np.float64)
+        self.shape = matrix.shape
+        self.t = self.matrix.T.tocsr()
+
+    def normal(self, x: np.ndarray) -> np.ndarray:
+        return self.t @ (self.matrix @ x)
+
+    def transpose(self, y: np.ndarray) -> np.ndarray:
+        return self.t @ y
+
+    def column_sums(self) -> tuple[np.ndarray, np.ndarray]:
+        m = self.matrix
+        return (np.bincount(m.indices, weights=m.data, minlength=self.shape[1]),
+                np.bincount(m.indices, weights=m.data * m.data, minlength=self.shape[1]))
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        return self.matrix @ x

@@ -28,7 +28,6 @@ from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from ..bundle.io import as_stored
@@ -36,7 +35,7 @@ from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.keyframes import pixel_rays
-from ..ops.raster_weights import render_weights
+from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, render_weights_views, seen_columns
 from ..ops.tangent import cube_views, sample_erp, view_rotation
 from .errors import StageError
 
@@ -88,9 +87,11 @@ def quantised(s: Splats) -> Splats:
 
 
 def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
-                 config: CaptureSolveConfig = CaptureSolveConfig()) -> tuple[np.ndarray, dict]:
+                 config: CaptureSolveConfig = CaptureSolveConfig(), reference: bool = False) -> tuple[np.ndarray, dict]:
     """-> (colours [N, 3] in [0, 1] for ``splats`` (world space, everything the capture point shows),
-    a report). Geometry is used as given: quantise it first (``quantised``) to solve for the file."""
+    a report). Geometry is used as given: quantise it first (``quantised``) to solve for the file.
+    The weights are float32 and their products compiled and parallel (``WeightProducts``); ``reference``:
+    float64 weights through scipy's products (the slow path, which the tests compare)."""
     config.validate()
     start = time.perf_counter()
     n = splats.count
@@ -99,31 +100,25 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
         return c0, {"solved": 0, "seconds": 0.0}
     params = rf.GaussianParams.from_linear(splats.positions, np.maximum(splats.scales, 1e-9), splats.rotations, c0, splats.alphas)
     pano = panorama.astype(np.float32) / 255.0
-    mats, targets = [], []
-    for cam in solve_cameras(panorama.shape[1], config):
-        w, _ = render_weights(params, cam, min_weight=config.min_weight)
-        mats.append(w)
-        targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
-    a = sp.vstack(mats).tocsr()
-    y = np.concatenate(targets)
+    products = ScipyWeightProducts if reference else WeightProducts
+    cams = solve_cameras(panorama.shape[1], config)
+    w, _ = render_weights_views(params, cams, min_weight=config.min_weight, dtype=np.float64 if reference else np.float32)
+    y = np.concatenate([_targets(pano, cam) for cam in cams])
     # only the Gaussians some view sees are unknowns: their columns, renumbered (every stored weight is > 0)
-    seen = np.bincount(a.indices, minlength=n) > 0
-    renumber = np.cumsum(seen) - 1
-    a = sp.csr_matrix((a.data, renumber[a.indices], a.indptr), shape=(a.shape[0], int(seen.sum())))
-    d = np.bincount(a.indices, weights=a.data * a.data, minlength=a.shape[1])  # diag(W^T W)
-    colsum = np.bincount(a.indices, weights=a.data, minlength=a.shape[1])
-    at = a.T.tocsr()  # once: each iteration multiplies by both
+    w, seen = seen_columns(w)
+    a = products(w)
+    colsum, d = a.column_sums()  # sum of each column, diag(W^T W)
     lam = config.regularization * d
     x0 = c0[seen]
     # the prior each colour is held to: its lifted colour plus the mean residual over the pixels it makes
     # (weighted as it makes them), so an offset (a removed shadow, an inpainted patch the capture point
     # still sees) is corrected in full while the pull keeps the deconvolution from ringing
-    prior = np.clip(x0 + at @ (y - a @ x0) / np.maximum(colsum, 1e-12)[:, None], CLIP_LO, CLIP_HI)
-    b = at @ y + lam[:, None] * prior
+    prior = np.clip(x0 + a.transpose(y - a @ x0) / np.maximum(colsum, 1e-12)[:, None], CLIP_LO, CLIP_HI)
+    b = a.transpose(y) + lam[:, None] * prior
     precond = 1.0 / (d + lam)
 
     def apply(x: np.ndarray) -> np.ndarray:
-        return at @ (a @ x) + lam[:, None] * x
+        return a.normal(x) + lam[:, None] * x
 
     x = prior.copy()
     r = b - apply(x)
@@ -148,11 +143,11 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     # depth order depend on the view): the step from the lifted colours is taken only as far as it helps
     # a second, held-out cube of views at the evaluation's resolution (closed form: the residual is
     # linear in the step), so the solve never makes the capture view worse than the lift.
-    step, held_before, held_after = _held_out_step(params, seen, x0, solved, pano, config)
+    step, held_before, held_after = _held_out_step(params, seen, x0, solved, pano, config, reference)
     out = c0.copy()
     out[seen] = x0 + step * (solved - x0)
     residual = a @ out[seen] - y
-    report = {"solved": int(seen.sum()), "pixels": int(a.shape[0]), "weights": int(a.nnz), "iterations": it,
+    report = {"solved": len(seen), "pixels": int(w.shape[0]), "weights": int(w.nnz), "iterations": it,
               "rms_before": round(float(np.sqrt(np.mean((a @ x0 - y) ** 2))) * 255, 3),
               "rms_after": round(float(np.sqrt(np.mean(residual**2))) * 255, 3),
               "held_out_rms_before": round(held_before * 255, 3), "held_out_rms_after": round(held_after * 255, 3),
@@ -161,17 +156,19 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     return out, report
 
 
+def _targets(pano: np.ndarray, cam: rf.RasterCamera) -> np.ndarray:  # [H*W, 3] float64: the panorama resampled into cam
+    return sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64)
+
+
 def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, solved: np.ndarray, pano: np.ndarray,
-                   config: CaptureSolveConfig) -> tuple[float, float, float]:
-    """-> (the step t in [0, 1] along solved - x0 that best fits the held-out views, their rms before, after)."""
+                   config: CaptureSolveConfig, reference: bool = False) -> tuple[float, float, float]:
+    """-> (the step t in [0, 1] along solved - x0 that best fits the held-out views, their rms before, after).
+    ``seen``: the indices of the solved Gaussians."""
     held = replace(config, tilt=HELD_OUT_TILT, scale=config.held_out_scale)
-    mats, targets = [], []
-    for cam in solve_cameras(pano.shape[1], held):
-        w, _ = render_weights(params, cam, min_weight=config.min_weight)
-        mats.append(w)
-        targets.append(sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64))
-    a = sp.vstack(mats).tocsr()  # every Gaussian's column: what only these views see counts too
-    y = np.concatenate(targets)
+    cams = solve_cameras(pano.shape[1], held)
+    w, _ = render_weights_views(params, cams, min_weight=config.min_weight, dtype=np.float64 if reference else np.float32)
+    a = (ScipyWeightProducts if reference else WeightProducts)(w)  # every Gaussian's column: what only these views see counts too
+    y = np.concatenate([_targets(pano, cam) for cam in cams])
     r0 = a @ params.colors - y
     delta = np.zeros_like(params.colors)
     delta[seen] = solved - x0
