@@ -19,8 +19,8 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
-from skimage.metrics import structural_similarity
 
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
@@ -82,6 +82,26 @@ def render_views(splats: Splats, views: list[TangentView], size: int) -> list[tu
     return out
 
 
+SSIM_WINDOW = 7  # skimage's default: a uniform 7 x 7 window, sample covariance, K1 = 0.01, K2 = 0.03
+
+
+def ssim(a: np.ndarray, b: np.ndarray) -> float:  # a, b [H, W, 3] uint8
+    """skimage's ``structural_similarity(a, b, channel_axis=2, data_range=255)`` (its defaults; the reference the
+    tests compare) with the window means taken by OpenCV's box filter, all channels at once: ~5x faster."""
+    x, y = a.astype(np.float64), b.astype(np.float64)
+    k = (SSIM_WINDOW, SSIM_WINDOW)
+
+    def mean(img: np.ndarray) -> np.ndarray:
+        return cv2.blur(img, k, borderType=cv2.BORDER_REFLECT)  # the border is cropped below: its mode never counts
+    ux, uy = mean(x), mean(y)
+    norm = SSIM_WINDOW**2 / (SSIM_WINDOW**2 - 1)
+    vx, vy, vxy = norm * (mean(x * x) - ux * ux), norm * (mean(y * y) - uy * uy), norm * (mean(x * y) - ux * uy)
+    c1, c2 = (0.01 * 255) ** 2, (0.03 * 255) ** 2
+    s = ((2 * ux * uy + c1) * (2 * vxy + c2)) / ((ux * ux + uy * uy + c1) * (vx + vy + c2))
+    pad = (SSIM_WINDOW - 1) // 2
+    return float(s[pad:-pad, pad:-pad].mean())
+
+
 def psnr(a: np.ndarray, b: np.ndarray) -> float:
     mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
     return 100.0 if mse == 0 else min(100.0, float(10 * np.log10(255.0**2 / mse)))  # identical: 100 dB (JSON has no infinity)
@@ -114,7 +134,7 @@ def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig
     distances = model.distances([(ref, img) for ref, (img, _) in zip(refs, renders)]) if model is not None else None
     for i, (view, ref, (img, alpha)) in enumerate(zip(views, refs, renders)):
         row = {"yaw": view.yaw, "pitch": view.pitch, "psnr": round(psnr(ref, img), 3),
-               "ssim": round(float(structural_similarity(ref, img, channel_axis=2, data_range=255)), 4),
+               "ssim": round(ssim(ref, img), 4),
                "holes": round(float((alpha < 0.5).mean()), 5)}
         if distances is not None:
             row["lpips"] = round(float(distances[i]), 4)
