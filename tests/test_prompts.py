@@ -187,3 +187,19 @@ def test_without_the_database_the_tables_still_work_and_the_note_says_why(monkey
     finally:
         words.mapper.cache_clear()
         wordnet.load.cache_clear()
+
+
+def test_the_index_looked_up_in_place_equals_every_line_parsed() -> None:
+    import random
+
+    from strata.backends.procedural.wordnet import NounIndex, parse_index
+    data = (default_dir() / "index.noun").read_bytes()
+    every = parse_index(data)
+    index = NounIndex(data)
+    keys = sorted(every)
+    sample = keys[:3] + keys[-3:] + random.Random(0).sample(keys, 2000)
+    for key in sample:
+        assert index[key] == every[key] and key in index
+        for miss in (key + "_zz", key[:-1] + "~", "!" + key):  # after, between and before real lines
+            assert (miss in index) == (miss in every) and index.get(miss, ()) == every.get(miss, ())
+    assert "" not in index and index.get("chair") == every["chair"] and len(every) > 100_000
