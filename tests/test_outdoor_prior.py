@@ -11,6 +11,7 @@ from strata.eval.layered import SKY_DEPTH
 from strata.ops import depth_prior, outdoor_prior
 from strata.ops.depth_prior import PriorParams, estimate_prior_depth
 from strata.ops.erp import erp_pixel_directions
+from strata.ops.superpixels import RegionStats
 from strata.pipeline.depth import DepthConfig, DepthError
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
@@ -123,3 +124,60 @@ def test_a_beach_parasol_on_nothing_known_is_not_placed_500_m_away():
     valid = truth < SKY_DEPTH
     absrel = [float(np.mean(np.abs(p.depth - truth)[valid] / truth[valid])) for p in (beside, far)]
     assert absrel[0] < 0.8 * absrel[1], absrel
+
+
+def _regions(lab: list, count: list) -> RegionStats:
+    n = len(lab)
+    return RegionStats(np.asarray(count, np.float64), np.asarray(count, np.float64), np.asarray(lab, np.float64), np.zeros(n),
+                       np.zeros(n, np.int64), np.zeros(n, np.int64))
+
+
+SKY_LAB = np.array([81.0, -2.0, -8.0])
+
+
+def test_an_object_seen_partly_against_the_far_ground_takes_one_distance():
+    """Three objects in one region graph (regions joined by colour; 500: a contact at the horizon):
+    - a dark crown (0-3): 0 and 1 firm at 5 and 6 m, 2 and 3 far -> the crown's far part takes its firm part's
+      distance (the pixel-weighted median, 6 m: region 1 holds more pixels);
+    - a pale range (4-7, nearly the sky's colour, no contact of its own): 4 stands on a tree in front (8 m), 5-7 far
+      -> the misplaced region goes back to the range's distance;
+    - a pale house wall (8-9) of the range's colour that meets the sidewalk itself -> near, its far part follows it;
+    and a dark region (10) beside the range but not of its colour keeps its distance."""
+    crown, pale = [30.0, -20.0, 20.0], [86.0, 0.0, -2.0]
+    lab = [crown] * 4 + [pale] * 4 + [pale] * 2 + [crown]
+    count = [10, 30, 10, 10, 10, 40, 40, 40, 50, 10, 20]
+    region_r = np.array([5.0, 6.0, 500.0, 500.0, 8.0, 500.0, 480.0, 500.0, 9.0, 500.0, 500.0])
+    far = region_r > 50.0
+    pairs = np.array([[0, 1], [1, 2], [2, 3], [3, 4], [4, 5], [5, 6], [6, 7], [7, 10], [8, 9], [1, 8]])
+    contact = np.zeros(11, bool)
+    contact[[0, 8]] = True  # the trunk under region 0; the wall on the sidewalk
+    out, cue = outdoor_prior.horizon_contacts(region_r, far, pairs, _regions(lab, count), 7.0, contact, SKY_LAB, 12.0)
+    assert out[2] == out[3] == 6.0 and out[0] == 5.0 and out[1] == 6.0
+    assert out[4] == 500.0 and list(out[5:8]) == [500.0, 480.0, 500.0]
+    assert out[9] == 9.0 and out[8] == 9.0
+    assert out[10] == 500.0
+    assert cue["objects"] == 3 and cue["placed_far"] == 1 and cue["placed_near"] == 2 and 0 < cue["confidence"] <= 1
+    # with nothing hazed (limit 0) the range follows its misplaced region instead: the haze decides
+    out, cue = outdoor_prior.horizon_contacts(region_r, far, pairs, _regions(lab, count), 7.0, contact, SKY_LAB, 0.0)
+    assert out[5] == 8.0 and cue["placed_far"] == 0
+
+
+def test_a_crown_against_the_far_ground_stands_over_its_trunk():
+    """The varied set's forest 3 (512 px): half the big tree's crown met the ground at the horizon and stood 500 m
+    away (its pixels' AbsRel 36, the scene's 1.33); with the far-field cue the crown stands with its trunk (9.3: what
+    is left is the crown's rim, mixed with the sky's colour). The prior's record says what decided it."""
+    result = generate_panorama("a forest with trees, bushes and rocks", 3, PanoramaConfig(width=512))  # the bench prompt
+    truth, inst = result.ground_truth.depth, result.ground_truth.instance
+    tree = np.isin(inst, [o.id for o in result.description.objects if o.kind == "tree"]) & (truth < SKY_DEPTH)
+    on, off = (estimate_prior_depth(result.rgb, PriorParams(horizon_contacts=c)) for c in (True, False))
+    err = [float(np.mean(np.abs(p.depth - truth)[tree] / truth[tree])) for p in (on, off)]
+    assert err[0] < 0.4 * err[1], err
+    cue = next(c for c in on.cues if c.get("cue") == "far field")
+    assert cue["objects"] > 0 and "firm part" in cue["note"]
+    assert not any(c.get("cue") == "far field" for c in off.cues)
+
+
+@pytest.mark.parametrize("field,value", [("firm_contact_deg", 0.0), ("horizon_sky_deg", 120.0), ("haze_delta_e", -1.0)])
+def test_bad_far_field_settings_are_refused_by_name(field, value):
+    with pytest.raises(DepthError, match=f"depth.prior.{field}"):
+        DepthConfig(prior=PriorParams(**{field: value})).validate()

@@ -29,7 +29,6 @@ import numpy as np
 from . import room_edges, room_layout
 from .erp import edge_latitude, erp_latitudes, erp_longitudes, erp_pixel_directions
 from .manhattan import box_depth, box_lines, box_surface, fit_room
-
 from . import outdoor_prior
 from .superpixels import RegionStats, adjacency, region_stats, slic_labels
 from .superpixels import grow_regions as _grow, region_components as _components
@@ -73,6 +72,10 @@ class PriorParams:
     ground_min_arc_deg: float = 20.0  # degrees: ... spans at least this much azimuth ...
     ground_aspect: float = 4.0  # ... and is this many times wider (in angle) than tall
     unsupported: str = "beside"  # outdoors, structure on nothing known: "beside" (a standing neighbour's distance, outdoor_prior.unsupported_distance, else max_distance) | "far" (max_distance)
+    horizon_contacts: bool = True  # outdoors, an object of one colour seen partly against the far ground takes one distance (outdoor_prior.horizon_contacts) ...
+    firm_contact_deg: float = 2.0  # degrees: ... a contact at least this far below the horizon is firm (half a row of error moves it by under 20 % at 512 px) ...
+    haze_delta_e: float = 12.0  # ... and an object within this CIELAB distance of the sky's colour just above the horizon is hazed (aerial perspective): far, unless it meets the ground itself
+    horizon_sky_deg: float = 10.0  # degrees: the sky's regions centred between the horizon and this latitude give that colour
     on_wall: float = 0.97  # indoors, regions standing on nothing known hang on the wall, this share of its depth in front of the camera
     min_depth: float = 0.05  # metres: the nearest depth the prior returns
 
@@ -406,12 +409,12 @@ def _ground_plane(floor_top: np.ndarray, upper_px: np.ndarray, dirs: np.ndarray,
 
 
 def _place_structure(reg: _Regions, other: np.ndarray, upper_end: np.ndarray, floor_top: np.ndarray, contact_r: np.ndarray,
-                     layout: np.ndarray, ground_plane: np.ndarray, indoor: bool, depth: np.ndarray, classes: np.ndarray,
-                     params: PriorParams) -> np.ndarray:
+                     layout: np.ndarray, ground_plane: np.ndarray, indoor: bool, cam_h: float, depth: np.ndarray,
+                     classes: np.ndarray, cues: list[dict], params: PriorParams) -> np.ndarray:
     """Depth of the vertical structure (``other``: regions of neither surface), ``classes`` set in place: indoors the
-    walls grown from the ceiling's edge; a group standing on the floor at its contact's distance; flat wide surfaces
-    below the horizon are ground; the rest hangs on the wall indoors, or outdoors takes a standing neighbour's distance
-    (``outdoor_prior.unsupported_distance``) or stands at ``max_distance``."""
+    walls grown from the ceiling's edge; a group standing on the floor at its contact's distance; the rest hangs on the
+    wall indoors; outdoors ``outdoor_prior.outdoor_distances`` (its far-field cue put first in ``cues``; on nothing
+    known: ``max_distance``)."""
     labels, h, w = reg.labels, *reg.labels.shape
     if indoor:
         wall_seed = np.zeros(len(other), bool)
@@ -422,11 +425,8 @@ def _place_structure(reg: _Regions, other: np.ndarray, upper_end: np.ndarray, fl
         other = other & ~walls
     region_r = _standing_distance(labels, other, floor_top, contact_r, reg.stats.row_max, params.contact_share)
     if not indoor:
-        region_r[outdoor_prior.flat_ground(other, labels, reg.pairs, reg.stats, reg.centre_lat, params.grow_delta_e, params.ground_below_deg,
-                                           params.ground_min_arc_deg, params.ground_aspect)] = np.inf  # marker: ground
-    if not indoor and params.unsupported == "beside":
-        unknown_reg = other & np.isnan(region_r)
-        region_r = np.where(unknown_reg, outdoor_prior.unsupported_distance(region_r, unknown_reg, reg.pairs), region_r)
+        region_r, far_cue = outdoor_prior.outdoor_distances(region_r, other, labels, floor_top, reg.pairs, reg.stats, reg.centre_lat, cam_h, params)
+        cues[:0] = [far_cue] if far_cue else []
     r_px, vertical = region_r[labels], other[labels]
     ground_like, standing, unknown = vertical & np.isinf(r_px), vertical & np.isfinite(r_px), vertical & np.isnan(r_px)
     depth = np.where(ground_like, ground_plane, depth)
@@ -472,7 +472,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     depth = np.where(lower_px, np.minimum(ground_plane, layout) if indoor else ground_plane, 0.0)
     depth = np.where(upper_px, layout if indoor else params.sky_distance, depth)
     depth = _place_structure(reg, ~(upper | lower), reading.upper_end, floor_top, contact_r, layout, ground_plane, indoor,
-                             depth, classes, params)
+                             cam_h, depth, classes, cues, params)
     if sky_cue is not None and "step_limit" in sky_cue:
         fringe = outdoor_prior.sky_fringe(rgb, labels, stats, pairs, upper, ~upper & ~lower, sky_cue["step_limit"])
         classes[fringe] = SKY

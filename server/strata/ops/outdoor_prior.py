@@ -179,3 +179,86 @@ def unsupported_distance(region_r: np.ndarray,  # [n] horizontal metres of stand
         r[regs] = out[regs]
         todo[regs] = False
     return out
+
+
+def horizon_contacts(region_r: np.ndarray,  # [n] horizontal metres of standing regions (NaN: on nothing known)
+                     far: np.ndarray,  # [n] bool, standing regions placed from contacts near the horizon (or on such)
+                     pairs: np.ndarray,  # [P, 2] adjacent regions
+                     stats: RegionStats,
+                     delta_e: float,  # CIELAB step between neighbours that keeps one object together
+                     contact: np.ndarray,  # [n] bool, regions meeting the ground themselves well below the horizon
+                     sky_lab: np.ndarray,  # [3] CIELAB of the sky just above the horizon
+                     haze_delta_e: float,  # an object within this of the sky's colour is hazed
+                     ) -> tuple[np.ndarray, dict]:  # [n] horizontal metres, one distance per object seen at both; the cue
+    """Outdoors, one object of one colour (standing regions joined by neighbours within ``delta_e``) placed
+    partly far, partly firm: a standing region whose bottom meets the ground only near the horizon (a tree's
+    crown or a parasol's edge against the far ground) reads that edge as a contact 500 m away, though it is as
+    likely an occlusion and a contact there is barely measurable (half a row moves it from 200 m to infinity);
+    and a far range's regions above a tree in front of it stand on the tree, a few metres away. Which part is
+    right is told by the haze (aerial perspective, the cue a painter uses): an object of nearly the sky's
+    colour at the horizon (within ``haze_delta_e``) that nowhere meets the ground itself well below the horizon
+    is far -- its firm part takes the far part's distance; any other object (a dark crown, a house wall on the
+    sidewalk however pale) is near -- its far part takes the firm part's. Each by its part's pixel-weighted
+    median distance. The cue's confidence: how clear of ``haze_delta_e`` the decided objects' colours lie (mean of
+    |distance - limit| / limit, at most 1)."""
+    n = len(region_r)
+    a, b = pairs[:, 0], pairs[:, 1]
+    standing = np.isfinite(region_r)
+    similar = np.linalg.norm(stats.lab[a] - stats.lab[b], axis=1) < delta_e
+    comp = region_components(pairs, standing[a] & standing[b] & similar, n)
+    far, firm = far & standing, ~far & standing
+    weight = np.maximum(np.bincount(comp, weights=stats.count, minlength=n), 1)
+    comp_lab = np.stack([np.bincount(comp, weights=stats.lab[:, i] * stats.count, minlength=n) for i in range(3)], 1) / weight[:, None]
+    hazed = np.linalg.norm(comp_lab - sky_lab, axis=1) < haze_delta_e
+    grounded = np.zeros(n, bool)
+    grounded[comp[contact & firm]] = True
+    out = region_r.copy()
+    both = np.intersect1d(comp[far], comp[firm])
+    for c in both:
+        follow, lead = (firm, far) if hazed[c] and not grounded[c] else (far, firm)
+        members = np.flatnonzero(lead & (comp == c))
+        order = np.argsort(region_r[members])
+        cum = np.cumsum(stats.count[members][order])
+        out[follow & (comp == c)] = region_r[members][order][np.searchsorted(cum, 0.5 * cum[-1])]
+    n_far = int(np.sum(hazed[both] & ~grounded[both]))
+    margin = np.abs(np.linalg.norm(comp_lab[both] - sky_lab, axis=1) - haze_delta_e) / max(haze_delta_e, 1e-9)
+    moved = (out != region_r) & standing
+    record = {"cue": "far field", "objects": int(len(both)), "placed_far": n_far, "placed_near": int(len(both)) - n_far,
+              "moved_share": round(float(stats.count[moved].sum() / max(stats.count.sum(), 1)), 4),
+              "confidence": round(float(np.mean(np.minimum(margin, 1.0))), 2) if len(both) else None,
+              "note": f"{len(both) - n_far} objects seen partly against the far ground take their firm part's distance, {n_far} hazed "
+                      f"ones (their colour within {haze_delta_e:g} of the sky's at the horizon, meeting the ground nowhere) the far "
+                      f"part's" if len(both) else "no object of one colour stands both near and at the horizon"}
+    return out, record
+
+
+def outdoor_distances(region_r: np.ndarray,  # [n] horizontal metres of standing regions from their contacts (NaN: on nothing known)
+                      other: np.ndarray,  # [n] bool, regions of neither surface
+                      labels: np.ndarray,  # [H, W] int superpixels
+                      floor_top: np.ndarray,  # [W] first row of the ground in each column (H: none)
+                      pairs: np.ndarray,  # [P, 2] adjacent regions
+                      stats: RegionStats,
+                      centre_lat: np.ndarray,  # [n] radians, each region's mean row
+                      cam_h: float,  # metres above the ground
+                      params,  # depth_prior.PriorParams
+                      ) -> tuple[np.ndarray, dict | None]:  # [n] horizontal metres (inf: ground, NaN: on nothing known); the far-field cue
+    """Outdoors, the standing regions' distances refined: an object seen partly against the far ground takes one
+    distance (``horizon_contacts``), flat wide surfaces below the horizon are ground (``flat_ground``), what stands
+    on nothing known takes a standing neighbour's distance (``unsupported_distance``)."""
+    h, w = labels.shape
+    region_r, record = region_r.copy(), None
+    if params.horizon_contacts:
+        firm_deg = np.radians(params.firm_contact_deg)
+        far = region_r > cam_h / np.tan(firm_deg)
+        cols = np.flatnonzero((floor_top > 0) & (edge_latitude(floor_top, h) < -firm_deg))
+        contact = np.zeros(len(region_r), bool)
+        contact[labels[floor_top[cols] - 1, cols]] = True
+        sky = ~other & (centre_lat > 0) & (centre_lat < np.radians(params.horizon_sky_deg))
+        sky_lab = np.median(stats.lab[sky], axis=0) if sky.any() else np.full(3, np.inf)
+        region_r, record = horizon_contacts(region_r, far, pairs, stats, params.grow_delta_e, contact, sky_lab, params.haze_delta_e)
+    region_r[flat_ground(other, labels, pairs, stats, centre_lat, params.grow_delta_e, params.ground_below_deg,
+                         params.ground_min_arc_deg, params.ground_aspect)] = np.inf  # marker: ground
+    if params.unsupported == "beside":
+        unknown = other & np.isnan(region_r)
+        region_r = np.where(unknown, unsupported_distance(region_r, unknown, pairs), region_r)
+    return region_r, record

@@ -67,6 +67,12 @@ class DepthConfig:
             raise DepthError("depth.prior.outdoor_sky", f"'{self.prior.outdoor_sky}' must be 'regrown' or 'grown'")
         if self.prior.unsupported not in ("beside", "far"):
             raise DepthError("depth.prior.unsupported", f"'{self.prior.unsupported}' must be 'beside' or 'far'")
+        if not 0.0 < self.prior.firm_contact_deg < 90.0:
+            raise DepthError("depth.prior.firm_contact_deg", f"{self.prior.firm_contact_deg} is outside (0, 90) degrees")
+        if not 0.0 < self.prior.horizon_sky_deg <= 90.0:
+            raise DepthError("depth.prior.horizon_sky_deg", f"{self.prior.horizon_sky_deg} is outside (0, 90] degrees")
+        if not np.isfinite(self.prior.haze_delta_e) or self.prior.haze_delta_e < 0.0:
+            raise DepthError("depth.prior.haze_delta_e", f"{self.prior.haze_delta_e} must be a CIELAB distance >= 0 (0: nothing is hazed)")
         if not 0.0 <= self.prior.room_lines_share <= 2.0:
             raise DepthError("depth.prior.room_lines_share", f"{self.prior.room_lines_share} is outside 0..2 (above 1: never cut)")
         if not 45.0 <= self.view_fov < 150.0:
