@@ -68,12 +68,30 @@ def stretched_points(depth: np.ndarray, mask: np.ndarray, beta1: float = 4.0, be
     keep1 = dist[:, 1] <= beta1 * np.maximum(foot, d * pixel_angle(h) * 0.05)
     # filter 2 on the survivors: a grid in (column / 2, row / 2, log depth / footprint angle)
     cells = np.stack([c // 2, r // 2, np.floor(np.log(d) / (2 * pixel_angle(h))).astype(np.int64)], 1)[keep1]
-    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    keep2 = counts[inverse.ravel()] >= beta2
+    keep2 = cell_counts(cells) >= beta2
     survivors = idx[keep1][keep2]
     out = np.zeros(h * w, bool)
     out[survivors] = True
     return out.reshape(h, w), FilterReport(len(idx), int((~keep1).sum()), int((~keep2).sum()))
+
+
+def cell_counts(cells: np.ndarray) -> np.ndarray:  # [N, K] int64 -> [N]: how many rows equal each row
+    """``cell_counts_reference`` with each row packed into one int64 key first (the cells' ranges are small):
+    a 1-D sort instead of ``np.unique(axis=0)``'s row sort, the same counts (2.6 -> ~0.3 CPU s at 2048)."""
+    if len(cells) == 0:
+        return np.zeros(0, np.int64)
+    lo = cells.min(0)
+    span = cells.max(0) - lo + 1
+    if np.prod(span.astype(np.float64)) >= 2.0**62:
+        return cell_counts_reference(cells)
+    key = np.ravel_multi_index(tuple((cells - lo).T), tuple(int(x) for x in span))
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return counts[inverse]
+
+
+def cell_counts_reference(cells: np.ndarray) -> np.ndarray:
+    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    return counts[inverse.ravel()]
 
 
 def _frame_quaternions(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:

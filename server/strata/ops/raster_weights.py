@@ -299,21 +299,32 @@ class WeightProducts:
         self.matrix = matrix
         self.shape = matrix.shape
         self.bounds = _chunks(matrix.indptr, parts or max(1, numba.get_num_threads()))
+        self._acc3: np.ndarray | None = None
 
     def _acc(self, k: int) -> np.ndarray:
-        return np.empty((len(self.bounds) - 1, self.shape[1], k))
+        if k != 3:
+            return np.empty((len(self.bounds) - 1, self.shape[1], k))
+        if self._acc3 is None:  # one set of accumulators, reused: the solve calls ``normal`` every iteration
+            self._acc3 = np.empty((len(self.bounds) - 1, self.shape[1], 3))
+        return self._acc3
+
+    def _total(self, acc: np.ndarray) -> np.ndarray:
+        out = acc[0].copy()
+        for part in acc[1:]:
+            out += part
+        return out
 
     def normal(self, x: np.ndarray) -> np.ndarray:  # [N, 3] -> [N, 3]
         m = self.matrix
         acc = self._acc(3)
         _normal_products(m.indptr, m.indices, m.data, np.ascontiguousarray(x, np.float64), self.bounds, acc)
-        return acc.sum(0)
+        return self._total(acc)
 
     def transpose(self, y: np.ndarray) -> np.ndarray:  # [M, 3] -> [N, 3]
         m = self.matrix
         acc = self._acc(3)
         _transpose_products(m.indptr, m.indices, m.data, np.ascontiguousarray(y, np.float64), self.bounds, acc)
-        return acc.sum(0)
+        return self._total(acc)
 
     def column_sums(self) -> tuple[np.ndarray, np.ndarray]:  # -> (sum w [N], sum w^2 [N])
         m = self.matrix
