@@ -10,9 +10,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from strata.ops import raster_fast as rf
-from strata.ops.raster_weights import ScipyWeightProducts, WeightProducts, render_weights, render_weights_views, seen_columns
+from strata.ops.raster_weights import (ScipyWeightProducts, WeightProducts, conjugate_gradients, render_weights, render_weights_views,
+                                      seen_columns)
 from strata.ops.tangent import TangentView, view_rotation
-from strata.pipeline.capture import CaptureSolveConfig, solve_colors
+from strata.pipeline.capture import CaptureSolveConfig, _conjugate_gradients_reference, solve_colors
 
 
 def _cloud(n: int, seed: int) -> rf.GaussianParams:
@@ -96,3 +97,20 @@ def test_the_fast_solve_matches_its_scipy_float64_reference() -> None:
     assert rep_ref["rms_after"] < rep_ref["rms_before"]
     assert np.abs(fast - ref).max() < 2e-4  # float32 weights: the solution moves by far less than a colour level
     assert abs(rep_fast["rms_after"] - rep_ref["rms_after"]) < 0.01 and abs(rep_fast["step"] - rep_ref["step"]) < 1e-3
+
+
+def test_fused_conjugate_gradients_follow_the_numpy_loop() -> None:
+    m = _random_csr(900, 300, np.float32, 6)
+    a = WeightProducts(m, parts=2)
+    _, d = a.column_sums()
+    lam = 0.5 * d + 1e-3
+    precond = 1.0 / (d + lam)
+    b = np.random.default_rng(7).normal(size=(300, 3))
+    for iterations, tol in ((80, 1e-8), (3, 1e-8)):
+        fast, it_fast = conjugate_gradients(a, lam, precond, b, np.zeros((300, 3)), iterations, tol)
+        ref, it_ref = _conjugate_gradients_reference(a, lam, precond, b, np.zeros((300, 3)), iterations, tol)
+        assert it_fast == it_ref and np.abs(fast - ref).max() < 1e-9
+    exact = np.linalg.solve(m.astype(np.float64).T @ m.astype(np.float64) + np.diag(lam), b)
+    assert np.abs(fast - exact).max() > 1e-6  # 3 iterations: not there yet
+    full, _ = conjugate_gradients(a, lam, precond, b, np.zeros((300, 3)), 80, 1e-10)
+    assert np.abs(full - exact).max() < 1e-6

@@ -362,3 +362,85 @@ class ScipyWeightProducts:
 
     def __matmul__(self, x: np.ndarray) -> np.ndarray:
         return self.matrix @ x
+
+
+# ---------------------------------------------------------------- the solve's conjugate-gradient vector steps, fused
+
+@njit(**JIT)
+def _apply_total(acc, lam, p, ap):
+    """ap = sum_c acc[c] + lam p (the normal operator's result); -> per channel p . ap."""
+    d0 = d1 = d2 = 0.0
+    for i in prange(p.shape[0]):
+        a0, a1, a2 = lam[i] * p[i, 0], lam[i] * p[i, 1], lam[i] * p[i, 2]
+        for c in range(acc.shape[0]):
+            a0 += acc[c, i, 0]
+            a1 += acc[c, i, 1]
+            a2 += acc[c, i, 2]
+        ap[i, 0], ap[i, 1], ap[i, 2] = a0, a1, a2
+        d0 += p[i, 0] * a0
+        d1 += p[i, 1] * a1
+        d2 += p[i, 2] * a2
+    return np.array([d0, d1, d2])
+
+
+@njit(**JIT)
+def _step(x, r, p, ap, alpha, precond, z):
+    """x += alpha p, r -= alpha ap, z = precond r (alpha per channel); -> (per channel r . r, r . z)."""
+    rr0 = rr1 = rr2 = 0.0
+    rz0 = rz1 = rz2 = 0.0
+    for i in prange(x.shape[0]):
+        r0 = r[i, 0] - alpha[0] * ap[i, 0]
+        r1 = r[i, 1] - alpha[1] * ap[i, 1]
+        r2 = r[i, 2] - alpha[2] * ap[i, 2]
+        x[i, 0] += alpha[0] * p[i, 0]
+        x[i, 1] += alpha[1] * p[i, 1]
+        x[i, 2] += alpha[2] * p[i, 2]
+        r[i, 0], r[i, 1], r[i, 2] = r0, r1, r2
+        z0, z1, z2 = precond[i] * r0, precond[i] * r1, precond[i] * r2
+        z[i, 0], z[i, 1], z[i, 2] = z0, z1, z2
+        rr0 += r0 * r0
+        rr1 += r1 * r1
+        rr2 += r2 * r2
+        rz0 += r0 * z0
+        rz1 += r1 * z1
+        rz2 += r2 * z2
+    return np.array([rr0, rr1, rr2]), np.array([rz0, rz1, rz2])
+
+
+@njit(**JIT)
+def _direction(p, z, beta):
+    """p = z + beta p (beta per channel)."""
+    for i in prange(p.shape[0]):
+        p[i, 0] = z[i, 0] + beta[0] * p[i, 0]
+        p[i, 1] = z[i, 1] + beta[1] * p[i, 1]
+        p[i, 2] = z[i, 2] + beta[2] * p[i, 2]
+
+
+def conjugate_gradients(a: WeightProducts, lam: np.ndarray, precond: np.ndarray, b: np.ndarray, x: np.ndarray,
+                        iterations: int, tolerance: float) -> tuple[np.ndarray, int]:
+    """Jacobi-preconditioned CG on (W^T W + diag(lam)) x = b, the three channels at once, each vector step one
+    compiled pass (``ops`` of the numpy loop in ``strata.pipeline.capture._conjugate_gradients_reference``,
+    which the tests compare): -> (x, iterations run). ``x``: the start, updated in place."""
+    m = a.matrix
+    lam = np.ascontiguousarray(lam, np.float64)
+    precond = np.ascontiguousarray(precond, np.float64)
+    acc = a._acc(3)
+    ap = np.empty_like(x)
+    _normal_products(m.indptr, m.indices, m.data, x, a.bounds, acc)
+    _apply_total(acc, lam, x, ap)
+    r = b - ap
+    z = precond[:, None] * r
+    p = z.copy()
+    rz = (r * z).sum(0)
+    bnorm = np.maximum(np.linalg.norm(b, axis=0), 1e-30)
+    it = 0
+    for it in range(1, iterations + 1):
+        _normal_products(m.indptr, m.indices, m.data, p, a.bounds, acc)
+        pap = _apply_total(acc, lam, p, ap)
+        alpha = rz / np.maximum(pap, 1e-30)
+        rr, rz_new = _step(x, r, p, ap, alpha, precond, z)
+        if np.all(np.sqrt(rr) <= tolerance * bnorm):
+            break
+        _direction(p, z, rz_new / np.maximum(rz, 1e-30))
+        rz = rz_new
+    return x, it

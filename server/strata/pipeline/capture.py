@@ -35,7 +35,7 @@ from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.keyframes import pixel_rays
-from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, render_weights_views, seen_columns
+from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, conjugate_gradients, render_weights_views, seen_columns
 from ..ops.tangent import cube_views, sample_erp, view_rotation
 from .errors import StageError
 
@@ -116,28 +116,10 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     prior = np.clip(x0 + a.transpose(y - a @ x0) / np.maximum(colsum, 1e-12)[:, None], CLIP_LO, CLIP_HI)
     b = a.transpose(y) + lam[:, None] * prior
     precond = 1.0 / (d + lam)
-
-    def apply(x: np.ndarray) -> np.ndarray:
-        return a.normal(x) + lam[:, None] * x
-
-    x = prior.copy()
-    r = b - apply(x)
-    z = precond[:, None] * r
-    p = z.copy()
-    rz = (r * z).sum(0)
-    bnorm = np.linalg.norm(b, axis=0)
-    it = 0
-    for it in range(1, config.iterations + 1):
-        ap = apply(p)
-        alpha = rz / np.maximum((p * ap).sum(0), 1e-30)
-        x += alpha * p
-        r -= alpha * ap
-        if np.all(np.linalg.norm(r, axis=0) <= config.tolerance * np.maximum(bnorm, 1e-30)):
-            break
-        z = precond[:, None] * r
-        rz_new = (r * z).sum(0)
-        p = z + (rz_new / np.maximum(rz, 1e-30)) * p
-        rz = rz_new
+    if reference:
+        x, it = _conjugate_gradients_reference(a, lam, precond, b, prior.copy(), config.iterations, config.tolerance)
+    else:
+        x, it = conjugate_gradients(a, lam, precond, b, prior.copy(), config.iterations, config.tolerance)
     solved = np.clip(x, CLIP_LO, CLIP_HI)
     # A solution that fits these views need not fit others (the rasteriser's 0.3 px^2 dilation and its
     # depth order depend on the view): the step from the lifted colours is taken only as far as it helps
@@ -154,6 +136,32 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
               "step": round(step, 4), "clipped": round(float(np.mean((x < CLIP_LO) | (x > CLIP_HI))), 5),
               "seconds": round(time.perf_counter() - start, 3)}
     return out, report
+
+
+def _conjugate_gradients_reference(a, lam: np.ndarray, precond: np.ndarray, b: np.ndarray, x: np.ndarray,
+                                   iterations: int, tolerance: float) -> tuple[np.ndarray, int]:
+    """``ops.raster_weights.conjugate_gradients`` in numpy: -> (x, iterations run)."""
+    def apply(v: np.ndarray) -> np.ndarray:
+        return a.normal(v) + lam[:, None] * v
+
+    r = b - apply(x)
+    z = precond[:, None] * r
+    p = z.copy()
+    rz = (r * z).sum(0)
+    bnorm = np.linalg.norm(b, axis=0)
+    it = 0
+    for it in range(1, iterations + 1):
+        ap = apply(p)
+        alpha = rz / np.maximum((p * ap).sum(0), 1e-30)
+        x += alpha * p
+        r -= alpha * ap
+        if np.all(np.linalg.norm(r, axis=0) <= tolerance * np.maximum(bnorm, 1e-30)):
+            break
+        z = precond[:, None] * r
+        rz_new = (r * z).sum(0)
+        p = z + (rz_new / np.maximum(rz, 1e-30)) * p
+        rz = rz_new
+    return x, it
 
 
 def _targets(pano: np.ndarray, cam: rf.RasterCamera) -> np.ndarray:  # [H*W, 3] float64: the panorama resampled into cam
