@@ -194,6 +194,30 @@ def _chunks(indptr: np.ndarray, parts: int) -> np.ndarray:
     return np.unique(np.searchsorted(indptr, np.linspace(0, indptr[-1], parts + 1), side="left").clip(0, len(indptr) - 1))
 
 
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _row_dot(indptr, indices, data, x, r):
+    """Row r of W times x [N, 3] -> its three channels (float64 sums)."""
+    s0 = s1 = s2 = 0.0
+    for j in range(indptr[r], indptr[r + 1]):
+        w = np.float64(data[j])
+        col = indices[j]
+        s0 += w * x[col, 0]
+        s1 += w * x[col, 1]
+        s2 += w * x[col, 2]
+    return s0, s1, s2
+
+
+@njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+def _row_scatter(indptr, indices, data, r, s0, s1, s2, out):
+    """out[col] += w (s0, s1, s2) for every stored (r, col, w) of row r."""
+    for j in range(indptr[r], indptr[r + 1]):
+        w = np.float64(data[j])
+        col = indices[j]
+        out[col, 0] += w * s0
+        out[col, 1] += w * s1
+        out[col, 2] += w * s2
+
+
 @njit(**JIT)
 def _normal_products(indptr, indices, data, x, bounds, acc):
     """acc[c] = the part of W^T (W x) from rows bounds[c]..bounds[c + 1] (x, acc[c]: [N, 3]): one sweep of W,
@@ -202,19 +226,8 @@ def _normal_products(indptr, indices, data, x, bounds, acc):
         out = acc[c]
         out[:] = 0.0
         for r in range(bounds[c], bounds[c + 1]):
-            s0 = s1 = s2 = 0.0
-            for j in range(indptr[r], indptr[r + 1]):
-                w = np.float64(data[j])
-                col = indices[j]
-                s0 += w * x[col, 0]
-                s1 += w * x[col, 1]
-                s2 += w * x[col, 2]
-            for j in range(indptr[r], indptr[r + 1]):
-                w = np.float64(data[j])
-                col = indices[j]
-                out[col, 0] += w * s0
-                out[col, 1] += w * s1
-                out[col, 2] += w * s2
+            s0, s1, s2 = _row_dot(indptr, indices, data, x, r)
+            _row_scatter(indptr, indices, data, r, s0, s1, s2, out)
 
 
 @njit(**JIT)
@@ -236,29 +249,14 @@ def _transpose_products(indptr, indices, data, y, bounds, acc):
         out = acc[c]
         out[:] = 0.0
         for r in range(bounds[c], bounds[c + 1]):
-            y0, y1, y2 = y[r, 0], y[r, 1], y[r, 2]
-            for j in range(indptr[r], indptr[r + 1]):
-                w = np.float64(data[j])
-                col = indices[j]
-                out[col, 0] += w * y0
-                out[col, 1] += w * y1
-                out[col, 2] += w * y2
+            _row_scatter(indptr, indices, data, r, y[r, 0], y[r, 1], y[r, 2], out)
 
 
 @njit(**JIT)
 def _products(indptr, indices, data, x, out):
     """out = W x (x [N, 3], out [M, 3]), rows in parallel."""
     for r in prange(len(indptr) - 1):
-        s0 = s1 = s2 = 0.0
-        for j in range(indptr[r], indptr[r + 1]):
-            w = np.float64(data[j])
-            col = indices[j]
-            s0 += w * x[col, 0]
-            s1 += w * x[col, 1]
-            s2 += w * x[col, 2]
-        out[r, 0] = s0
-        out[r, 1] = s1
-        out[r, 2] = s2
+        out[r, 0], out[r, 1], out[r, 2] = _row_dot(indptr, indices, data, x, r)
 
 
 @njit(cache=True, error_model="numpy", fastmath=False)
