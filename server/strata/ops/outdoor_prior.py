@@ -250,7 +250,7 @@ def outdoor_distances(region_r: np.ndarray,  # [n] horizontal metres of standing
     if params.horizon_contacts:
         firm_deg = np.radians(params.firm_contact_deg)
         far = region_r > cam_h / np.tan(firm_deg)
-        cols = np.flatnonzero((floor_top > 0) & (edge_latitude(floor_top, h) < -firm_deg))
+        cols = np.flatnonzero((floor_top > 0) & (floor_top < h) & (edge_latitude(floor_top, h) < -firm_deg))
         contact = np.zeros(len(region_r), bool)
         contact[labels[floor_top[cols] - 1, cols]] = True
         sky = ~other & (centre_lat > 0) & (centre_lat < np.radians(params.horizon_sky_deg))
