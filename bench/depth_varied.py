@@ -81,7 +81,8 @@ def depth_rows(width: int, seeds: int) -> list[dict]:
                 start = time.perf_counter()
                 prior = estimate_prior_depth(result.rgb, params)
                 m = depth_metrics(prior.depth, result.ground_truth.depth)
-                row[key] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4), "indoor": prior.indoor,
+                row[key] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4),
+                            "log2": round(log2_error(prior.depth, result.ground_truth.depth), 4), "indoor": prior.indoor,
                             "camera_height": round(prior.camera_height, 3),
                             "decided": prior.cues[-1].get("decided") if prior.cues else None,
                             "ceiling": (prior.room or {}).get("ceiling"), "seconds": round(time.perf_counter() - start, 3)}
@@ -89,6 +90,15 @@ def depth_rows(width: int, seeds: int) -> list[dict]:
             print(f"{name:12s} seed {seed}  h {layout['camera_height']:.2f} -> {row['estimated']['camera_height']:.2f}  "
                   f"AbsRel fixed {row['fixed']['absrel']:.3f}  estimated {row['estimated']['absrel']:.3f}", flush=True)
     return rows
+
+
+def log2_error(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Mean |log2(pred / truth)| on the non-sky pixels: AbsRel's symmetric twin (AbsRel charges 4 for 500 m
+    against 100, 0.8 for 100 against 500, so a change that pulls far things near can gain AbsRel and be worse)."""
+    from strata.eval.layered import SKY_DEPTH
+
+    valid = np.isfinite(gt) & (gt < SKY_DEPTH) & (gt > 0)
+    return float(np.mean(np.abs(np.log2(np.maximum(pred[valid], 1e-3) / gt[valid]))))
 
 
 BEFORE_SCRIPT = """
@@ -128,7 +138,9 @@ def add_before(rows: list[dict], width: int, rev: str) -> str:
             indoor = json.loads(done.stdout.strip().splitlines()[-1])
             for row, path, truth in zip(rows, paths, truths):
                 m = depth_metrics(np.load(path.replace(".rgb.npy", ".before.npy")), truth)
-                row["before"] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4), "indoor": indoor[path], "camera_height": 1.6}
+                before = np.load(path.replace(".rgb.npy", ".before.npy"))
+                row["before"] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4), "log2": round(log2_error(before, truth), 4),
+                                 "indoor": indoor[path], "camera_height": 1.6}
             resolved = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
@@ -193,7 +205,7 @@ def summarise_depth(rows: list[dict]) -> dict:
     keys = [k for k in ("before", "fixed", "estimated", "given_height") if all(k in r for r in rows)]
     for c in names:
         sel = [r for r in rows if c in r["classes"]]
-        out[c] = {k: {"absrel": distribution([r[k]["absrel"] for r in sel]),
+        out[c] = {k: {"absrel": distribution([r[k]["absrel"] for r in sel]), "log2": distribution([r[k]["log2"] for r in sel]),
                       "indoor_read_as_outdoor": round(float(np.mean([not r[k]["indoor"] for r in sel])), 3) if c.startswith("indoor") else None,
                       "camera_height_error": distribution([abs(r[k]["camera_height"] - r["truth"]["camera_height"]) for r in sel])}
                   for k in keys}
