@@ -53,9 +53,29 @@ def test_level_ground_and_too_few_columns_stay_level():
     tilt, cue = outdoor_prior.ground_tilt(upper_end + 1, upper_end, dirs)
     assert tilt is None and cue["reading"] == "level" and "nearly level" in cue["note"]
     floor = upper_end + 1
-    floor[: int(0.9 * w)] = h  # the ground seen against the sky in a tenth of the columns
+    floor[: int(0.95 * w)] = h  # the ground seen against the sky in a twentieth of the columns
     tilt, cue = outdoor_prior.ground_tilt(floor, upper_end, dirs)
     assert tilt is None and "too few columns" in cue["note"]
+
+
+def test_a_tilt_seen_in_few_columns_is_read_only_from_a_tight_fit_over_a_wide_arc():
+    """In 15 % of the columns (under TILT_MIN_COLUMNS): read when they lie round the panorama and fit the plane's
+    horizon tightly (a dune's rise, beach 1 of the varied set); refused when the fit is loose (a hill's flank on
+    level ground) or the columns are one narrow arc (a lake's straight horizon reads any tilt there)."""
+    w, h = 720, 360
+    dirs, upper_end = _horizon(w, h, np.tan(np.radians(5.0)), 40.0)
+    seen = np.zeros(w, bool)
+    seen[::7] = True  # 103 of 720 columns, all round
+    floor = np.where(seen, upper_end + 1, h)
+    tilt, cue = outdoor_prior.ground_tilt(floor, upper_end, dirs)
+    assert cue["reading"] == "tilted" and cue["grade_deg"] == pytest.approx(5.0, abs=0.3), cue
+    loose = upper_end + np.where(seen, np.random.default_rng(1).integers(-3, 4, w), 0)  # ~1 degree of scatter
+    tilt, cue = outdoor_prior.ground_tilt(np.where(seen, loose + 1, h), loose, dirs)
+    assert tilt is None and "fit is poor" in cue["note"], cue
+    arc = np.zeros(w, bool)
+    arc[300:410] = True  # the same share as one arc of 55 degrees
+    tilt, cue = outdoor_prior.ground_tilt(np.where(arc, upper_end + 1, h), upper_end, dirs)
+    assert tilt is None and "narrow an arc" in cue["note"], cue
 
 
 def test_a_tilted_beach_reads_its_slope_and_its_ground_comes_closer_to_the_truth():

@@ -17,8 +17,11 @@ SKY_STEP_FACTOR = 4.0  # the regrown sky crosses neighbours this many times its 
 SKY_STEP_MIN = 2.0  # ... at least this, at most grow_delta_e
 TILT_MIN_DEG = 1.0  # ground read as tilted by less than this stays level ...
 TILT_MAX_DEG = 12.0  # ... and by more than this is not one plane (a hillside, a misread edge)
-TILT_MIN_COLUMNS = 0.2  # the tilt is read where the ground meets the sky, in at least this share of the columns:
-TILT_GAP_ROWS = 30  # those whose ground's top is within 1/this of the height (6 degrees) below the sky's end
+TILT_GAP_ROWS = 30  # the tilt is read in the columns whose ground's top is within 1/this of the height (6 degrees) below the sky's end ...
+TILT_MIN_COLUMNS = 0.2  # ... in at least this share of the columns ...
+TILT_FEW_COLUMNS = 0.1  # ... or in at least this share if the fit is tighter than TILT_FEW_RESIDUAL_DEG (less support, more agreement
+TILT_FEW_RESIDUAL_DEG = 0.4  # asked: a dune's rise seen in a fifth of the columns, not a hill's flank on level ground) ...
+TILT_MIN_SPREAD = 0.15  # ... whose azimuths' circular variance is at least this (an arc of ~110 degrees: over a narrower one a tilt and a raised horizon fit alike)
 TILT_MAX_RESIDUAL_DEG = 1.2  # the tilted plane's horizon must fit the sky's end there to this median error
 
 
@@ -33,7 +36,7 @@ def ground_tilt(floor_top: np.ndarray, upper_end: np.ndarray, dirs: np.ndarray) 
     gap = max(2, h // TILT_GAP_ROWS)
     cols = np.flatnonzero((upper_end > 0) & (upper_end < h) & (floor_top < h) & (floor_top - upper_end <= gap))
     record: dict = {"cue": "ground tilt", "columns": round(len(cols) / w, 3)}
-    if len(cols) < TILT_MIN_COLUMNS * w:
+    if len(cols) < TILT_FEW_COLUMNS * w:
         return None, {**record, "reading": "level", "note": "the ground meets the sky in too few columns to read its tilt"}
     horiz = dirs[h // 2, cols][:, [0, 2]]
     horiz = horiz / np.linalg.norm(horiz, axis=1, keepdims=True)
@@ -48,10 +51,14 @@ def ground_tilt(floor_top: np.ndarray, upper_end: np.ndarray, dirs: np.ndarray) 
     grade = float(np.hypot(*gu))
     grade_deg = float(np.degrees(np.arctan(grade)))
     residual_deg = float(np.degrees(np.median(resid)))
-    record.update(grade_deg=round(grade_deg, 2), uphill_deg=round(float(np.degrees(np.arctan2(gu[0], -gu[1]))), 1),
+    spread = float(1.0 - np.linalg.norm(horiz.mean(axis=0)))  # circular variance of the columns' azimuths
+    record.update(grade_deg=round(grade_deg, 2), azimuth_spread=round(spread, 3), uphill_deg=round(float(np.degrees(np.arctan2(gu[0], -gu[1]))), 1),
                   residual_deg=round(residual_deg, 2))
-    if grade_deg < TILT_MIN_DEG or grade_deg > TILT_MAX_DEG or residual_deg > TILT_MAX_RESIDUAL_DEG:
-        why = "nearly level" if grade_deg < TILT_MIN_DEG else "the fit is poor" if residual_deg > TILT_MAX_RESIDUAL_DEG else "too steep for one plane"
+    max_residual = TILT_MAX_RESIDUAL_DEG if len(cols) >= TILT_MIN_COLUMNS * w else TILT_FEW_RESIDUAL_DEG
+    if grade_deg < TILT_MIN_DEG or grade_deg > TILT_MAX_DEG or residual_deg > max_residual or spread < TILT_MIN_SPREAD:
+        why = "nearly level" if grade_deg < TILT_MIN_DEG else \
+            f"the fit is poor for {len(cols) / w:.0%} of the columns" if residual_deg > max_residual else \
+            "too steep for one plane" if grade_deg > TILT_MAX_DEG else "its columns span too narrow an arc to tell a tilt from a raised horizon"
         return None, {**record, "reading": "level", "note": f"the ground's horizon reads a {grade_deg:.1f} degree tilt: {why}"}
     return gu, {**record, "reading": "tilted"}
 
