@@ -16,7 +16,7 @@ different capture. Two parts:
   not the estimated walkable region, so every subject sees the same views); PSNR per offset.
 
 Usage:
-  python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--before REV] [--out bench/results/depth_varied.json]
+  python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--before REV] [--only TYPE ...] [--out bench/results/depth_varied.json]
   python bench/depth_varied.py --chart bench/results/depth_varied.json [--png bench/results/depth_varied.png]
 """
 
@@ -278,12 +278,15 @@ def main() -> None:
     parser.add_argument("--builds", type=int, default=2, help="full builds per scene type for the off-centre part (0: skip)")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "depth_varied.json")
     parser.add_argument("--before", help="also score the depth prior of this git revision on the same panoramas (e.g. 789753a)")
+    parser.add_argument("--only", nargs="*", choices=sorted(PROMPTS), help="only these scene types")
     parser.add_argument("--chart", type=Path, help="only draw the chart of an existing result")
     parser.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "depth_varied.png")
     args = parser.parse_args()
     if args.chart:
         chart(args.chart, args.png)
         return
+    for name in [k for k in PROMPTS if args.only and k not in args.only]:
+        del PROMPTS[name]  # both parts and the classes read the scene types from here
     start = time.perf_counter()
     rows = depth_rows(args.width, args.seeds)
     before_commit = add_before(rows, args.width, args.before) if args.before else None
