@@ -114,3 +114,23 @@ def test_fused_conjugate_gradients_follow_the_numpy_loop() -> None:
     assert np.abs(fast - exact).max() > 1e-6  # 3 iterations: not there yet
     full, _ = conjugate_gradients(a, lam, precond, b, np.zeros((300, 3)), 80, 1e-10)
     assert np.abs(full - exact).max() < 1e-6
+
+
+def test_a_small_arena_bound_gives_the_same_weights(monkeypatch) -> None:
+    import strata.ops.raster_weights as rw
+    params, cams = _cloud(3000, 8), _cams()
+    want, _ = render_weights_views(params, cams, min_weight=1e-3)
+    monkeypatch.setattr(rw, "ARENA_PAIRS", 300)  # a few pairs a tile: most tiles walk twice
+    got, _ = render_weights_views(params, cams, min_weight=1e-3)
+    assert np.array_equal(got.indptr, want.indptr) and np.array_equal(got.indices, want.indices) and np.array_equal(got.data, want.data)
+
+
+def test_a_scene_no_view_sees_keeps_its_colours() -> None:
+    from strata.bundle.splats import Splats
+    n = 20
+    inside = Splats(np.full((n, 3), 0.001, np.float32), np.full((n, 3), 1e-4, np.float32),  # nearer than the near plane
+                    np.tile(np.array([0, 0, 0, 1], np.float32), (n, 1)), np.full((n, 3), 0.3, np.float32), np.full(n, 0.5, np.float32))
+    pano = np.full((32, 64, 3), 100, np.uint8)
+    for reference in (False, True):
+        colors, report = solve_colors(inside, pano, CaptureSolveConfig(max_size=32), reference=reference)
+        assert report["solved"] == 0 and report["weights"] == 0 and np.allclose(colors, 0.3)

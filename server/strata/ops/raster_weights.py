@@ -29,6 +29,7 @@ from .keyframes import view_cull
 from .rasterize_reference import T_MIN
 
 JIT = dict(parallel=True, cache=True, error_model="numpy", fastmath=False)
+ARENA_PAIRS = 1 << 24  # the one-walk arena holds at most this many pairs a view (~200 MB float32; a 640 px view: 13 M)
 
 
 @njit(**JIT)
@@ -134,7 +135,7 @@ def _view_weights(p: GaussianParams, camera: RasterCamera, tile: int, min_weight
     start, entries = _bin(np.arange(len(order), dtype=np.int64), sbox, tile, tiles_x, tiles_y)
     cols = index[order].astype(index_dtype)  # list entry -> the Gaussian's index in ``p``
     ntiles = tiles_x * tiles_y
-    cap = capacity * tile * tile
+    cap = min(capacity * tile * tile, ARENA_PAIRS // max(ntiles, 1))  # a huge view: fewer a tile, more walk twice
     arena_pix = np.empty(ntiles * cap, np.int32)
     arena_col = np.empty(ntiles * cap, index_dtype)
     arena_w = np.empty(ntiles * cap, dtype)
@@ -191,7 +192,8 @@ def render_weights(params: GaussianParams, camera: RasterCamera, tile: int = TIL
 
 def _chunks(indptr: np.ndarray, parts: int) -> np.ndarray:
     """Row bounds [parts + 1] splitting a CSR matrix into ``parts`` runs of about equal stored entries."""
-    return np.unique(np.searchsorted(indptr, np.linspace(0, indptr[-1], parts + 1), side="left").clip(0, len(indptr) - 1))
+    bounds = np.unique(np.searchsorted(indptr, np.linspace(0, indptr[-1], parts + 1), side="left").clip(0, len(indptr) - 1))
+    return bounds if len(bounds) > 1 else np.array([0, len(indptr) - 1])  # nothing stored: one (empty) run
 
 
 @njit(cache=True, error_model="numpy", fastmath=False, inline="always")

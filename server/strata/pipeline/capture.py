@@ -106,6 +106,8 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     y = np.concatenate([_targets(pano, cam) for cam in cams])
     # only the Gaussians some view sees are unknowns: their columns, renumbered (every stored weight is > 0)
     w, seen = seen_columns(w)
+    if len(seen) == 0:  # no view sees anything: every colour stays
+        return c0, {"solved": 0, "pixels": int(w.shape[0]), "weights": 0, "seconds": round(time.perf_counter() - start, 3)}
     a = products(w)
     colsum, d = a.column_sums()  # sum of each column, diag(W^T W)
     lam = config.regularization * d
