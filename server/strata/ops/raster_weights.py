@@ -277,7 +277,7 @@ def _first_seen(indices, n, renumber):
 def seen_columns(matrix: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray]:
     """-> (``matrix`` with only the columns some row stores, numbered in the order the rows first meet them,
     their old indices [K]). Pixel by pixel a view meets its Gaussians in about that order, so products
-    with the renumbered matrix read and write memory nearly in sequence (~2x faster than the lift's order)."""
+    with the renumbered matrix read and write memory nearly in sequence (1.7x faster than the lift's order on the living room at 1024)."""
     renumber = np.empty(matrix.shape[1], matrix.indices.dtype)
     k = _first_seen(matrix.indices, matrix.shape[1], renumber)
     columns = np.empty(k, np.int64)
