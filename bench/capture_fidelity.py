@@ -33,6 +33,7 @@ from run_meta import commit
 
 ROOT = Path(__file__).resolve().parent.parent
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
+ZOOM = 3  # the magnified views' side per the capture views' (scored besides them: "zoom")
 PROMPTS = {
     "living_room": "a cozy living room with a sofa, a coffee table and a lamp",
     "bedroom": "a bedroom with a bed, a wardrobe and a nightstand",
@@ -64,7 +65,7 @@ def inputs(width: int) -> list[tuple[str, str, object]]:
 
 def run_one(name: str, kind: str, source, width: int) -> dict:
     from strata.bundle.scene_bundle import load_bundle_splats
-    from strata.eval.capture import CaptureConfig, capture_fidelity
+    from strata.eval.capture import CaptureConfig, capture_fidelity, size_for
     from strata.eval.harness import no_reference
     from strata.pipeline.build import BuildConfig, build_scene
     from strata.pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
@@ -88,6 +89,10 @@ def run_one(name: str, kind: str, source, width: int) -> dict:
         manifest, splats = load_bundle_splats(folder)
         score = capture_fidelity(splats, rgb, CaptureConfig(), keep_images=True)
         no_ref = no_reference(folder, score.pop("images"))  # NIQE / BRISQUE: panorama, bundle views, panorama's views
+        # the same views magnified ZOOM x (what a screen shows: a 90 degree view of a 2048 px panorama on a
+        # 1920 px display is ~3.7 screen pixels an ERP pixel): a grid of Gaussians too small to overlap shows here
+        zoom = capture_fidelity(splats, rgb, CaptureConfig(size=min(2048, ZOOM * size_for(rgb.shape[1])), max_size=2048))
+        score["zoom"] = {k: zoom[k] for k in ("psnr", "psnr_min", "ssim", "lpips", "size") if k in zoom}
     score.pop("per_view", None)
     metrics = manifest.get("metrics", {})
     stages: dict[str, dict] = {}
@@ -144,8 +149,10 @@ def table(before_path: Path, after_path: Path) -> str:
     for name, row in after.items():
         if name in before:
             classes.setdefault(row["class"], []).append(name)
-    lines = ["| input class (n) | PSNR mean, before → after | worst view | LPIPS | Gaussians / pixel | build s (lift / solve / checks) |",
-             "|---|---|---|---|---|---|"]
+    zoomed = all("zoom" in r["capture"] for r in list(before.values()) + list(after.values()))
+    lines = ["| input class (n) | PSNR mean, before → after | worst view | LPIPS | Gaussians / pixel | build s (lift / solve / checks) |"
+             + (f" magnified {ZOOM}x: PSNR / LPIPS |" if zoomed else ""),
+             "|---|---|---|---|---|---|" + ("---|" if zoomed else "")]
 
     def avg(rows, f):
         return float(np.mean([f(r) for r in rows]))
@@ -157,7 +164,9 @@ def table(before_path: Path, after_path: Path) -> str:
                      f"| {avg(b, lambda r: r['capture']['lpips']):.3f} → {avg(a, lambda r: r['capture']['lpips']):.3f} "
                      f"| {avg(b, lambda r: r['capture']['gaussians_per_pixel']):.2f} → {avg(a, lambda r: r['capture']['gaussians_per_pixel']):.2f} "
                      f"| {avg(b, lambda r: r['seconds']['build_total']):.0f} → {avg(a, lambda r: r['seconds']['build_total']):.0f} "
-                     f"({avg(a, lambda r: r['seconds'].get('lift', 0)):.1f} / {avg(a, lambda r: r['seconds'].get('capture', 0)):.1f} / {checks:.1f}) |")
+                     f"({avg(a, lambda r: r['seconds'].get('lift', 0)):.1f} / {avg(a, lambda r: r['seconds'].get('capture', 0)):.1f} / {checks:.1f}) |"
+                     + (f" {avg(b, lambda r: r['capture']['zoom']['psnr']):.1f} → {avg(a, lambda r: r['capture']['zoom']['psnr']):.1f} / "
+                        f"{avg(b, lambda r: r['capture']['zoom']['lpips']):.3f} → {avg(a, lambda r: r['capture']['zoom']['lpips']):.3f} |" if zoomed else ""))
     return "\n".join(lines)
 
 

@@ -14,7 +14,7 @@ from PIL import Image
 from strata.bundle.splats import Splats
 from strata.eval.capture import CaptureConfig, capture_fidelity, capture_views
 from strata.ops import raster_fast as rf
-from strata.ops.lift import pixel_gaussians, erp_points
+from strata.ops.lift import FOOTPRINT, erp_points, pixel_gaussians
 from strata.ops.rasterize_reference import rasterize
 from strata.ops.raster_weights import render_weights
 from strata.ops.tangent import TangentView, view_rotation
@@ -103,7 +103,7 @@ def test_pixel_gaussians_cover_their_pixel_from_the_capture_point_whatever_the_t
         ev = np.sort(np.linalg.eigvalsh(image_cov), axis=1)[:, 1:]
         lat = np.pi / 2 - np.pi * (rows + 0.5) / h
         width = np.maximum(2 * np.pi / w * np.cos(lat), np.pi / h)  # never narrower than high (no slivers at the poles)
-        want = np.sort(np.stack([(0.6 * np.pi / h) ** 2 * np.ones_like(lat), (0.6 * width) ** 2], 1), axis=1)
+        want = np.sort(np.stack([(FOOTPRINT * np.pi / h) ** 2 * np.ones_like(lat), (FOOTPRINT * width) ** 2], 1), axis=1)
         tilted = np.abs(ray @ normal) > 0.25  # past GRAZING the Gaussian faces the camera: the same footprint
         assert np.allclose(ev[tilted], want[tilted], rtol=0.05), normal
 

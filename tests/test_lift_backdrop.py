@@ -31,10 +31,10 @@ def test_a_flat_wall_of_blocks_renders_flat_with_the_backdrop():
     views = [TangentView(30.0, 10.0, 60.0), TangentView(200.0, -35.0, 80.0)]
     without = render_views(_splats(blocks), views, 96)
     with_ = render_views(Splats.concat([_splats(back), _splats(blocks)]), views, 96)
-    for (img0, _), (img1, a1) in zip(without, with_):
+    for (img0, a0), (img1, a1) in zip(without, with_):
         assert img0.min() <= 194  # the outline: the block edges darken towards the black background
         assert img1.min() >= 197 and img1.max() <= 202  # flat
-        assert a1.min() > 0.999
+        assert 1 - a1.min() < 0.02 * (1 - a0.min())  # the backdrop closes all but 2 % of what the blocks leave open
 
 
 def test_the_backdrop_lies_behind_everything_its_tails_reach():

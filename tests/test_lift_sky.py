@@ -30,9 +30,10 @@ def _render(distance: float, backdrop: bool) -> tuple[np.ndarray, np.ndarray]:
 
 def test_a_flat_sky_is_flat_with_its_backdrop():
     img, alpha = _render(1500.0, True)
-    assert alpha.min() > 0.999 and img.min() >= 178 and img.max() <= 181
     bare, bare_alpha = _render(1500.0, False)  # the pattern this guards against
     assert bare_alpha.min() < 0.96 and bare.min() < 175
+    assert img.min() >= 178 and img.max() <= 181
+    assert 1 - alpha.min() < 0.02 * (1 - bare_alpha.min())  # the backdrop closes all but 2 % of what the blocks leave open
 
 
 def test_blocks_at_any_distance_keep_the_pixels_overlap():

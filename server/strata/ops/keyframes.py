@@ -30,7 +30,7 @@ from .erp import directions_to_erp
 from .fill import laplace_fill
 
 HOLE_ALPHA = 0.9  # accumulated alpha under this: the pixel is missing (the threshold)
-FOOTPRINT = 0.6  # a new Gaussian's tangential sigma per keyframe pixel footprint (as the lift's)
+FOOTPRINT = 0.6  # a new Gaussian's tangential sigma per keyframe pixel footprint (the lift's before it went to 0.5 for the capture view; these are seen only off-centre, not re-measured)
 THICKNESS = 0.1  # sigma along the normal, relative to the tangential one
 GRAZING = 0.25  # |ray . normal| under this: the Gaussian faces the keyframe instead of lying on the surface
 CULL_MARGIN = 3.5  # sigmas of a Gaussian's largest scale it can reach a view from (alpha 1/255 at 3.33 for opacity 0.99)

@@ -29,7 +29,8 @@ from scipy.spatial.transform import Rotation
 
 from .erp import erp_angles, erp_latitudes, erp_pixel_directions
 
-FOOTPRINT = 0.6  # tangential sigma per pixel width: neighbours overlap, so the capture view has no cracks
+FOOTPRINT = 0.5  # tangential sigma per pixel width: neighbours overlap (a block corner ~0.84 covered, the backdrop behind);
+# 0.6 blurred the capture view (1024 px: living room -1.0 dB, street -1.9), 0.42 showed its grid magnified (bench/capture_fidelity.py zoom)
 THICKNESS = 0.1  # sigma along the normal, relative to the smaller tangential sigma
 BLOCK_SIGMA = FOOTPRINT * np.sqrt(12.0)  # a uniform square's std is side / sqrt(12): the same overlap for blocks
 MIN_ASPECT = 1.0  # a pixel Gaussian's angular width is at least this share of its height (towards the poles)

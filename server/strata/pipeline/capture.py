@@ -1,7 +1,7 @@
 """Stage "capture solve": the Gaussians' colours solved so the scene, seen from its capture point, is its panorama.
 
 The capture-point invariant (DESIGN.md): from the capture point depth does not matter, so the composed
-scene must reproduce the input panorama there. Overlapping Gaussians blur (each spans ~0.6 px sigma,
+scene must reproduce the input panorama there. Overlapping Gaussians blur (each spans ~0.5 px sigma,
 plus the rasteriser's 0.3 px^2 low-pass), merged blocks carry one colour, and a layer's or an object's
 edge pixels blend with what lies behind: colours copied from the pixels cannot be the colours that
 render back to the pixels. For fixed geometry and opacities the render is linear in the colours
