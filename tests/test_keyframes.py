@@ -100,8 +100,8 @@ def test_stage_fills_holes_behind_the_pillar_and_keeps_the_capture_view(room):
     for row in report["keyframes"]:
         if row["holes"] > 0.01:
             cam = rf.RasterCamera.from_fov(kf.look_rotation(row["yaw"], row["pitch"]), np.array(row["position"]), 90.0, 64, 64)
-            was = float((rf.render(before, cam).alpha < kf.HOLE_ALPHA).mean())
-            now = float((rf.render(after, cam).alpha < kf.HOLE_ALPHA).mean())
+            was = float((rf.render(before, cam).alpha < kf.FILL_ALPHA).mean())
+            now = float((rf.render(after, cam).alpha < kf.FILL_ALPHA).mean())
             assert now < 0.5 * was, f"keyframe {row['keyframe']}: holes {was:.4f} -> {now:.4f}"
     # nothing new in front of what the capture point sees
     behind, on_surface = kf.hidden_from_capture(new.positions[splats.count:], depth)

@@ -2,7 +2,7 @@
 thin, what depth its missing pixels get, and the Gaussians that fill them.
 
 A keyframe is a pinhole camera (``raster_fast.RasterCamera``: camera -> world rotation, position) off the
-capture point. Its *holes* are pixels whose accumulated alpha is under ``HOLE_ALPHA``: what gets filled.
+capture point. Its *holes* are pixels whose accumulated alpha is under ``FILL_ALPHA``: what gets filled.
 (Where the view shows stretched Gaussians, the other way a view is thin, is measured while probing:
 ``strata.ops.keyframe_probe``.)
 
@@ -29,7 +29,12 @@ from . import raster_fast as rf
 from .erp import directions_to_erp
 from .fill import laplace_fill
 
-HOLE_ALPHA = 0.9  # accumulated alpha under this: the pixel is missing (the issue's threshold)
+HOLE_ALPHA = 0.9  # accumulated alpha under this: the scene is thin there (the issue's threshold: where the probes look)
+# ... and under this, a keyframe fills the pixel: the backdrop (left out of the keyframes' renders) shows
+# through most of it. Between the two lie the merged blocks' own edges (a corner where four meet is ~0.84
+# covered), where the backdrop shows a sixth of the colour, as at the capture point: filling those put
+# 14-35 k Gaussians behind every block edge, which the capture point saw through them (-0.3..-1 dB)
+FILL_ALPHA = 0.5
 FOOTPRINT = 0.6  # a new Gaussian's tangential sigma per keyframe pixel footprint (the lift's before it went to 0.5 for the capture view; these are seen only off-centre, not re-measured)
 THICKNESS = 0.1  # sigma along the normal, relative to the tangential one
 GRAZING = 0.25  # |ray . normal| under this: the Gaussian faces the keyframe instead of lying on the surface
@@ -87,9 +92,9 @@ def subset(params: rf.GaussianParams, index: np.ndarray) -> rf.GaussianParams:
 
 
 def view_render(params: rf.GaussianParams, cam: rf.RasterCamera) -> tuple[rf.RasterResult, np.ndarray]:
-    """-> (the render of what can reach ``cam`` (``view_cull``), holes [H, W] bool: alpha < HOLE_ALPHA)."""
+    """-> (the render of what can reach ``cam`` (``view_cull``), holes [H, W] bool: alpha < FILL_ALPHA)."""
     out = rf.render(subset(params, view_cull(params, cam)), cam)
-    return out, out.alpha < HOLE_ALPHA
+    return out, out.alpha < FILL_ALPHA
 
 
 def mosaic_fill(fill, images: list[np.ndarray], masks: list[np.ndarray], gap: int = 8) -> list[np.ndarray]:
