@@ -190,8 +190,8 @@ def _farthest_within_reach(far: np.ndarray, cell: int, h: int, w: int) -> np.nda
 def backdrop_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, cell: int = BACKDROP_CELL,
                        where: np.ndarray | None = None) -> InitGaussians:
     """A coarse shell behind a layer, facing the capture point: one Gaussian per ``cell`` x ``cell`` pixels
-    with any pixel in ``mask`` (and, given ``where`` [H, W] bool, any pixel in ``where``: the merged blocks'
-    pixels, the only ones whose edges need it -- one Gaussian per pixel covers its own pixel's centre), on
+    with any pixel in ``mask`` (and, given ``where`` [H, W] bool, any pixel in ``where``, e.g. the merged
+    blocks' pixels; the lift gives none: at the 0.5 footprint single pixels leave ~14 % open too), on
     the cell's mean ray, BACKDROP_PUSH x the farthest depth its tail reaches (``_farthest_within_reach``;
     at most BACKDROP_FARTHEST), the cell's mean colour, BACKDROP_SIGMA x the cell's angular size across
     (never narrower than high, as the pixel Gaussians).

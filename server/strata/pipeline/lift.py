@@ -8,7 +8,8 @@ quadtree builds the Gaussians: one knob, ``detail`` (the colour
 tolerance of a block, 0..255), runs from one Gaussian per pixel (0) to coarse (large), so flat
 walls and sky become a few large Gaussians and textured or curved places many small ones.
 The default (3) is adaptive: merged blocks leave their edges partly transparent (one Gaussian has
-no flat top), so the background layer gets a backdrop, a coarse shell behind it
+no flat top), and at the 0.5 pixel footprint so do single pixels' Gaussians between their centres, so
+the background layer gets a backdrop, a coarse shell behind it, one Gaussian per 8 x 8 pixels
 (``strata.ops.lift.backdrop_gaussians``, its first Gaussians; the count is reported as "backdrop"):
 the edges show the local colour instead of the empty background (living room at 512 px, after the
 colour solve: 33.2 -> 35.2 dB, LPIPS 0.107 -> 0.049). The bundle is written by
@@ -106,7 +107,9 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
             splats = Splats.concat([splats, Splats(pts[rows, cols], sc, q, image[rows, cols] / 255.0, np.full(len(rows), config.opacity))])
             report["stretched_as_discs"] = int(len(rows))
         if layer == 0 and config.backdrop:
-            b = backdrop_gaussians(image, d, keep | stretched, where=g.merged)
+            # behind every cell, not only the merged blocks': at the 0.5 pixel footprint one Gaussian a pixel
+            # leaves ~14 % open between pixel centres too (mountains at 1024: 42.4 -> 44.7 dB, +0.002 per pixel)
+            b = backdrop_gaussians(image, d, keep | stretched)
             splats = Splats.concat([Splats(b.positions, b.scales, b.rotations, b.colors, np.full(len(b.positions), config.opacity)), splats])
             report["backdrop"] = int(len(b.positions))
         dists = np.linalg.norm(g.positions, axis=1) if len(g.positions) else np.array([0.0, 0.0])
