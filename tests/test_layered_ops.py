@@ -433,12 +433,14 @@ def test_lifting_is_pixel_tight_adaptive_and_capped_in_width():
     everything = np.ones((h, w), bool)
     tight = lift_layers([rgb], [depth], [everything], LiftConfig(detail=0.0))[0]
     assert tight.splats.count >= 0.95 * w * h  # one per pixel (minus stretched points)
-    # every Gaussian sits on the surface it came from
-    r = np.linalg.norm(tight.splats.positions, axis=1)
+    # every Gaussian sits on the surface it came from; the backdrop (the first ones) lies behind it on purpose
+    back = tight.report["backdrop"]
+    assert 0 < back <= (w // 8) * (h // 8)
+    r = np.linalg.norm(tight.splats.positions[back:], axis=1)
     assert r.min() > 0.5 and r.max() < 8.0
     coarse = lift_layers([rgb], [depth], [everything], LiftConfig(detail=12.0))[0]
     assert coarse.splats.count < 0.3 * tight.splats.count  # smooth walls become few, large Gaussians
-    assert coarse.splats.scales.max() > 4 * tight.splats.scales.max()
+    assert coarse.splats.scales[coarse.report["backdrop"]:].max() > 4 * tight.splats.scales[back:].max()
     capped = lift_layers([rgb], [depth], [everything], LiftConfig(detail=0.0, max_width=128))[0]
     assert capped.splats.count <= 0.3 * tight.splats.count
 
