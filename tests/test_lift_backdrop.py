@@ -67,16 +67,14 @@ def test_nothing_in_the_mask_gives_no_backdrop():
     assert len(g.positions) == 0
 
 
-def test_the_backdrop_stands_only_behind_merged_blocks_when_asked():
+def test_the_backdrop_stands_behind_every_cell_flat_or_textured():
     h, w = 64, 128
     rgb = np.full((h, w, 3), 120, np.uint8)
     rgb[:, 64:] = np.random.default_rng(5).integers(0, 255, (h, 64, 3))  # texture: single pixels only
     depth, mask = np.full((h, w), 4.0), np.ones((h, w), bool)
     g = lift.quadtree_gaussians(rgb, depth, mask, color_tol=3.0, max_level=3)
-    assert g.merged[:, :64].all() and not g.merged[:, 64:].any()
-    assert g.merged.sum() == g.pixels[g.pixels > 1].sum()
+    assert (g.pixels > 1).any() and (g.pixels == 1).sum() >= h * 64  # the flat half merged, the textured one not
     every = lift.backdrop_gaussians(rgb, depth, mask)
-    behind = lift.backdrop_gaussians(rgb, depth, mask, where=g.merged)
-    assert len(every.positions) == (h // 8) * (w // 8) and len(behind.positions) == (h // 8) * (64 // 8)
-    theta = np.degrees(np.arctan2(behind.positions[:, 0], -behind.positions[:, 2]))  # the flat half's columns: -180..0 degrees
-    assert np.all(theta < 0)
+    assert len(every.positions) == (h // 8) * (w // 8)
+    theta = np.degrees(np.arctan2(every.positions[:, 0], -every.positions[:, 2]))
+    assert (theta < 0).sum() == (theta > 0).sum()  # as many behind the textured half as behind the flat one

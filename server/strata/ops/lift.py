@@ -187,11 +187,10 @@ def _farthest_within_reach(far: np.ndarray, cell: int, h: int, w: int) -> np.nda
     return out
 
 
-def backdrop_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, cell: int = BACKDROP_CELL,
-                       where: np.ndarray | None = None) -> InitGaussians:
+def backdrop_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, cell: int = BACKDROP_CELL) -> InitGaussians:
     """A coarse shell behind a layer, facing the capture point: one Gaussian per ``cell`` x ``cell`` pixels
-    with any pixel in ``mask`` (and, given ``where`` [H, W] bool, any pixel in ``where``, e.g. the merged
-    blocks' pixels; the lift gives none: at the 0.5 footprint single pixels leave ~14 % open too), on
+    with any pixel in ``mask`` (every cell, not only merged blocks': at the 0.5 footprint single pixels
+    leave ~14 % open between their centres too), on
     the cell's mean ray, BACKDROP_PUSH x the farthest depth its tail reaches (``_farthest_within_reach``;
     at most BACKDROP_FARTHEST), the cell's mean colour, BACKDROP_SIGMA x the cell's angular size across
     (never narrower than high, as the pixel Gaussians).
@@ -218,9 +217,6 @@ def backdrop_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, cel
     ray = np.stack([np.bincount(key, weights=dirs[:, k], minlength=hs * ws) for k in range(3)], 1)
     colour = np.stack([np.bincount(key, weights=rgb[rows, cols, k].astype(np.float64), minlength=hs * ws) for k in range(3)], 1)
     used = np.flatnonzero(count)
-    if where is not None:
-        wr, wc = np.nonzero(where & mask)
-        used = np.intersect1d(used, (wr // cell) * ws + wc // cell)
     ray = ray[used] / np.linalg.norm(ray[used], axis=1, keepdims=True)
     colour = colour[used] / count[used, None] / 255.0
     dist = np.minimum(far[used] * BACKDROP_PUSH, np.maximum(BACKDROP_FARTHEST, 1.1 * far[used]))
@@ -241,7 +237,6 @@ class InitGaussians:
     rotations: np.ndarray  # [N, 4] xyzw
     colors: np.ndarray  # [N, 3] 0..1
     pixels: np.ndarray  # [N] pixels each Gaussian stands for
-    merged: np.ndarray | None = None  # [H, W] bool: the pixels some block of more than one pixel stands for
 
 
 def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, color_tol: float = 6.0,
@@ -251,7 +246,6 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
     pts = erp_points(depth)
     col = rgb.astype(np.float64)
     covered = ~mask.copy()
-    merged = np.zeros((h, w), bool)
     out: list[tuple] = []
     levels = range(max_level, -1, -1) if color_tol > 0 else [0]
     for level in levels:
@@ -318,8 +312,6 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         mark[bi, bj] = True
         cover = np.repeat(np.repeat(mark, s, axis=0), s, axis=1)
         covered[crop] |= cover
-        if level > 0:
-            merged[crop] |= cover
     # pixels past the last full block row / column (sizes not divisible by 2^max_level) are single pixels
     if (~covered).any():
         rest = ~covered
@@ -327,5 +319,5 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         out.append((sub.positions, sub.scales, sub.rotations, sub.colors, sub.pixels))
     if not out:
         z = np.zeros((0, 3))
-        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0), merged)
-    return InitGaussians(*(np.concatenate([o[k] for o in out]) for k in range(5)), merged=merged)
+        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0))
+    return InitGaussians(*(np.concatenate([o[k] for o in out]) for k in range(5)))
