@@ -66,19 +66,39 @@ def reference_views(panorama: np.ndarray,  # [H, W, 3] uint8
     return [np.clip(erp_to_view(pano, view, size) + 0.5, 0, 255).astype(np.uint8) for view in views]
 
 
-def render_views(splats: Splats, views: list[TangentView], size: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    """-> per view (rgb uint8 [size, size, 3], accumulated alpha [size, size])."""
+def render_views(splats: Splats, views: list[TangentView], size: int,
+                 since: tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray] | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """-> per view (rgb uint8 [size, size, 3], accumulated alpha [size, size]). ``since``: (the renders of these
+    views of an earlier scene, [N] bool: the rows of ``splats`` added since; every other row unchanged and in the
+    same order): only the tiles the added rows reach are drawn again, the rest is the earlier render's (the
+    same pixels as drawing every view whole, ``since=None``, which the tests compare)."""
     out = []
     if splats.count == 0:
         return [(np.zeros((size, size, 3), np.uint8), np.zeros((size, size))) for _ in views]
     params = rf.GaussianParams.from_linear(splats.positions, np.maximum(splats.scales, 1e-9), splats.rotations,
                                            splats.colors, splats.alphas)
-    for view in views:
+    if since is not None and (len(since[0]) != len(views) or since[1].shape != (splats.count,)):
+        raise ValueError(f"render_views: since holds {len(since[0])} renders and {since[1].shape} rows for {len(views)} views, {splats.count} rows")
+    for i, view in enumerate(views):
         cam = rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), view.fov, size, size)
         # only what can reach the view (a cube face sees a sixth of the sphere): the same pixels as rendering
         # everything (``ops.keyframes.view_cull`` is conservative and the depth order is stable), 1.6-1.9x cheaper
-        r = rf.render(view_subset(params, view_cull(params, cam)), cam)
-        out.append((np.clip(r.rgb * 255.0 + 0.5, 0, 255).astype(np.uint8), r.alpha))
+        culled = view_cull(params, cam)
+        tiles = None
+        if since is not None:
+            added = culled[since[1][culled]]
+            tiles = rf.tiles_reached(view_subset(params, added), cam) if len(added) else None
+            if tiles is None or not tiles.any():
+                out.append(since[0][i])
+                continue
+        r = rf.render(view_subset(params, culled), cam, tiles=tiles)
+        rgb = np.clip(r.rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
+        alpha = r.alpha
+        if tiles is not None:  # the tiles not drawn again are the earlier render's
+            drawn = np.repeat(np.repeat(tiles.reshape((size + rf.TILE - 1) // rf.TILE, -1), rf.TILE, 0), rf.TILE, 1)[:size, :size]
+            rgb = np.where(drawn[..., None], rgb, since[0][i][0])
+            alpha = np.where(drawn, alpha, since[0][i][1])
+        out.append((rgb, alpha))
     return out
 
 
@@ -119,16 +139,19 @@ def _lpips_model():
 
 
 def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig = CaptureConfig(),
-                     references: list[np.ndarray] | None = None, keep_images: bool = False) -> dict:
+                     references: list[np.ndarray] | None = None, keep_images: bool = False, keep_renders: bool = False,
+                     since: tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray] | None = None) -> dict:
     """-> {"psnr", "psnr_min", "ssim", "holes", "lpips", "views", "size", ...}: ``splats`` (world space,
     everything visible at the current revision) from the origin against ``panorama`` [H, W, 3] uint8.
     ``references``: the reference views already made for this panorama (the build scores one panorama
-    after every stage). With ``keep_images`` the result carries ``images``: (reference, render) pairs."""
+    after every stage). With ``keep_images`` the result carries ``images``: (reference, render) pairs; with
+    ``keep_renders`` ``renders``: (rgb, alpha) per view, what ``since`` takes in a later check of the same views
+    (``render_views``: a scene that only gained rows since is drawn again only where they reach)."""
     config.validate()
     views = capture_views(config.fov)
     size = size_for(panorama.shape[1], config)
     refs = references if references is not None else reference_views(panorama, views, size)
-    renders = render_views(splats, views, size)
+    renders = render_views(splats, views, size, since=since)
     model, why = _lpips_model() if config.lpips else (None, "off")
     rows = []
     distances = model.distances([(ref, img) for ref, (img, _) in zip(refs, renders)]) if model is not None else None
@@ -151,4 +174,6 @@ def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig
         out["lpips_note"] = why
     if keep_images:
         out["images"] = [(ref, img) for ref, (img, _) in zip(refs, renders)]
+    if keep_renders:
+        out["renders"] = renders
     return out

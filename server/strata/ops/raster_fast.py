@@ -32,7 +32,7 @@ from .raster_forward import _bin, _forward, _gather
 from .raster_project import _NG, _NP, NEAR, TILE, _project
 
 __all__ = ["NEAR", "TILE", "GaussianGrads", "GaussianParams", "RasterCamera", "RasterResult", "rasterize", "render",
-           "render_backward"]
+           "render_backward", "tiles_reached"]
 
 
 @dataclass(frozen=True)
@@ -99,31 +99,70 @@ def _checked(params: GaussianParams) -> GaussianParams:
     return GaussianParams(**arrays)
 
 
-def render(params: GaussianParams, camera: RasterCamera, background=(0.0, 0.0, 0.0), tile: int = TILE) -> RasterResult:
-    p = _checked(params)
+def _projected(p: GaussianParams, camera: RasterCamera):
+    """Every Gaussian's packed 2D data and pixel box, its visibility and view depth (``raster_project._project``)."""
     n = p.count
-    w, h = camera.width, camera.height
-    wc = np.ascontiguousarray(camera.rotation.T, np.float64)
-    campos = np.ascontiguousarray(camera.position, np.float64)
     packed = np.zeros((n, _NP))
     box = np.zeros((n, 4), np.int64)
     visible = np.zeros(n, np.bool_)
     z = np.zeros(n)
-    _project(p.means, p.log_scales, p.quats, p.colors, p.opacity_logits, wc, campos, camera.focal, w, h, NEAR, packed, box, visible, z)
+    _project(p.means, p.log_scales, p.quats, p.colors, p.opacity_logits, np.ascontiguousarray(camera.rotation.T, np.float64),
+             np.ascontiguousarray(camera.position, np.float64), camera.focal, camera.width, camera.height, NEAR, packed, box, visible, z)
+    return packed, box, visible, z
+
+
+def _tile_ranges(box: np.ndarray, tile: int) -> tuple[np.ndarray, ...]:  # [M, 4] pixel boxes -> tile x0, x1, y0, y1 (inclusive)
+    return box[:, 0] // tile, box[:, 1] // tile, box[:, 2] // tile, box[:, 3] // tile
+
+
+def tiles_reached(params: GaussianParams, camera: RasterCamera, tile: int = TILE) -> np.ndarray:
+    """-> [tiles_y * tiles_x] bool: the tiles some of ``params`` is binned into when rendered by ``camera``
+    (its pixel box meets them): outside these a render of a scene with and without ``params`` is the same."""
+    p = _checked(params)
+    tiles_x, tiles_y = (camera.width + tile - 1) // tile, (camera.height + tile - 1) // tile
+    hit = np.zeros((tiles_y + 1, tiles_x + 1), np.int64)
+    if p.count:
+        _, box, visible, _ = _projected(p, camera)
+        x0, x1, y0, y1 = _tile_ranges(box[visible], tile)
+        for ys, xs, sign in ((y0, x0, 1), (y0, x1 + 1, -1), (y1 + 1, x0, -1), (y1 + 1, x1 + 1, 1)):  # box corners of a 2D difference array
+            np.add.at(hit, (ys, xs), sign)
+    return hit.cumsum(0).cumsum(1)[:tiles_y, :tiles_x].ravel() > 0
+
+
+def render(params: GaussianParams, camera: RasterCamera, background=(0.0, 0.0, 0.0), tile: int = TILE,
+           tiles: np.ndarray | None = None) -> RasterResult:
+    """``tiles``: [tiles_y * tiles_x] bool, draw only these tiles (their pixels exactly as a whole render draws
+    them; elsewhere rgb and alpha 0, depth nan); only Gaussians binned into them are sorted and binned.
+    None: every tile."""
+    p = _checked(params)
+    w, h = camera.width, camera.height
+    tiles_x, tiles_y = (w + tile - 1) // tile, (h + tile - 1) // tile
+    packed, box, visible, z = _projected(p, camera)
+    if tiles is None:
+        active = np.ones(tiles_x * tiles_y, np.bool_)
+    else:
+        active = np.ascontiguousarray(tiles, np.bool_)
+        if active.shape != (tiles_x * tiles_y,):
+            raise ValueError(f"raster_fast: tiles has shape {active.shape}, expected {(tiles_x * tiles_y,)}")
+        table = np.zeros((tiles_y + 1, tiles_x + 1), np.int64)  # active tiles' summed-area table
+        table[1:, 1:] = active.reshape(tiles_y, tiles_x).cumsum(0).cumsum(1)
+        x0, x1, y0, y1 = _tile_ranges(box, tile)
+        y0, y1, x0, x1 = (np.clip(a, 0, lim) for a, lim in ((y0, tiles_y - 1), (y1, tiles_y - 1), (x0, tiles_x - 1), (x1, tiles_x - 1)))
+        visible &= table[y1 + 1, x1 + 1] - table[y0, x1 + 1] - table[y1 + 1, x0] + table[y0, x0] > 0
     vis = np.flatnonzero(visible)
     order = vis[np.argsort(z[vis], kind="stable")].astype(np.int64)
-    tiles_x, tiles_y = (w + tile - 1) // tile, (h + tile - 1) // tile
     spacked = np.empty((len(order), _NP))
     sbox = np.empty((len(order), 4), np.int64)
     _gather(order, packed, box, spacked, sbox)
     start, entries = _bin(np.arange(len(order), dtype=np.int64), sbox, tile, tiles_x, tiles_y)
     bg = np.asarray(background, np.float64)
-    rgb = np.empty((h, w, 3))
-    acc = np.empty((h, w))
-    depth = np.empty((h, w))
-    t_final = np.empty((h, w))
-    last = np.empty((h, w), np.int64)
-    _forward(start, entries, spacked, sbox, tile, tiles_x, w, h, bg, rgb, acc, depth, t_final, last)
+    full = tiles is None
+    rgb = np.empty((h, w, 3)) if full else np.zeros((h, w, 3))
+    acc = np.empty((h, w)) if full else np.zeros((h, w))
+    depth = np.empty((h, w)) if full else np.full((h, w), np.nan)
+    t_final = np.empty((h, w)) if full else np.ones((h, w))
+    last = np.empty((h, w), np.int64) if full else np.full((h, w), -1, np.int64)
+    _forward(start, entries, spacked, sbox, tile, tiles_x, w, h, bg, active, rgb, acc, depth, t_final, last)
     return RasterResult(rgb, acc, depth, (p, camera, bg, tile, tiles_x, order, start, entries, spacked, sbox, t_final, last))
 
 

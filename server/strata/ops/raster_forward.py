@@ -99,11 +99,14 @@ def _entry(e, sbox, spacked, tx0, ty0, tx1, ty1):
 
 
 @njit(**JIT)
-def _forward(start, entries, spacked, sbox, tile, tiles_x, width, height, bg, rgb, acc, depth, t_final, last):
+def _forward(start, entries, spacked, sbox, tile, tiles_x, width, height, bg, active, rgb, acc, depth, t_final, last):
     # Gaussian-major inside a tile: each list entry visits only its box's pixels in the tile, so the cost is
-    # the pairs the reference enumerates (not tile pixels x list length); a pixel is done once T < T_MIN
+    # the pairs the reference enumerates (not tile pixels x list length); a pixel is done once T < T_MIN.
+    # ``active`` [tiles] bool: the tiles drawn (the others' pixels are left as the caller filled them)
     ntiles = start.shape[0] - 1
     for t in prange(ntiles):
+        if not active[t]:
+            continue
         tx0, ty0, tx1, ty1, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
         tt = np.ones(npix)
         col = np.zeros((npix, 4))

@@ -7,6 +7,7 @@ procedural backend wrote one) is never read here.
 from __future__ import annotations
 
 import dataclasses
+import json
 import re
 import time
 from dataclasses import dataclass, field
@@ -16,6 +17,7 @@ import numpy as np
 
 from ..bundle.manifest import write_manifest
 from ..bundle.scene_bundle import MANIFEST, load_bundle_splats
+from ..bundle.splats import Splats
 from ..eval.capture import CaptureConfig, capture_fidelity, capture_views, reference_views, size_for
 from .capture import CaptureRefineConfig, CaptureSolveConfig, ScenePart, merged, refine_parts, solve_parts
 from .errors import StageError
@@ -98,13 +100,18 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     checks: dict[str, dict] = {}
     stage_check = CaptureConfig(lpips=False, max_size=256)
     stage_refs: list[np.ndarray] = []  # the panorama's views, resampled once for every stage's check
+    last_check: dict = {}  # the last checked scene's parts and renders: a stage that only appends is drawn again where it adds
 
     def check(stage: str) -> None:
         if config.check == "stages":
             start = time.perf_counter()
             if not stage_refs:
                 stage_refs.extend(reference_views(reference, capture_views(stage_check.fov), size_for(reference.shape[1], stage_check)))
-            score = capture_fidelity(merged(scene_parts(lifted, extraction)), reference, stage_check, references=stage_refs)
+            parts = scene_parts(lifted, extraction)
+            added = appended_rows(last_check["parts"], parts) if last_check else None
+            score = capture_fidelity(merged(parts), reference, stage_check, references=stage_refs, keep_renders=True,
+                                     since=(last_check["renders"], added) if added is not None else None)
+            last_check.update(parts=snapshot(parts), renders=score.pop("renders"))
             checks[stage] = {k: score[k] for k in ("psnr", "psnr_min", "ssim", "holes", "gaussians_per_pixel")}
             seconds[f"check_{stage}"] = round(time.perf_counter() - start, 3)
     check("lift")
@@ -258,6 +265,36 @@ def scene_parts(lifted, extraction) -> list[ScenePart]:
     for obj in (extraction.objects if extraction else []):
         parts.append(ScenePart(obj.splats, obj.transform))
     return parts
+
+
+def appended_rows(before: list[ScenePart], after: list[ScenePart]) -> np.ndarray | None:
+    """-> [N] bool over ``merged(after)``'s rows: those ``after`` appended to ``before``'s parts (every part's
+    first rows, as far as a render reads them, and its transform unchanged); None when ``after`` changed anything else."""
+    if len(before) != len(after):
+        return None
+    added = []
+    for b, a in zip(before, after):
+        n = b.splats.count
+        if a.splats.count < n or _transform_key(a.transform) != _transform_key(b.transform):
+            return None
+        if any(not np.array_equal(getattr(a.splats, key)[:n], getattr(b.splats, key)) for key in RENDERED):
+            return None
+        if a.splats.count:
+            added.append(np.arange(a.splats.count) >= n)
+    return np.concatenate(added) if added else np.zeros(0, bool)
+
+
+RENDERED = ("positions", "scales", "rotations", "colors", "alphas")  # what a capture-point render reads of a Splats
+
+
+def snapshot(parts: list[ScenePart]) -> list[ScenePart]:
+    """Copies of what a render reads (a stage may change its arrays in place: ``appended_rows`` must see it)."""
+    return [ScenePart(Splats(*(getattr(p.splats, k).copy() for k in RENDERED)), json.loads(_transform_key(p.transform) or "null"))
+            for p in parts]
+
+
+def _transform_key(transform: dict | None) -> str | None:
+    return None if transform is None else json.dumps(transform, sort_keys=True, default=lambda v: np.asarray(v).tolist())
 
 
 def set_scene_parts(lifted, extraction, parts: list[ScenePart]) -> None:
