@@ -110,11 +110,9 @@ def _place(tile, tiles_x, width, height, cap, arena_pix, arena_col, arena_w, til
             cursor[li] += 1
 
 
-def _view_weights(p: GaussianParams, camera: RasterCamera, tile: int, min_weight: float, dtype, index_dtype,
-                  capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One view's weights -> (rowptr [H*W + 1] int64, columns, weights, T [H, W]): a walk into an arena of
-    ``capacity`` pairs a pixel (a tile's share), then the pairs placed in their rows; the tiles that met
-    more walk a second time, straight into their rows."""
+def _view_lists(p: GaussianParams, camera: RasterCamera, tile: int):
+    """A view's tile lists, as ``raster_fast.render`` builds them from what can reach it -> (the list entries'
+    Gaussians (indices into ``p``, depth order), tile starts, entries, packed 2D data, pixel boxes, tiles a row)."""
     index = view_cull(p, camera)  # conservative: what it leaves out projects outside the image anyway
     q = view_subset(p, index)
     n = q.count
@@ -133,8 +131,18 @@ def _view_weights(p: GaussianParams, camera: RasterCamera, tile: int, min_weight
     sbox = np.empty((len(order), 4), np.int64)
     _gather(order, packed, box, spacked, sbox)
     start, entries = _bin(np.arange(len(order), dtype=np.int64), sbox, tile, tiles_x, tiles_y)
-    cols = index[order].astype(index_dtype)  # list entry -> the Gaussian's index in ``p``
-    ntiles = tiles_x * tiles_y
+    return index[order], start, entries, spacked, sbox, tiles_x
+
+
+def _view_weights(p: GaussianParams, camera: RasterCamera, tile: int, min_weight: float, dtype, index_dtype,
+                  capacity: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One view's weights -> (rowptr [H*W + 1] int64, columns, weights, T [H, W]): a walk into an arena of
+    ``capacity`` pairs a pixel (a tile's share), then the pairs placed in their rows; the tiles that met
+    more walk a second time, straight into their rows."""
+    index, start, entries, spacked, sbox, tiles_x = _view_lists(p, camera, tile)
+    w, h = camera.width, camera.height
+    cols = index.astype(index_dtype)  # list entry -> the Gaussian's index in ``p``
+    ntiles = tiles_x * ((h + tile - 1) // tile)
     cap = min(capacity * tile * tile, ARENA_PAIRS // max(ntiles, 1))  # a huge view: fewer a tile, more walk twice
     arena_pix = np.empty(ntiles * cap, np.int32)
     arena_col = np.empty(ntiles * cap, index_dtype)

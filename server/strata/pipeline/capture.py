@@ -35,6 +35,7 @@ from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
 from ..ops.keyframes import pixel_rays
+from ..ops.raster_sums import weighted_sums_views
 from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, conjugate_gradients, render_weights_views, seen_columns
 from ..ops.tangent import cube_views, sample_erp, view_rotation
 from .errors import StageError
@@ -176,13 +177,17 @@ def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, 
     ``seen``: the indices of the solved Gaussians."""
     held = replace(config, tilt=HELD_OUT_TILT, scale=config.held_out_scale)
     cams = solve_cameras(pano.shape[1], held)
-    w, _ = render_weights_views(params, cams, min_weight=config.min_weight, dtype=np.float64 if reference else np.float32)
-    a = (ScipyWeightProducts if reference else WeightProducts)(w)  # every Gaussian's column: what only these views see counts too
     y = np.concatenate([_targets(pano, cam) for cam in cams])
-    r0 = a @ params.colors - y
     delta = np.zeros_like(params.colors)
     delta[seen] = solved - x0
-    dr = a @ delta
+    if reference:
+        w, _ = render_weights_views(params, cams, min_weight=config.min_weight, dtype=np.float64)
+        a = ScipyWeightProducts(w)  # every Gaussian's column: what only these views see counts too
+        r0, dr = a @ params.colors - y, a @ delta
+    else:  # the two products without the matrix (the float32 weights' sums to the bit: ``ops.raster_sums``)
+        both = weighted_sums_views(params, cams, np.concatenate([params.colors, delta], axis=1), min_weight=config.min_weight,
+                                   dtype=np.float32)
+        r0, dr = both[:, :3] - y, both[:, 3:]
     denom = float((dr * dr).sum())
     step = float(np.clip(-(r0 * dr).sum() / denom, 0.0, 1.0)) if denom > 0 else 0.0
     return step, float(np.sqrt(np.mean(r0**2))), float(np.sqrt(np.mean((r0 + step * dr) ** 2)))
