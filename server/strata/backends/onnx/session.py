@@ -21,6 +21,9 @@ def load_session(path: str | Path, field: str, providers: tuple[str, ...] = ("CP
         raise ModelError(field, f"model file not found: '{path}' (set it to a local .onnx file; nothing is downloaded)")
     options = ort.SessionOptions()
     options.log_severity_level = 3
+    # the intra-op threads sleep between operators instead of spinning: the same results; on 2 shared cores a
+    # spinning thread takes CPU from everything else (MI-GAN's 512 px call: 1.33 -> 1.0-1.1 CPU s, wall no worse)
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
     try:
         return ort.InferenceSession(str(p), sess_options=options, providers=list(providers))
     except Exception as exc:  # onnxruntime raises its own exception types for malformed graphs
