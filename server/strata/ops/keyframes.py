@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from numba import njit
+from numba import njit, prange
 from scipy.spatial.transform import Rotation
 
 from . import raster_fast as rf
@@ -73,10 +73,10 @@ def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = C
     return np.flatnonzero(keep)
 
 
-@njit(cache=True, error_model="numpy", fastmath=False)
+@njit(parallel=True, cache=True, error_model="numpy", fastmath=False)
 def _cull(means, log_scales, rot, pos, margin, tx, ty, keep):  # pragma: no cover - compiled
     sx, sy = np.sqrt(1 + tx * tx), np.sqrt(1 + ty * ty)
-    for i in range(means.shape[0]):
+    for i in prange(means.shape[0]):  # each Gaussian on its own: the same result on any number of threads
         d0, d1, d2 = means[i, 0] - pos[0], means[i, 1] - pos[1], means[i, 2] - pos[2]
         lx = d0 * rot[0, 0] + d1 * rot[1, 0] + d2 * rot[2, 0]
         ly = d0 * rot[0, 1] + d1 * rot[1, 1] + d2 * rot[2, 1]
