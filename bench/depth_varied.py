@@ -18,6 +18,9 @@ different capture. Two parts:
 Usage:
   python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--before REV] [--only TYPE ...] [--out bench/results/depth_varied.json]
   python bench/depth_varied.py --chart bench/results/depth_varied.json [--png bench/results/depth_varied.png]
+  python bench/depth_varied.py --maps living_room:1 bedroom:0 [--maps-dir bench/results/depth_maps]
+    (per-pixel error maps: the panorama | log2(prior / truth), blue too near, red too far, sky grey;
+     the truth's depth | the prior's; the prior's classes | its enclosing surfaces)
 """
 
 from __future__ import annotations
@@ -190,6 +193,39 @@ def offcentre_rows(width: int, builds: int) -> list[dict]:
     return rows
 
 
+def error_maps(scenes: list[str], width: int, folder: Path) -> None:
+    """For each "type:seed" in ``scenes``, a PNG of the panorama beside the prior's per-pixel log2 error
+    against the truth (jet, -1..+1: blue half as far as the truth, red twice), the two depths (turbo, log,
+    0.5-15 m) and the prior's classes and enclosing surfaces, to look at what dominates a scene's error."""
+    import cv2
+
+    from strata.eval.layered import SKY_DEPTH, depth_metrics
+    from strata.ops.depth_prior import estimate_prior_depth
+    from strata.pipeline.panorama import PanoramaConfig, generate_panorama
+
+    def colour(x: np.ndarray, lo: float, hi: float, cmap: int) -> np.ndarray:
+        t = np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+        return cv2.applyColorMap((t * 255).astype(np.uint8), cmap)[..., ::-1]
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for spec in scenes:
+        name, seed = spec.split(":")
+        result = generate_panorama(PROMPTS[name], int(seed), PanoramaConfig(width=width))
+        truth = result.ground_truth.depth
+        prior = estimate_prior_depth(result.rgb)
+        sky = ~(np.isfinite(truth) & (truth < SKY_DEPTH))
+        err = colour(np.log2(np.maximum(prior.depth, 1e-3) / np.where(sky, 1.0, truth)), -1.0, 1.0, cv2.COLORMAP_JET)
+        err[sky] = 128
+        depth = [colour(np.log(np.clip(d, 0.5, 15.0)), np.log(0.5), np.log(15.0), cv2.COLORMAP_TURBO) for d in (truth, prior.depth)]
+        classes = np.repeat((prior.classes * 60).astype(np.uint8)[..., None], 3, axis=2)
+        surfaces = colour(prior.surfaces.astype(np.float64), 0.0, 10.0, cv2.COLORMAP_TURBO)
+        grid = np.concatenate([np.concatenate(pair, axis=1) for pair in ((result.rgb, err), depth, (classes, surfaces))], axis=0)
+        out = folder / f"{name}_{seed}.png"
+        cv2.imwrite(str(out), np.ascontiguousarray(grid[..., ::-1]))
+        print(f"{out}: AbsRel {depth_metrics(prior.depth, truth)['absrel']:.3f}, log2 error {log2_error(prior.depth, truth):.3f}, camera {prior.camera_height:.2f} m "
+              f"(truth {result.description.layout['camera_height']:.2f}), ceiling {(prior.room or {}).get('ceiling')}")
+
+
 def distribution(values: list[float]) -> dict | None:
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], np.float64)
     if not len(v):
@@ -281,7 +317,12 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", choices=sorted(PROMPTS), help="only these scene types")
     parser.add_argument("--chart", type=Path, help="only draw the chart of an existing result")
     parser.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "depth_varied.png")
+    parser.add_argument("--maps", nargs="*", metavar="TYPE:SEED", help="only write per-pixel error maps of these scenes")
+    parser.add_argument("--maps-dir", type=Path, default=ROOT / "bench" / "results" / "depth_maps")
     args = parser.parse_args()
+    if args.maps:
+        error_maps(args.maps, args.width, args.maps_dir)
+        return
     if args.chart:
         chart(args.chart, args.png)
         return

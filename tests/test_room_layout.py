@@ -116,6 +116,17 @@ def test_a_vault_whose_gables_are_a_minority_of_the_edge():
     assert np.median(np.abs(got - want) / want) < 0.03
 
 
+def test_a_noisy_flat_ceiling_stays_flat():
+    """The ridge search must not read noise or a few stray edge points (a lamp, a curtain rail) as a vault."""
+    rng = np.random.default_rng(5)
+    angle = np.linspace(-np.pi, np.pi, 512, endpoint=False)
+    r = rng.uniform(1.5, 4.0, 512)
+    y = 0.8 + rng.normal(0.0, 0.01, 512)
+    y[rng.choice(512, 40, replace=False)] += rng.uniform(0.1, 0.6, 40)
+    planes, kind, _ = room_layout.fit_ceiling(np.stack([r * np.sin(angle), y, -r * np.cos(angle)], axis=1))
+    assert kind == "flat" and abs(planes[0, 0] - 0.8) < 0.01
+
+
 def test_weak_cue_falls_back_in_words():
     polygon = ROOMS["rectangle"]
     floor_lat, _, _ = edges(polygon, np.array([[1.2, 0.0, 0.0]]), 1.3, 360)
