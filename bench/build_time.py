@@ -10,10 +10,11 @@ function: on a loaded machine CPU seconds are the figure to compare), the captur
 written bundle (capture.bundle.psnr / psnr_min / lpips: fidelity must not drop), the load average.
 
 Usage:
-  python bench/build_time.py --trees BEFORE_DIR AFTER_DIR [--inputs living_room outdoor-lakeshore-sunset]
+  python bench/build_time.py --trees BEFORE_DIR AFTER_DIR [--inputs living_room outdoor-lakeshore-sunset@1024]
                              [--widths 1024 2048] [--repeat 1] [--out bench/results/build_time.json]
 A tree is a directory holding ``server/`` and ``shared-formats/`` (``git archive <rev> server shared-formats | tar -x -C DIR``); each tree
-first builds the first input once at ``--warmup`` px, untimed (numba compiles into the tree's caches).
+first builds the first input once at ``--warmup`` px, untimed (numba compiles into the tree's caches). An input
+written NAME@W1,W2 is built at those widths only (of ``--widths``).
 """
 
 from __future__ import annotations
@@ -129,12 +130,17 @@ def main() -> int:
         if not (t / "server" / "strata" / "__init__.py").is_file() or not (t / "shared-formats").is_dir():
             ap.error(f"{t}: no server/strata and shared-formats/ here")
     meta = {**machine(), "cpus": os.cpu_count(), "labels": dict(zip(args.labels, map(str, trees))),
+            "tree_commits": dict(zip(args.labels, map(tree_commit, trees))),
             "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     for tree in trees:  # numba caches beside each tree's sources: compile them before anything is timed
-        run_tree(tree, args.inputs[0], args.warmup)
+        run_tree(tree, args.inputs[0].split("@")[0], args.warmup)
     rows = []
+    inputs = [(spec.split("@")[0], {int(w) for w in spec.split("@")[1].split(",")} if "@" in spec else set(args.widths))
+              for spec in args.inputs]
     for width in args.widths:
-        for name in args.inputs:
+        for name, widths in inputs:
+            if width not in widths:
+                continue
             for r in range(args.repeat):
                 for label, tree in (zip(args.labels, trees) if r % 2 == 0 else reversed(list(zip(args.labels, trees)))):
                     row = {"label": label, **run_tree(tree, name, width)}
@@ -144,6 +150,16 @@ def main() -> int:
                                                              indent=1) + "\n").encode())
     print(json.dumps(summary(rows, args.labels), indent=1))
     return 0
+
+
+def tree_commit(tree: Path) -> str:
+    """The commit a tree is checked out at (a git worktree), with "+dirty" when its tracked files differ; else "unknown"."""
+    try:
+        head = subprocess.run(["git", "-C", str(tree), "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(tree), "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout.strip()
+        return head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
 
 
 def summary(rows: list[dict], labels: list[str]) -> list[dict]:
