@@ -72,7 +72,7 @@ def test_the_backdrop_stands_behind_every_cell_flat_or_textured():
     rgb = np.full((h, w, 3), 120, np.uint8)
     rgb[:, 64:] = np.random.default_rng(5).integers(0, 255, (h, 64, 3))  # texture: single pixels only
     depth, mask = np.full((h, w), 4.0), np.ones((h, w), bool)
-    g = lift.quadtree_gaussians(rgb, depth, mask, color_tol=3.0, max_level=3)
+    g = lift.quadtree_gaussians(rgb, depth, mask, color_tol=3.0, max_level=3, polar=False)
     assert (g.pixels > 1).any() and (g.pixels == 1).sum() >= h * 64  # the flat half merged, the textured one not
     every = lift.backdrop_gaussians(rgb, depth, mask)
     assert len(every.positions) == (h // 8) * (w // 8)

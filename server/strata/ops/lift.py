@@ -13,6 +13,8 @@
   ``color_tol = 0`` keeps one Gaussian per pixel ("pixel-tight"): each then spans its own pixel's
   footprint on the surface, oriented by the depth gradient, so the capture view is already
   nearly exact before any fitting.
+  Towards the poles (adaptive mode only) the single pixels left are merged along their rows into runs
+  no wider than a pixel is high (``polar_runs``): the ERP oversamples those rows.
 - ``backdrop_gaussians``: a coarse shell of camera-facing Gaussians behind the background layer, so the
   blocks' edges (a Gaussian has no flat top) show the local colour, not the empty background.
 """
@@ -112,7 +114,9 @@ def _erp_tangents(rows: np.ndarray, cols: np.ndarray, h: int, w: int) -> tuple[n
 
 def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
                     rows: np.ndarray, cols: np.ndarray,  # [M] int: the pixels to make Gaussians for
-                    h: int, w: int, facing: bool = False) -> tuple[np.ndarray, np.ndarray]:  # scales [M, 3] (linear sigmas), xyzw [M, 4]
+                    h: int, w: int, facing: bool = False,
+                    across: np.ndarray | None = None,  # [M] int: pixels along the row from ``cols`` each one spans (default 1)
+                    ) -> tuple[np.ndarray, np.ndarray]:  # scales [M, 3] (linear sigmas), xyzw [M, 4]
     """One Gaussian per pixel that lies on the pixel's surface and, seen from the capture point, covers
     exactly the pixel's footprint: sigma = FOOTPRINT x the pixel's angular width and height (the
     ERP pixel is pi / H high and 2 pi / W cos(latitude) wide, but never narrower than high) at its
@@ -126,9 +130,15 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     Seen from the origin this projects back to E S^2 E^T: the capture view is the same as for a disc
     facing the camera, while off-centre views see a surface. Past GRAZING (|r . n| < 1 / GRAZING: a
     depth edge, a floor at the horizon), or with ``facing``, the Gaussian faces the camera instead, so
-    nothing streaks."""
+    nothing streaks.
+
+    With ``across`` a Gaussian spans that many pixels of its row (``polar_runs``): its ray the run's middle,
+    its width the run's (still never narrower than high), its normal and distance the middle pixel's."""
+    mid = cols if across is None else cols + (across - 1) / 2.0
+    if across is not None:
+        cols = cols + across // 2  # the middle pixel (of an even run, the right one of the middle two)
     centre = pts[rows, cols]
-    ray, east, down, lat = _erp_tangents(rows, cols, h, w)
+    ray, east, down, lat = _erp_tangents(rows, mid, h, w)
 
     def side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         fwd, back = a - centre, centre - b
@@ -140,7 +150,8 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     # as wide as high, in angle: towards the poles a row's pixels crowd together (2 pi / W cos(latitude)
     # apart) and a footprint that narrow would be a sliver, which the rasterisers' 0.3 px^2 low-pass
     # turns into a view-dependent smear (the starburst at the zenith)
-    sig_h = FOOTPRINT * d * np.maximum(2 * np.pi / w * np.cos(lat), MIN_ASPECT * np.pi / h)
+    width = 2 * np.pi / w * np.cos(lat) * (1.0 if across is None else across)
+    sig_h = FOOTPRINT * d * np.maximum(width, MIN_ASPECT * np.pi / h)
     normal = np.cross(pv, pu)
     nlen = np.linalg.norm(normal, axis=1)
     n = normal / np.maximum(nlen, 1e-12)[:, None]
@@ -159,6 +170,48 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     evecs[:, :, 0] *= np.sign(np.linalg.det(evecs))[:, None]  # a proper rotation
     scales = np.sqrt(np.maximum(evals, (1e-3 * thick)[:, None] ** 2))
     return scales, Rotation.from_matrix(evecs).as_quat()
+
+
+POLAR_DEPTH_TOL = 0.016  # a run's depths may spread by this share of their mean (4 x the blocks' plane_tol)
+
+
+def polar_run_length(h: int, w: int) -> np.ndarray:  # [H] int: the most pixels of each row that together are no wider than high
+    cos = np.cos(erp_latitudes(h))
+    ratio = (2.0 * np.pi / w * cos) / (np.pi / h)  # a pixel's angular width per its height
+    return np.clip(np.floor(MIN_ASPECT / np.maximum(ratio, 1e-9) + 1e-9), 1, w).astype(np.int64)
+
+
+def polar_runs(depth: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """-> (rows, start columns, lengths) [R] of the runs of ``free`` pixels that become one Gaussian each.
+
+    Towards the poles an ERP row's pixels crowd together (2 pi / W cos(latitude) wide against pi / H high):
+    beyond 60 degrees two of them side by side are still no wider than one is high, beyond 70.5 three,
+    and a pixel Gaussian is never narrower than high anyway (MIN_ASPECT), so those rows hold more
+    Gaussians than the panorama has angular detail: a third of the rows, and a sixth of all pixels more
+    than an equal-angle sampling needs. A row whose ``polar_run_length`` L is 2 or more is cut into
+    ceil(W / L) groups as equal as they go (none longer than L, none left over at the row's end); a
+    group becomes one Gaussian when all its pixels are free and their depths spread by at most
+    POLAR_DEPTH_TOL of their mean (one surface). Colour is not tested: what the group's pixels differ
+    by is finer than the panorama's vertical resolution, so no view at that resolution can show it.
+    The seam is never crossed."""
+    h, w = depth.shape
+    length = polar_run_length(h, w)
+    rows_out, starts_out, lens_out = [], [], []
+    for r in np.flatnonzero(length > 1):
+        g = -(-w // int(length[r]))
+        starts = np.arange(g) * w // g
+        lens = np.diff(np.append(starts, w))
+        d = depth[r].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            ok = np.logical_and.reduceat(free[r], starts) & (lens > 1)
+            ok &= np.maximum.reduceat(d, starts) - np.minimum.reduceat(d, starts) <= POLAR_DEPTH_TOL * np.add.reduceat(d, starts) / lens
+        rows_out.append(np.full(int(ok.sum()), r))
+        starts_out.append(starts[ok])
+        lens_out.append(lens[ok])
+    if not rows_out:
+        z = np.zeros(0, np.int64)
+        return z, z, z
+    return np.concatenate(rows_out), np.concatenate(starts_out), np.concatenate(lens_out)
 
 
 BACKDROP_CELL = 8  # pixels a side of the backdrop's cells
@@ -240,7 +293,7 @@ class InitGaussians:
 
 
 def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, color_tol: float = 6.0,
-                       plane_tol: float = 0.004, max_level: int = 5) -> InitGaussians:
+                       plane_tol: float = 0.004, max_level: int = 5, polar: bool = True) -> InitGaussians:
     """Adaptive Gaussians for the pixels in ``mask`` (see the module docstring)."""
     h, w = depth.shape
     pts = erp_points(depth)
@@ -261,6 +314,17 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             return a.reshape(hs, s, ws, s, *tail).swapaxes(1, 2).reshape(hs, ws, s * s, *tail)
         free = blocks(~covered).all(axis=2)
         if level == 0:
+            if color_tol > 0 and polar:
+                pr, pc, pn = polar_runs(depth, free)
+                if len(pr):
+                    run = np.repeat(np.arange(len(pr)), pn)
+                    rr = pr[run]
+                    cc = pc[run] + np.arange(len(run)) - np.repeat(np.cumsum(pn) - pn, pn)
+                    means = [np.stack([np.bincount(run, weights=a[rr, cc, j]) for j in range(3)], 1) / pn[:, None] for a in (pts, col)]
+                    sc, q = pixel_gaussians(pts, pr, pc, h, w, across=pn)
+                    out.append((means[0], sc, q, means[1] / 255.0, pn.astype(np.float64)))
+                    free[rr, cc] = False
+                    covered[rr, cc] = True
             ok = free
         else:
             # the tests only for blocks still free (at fine levels most pixels are taken): same decisions
