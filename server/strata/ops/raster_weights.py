@@ -34,21 +34,24 @@ ARENA_PAIRS = 1 << 24  # the one-walk arena holds at most this many pairs a view
 
 @njit(**JIT)
 def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, cols, min_w, arena, cap, arena_pix, arena_col,
-          arena_w, tile_n, rowptr, out_col, out_w, out_t):
+          arena_w, tile_n, rowptr, out_col, out_w, out_t, values, single, sums):
     """One traversal per tile (as ``raster_forward._forward``), storing every pair whose weight reaches ``min_w``
     (the transmittance still takes every alpha) -- with ``arena`` into the tile's ``cap`` slots from
     ``t * cap`` (its local pixel, column ``cols[entry]``, weight; ``tile_n[t]``: how many it met, more than
     ``cap``: not all stored), each pixel's count into ``rowptr[pixel + 1]`` and its final transmittance into
     ``out_t``; without, straight into the CSR rows from ``rowptr[pixel]`` on, only the tiles whose
-    ``tile_n`` is over ``cap`` (the tiles the arena could not hold). A pixel's pairs are front to back."""
+    ``tile_n`` is over ``cap`` (the tiles the arena could not hold). A pixel's pairs are front to back.
+    With ``values`` [N, K], K > 0, nothing is stored: ``sums[pixel] += w values[cols[entry]]`` (float64 sums,
+    front to back; ``single``: w rounded to float32 first, as a float32 matrix stores it), every tile."""
     ntiles = start.shape[0] - 1
+    summing = values.shape[1] > 0
     for t in prange(ntiles):
-        if not arena and tile_n[t] <= cap:
+        if not summing and not arena and tile_n[t] <= cap:
             continue
         tx0, ty0, tx1, ty1, tw, npix = _tile_rect(t, tile, tiles_x, width, height)
         tt = np.ones(npix)
         cursor = np.zeros(npix, np.int64)
-        if not arena:
+        if not summing and not arena:
             for li in range(npix):
                 cursor[li] = rowptr[(ty0 + li // tw) * width + tx0 + li % tw]
         done = 0
@@ -70,7 +73,12 @@ def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, cols, min
                     if a == 0.0:
                         continue
                     if T * a >= min_w:
-                        if not arena:
+                        if summing:
+                            w = np.float64(np.float32(T * a)) if single else T * a
+                            pixel = py * width + px
+                            for c in range(values.shape[1]):
+                                sums[pixel, c] += w * values[cols[e], c]
+                        elif not arena:
                             out_col[cursor[li]] = cols[e]
                             out_w[cursor[li]] = T * a
                         elif n < cap:
@@ -85,7 +93,7 @@ def _walk(start, entries, spacked, sbox, tile, tiles_x, width, height, cols, min
                         done += 1
             if done == npix:
                 break
-        if arena:
+        if arena and not summing:
             tile_n[t] = n
             for li in range(npix):
                 pixel = (ty0 + li // tw) * width + tx0 + li % tw
@@ -151,13 +159,14 @@ def _view_weights(p: GaussianParams, camera: RasterCamera, tile: int, min_weight
     rowptr = np.zeros(h * w + 1, np.int64)
     t_final = np.ones(h * w)
     args = (start, entries, spacked, sbox, tile, tiles_x, w, h, cols, min_weight)
-    _walk(*args, True, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, arena_col[:0], arena_w[:0], t_final)
+    none = (np.zeros((0, 0)), False, np.zeros((0, 0)))  # not summing
+    _walk(*args, True, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, arena_col[:0], arena_w[:0], t_final, *none)
     np.cumsum(rowptr, out=rowptr)
     out_col = np.empty(int(rowptr[-1]), index_dtype)
     out_w = np.empty(int(rowptr[-1]), dtype)
     _place(tile, tiles_x, w, h, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, out_col, out_w)
     if np.any(tile_n > cap):
-        _walk(*args, False, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, out_col, out_w, t_final)
+        _walk(*args, False, cap, arena_pix, arena_col, arena_w, tile_n, rowptr, out_col, out_w, t_final, *none)
     return rowptr, out_col, out_w, t_final.reshape(h, w)
 
 
