@@ -39,7 +39,8 @@ def test_a_partial_render_draws_its_tiles_as_a_whole_render_does():
 
 
 def test_appended_rows_are_redrawn_exactly_where_they_reach():
-    layer, obj = _shell(4000, 3), _shell(300, 4, radius=1.5)
+    layer = Splats.concat([_shell(4000, 3), _shell(300, 9, size=0.4)])  # large ones too: they reach far past their tile
+    obj = _shell(300, 4, radius=1.5)
     transform = {"translation": [0.1, 0.0, -0.2], "rotation": [0.0, 0.0, 0.0, 1.0], "scale": 1.0}
     before = [ScenePart(layer), ScenePart(_shell(0, 5)), ScenePart(obj, transform)]
     extra = _shell(40, 6, radius=0.3, size=0.05)  # a small cluster on the floor, in front of the shell

@@ -79,18 +79,23 @@ def render_views(splats: Splats, views: list[TangentView], size: int,
                                            splats.colors, splats.alphas)
     if since is not None and (len(since[0]) != len(views) or since[1].shape != (splats.count,)):
         raise ValueError(f"render_views: since holds {len(since[0])} renders and {since[1].shape} rows for {len(views)} views, {splats.count} rows")
+    new = np.flatnonzero(since[1]) if since is not None else None
     for i, view in enumerate(views):
         cam = rf.RasterCamera.from_fov(view_rotation(view), np.zeros(3), view.fov, size, size)
-        # only what can reach the view (a cube face sees a sixth of the sphere): the same pixels as rendering
-        # everything (``ops.keyframes.view_cull`` is conservative and the depth order is stable), 1.6-1.9x cheaper
-        culled = view_cull(params, cam)
         tiles = None
-        if since is not None:
-            added = culled[since[1][culled]]
-            tiles = rf.tiles_reached(view_subset(params, added), cam) if len(added) else None
-            if tiles is None or not tiles.any():
+        if new is None:
+            # only what can reach the view (a cube face sees a sixth of the sphere): the same pixels as rendering
+            # everything (``ops.keyframes.view_cull`` is conservative and the depth order is stable), 1.6-1.9x cheaper
+            culled = view_cull(params, cam)
+        else:  # only what can reach the tiles the added rows reach (the frustum through their bounding rectangle)
+            added = view_subset(params, new)
+            tiles = rf.tiles_reached(view_subset(added, view_cull(added, cam)), cam)
+            if not tiles.any():
                 out.append(since[0][i])
                 continue
+            ty, tx = np.nonzero(tiles.reshape((size + rf.TILE - 1) // rf.TILE, -1))
+            culled = view_cull(params, cam, rect=(tx.min() * rf.TILE, min(size, (tx.max() + 1) * rf.TILE) - 1,
+                                                  ty.min() * rf.TILE, min(size, (ty.max() + 1) * rf.TILE) - 1))
         r = rf.render(view_subset(params, culled), cam, tiles=tiles)
         rgb = np.clip(r.rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
         alpha = r.alpha

@@ -64,18 +64,25 @@ def view_cull_reference(params: rf.GaussianParams, cam: rf.RasterCamera, margin:
     return np.flatnonzero(ok)
 
 
-def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = CULL_MARGIN, pad_px: float = CULL_PAD_PX) -> np.ndarray:
-    """``view_cull_reference`` in one compiled pass."""
+def view_cull(params: rf.GaussianParams, cam: rf.RasterCamera, margin: float = CULL_MARGIN, pad_px: float = CULL_PAD_PX,
+              rect: tuple[int, int, int, int] | None = None) -> np.ndarray:
+    """``view_cull_reference`` in one compiled pass. ``rect``: (x0, x1, y0, y1), the image pixels (inclusive) to
+    reach instead of the whole image (the frustum through that rectangle, widened the same way)."""
     keep = np.zeros(params.count, np.bool_)
-    tx, ty = (cam.width / 2 + pad_px) / cam.focal, (cam.height / 2 + pad_px) / cam.focal
+    x0, x1, y0, y1 = rect if rect is not None else (0, cam.width - 1, 0, cam.height - 1)
+    # the frustum's side planes as tangents: x / z within [lo_x, hi_x] (right +), y / z within [lo_y, hi_y] (up +);
+    # the whole image gives -tx, tx, -ty, ty exactly (the reference's symmetric test)
+    lo_x, hi_x = (x0 - pad_px - cam.width / 2) / cam.focal, (x1 + 1 + pad_px - cam.width / 2) / cam.focal
+    lo_y, hi_y = (cam.height / 2 - y1 - 1 - pad_px) / cam.focal, (cam.height / 2 - y0 + pad_px) / cam.focal
     _cull(params.means, params.log_scales, np.asarray(cam.rotation, np.float64), np.asarray(cam.position, np.float64),
-          margin, tx, ty, keep)
+          margin, lo_x, hi_x, lo_y, hi_y, keep)
     return np.flatnonzero(keep)
 
 
 @njit(parallel=True, cache=True, error_model="numpy", fastmath=False)
-def _cull(means, log_scales, rot, pos, margin, tx, ty, keep):  # pragma: no cover - compiled
-    sx, sy = np.sqrt(1 + tx * tx), np.sqrt(1 + ty * ty)
+def _cull(means, log_scales, rot, pos, margin, lo_x, hi_x, lo_y, hi_y, keep):  # pragma: no cover - compiled
+    # a sphere of radius r reaches the side plane x = t z where x <= t z + r sqrt(1 + t^2) (and the lower ones alike)
+    s_lx, s_hx, s_ly, s_hy = np.sqrt(1 + lo_x * lo_x), np.sqrt(1 + hi_x * hi_x), np.sqrt(1 + lo_y * lo_y), np.sqrt(1 + hi_y * hi_y)
     for i in prange(means.shape[0]):  # each Gaussian on its own: the same result on any number of threads
         d0, d1, d2 = means[i, 0] - pos[0], means[i, 1] - pos[1], means[i, 2] - pos[2]
         lx = d0 * rot[0, 0] + d1 * rot[1, 0] + d2 * rot[2, 0]
@@ -83,7 +90,8 @@ def _cull(means, log_scales, rot, pos, margin, tx, ty, keep):  # pragma: no cove
         z = -(d0 * rot[0, 2] + d1 * rot[1, 2] + d2 * rot[2, 2])
         r = margin * np.exp(max(log_scales[i, 0], log_scales[i, 1], log_scales[i, 2]))
         zp = max(z, 0.0)
-        keep[i] = z + r > 1e-3 and abs(lx) <= tx * zp + r * sx and abs(ly) <= ty * zp + r * sy
+        keep[i] = (z + r > 1e-3 and lo_x * zp - r * s_lx <= lx <= hi_x * zp + r * s_hx
+                   and lo_y * zp - r * s_ly <= ly <= hi_y * zp + r * s_hy)
 
 
 def subset(params: rf.GaussianParams, index: np.ndarray) -> rf.GaussianParams:
