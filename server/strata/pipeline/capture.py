@@ -30,9 +30,10 @@ from functools import partial
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..bundle.io import as_stored
+from ..bundle.io import decode_splats, encode_splats
 from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
+from ..bundle.spz import SpzWriteOptions
 from ..ops import raster_fast as rf
 from ..ops.keyframes import pixel_rays
 from ..ops.raster_sums import weighted_sums_views
@@ -82,9 +83,13 @@ def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world u
     return pixel_rays(cam)
 
 
+QUANTISE_SPZ = SpzWriteOptions(gzip_level=0)  # the bundle's SPZ quantisation, its gzip stream left uncompressed
+
+
 def quantised(s: Splats) -> Splats:
-    """``s`` as the bundle will store it (SPZ round trip)."""
-    return as_stored(s, "spz")
+    """``s`` as the bundle will store it: an SPZ round trip (``bundle.io.as_stored``) with the same blocks in an
+    uncompressed gzip stream, so the same values without the time compressing them (a 2048 scene: ~1 s)."""
+    return decode_splats(encode_splats(s, "spz", QUANTISE_SPZ), "stored.spz")
 
 
 def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
