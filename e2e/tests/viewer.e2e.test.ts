@@ -370,6 +370,8 @@ describe('?url= files', () => {
 });
 
 describe('antialiased (mip-splatting) files', () => {
+  // the rasterisers' low-pass, px^2, as the Python reference defines it (the viewer's REFERENCE is pinned to it)
+  const LOW_PASS = Number(/^LOW_PASS = ([0-9.]+)/m.exec(readFileSync(join(REPO, 'server', 'strata', 'ops', 'rasterize_reference.py'), 'utf8'))![1]);
   it.each([['spz_v4_sh0', true], ['spz_v3_sh0', false]])('%s: opacity compensated for the low-pass: %s', async (stem, antialiased) => {
     const vector = JSON.parse(readFileSync(join(REPO, 'shared-formats', 'vectors', `${stem}.json`), 'utf8'));
     expect(vector.antialiased).toBe(antialiased);
@@ -385,7 +387,7 @@ describe('antialiased (mip-splatting) files', () => {
       const [a, b, c] = g.conic;
       const det = a * c - b * b; // of the inverse: 1 / det(cov)
       const [cxx, cxy, cyy] = [c / det, -b / det, a / det];
-      const factor = antialiased ? Math.sqrt(((cxx - 0.3) * (cyy - 0.3) - cxy * cxy) / (cxx * cyy - cxy * cxy)) : 1;
+      const factor = antialiased ? Math.sqrt(((cxx - LOW_PASS) * (cyy - LOW_PASS) - cxy * cxy) / (cxx * cyy - cxy * cxy)) : 1;
       expect(g.opacity).toBeCloseTo(vector.expected.alphas[g.index] * factor, 5);
       if (antialiased) expect(factor).toBeLessThan(1);
     }

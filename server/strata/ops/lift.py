@@ -148,7 +148,7 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     d = np.linalg.norm(centre, axis=1)
     sig_v = FOOTPRINT * d * np.pi / h
     # as wide as high, in angle: towards the poles a row's pixels crowd together (2 pi / W cos(latitude)
-    # apart) and a footprint that narrow would be a sliver, which the rasterisers' 0.3 px^2 low-pass
+    # apart) and a footprint that narrow would be a sliver, which the rasterisers' low-pass
     # turns into a view-dependent smear (the starburst at the zenith)
     width = 2 * np.pi / w * np.cos(lat) * (1.0 if across is None else across)
     sig_h = FOOTPRINT * d * np.maximum(width, MIN_ASPECT * np.pi / h)

@@ -1,7 +1,7 @@
 """The fast CPU Gaussian rasteriser: compiled (numba), tile-based, forward and backward.
 
 The same maths as ``strata.ops.rasterize_reference`` (EWA projection with the Jacobian clamped to
-1.3x the frustum, the 0.3 px^2 low-pass, alpha = min(0.99, o exp(power)) dropped below 1/255, each
+1.3x the frustum, the LOW_PASS (0.1 px^2) low-pass, alpha = min(0.99, o exp(power)) dropped below 1/255, each
 Gaussian's pixel box as the reference enumerates it, front-to-back compositing that stops once T
 falls below 1e-4; camera looks down -Z, +Y up), view-independent colour (SH DC only:
 colour = 0.5 + C0 f_dc is linear, so d/d f_dc = C0 d/d colour), and the gradients of the

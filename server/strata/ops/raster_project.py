@@ -2,7 +2,7 @@
 
 One parallel pass turns the optimised parameters (means, log-scales, quaternions, colours, opacity
 logits) into packed 2D data per Gaussian: the image mean, the conic (inverse 2D covariance, the
-Jacobian clamped to FRUSTUM_CLAMP = 1.3x the frustum, plus LOW_PASS = 0.3 px^2, both from
+Jacobian clamped to FRUSTUM_CLAMP = 1.3x the frustum, plus LOW_PASS (0.1) px^2, both from
 ``rasterize_reference``), opacity, clamped colour, radial depth and the pixel box the reference rasteriser enumerates. Also the packed layout's slot indices
 and the shared numba settings, which the forward, backward and weights passes read.
 """

@@ -156,7 +156,7 @@ export function packModel(matrix: ArrayLike<number>, visible: boolean, out = new
 }
 
 /** The splat fields packSplats reads: SplatData's parallel arrays (SH coefficients go to their own
- * buffer); ``antialiased``: opacity is compensated for the 0.3 px^2 low-pass (SPZ flag 0x1). */
+ * buffer); ``antialiased``: opacity is compensated for the LOW_PASS px^2 low-pass (SPZ flag 0x1). */
 export type SplatArrays = Omit<SplatData, 'sh' | 'antialiased'> & { antialiased?: boolean };
 
 /**

@@ -30,7 +30,7 @@ describe('the rasteriser constants', () => {
     };
     for (const [name, text] of Object.entries(files)) {
       const code = withoutComments(text);
-      for (const literal of ['1.3', '0.3', '0.99', '4096.0']) {
+      for (const literal of ['1.3', String(REFERENCE.LOW_PASS), '0.99', '4096.0']) {
         const at = code.search(new RegExp(`(?<![\\w.])${literal.replace('.', '\\.')}(?![\\w.])`));
         expect([name, literal, at]).toEqual([name, literal, -1]);
       }

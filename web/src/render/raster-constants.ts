@@ -6,8 +6,8 @@
  * the Python definitions and checks that no shader or rasteriser types one as a literal.
  */
 export const REFERENCE = {
-  /** px^2 added to the 2D covariance (3DGS's low-pass dilation) */
-  LOW_PASS: 0.3,
+  /** px^2 added to the 2D covariance (Mip-Splatting's 2D filter; 3DGS dilates by 0.3) */
+  LOW_PASS: 0.1,
   /** the projection's Jacobian is taken at the centre clamped to this many half-frusta (as 3DGS) */
   FRUSTUM_CLAMP: 1.3,
   /** alpha below this is dropped */

@@ -1,6 +1,6 @@
 // Preprocess: one thread per Gaussian. Model -> world (its layer / object matrix), world -> camera,
 // 3D covariance from scale + rotation, EWA projection with the Jacobian clamped to 1.3x the frustum and
-// the 0.3 px^2 low-pass (strata/ops/rasterize_reference.py project()), the reference's culling (near,
+// the LOW_PASS px^2 low-pass (strata/ops/rasterize_reference.py project()), the reference's culling (near,
 // det, 3-sigma radius outside the image, alpha <= 1/255), colour from SH in the model's frame, and a
 // back-to-front depth key. Visible Gaussians are compacted through an atomic counter.
 // The structs (Camera, Splat, Model, Projected) are prepended from gpu-layout.ts, the SH basis constants

@@ -1,7 +1,7 @@
 #version 300 es
 // The WebGL2 twin of preprocess.wgsl + splat-draw.wgsl's vertex stage: one instance per Gaussian in the
 // worker's back-to-front order, projected here per vertex (EWA with the Jacobian clamped to 1.3x the
-// frustum, the 0.3 px^2 low-pass, the reference's culling and pixel box, SH colour in the model's frame).
+// frustum, the LOW_PASS px^2 low-pass, the reference's culling and pixel box, SH colour in the model's frame).
 // The camera is general (fx, fy, principal point) so an XR view's asymmetric projection works too.
 // Constants are #defines prepended from gl-program.ts (REFERENCE, the Splat layout), and the SH basis
 // constants (C1, C2, C3) from sh-constants.ts.
