@@ -43,7 +43,7 @@ WEB_SOURCES := $(shell find web/src -type f 2>/dev/null) web/index.html web/vite
 
 .PHONY: run test test-python test-web test-e2e setup build lock vectors bench bench-viewer fuzz clean debian-packages
 
-run: $(STAMPS)/system-run $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet web/dist/index.html
+run: $(STAMPS)/system-run $(STAMPS)/numba $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet web/dist/index.html
 	$(VENV)/bin/strata serve --port $(PORT)
 
 test: setup web/dist/index.html
@@ -51,17 +51,17 @@ test: setup web/dist/index.html
 	@echo "== vitest"; $(MAKE) --no-print-directory test-web
 	@echo "== browser (Playwright + Chromium)"; $(MAKE) --no-print-directory test-e2e
 
-test-python: $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet $(STAMPS)/npm
+test-python: $(STAMPS)/numba $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet $(STAMPS)/npm
 	$(VENV)/bin/python -m pytest -q
 
 test-web: $(STAMPS)/npm $(STAMPS)/venv
 	npm run --silent typecheck
 	npm run --silent test:unit
 
-test-e2e: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/wordnet $(STAMPS)/npm web/dist/index.html
+test-e2e: $(STAMPS)/system-test $(STAMPS)/numba $(STAMPS)/venv $(STAMPS)/wordnet $(STAMPS)/npm web/dist/index.html
 	npm run --silent test:e2e
 
-setup: $(STAMPS)/system-test $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet $(STAMPS)/npm
+setup: $(STAMPS)/system-test $(STAMPS)/numba $(STAMPS)/venv $(STAMPS)/lpips $(STAMPS)/fastdepth $(STAMPS)/migan $(STAMPS)/noref $(STAMPS)/u2netp $(STAMPS)/superres $(STAMPS)/wordnet $(STAMPS)/npm
 
 build: web/dist/index.html
 
@@ -82,6 +82,13 @@ debian-packages:
 	  echo "installing Debian packages: $$missing"; \
 	  $$sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -qq $$missing >/dev/null; \
 	fi
+
+# numba's on-disk cache checks only the stamp of the file a kernel is written in, not the constants it
+# compiled in from other modules (the rasterisers' LOW_PASS, ...): when those change, drop every cached kernel
+$(STAMPS)/numba: server/strata/ops/rasterize_reference.py server/strata/ops/raster_project.py
+	@mkdir -p $(STAMPS)
+	find server -name '*.nbi' -delete -o -name '*.nbc' -delete
+	@touch $@
 
 $(STAMPS)/venv: server/requirements.lock server/pyproject.toml
 	@mkdir -p $(STAMPS)
