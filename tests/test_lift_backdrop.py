@@ -26,7 +26,7 @@ def test_a_flat_wall_of_blocks_renders_flat_with_the_backdrop():
     depth = np.full((h, w), 3.0)
     mask = np.ones((h, w), bool)
     blocks = lift.quadtree_gaussians(rgb, depth, mask, color_tol=3.0, max_level=4)
-    assert (blocks.pixels >= 16).mean() > 0.5  # blocks, not single pixels: what this test is about
+    assert blocks.pixels[blocks.pixels >= 16].sum() > 0.5 * mask.sum()  # blocks, not single pixels: what this test is about
     back = lift.backdrop_gaussians(rgb, depth, mask)
     views = [TangentView(30.0, 10.0, 60.0), TangentView(200.0, -35.0, 80.0)]
     without = render_views(_splats(blocks), views, 96)

@@ -77,3 +77,15 @@ def test_the_zenith_seen_from_the_capture_point_keeps_its_detail():
         assert alpha.min() > 0.9
         scores.append(psnr(ref, img))
     assert scores[1] > scores[0] - 0.25, scores  # no worse than a Gaussian a pixel (here better: those overlap)
+
+
+def test_no_block_is_a_sliver_at_the_poles():
+    """A square ERP block within ~14.5 degrees of a pole is under a quarter as wide as long (a radial sliver):
+    those slivers meeting at the pole made the colour solve ill-posed there (a starburst at the nadir)."""
+    h, w = 128, 256
+    rgb, depth = np.full((h, w, 3), 120, np.uint8), np.full((h, w), 3.0)
+    g = lift.quadtree_gaussians(rgb, depth, np.ones((h, w), bool), color_tol=3.0, max_level=3, polar=False)
+    lat = np.degrees(np.abs(np.arcsin(g.positions[:, 1] / np.linalg.norm(g.positions, axis=1))))
+    rows_allowed = np.degrees(np.abs(erp_latitudes(h)))[lift.polar_run_length(h, w) <= lift.BLOCK_MAX_RUN].max()
+    assert (g.pixels > 1).any() and lat[g.pixels > 1].max() <= rows_allowed
+    assert np.all(g.pixels[lat > rows_allowed + 1] == 1)  # beyond: single pixels (here polar=False), else runs

@@ -172,6 +172,7 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     return scales, Rotation.from_matrix(evecs).as_quat()
 
 
+BLOCK_MAX_RUN = 3  # blocks only on rows whose polar run is at most this long (within ~75.5 degrees of the equator)
 POLAR_DEPTH_TOL = 0.016  # a run's depths may spread by this share of their mean (4 x the blocks' plane_tol)
 
 
@@ -347,8 +348,12 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             across = 0.5 * (np.trace(cov, axis1=-2, axis2=-1) - along)
             facing = along <= (GRAZING**2 - 1.0) * across
             cdev = np.abs(c - c.mean(axis=1, keepdims=True)).max(axis=(1, 2))  # one odd pixel (a road marking) keeps a block apart
+            # near the poles a square block of the ERP is a radial sliver (cos(latitude) as wide as long); where
+            # it is under a quarter as wide, slivers meeting at the pole made the colour solve ill-posed there (a
+            # starburst of dark and light rays at the nadir): those rows are left to the polar runs
+            slim = blocks(np.repeat((polar_run_length(h, w) > BLOCK_MAX_RUN)[:, None], w, axis=1)).any(axis=2)[fi, fj]
             ok = np.zeros_like(free)
-            ok[fi, fj] = (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing
+            ok[fi, fj] = (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing & ~slim
         if not ok.any():
             continue
         bi, bj = np.nonzero(ok)
