@@ -2,7 +2,7 @@
 
 The capture-point invariant (DESIGN.md): from the capture point depth does not matter, so the composed
 scene must reproduce the input panorama there. Overlapping Gaussians blur (each spans ~0.5 px sigma,
-plus the rasteriser's 0.3 px^2 low-pass), merged blocks carry one colour, and a layer's or an object's
+plus the rasteriser's LOW_PASS px^2 low-pass), merged blocks carry one colour, and a layer's or an object's
 edge pixels blend with what lies behind: colours copied from the pixels cannot be the colours that
 render back to the pixels. For fixed geometry and opacities the render is linear in the colours
 (``strata.ops.raster_weights``), so this stage solves
@@ -129,7 +129,7 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     else:
         x, it = conjugate_gradients(a, lam, precond, b, prior.copy(), config.iterations, config.tolerance)
     solved = np.clip(x, CLIP_LO, CLIP_HI)
-    # A solution that fits these views need not fit others (the rasteriser's 0.3 px^2 dilation and its
+    # A solution that fits these views need not fit others (the rasteriser's low-pass dilation and its
     # depth order depend on the view): the step from the lifted colours is taken only as far as it helps
     # a second, held-out cube of views at the evaluation's resolution (closed form: the residual is
     # linear in the step), so the solve never makes the capture view worse than the lift.
@@ -253,7 +253,7 @@ class CaptureRefineConfig:
     """Stage "capture refine": colours, opacities and sizes optimised together against the panorama.
 
     The colour solve is linear and so cannot change how much of a pixel each Gaussian covers: one Gaussian
-    per ERP pixel, opaque, under the rasterisers' depth order and 0.3 px^2 low-pass, reproduces the
+    per ERP pixel, opaque, under the rasterisers' depth order and LOW_PASS low-pass, reproduces the
     panorama only to ~32-34 dB even with colours solved on the evaluation's own views. Letting opacities
     and sizes move as well (Adam on the rendered views, the loss PSNR measures) goes past that bound
     (the master-bedroom photo at 512 px, one Gaussian per pixel: 30.5 -> 34.9 dB in 150 iterations). Means and
