@@ -134,8 +134,9 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
 
     With ``across`` a Gaussian spans that many pixels of its row (``polar_runs``): its ray the run's middle,
     its width the run's (still never narrower than high), its normal and distance the middle pixel's."""
-    mid = cols if across is None else cols + (across - 1) / 2.0
+    mid = cols
     if across is not None:
+        mid = cols + (across - 1) / 2.0
         cols = cols + across // 2  # the middle pixel (of an even run, the right one of the middle two)
     centre = pts[rows, cols]
     ray, east, down, lat = _erp_tangents(rows, mid, h, w)
@@ -300,6 +301,7 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
     pts = erp_points(depth)
     col = rgb.astype(np.float64)
     covered = ~mask.copy()
+    slim_rows = polar_run_length(h, w) > BLOCK_MAX_RUN  # rows where a square block would be a sliver (below)
     out: list[tuple] = []
     levels = range(max_level, -1, -1) if color_tol > 0 else [0]
     for level in levels:
@@ -351,7 +353,7 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             # near the poles a square block of the ERP is a radial sliver (cos(latitude) as wide as long); where
             # it is under a quarter as wide, slivers meeting at the pole made the colour solve ill-posed there (a
             # starburst of dark and light rays at the nadir): those rows are left to the polar runs
-            slim = blocks(np.repeat((polar_run_length(h, w) > BLOCK_MAX_RUN)[:, None], w, axis=1)).any(axis=2)[fi, fj]
+            slim = slim_rows[: hs * s].reshape(hs, s).any(axis=1)[fi]
             ok = np.zeros_like(free)
             ok[fi, fj] = (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing & ~slim
         if not ok.any():
