@@ -242,8 +242,10 @@ describe('navigation', () => {
     await openViewer(page, `${base}/scenes/viewer-ref#${camFragment(origin)}&ui=0`);
     expect(await page.isHidden('.overlay')).toBe(true);
     await page.click('#view');
-    const pose = await holdKeyUntil(page, 'KeyS', (p) => p.position[2] > 0.1);
-    // the throttled trailing write: wait until the fragment carries the pose the flight ended at
+    await holdKeyUntil(page, 'KeyS', (p) => p.position[2] > 0.1);
+    // the page's own frames can move the camera between the last read and the key's release, so the
+    // flight ends at the pose read once the key is up; the throttled trailing write must carry that one
+    const pose = await poseAfterRelease(page);
     const ended = pose.position[2];
     await page.waitForFunction((zEnd) => Math.abs(Number(location.hash.slice(5).split('&')[0].split(',')[2]) - zEnd) < 0.005, ended,
       { timeout: 10000 });
