@@ -89,3 +89,26 @@ def test_no_block_is_a_sliver_at_the_poles():
     rows_allowed = np.degrees(np.abs(erp_latitudes(h)))[lift.polar_run_length(h, w) <= lift.BLOCK_MAX_RUN].max()
     assert (g.pixels > 1).any() and lat[g.pixels > 1].max() <= rows_allowed
     assert np.all(g.pixels[lat > rows_allowed + 1] == 1)  # beyond: single pixels (here polar=False), else runs
+
+
+def test_the_owner_map_names_the_one_gaussian_each_pixel_is_stood_for_by():
+    """Blocks, runs and single pixels (a smooth wall beside a textured patch, a mask with a hole and ragged
+    edges): each masked pixel has exactly one owner, the owners' pixel counts are the Gaussians' ``pixels``,
+    and each Gaussian's anchor is one of its own pixels (what objects use to keep their pixels)."""
+    h, w = 128, 256
+    rgb = np.full((h, w, 3), 120, np.uint8)
+    rgb[40:90, 100:180] = _textured(50, 80)
+    depth = np.full((h, w), 4.0)
+    mask = np.ones((h, w), bool)
+    mask[60:70, 20:37] = False
+    mask[np.random.default_rng(1).random((h, w)) < 0.02] = False
+    for tol in (0.0, 3.0):
+        g = lift.quadtree_gaussians(rgb, depth, mask, color_tol=tol)
+        n = len(g.positions)
+        assert g.owner.shape == (h, w) and np.all((g.owner >= 0) == mask)
+        assert np.array_equal(np.bincount(g.owner[mask], minlength=n), g.pixels)
+        assert np.array_equal(g.owner[g.anchors[:, 0], g.anchors[:, 1]], np.arange(n))
+        if tol == 0:
+            assert n == mask.sum()
+        else:
+            assert n < 0.5 * mask.sum() and g.pixels.max() >= 16  # blocks on the smooth wall

@@ -210,3 +210,28 @@ def test_a_ransac_plane_refits_to_the_same_plane_from_any_nearby_start():
     far = np.abs(wall[:, 1] + 1.6) > 0.03
     assert inlier[:4000].mean() > 0.99 and not inlier[4000:][far].any()  # the floor's points, none of the wall's above it
     assert abs(normal[1]) > 0.9999 and offset == pytest.approx(-1.6, abs=2e-3)
+
+
+def test_an_objects_smooth_surface_is_lifted_in_blocks_and_still_stands_for_exactly_its_pixels() -> None:
+    """The front is lifted as the layers are (``ObjectConfig.lift``): a flat-coloured box face becomes
+    blocks, far fewer Gaussians than pixels, and the asset keeps every pixel of its mask; one Gaussian a
+    pixel with ``detail`` 0, as before."""
+    from strata.ops.erp import erp_pixel_directions
+    from strata.pipeline.lift import LiftConfig
+    from strata.pipeline.object_pose import make_object
+
+    h, w = 128, 256
+    dirs = erp_pixel_directions(w, h)
+    rgb = np.full((h, w, 3), 90, np.uint8)
+    rgb[64:80, 120:136] = (200, 40, 40)  # a red label on the box face: its own blocks
+    mask = np.zeros((h, w), bool)
+    mask[56:88, 104:152] = True
+    depth = np.full((h, w), 3.0) / np.abs(dirs[..., 2])  # the plane z = -3 (the box face), the view's centre at column 128
+    row = {"id": 5, "label": "box", "depth_m": 3.0}
+    fronts = {}
+    for detail in (3.0, 0.0):
+        asset = make_object(row, mask, 1, rgb, depth, dirs, [], ObjectConfig(lift=LiftConfig(detail=detail)))
+        assert asset is not None and np.array_equal(asset.mask, mask)
+        fronts[detail] = asset.report["front"]
+    assert fronts[0.0] == mask.sum()
+    assert fronts[3.0] < 0.25 * mask.sum()

@@ -292,6 +292,8 @@ class InitGaussians:
     rotations: np.ndarray  # [N, 4] xyzw
     colors: np.ndarray  # [N, 3] 0..1
     pixels: np.ndarray  # [N] pixels each Gaussian stands for
+    anchors: np.ndarray | None = None  # [N, 2] int (row, column): a pixel each one stands on (a block's middle, a run's middle)
+    owner: np.ndarray | None = None  # [H, W] int32: the Gaussian standing for each pixel, -1 for none (``quadtree_gaussians``)
 
 
 def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, color_tol: float = 6.0,
@@ -303,6 +305,8 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
     covered = ~mask.copy()
     slim_rows = polar_run_length(h, w) > BLOCK_MAX_RUN  # rows where a square block would be a sliver (below)
     out: list[tuple] = []
+    owner = np.full((h, w), -1, np.int32)
+    made = 0  # Gaussians so far (``owner``'s next index)
     levels = range(max_level, -1, -1) if color_tol > 0 else [0]
     for level in levels:
         s = 2 ** level
@@ -325,7 +329,9 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
                     cc = pc[run] + np.arange(len(run)) - np.repeat(np.cumsum(pn) - pn, pn)
                     means = [np.stack([np.bincount(run, weights=a[rr, cc, j]) for j in range(3)], 1) / pn[:, None] for a in (pts, col)]
                     sc, q = pixel_gaussians(pts, pr, pc, h, w, across=pn)
-                    out.append((means[0], sc, q, means[1] / 255.0, pn.astype(np.float64)))
+                    out.append((means[0], sc, q, means[1] / 255.0, pn.astype(np.float64), np.stack([pr, pc + pn // 2], 1)))
+                    owner[rr, cc] = made + run
+                    made += len(pr)
                     free[rr, cc] = False
                     covered[rr, cc] = True
             ok = free
@@ -363,9 +369,12 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         cells_c = blocks(col)[bi, bj]
         centre = cells_p.mean(axis=1)
         colour = cells_c.mean(axis=1) / 255.0
+        index = made + np.arange(len(bi), dtype=np.int32)
+        made += len(bi)
         if level == 0:
             g = pixel_gaussians(pts, bi, bj, h, w)
-            out.append((centre, g[0], g[1], colour, np.ones(len(bi))))
+            out.append((centre, g[0], g[1], colour, np.ones(len(bi)), np.stack([bi, bj], 1)))
+            owner[bi, bj] = index
         else:
             q = cells_p - centre[:, None]
             cov = np.einsum("mki,mkj->mij", q, q) / (s * s)
@@ -378,7 +387,12 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             floor = 1e-4 * centre_dist
             sx, sy = np.maximum(sx, floor), np.maximum(sy, floor)
             sz = np.maximum(THICKNESS * np.minimum(sx, sy), np.sqrt(np.maximum(evals[:, 0], 0)))
-            out.append((centre, np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n), colour, np.full(len(bi), s * s)))
+            out.append((centre, np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n), colour, np.full(len(bi), s * s),
+                        np.stack([bi * s + s // 2, bj * s + s // 2], 1)))
+            ids = np.full((hs, ws), -1, np.int32)
+            ids[bi, bj] = index
+            ids = np.repeat(np.repeat(ids, s, axis=0), s, axis=1)
+            owner[crop] = np.where(ids >= 0, ids, owner[crop])
         mark = np.zeros((hs, ws), bool)
         mark[bi, bj] = True
         cover = np.repeat(np.repeat(mark, s, axis=0), s, axis=1)
@@ -387,8 +401,9 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
     if (~covered).any():
         rest = ~covered
         sub = quadtree_gaussians(rgb, depth, rest, color_tol=0.0)
-        out.append((sub.positions, sub.scales, sub.rotations, sub.colors, sub.pixels))
+        out.append((sub.positions, sub.scales, sub.rotations, sub.colors, sub.pixels, sub.anchors))
+        owner[rest] = made + sub.owner[rest]
     if not out:
         z = np.zeros((0, 3))
-        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0))
-    return InitGaussians(*(np.concatenate([o[k] for o in out]) for k in range(5)))
+        return InitGaussians(z, z, np.zeros((0, 4)), z, np.zeros(0), np.zeros((0, 2), np.int64), owner)
+    return InitGaussians(*(np.concatenate([o[k] for o in out]) for k in range(6)), owner=owner)

@@ -82,7 +82,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         layered = build_layers(folder, rgb, prompt, config, oracle, progress=lambda s, f: report(s, 0.8 * f))
     config = with_prompt_camera(config, prompt)
     report("objects", 0.8)
-    objects = config.objects
+    objects = dataclasses.replace(config.objects, lift=config.lift)  # objects' surfaces lifted as the layers are
     if config.layered.segment.backend == "oracle":  # ground-truth instances are whole objects: nothing to join
         objects = dataclasses.replace(objects, group_tolerance=0.0)
     extraction = extract_objects(layered.rgb, layered.depth, layered.own, layered.segmentation.ids,

@@ -38,8 +38,8 @@ if TYPE_CHECKING:
 @dataclass
 class FrontSurface:
     """The visible part of one object, in world coordinates."""
-    splats: Splats  # one Gaussian per visible pixel
-    pixels: np.ndarray  # [N, 2] int (row, column) of each Gaussian's pixel
+    splats: Splats  # the visible surface: one Gaussian per pixel, or per block / run of smooth pixels (``ops.lift``)
+    pixels: np.ndarray  # [N, 2] int (row, column): a pixel each Gaussian stands on (a block's middle)
     view: np.ndarray  # [3] unit, horizontal direction from the camera to the object
     up: np.ndarray  # [3] unit, the support plane's normal (or +Y)
     height: int  # ERP height (pixel footprints)
@@ -120,7 +120,7 @@ COMPLETIONS: dict[str, CompletionBackend] = {"mirror": MirrorCompletion(), "extr
                                              "front_only": FrontOnly(), "image_to_3d": ImageTo3DCompletion()}
 
 
-def hidden_from_capture(whole: Splats, front_count: int, pixels: np.ndarray,  # [F, 2] (row, column) of the front's Gaussians
+def hidden_from_capture(whole: Splats, front_count: int, pixels: np.ndarray,  # [P, 2] (row, column): every pixel the front stands for
                         depth: np.ndarray,  # [H, W] the layer's depth, metres
                         ) -> Splats:
     """The completed object less every added Gaussian the capture point could see: the first

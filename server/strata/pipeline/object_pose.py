@@ -54,9 +54,11 @@ def make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth:
     if keep.sum() < 8:
         return None
     # every pixel of the mask is lifted (no stretched-point removal: a pixel taken out of the layer and
-    # not given to the object would be a hole at the capture point); strays are handled below
-    g = quadtree_gaussians(rgb, depth, keep, color_tol=0.0)  # one per pixel, in row-major order of ``keep``
-    pixels = np.argwhere(keep)
+    # not given to the object would be a hole at the capture point) as the layers are, smooth pixels merged
+    # into blocks and runs (``config.lift``, the build's own LiftConfig); strays are handled below
+    lift = config.lift
+    g = quadtree_gaussians(rgb, depth, keep, color_tol=lift.detail, plane_tol=lift.plane_tol, max_level=lift.max_level)
+    pixels = g.anchors  # a pixel each Gaussian stands on
     p = g.positions.astype(np.float64)
     lo, hi = np.percentile(p, 2, axis=0), np.percentile(p, 98, axis=0)
     extent = hi - lo
@@ -67,6 +69,7 @@ def make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth:
         return None
     front = Splats(g.positions[inside], g.scales[inside], g.rotations[inside], g.colors[inside], np.full(int(inside.sum()), config.opacity))
     pixels, p = pixels[inside], p[inside]
+    own_pixels = (g.owner >= 0) & inside[np.maximum(g.owner, 0)]  # the pixels the kept Gaussians stand for
     low = float(np.percentile(p[:, 1], 2))
     dist = float(np.linalg.norm(centre))
     support = support_under(planes, np.array([centre[0], low, centre[2]]), step_up=config.contact + 0.03 * dist)
@@ -76,9 +79,7 @@ def make_object(row: dict, mask: np.ndarray, layer: int, rgb: np.ndarray, depth:
     view = centre - (centre @ up) * up
     view /= max(np.linalg.norm(view), 1e-9)
     whole = COMPLETIONS[config.completion].complete(FrontSurface(front, pixels, view, up, h), config)
-    whole = hidden_from_capture(whole, front.count, pixels, depth)
-    own_pixels = np.zeros(mask.shape, bool)
-    own_pixels[pixels[:, 0], pixels[:, 1]] = True
+    whole = hidden_from_capture(whole, front.count, np.argwhere(own_pixels), depth)
     # local frame: y = up, z towards the camera, x = y cross z; origin at the footprint's middle, on the plane
     z_axis = -view
     x_axis = np.cross(up, z_axis)

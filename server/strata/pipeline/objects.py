@@ -37,6 +37,7 @@ from ..ops.lift import erp_points
 from ..ops.planes import Plane, PlaneFitConfig, fit_planes
 from ..ops.shadows import ShadowConfig
 from .errors import ObjectError
+from .lift import LiftConfig
 from .object_completion import COMPLETIONS, UNBUNDLED
 from .object_masks import MaskRefineConfig, MaskRefiner
 from .object_pose import SceneObjectAsset, make_object
@@ -59,6 +60,7 @@ class ObjectConfig:
     max_extent: float = 20.0  # metres: a visible extent larger than this (2nd-98th percentile, any axis) is structure
     max_objects: int = 32  # the largest objects first
     opacity: float = 0.99
+    lift: LiftConfig = field(default_factory=LiftConfig)  # how the visible surface is lifted (its detail, blocks): the build passes its own
     planes: PlaneFitConfig = field(default_factory=PlaneFitConfig)
     shadow: ShadowConfig = field(default_factory=ShadowConfig)
     refine: MaskRefineConfig = field(default_factory=MaskRefineConfig)  # salient-object refinement of each candidate's mask (object_masks.py)
@@ -82,6 +84,7 @@ class ObjectConfig:
             raise ObjectError("objects.mirror_percentile", f"{self.mirror_percentile} must be within (0, 100]")
         if not self.extrude_ratio > 0:
             raise ObjectError("objects.extrude_ratio", f"{self.extrude_ratio} must be > 0")
+        self.lift.validate()
         self.planes.validate()
         self.shadow.validate()
         self.refine.validate()
