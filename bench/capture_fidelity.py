@@ -33,7 +33,6 @@ from run_meta import commit
 
 ROOT = Path(__file__).resolve().parent.parent
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
-ZOOM = 3  # the magnified views' side per the capture views' (scored besides them: "zoom")
 PROMPTS = {
     "living_room": "a cozy living room with a sofa, a coffee table and a lamp",
     "bedroom": "a bedroom with a bed, a wardrobe and a nightstand",
@@ -65,7 +64,7 @@ def inputs(width: int) -> list[tuple[str, str, object]]:
 
 def run_one(name: str, kind: str, source, width: int) -> dict:
     from strata.bundle.scene_bundle import load_bundle_splats
-    from strata.eval.capture import CaptureConfig, capture_fidelity, size_for
+    from strata.eval.capture import ZOOM, CaptureConfig, capture_fidelity, magnified_fidelity
     from strata.eval.harness import no_reference
     from strata.pipeline.build import BuildConfig, build_scene
     from strata.pipeline.panorama import PanoramaConfig, generate_panorama, write_panorama
@@ -89,10 +88,7 @@ def run_one(name: str, kind: str, source, width: int) -> dict:
         manifest, splats = load_bundle_splats(folder)
         score = capture_fidelity(splats, rgb, CaptureConfig(), keep_images=True)
         no_ref = no_reference(folder, score.pop("images"))  # NIQE / BRISQUE: panorama, bundle views, panorama's views
-        # the same views magnified ZOOM x (what a screen shows: a 90 degree view of a 2048 px panorama on a
-        # 1920 px display is ~3.7 screen pixels an ERP pixel): a grid of Gaussians too small to overlap shows here
-        zoom = capture_fidelity(splats, rgb, CaptureConfig(size=min(2048, ZOOM * size_for(rgb.shape[1])), max_size=2048))
-        score["zoom"] = {k: zoom[k] for k in ("psnr", "psnr_min", "ssim", "lpips", "size") if k in zoom}
+        score["zoom"] = magnified_fidelity(splats, rgb, ZOOM)  # the same views magnified (strata.eval.capture)
     score.pop("per_view", None)
     metrics = manifest.get("metrics", {})
     stages: dict[str, dict] = {}
@@ -143,6 +139,7 @@ def chart(before_path: Path, after_path: Path, png: Path) -> None:
 
 def table(before_path: Path, after_path: Path) -> str:
     """The README's before / after table: per input class, means over its inputs."""
+    from strata.eval.capture import ZOOM
     before = {r["name"]: r for r in json.loads(before_path.read_text())["rows"]}
     after = {r["name"]: r for r in json.loads(after_path.read_text())["rows"]}
     classes: dict[str, list[str]] = {}

@@ -82,6 +82,10 @@ def test_eval_of_a_generated_scene_has_the_input_block(generated):
     assert r.returncode == 0, r.stderr
     assert set(report["input"]) >= {"psnr", "psnr_min", "ssim", "lpips", "views"}
     assert report["input"]["psnr_min"] <= report["input"]["psnr"] and report["input"]["holes"] < 0.01
+    zoom = report["input"]["zoom"]  # the same views magnified 3x (the default): sharpness a screen shows
+    assert zoom["zoom"] == 3 and zoom["size"] == 3 * report["input"]["size"] and zoom["psnr_min"] <= zoom["psnr"]
+    r = strata("eval", str(generated), "--json", "--zoom", "9", "--no-sheet")
+    assert r.returncode == 2 and "--zoom" in r.stderr
 
 
 @pytest.mark.parametrize("args,message", [

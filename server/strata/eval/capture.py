@@ -11,7 +11,8 @@ each view (``strata.ops.tangent.erp_to_view``); the render is the fast rasterise
 background, so anything the scene leaves empty counts against it.
 
 Per view: PSNR, SSIM, holes (accumulated alpha < 0.5), LPIPS when the weights are installed
-(``strata.eval.lpips``); the summary is the mean and the worst view.
+(``strata.eval.lpips``); the summary is the mean and the worst view. ``magnified_fidelity``: the same
+views at ZOOM x their size (sharpness and grids a screen shows, which the panorama's own resolution hides).
 """
 
 from __future__ import annotations
@@ -141,6 +142,19 @@ def _lpips_model():
         return Lpips(load_lpips()), None
     except (FileNotFoundError, ValueError) as err:
         return None, str(err)
+
+
+ZOOM = 3  # the magnified views' side per the capture views' (``magnified_fidelity``)
+
+
+def magnified_fidelity(splats: Splats, panorama: np.ndarray, zoom: int = ZOOM) -> dict:
+    """The capture views magnified ``zoom`` x (at most 2048 px a side): what a screen shows (a 90 degree view
+    of a 2048 px panorama on a 1920 px display is ~3.7 screen pixels an ERP pixel), where a grid of Gaussians
+    too small to overlap, or detail blurred away, shows. -> {"psnr", "psnr_min", "ssim", "lpips", "size", "zoom"}."""
+    if not 1 <= zoom <= 8:
+        raise ValueError(f"zoom: {zoom} must be within 1..8")
+    out = capture_fidelity(splats, panorama, CaptureConfig(size=min(2048, zoom * size_for(panorama.shape[1])), max_size=2048))
+    return {**{k: out[k] for k in ("psnr", "psnr_min", "ssim", "lpips", "size") if k in out}, "zoom": zoom}
 
 
 def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig = CaptureConfig(),

@@ -29,7 +29,7 @@ from ..bundle.walkable import region_from_json
 from ..ops.rasterize_reference import rasterize
 from ..pipeline.panorama import read_ground_truth
 from .baseline import lift_erp_pixels
-from .capture import CaptureConfig, capture_fidelity
+from .capture import ZOOM, CaptureConfig, capture_fidelity, magnified_fidelity
 from .noref import BLOCK as NOREF_BLOCK
 from .noref import load_params as load_noref_params
 from .noref import scores as noref_scores
@@ -52,6 +52,7 @@ class EvalConfig:
     walk_positions: int = 4  # off-centre positions per WALK_OFFSETS distance inside the walkable region
     walk_view_size: int = 128  # pixels of each of their views (4 yaws, 90 degrees, level)
     no_reference: bool = True  # NIQE / BRISQUE of the panorama and the capture-point views (needs make setup's parameters)
+    zoom: int = ZOOM  # the capture-point views also scored magnified this many times ("input"."zoom"); 0 = not
 
 
 @dataclass
@@ -171,15 +172,19 @@ def baseline_bundle(folder: Path, desc: SceneDescription, arrays: SceneArrays, c
     return out
 
 
-def input_fidelity(folder: Path, keep_images: bool = False, splats: Splats | None = None) -> dict:
+def input_fidelity(folder: Path, keep_images: bool = False, splats: Splats | None = None, zoom: int = 0) -> dict:
     """The capture-point invariant for any scene (``strata.eval.capture``): the composed bundle at its
     current revision (``splats`` when already loaded) from the capture point against views resampled
-    from its own ``panorama.png``."""
+    from its own ``panorama.png``; with ``zoom`` the same views magnified too ("zoom":
+    ``magnified_fidelity``)."""
     with Image.open(folder / "panorama.png") as im:
         pano = np.asarray(im.convert("RGB"))
     if splats is None:
         _, splats = load_bundle_splats(folder)
-    return capture_fidelity(splats, pano, CaptureConfig(), keep_images=keep_images)
+    out = capture_fidelity(splats, pano, CaptureConfig(), keep_images=keep_images)
+    if zoom:
+        out["zoom"] = magnified_fidelity(splats, pano, zoom)
+    return out
 
 
 LEVEL_VIEWS = 4  # capture_views() starts with the four level cube faces
@@ -253,7 +258,7 @@ def evaluate_input_fidelity(folder: Path, config: EvalConfig, sheet: bool) -> di
     if not (folder / MANIFEST).exists():
         raise FileNotFoundError(f"{folder}: no ground_truth/ and no scene.json: nothing to score")
     manifest, splats = load_bundle_splats(folder)
-    fidelity = input_fidelity(folder, keep_images=sheet or config.no_reference, splats=splats)
+    fidelity = input_fidelity(folder, keep_images=sheet or config.no_reference, splats=splats, zoom=config.zoom)
     images = fidelity.pop("images", None)
     report = {"walkable": walkable_offcentre(manifest, splats, config), "folder": str(folder), "prompt": read_manifest(folder / MANIFEST).get("prompt", ""), "scene_type": "(user panorama)",
               "config": config.__dict__, "input": fidelity, "bundle": {"splats": fidelity["gaussians"]}, "centre": None,
@@ -295,7 +300,7 @@ def evaluate_folder(folder: str | Path, config: EvalConfig = EvalConfig(), sheet
     else:
         report["centre"], report["offcentre"] = report["bundle"]["centre"], report["bundle"]["offcentre"]
         bundle_manifest, splats = load_bundle_splats(folder)
-        report["input"] = input_fidelity(folder, keep_images=config.no_reference, splats=splats)
+        report["input"] = input_fidelity(folder, keep_images=config.no_reference, splats=splats, zoom=config.zoom)
         images = report["input"].pop("images", None)
         report["walkable"] = walkable_offcentre(bundle_manifest, splats, config)
         if config.no_reference:

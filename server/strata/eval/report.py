@@ -64,6 +64,11 @@ def format_table(report: dict) -> str:
         lines.append(f"input fidelity (capture point vs panorama.png, {m['views']} views of {m['size']} px): PSNR {m['psnr']:.2f} dB "
                      f"mean, {m['psnr_min']:.2f} worst, SSIM {m['ssim']:.4f}, LPIPS {lpips}, holes {m['holes']:.4f}, "
                      f"{m['gaussians_per_pixel']:.3f} Gaussians per pixel")
+        z = m.get("zoom")
+        if z:
+            zl = "-" if z.get("lpips") is None else f"{z['lpips']:.4f}"
+            lines.append(f"  magnified {z['zoom']}x ({z['size']} px views): PSNR {z['psnr']:.2f} dB mean, {z['psnr_min']:.2f} worst, "
+                         f"SSIM {z['ssim']:.4f}, LPIPS {zl}")
     walk = report.get("walkable")
     if walk:
         holes = ", ".join(f"{k} m {v:.4f}" if v is not None else f"{k} m -" for k, v in walk["offcentre_holes"].items())
