@@ -94,6 +94,59 @@ def test_ceiling_planes(kind, planes):
     assert np.median(np.abs(got[up] - want[up]) / want[up]) < 0.03
 
 
+def test_a_vault_whose_gables_are_a_minority_of_the_edge():
+    """A long room with the camera near one of the eaves' walls: the gables (the walls the ridge meets) hold
+    a small share of the ceiling edge, so the eaves alone fit a flat ceiling at their height (what the depth
+    prior read before: vaulted rooms -5 dB at 1 m); the ridge search finds the vault and the ceiling above."""
+    polygon = rotate(np.array([[-4.5, -1.3], [4.5, -1.3], [4.5, 3.3], [-4.5, 3.3]]), 20.0)
+    ridge_dir = rotate(np.array([[0.0, 1.0]]), 20.0)[0]  # across the ridge, which runs along the room's length
+    off = rotate(np.array([[0.0, 1.0]]), 20.0)[0] @ ridge_dir  # the ridge over the room's middle line, 1 m from the camera
+    pitch = 0.4
+    planes = np.array([[1.8 - pitch * off, pitch * ridge_dir[0], pitch * ridge_dir[1]],
+                       [1.8 + pitch * off, -pitch * ridge_dir[0], -pitch * ridge_dir[1]]])
+    floor_lat, ceiling_lat, truth = edges(polygon, planes, 1.5, 720)
+    eaves = room_layout.envelope_height(planes, truth * room_layout.column_directions(720)[:, 0], truth * room_layout.column_directions(720)[:, 1])
+    assert np.mean(eaves < eaves.min() + 0.05) > 0.5  # most of the edge is the eaves'
+    room = room_layout.estimate_room(floor_lat, ceiling_lat, room_height=2.8, default_height=1.6, given_height=1.5)
+    assert room.ceiling_kind == "vaulted", room.cues
+    assert np.quantile(np.abs(room.wall_r - truth) / truth, 0.95) < 0.03
+    dirs = erp_pixel_directions(720, 360)
+    up = dirs[..., 1] > 0.5
+    got, want = room_layout.ceiling_distance(room.ceiling, dirs)[up], room_layout.ceiling_distance(planes, dirs)[up]
+    assert np.median(np.abs(got - want) / want) < 0.03
+
+
+def test_a_noisy_flat_ceiling_stays_flat():
+    """The ridge search must not read noise or a few stray edge points (a lamp, a curtain rail) as a vault."""
+    rng = np.random.default_rng(5)
+    angle = np.linspace(-np.pi, np.pi, 512, endpoint=False)
+    r = rng.uniform(1.5, 4.0, 512)
+    y = 0.8 + rng.normal(0.0, 0.01, 512)
+    y[rng.choice(512, 40, replace=False)] += rng.uniform(0.1, 0.6, 40)
+    planes, kind, _ = room_layout.fit_ceiling(np.stack([r * np.sin(angle), y, -r * np.cos(angle)], axis=1))
+    assert kind == "flat" and abs(planes[0, 0] - 0.8) < 0.01
+
+
+def test_a_sloped_ceiling_over_walls_read_too_near_stays_one_plane():
+    """The procedural bedroom's case (a 13 degree slope over six walls, furniture along the high side): where
+    the furniture hides the floor line the wall is read at its front, the ceiling edge there too low, and
+    those points lie on a plane falling away from the camera: with the edge rising beyond them, a ridge
+    explains more of the edge than flat does (9275395 read a vault of 15 and 13 degrees; the fit before it,
+    from a flat start, read flat). The best single plane, searched, explains more still: one plane."""
+    polygon = rotate(np.array([[-2.3, -2.0], [1.3, -2.0], [2.0, -0.6], [2.0, 1.5], [0.2, 1.8], [-2.3, 1.2]]), 19.0)
+    uphill = rotate(np.array([[-1.0, 0.0]]), 19.0)[0]
+    pitch = np.tan(np.radians(13.0))
+    _, ceiling_lat, r = edges(polygon, np.array([[0.7, pitch * uphill[0], pitch * uphill[1]]]), 1.0, 720)
+    d = room_layout.column_directions(720)
+    front = 0.4 * 2.3 / np.maximum(d @ uphill, 1e-9)  # the furniture's front, 40 % of the way to the high wall
+    read = np.where((d @ uphill > np.cos(np.radians(60.0))) & (front < r), front, r)
+    assert 0.3 < np.mean(read < r) < 0.35  # a third of the edge is read too near
+    planes, kind, _ = room_layout.fit_ceiling(np.stack([read * d[:, 0], read * np.tan(ceiling_lat), read * d[:, 1]], axis=1))
+    assert kind == "sloped", planes
+    assert abs(np.degrees(np.arctan(np.hypot(planes[0, 1], planes[0, 2]))) - 13.0) < 0.5
+    assert np.degrees(np.arccos(planes[0, 1:] @ uphill / np.hypot(planes[0, 1], planes[0, 2]))) < 2.0
+
+
 def test_weak_cue_falls_back_in_words():
     polygon = ROOMS["rectangle"]
     floor_lat, _, _ = edges(polygon, np.array([[1.2, 0.0, 0.0]]), 1.3, 360)

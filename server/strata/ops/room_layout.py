@@ -39,6 +39,11 @@ FLOOR_BEYOND_CAP = 20.0  # the most a column's seen floor beyond its wall costs 
 CEILING_NEARER_CAP = 30.0  # the most a ceiling edge nearer than the column's wall costs, against a fitted ceiling: more than the floor's
 CONTACT_MIN_DEG = 0.3  # a floor edge nearer the horizon than this is too far to place anything on
 MIN_WALL = 0.5  # metres: no wall line stands nearer the camera than this (nothing one photographs does)
+CEILING_CAP = 0.05  # of the ceiling's height: a ceiling edge point farther than this from a ceiling model counts as this far (fit_ceiling)
+RIDGE_GAIN = 0.92  # a ridge is kept where its truncated residual is under this share of the simpler model's (flat rooms' ridges scored 1.05-2.5 of flat, vaulted rooms' 0.44-0.91 on the varied set)
+RIDGE_OVER_SLOPE = 0.8  # ... and under this share of the best sloped plane's (searched, not fitted from a flat start)
+SLOPE_GAIN = RIDGE_GAIN  # one sloped plane is kept where its truncated residual is under this share of flat's (a ridge's margin: the simpler model needs no more)
+RIDGE_POINTS = 512  # the ridge search reads at most about this many of the ceiling edge's points
 MIN_ROOM = 0.9  # metres: a room whose walls stand a median nearer than this is a misread (floor and ceiling read as small caps round the poles), not a room one stands in
 
 
@@ -183,16 +188,93 @@ def assign_walls(distances: np.ndarray, floor_r: np.ndarray, ceiling_tan: np.nda
     return labels
 
 
+def _heights(u: np.ndarray, cap: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each model along the last axis of ``u`` (the edge heights less the model's shape): its height a,
+    from the points that agree with it, and its mean truncated cost. -> (score, a)."""
+    a = np.median(u, axis=-1)
+    for _ in range(2):  # the height from the points within cap of it
+        near = np.abs(u - a[..., None]) < cap
+        count = near.sum(-1)
+        a = np.where(count > 0, np.sum(np.where(near, u, 0.0), -1) / np.maximum(count, 1), a)
+    return np.mean(np.minimum(np.abs(u - a[..., None]), cap), axis=-1), a
+
+
+def _ridge_scores(points: np.ndarray, angles: np.ndarray, offsets: np.ndarray, slopes: np.ndarray, cap: float):
+    """Ridges y = a - g |n . p - o| over a grid (``angles`` [A] of n, ``offsets`` [A, O], ``slopes`` [G]): each one's
+    height and cost (_heights). -> (score, a) [A, O, G]."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    score = np.empty((len(angles), offsets.shape[1], len(slopes)))
+    height = np.empty_like(score)
+    for i, angle in enumerate(angles):  # one direction at a time: [O, G, N] stays small
+        s = np.cos(angle) * x + np.sin(angle) * z
+        score[i], height[i] = _heights(y + slopes[None, :, None] * np.abs(s[None, None, :] - offsets[i][:, None, None]), cap)
+    return score, height
+
+
+def _plane_search(points: np.ndarray, cap: float) -> tuple[np.ndarray, float]:
+    """The best single sloped plane y = a + g n . p through the ceiling edge ``points`` [N, 3] by the same
+    truncated cost as the ridge (a coarse search over the slope's direction and pitch, then a fine one): a
+    least-squares fit from a flat start settles between the plane and whatever the edge's outliers say (the
+    procedural bedroom's 13 degree ceiling read 10.4 and lost to flat). -> (plane [3], score)."""
+    points = points[:: max(1, len(points) // RIDGE_POINTS)]
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+
+    def grid(angles: np.ndarray, slopes: np.ndarray):
+        s = np.cos(angles)[:, None] * x[None, :] + np.sin(angles)[:, None] * z[None, :]  # [A, N]
+        score, a = _heights(y[None, None, :] - slopes[None, :, None] * s[:, None, :], cap)
+        i, k = np.unravel_index(int(np.argmin(score)), score.shape)
+        return angles[i], slopes[k], a[i, k], float(score[i, k])
+
+    angle, g, _, _ = grid(np.radians(np.arange(0.0, 360.0, 5.0)), np.tan(np.radians(np.arange(2.0, 42.0, 2.0))))
+    angle, g, a, score = grid(angle + np.radians(np.arange(-4.0, 4.01, 0.5)),
+                              np.tan(np.clip(np.arctan(g) + np.radians(np.arange(-2.0, 2.01, 0.25)), np.radians(1.0), np.radians(44.0))))
+    return np.array([a, g * np.cos(angle), g * np.sin(angle)]), score
+
+
+def _ridge_search(points: np.ndarray, cap: float) -> tuple[np.ndarray, float]:
+    """The best ridge y = a - g |n . p - o| (two planes meeting at a ridge, their lower envelope) through the
+    ceiling edge ``points`` [N, 3]: a coarse search over the ridge's direction, offset and pitch scored with
+    a wide truncation, then a fine one round its best with ``cap``. A robust fit from a flat start cannot
+    find a vault whose eaves hold most of the edge (a camera near a long wall, an L-shaped room): the eaves
+    fit any pitch and the gables' rising edge reads as outliers. -> (planes [2, 3], score)."""
+    points = points[:: max(1, len(points) // RIDGE_POINTS)]  # the search on a share of the edge; the refinement sees it all
+    x, z = points[:, 0], points[:, 2]
+    angles = np.radians(np.arange(0.0, 180.0, 5.0))
+    s = np.cos(angles)[:, None] * x[None, :] + np.sin(angles)[:, None] * z[None, :]
+    lo, hi = np.quantile(s, 0.05, axis=1), np.quantile(s, 0.95, axis=1)
+    offsets = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, 25)[None, :]
+    slopes = np.tan(np.radians(np.arange(6.0, 42.0, 3.0)))
+    score, _ = _ridge_scores(points, angles, offsets, slopes, 3 * cap)
+    i, j, k = np.unravel_index(int(np.argmin(score)), score.shape)
+    step = (hi[i] - lo[i]) / 24
+    fine_angles = angles[i] + np.radians(np.arange(-4.0, 4.01, 0.5))
+    fine_offsets = np.broadcast_to(offsets[i, j] + step * np.linspace(-1.5, 1.5, 31), (len(fine_angles), 31))
+    fine_slopes = np.tan(np.clip(np.arctan(slopes[k]) + np.radians(np.arange(-3.0, 3.01, 0.5)), np.radians(3.0), np.radians(44.0)))
+    score, a = _ridge_scores(points, fine_angles, fine_offsets, fine_slopes, cap)
+    i, j, k = np.unravel_index(int(np.argmin(score)), score.shape)
+    n = np.array([np.cos(fine_angles[i]), np.sin(fine_angles[i])])
+    o, g, top = fine_offsets[i, j], fine_slopes[k], a[i, j, k]
+    return np.array([[top - g * o, g * n[0], g * n[1]], [top + g * o, -g * n[0], -g * n[1]]]), float(score[i, j, k])
+
+
 def fit_ceiling(points: np.ndarray) -> tuple[np.ndarray, str, float]:
     """Ceiling planes y = a + b x + c z through the ceiling edge ``points`` [N, 3] (x, y, z): flat,
-    one sloped plane or a ridge of two (lower envelope), the simplest that explains them.
-    -> (planes [P, 3], kind, median absolute residual)."""
+    one sloped plane or a ridge of two (lower envelope), the simplest that explains them. The plane and
+    the ridge are each found by search under one cost, the mean residual truncated at CEILING_CAP of the
+    ceiling's height (the share of the edge a model explains counts, not only its majority: a vault's
+    gables are a minority of the edge), and a model is kept only where it beats every simpler one: a
+    plane flat, a ridge flat and the best plane (a sloped ceiling under walls read too near fits a ridge
+    better than flat, never better than its own plane). A ridge is a vault only where its two halves
+    fall away from it. -> (planes [P, 3], kind, median absolute residual)."""
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
     design = np.stack([np.ones_like(x), x, z], axis=1)
+    cap = CEILING_CAP * max(float(np.median(y)), 1e-3)
 
-    def plane(mask: np.ndarray) -> np.ndarray:
-        beta = np.array([np.median(y[mask]), 0.0, 0.0])
-        for _ in range(6):  # iteratively reweighted least squares (Huber): the edge has outliers
+    def score(pred: np.ndarray) -> float:
+        return float(np.mean(np.minimum(np.abs(y - pred), cap)))
+
+    def plane(mask: np.ndarray, beta: np.ndarray) -> np.ndarray:
+        for _ in range(6):  # iteratively reweighted least squares (Huber) on the points a model holds
             r = y - design @ beta
             scale = max(1.4826 * np.median(np.abs(r[mask])), 1e-3)
             wts = np.where(mask, 1.0 / np.maximum(1.0, np.abs(r) / (1.5 * scale)), 0.0)
@@ -200,41 +282,41 @@ def fit_ceiling(points: np.ndarray) -> tuple[np.ndarray, str, float]:
             beta = np.linalg.lstsq(a.T @ design + 1e-6 * np.eye(3), a.T @ y, rcond=None)[0]
         return beta
 
+    def refine(planes: np.ndarray, s: float) -> tuple[np.ndarray, float]:
+        for _ in range(3):  # each plane refined on the points the envelope gives it, while that explains more
+            pred = planes @ design.T
+            side, near = np.argmin(pred, axis=0), np.abs(y - pred.min(axis=0)) < cap
+            if any((near & (side == i)).sum() < 12 for i in range(len(planes))):
+                break
+            refined = np.stack([plane(near & (side == i), p) for i, p in enumerate(planes)])
+            s_refined = score(np.min(refined @ design.T, axis=0))
+            if s_refined >= s:
+                break
+            planes, s = refined, s_refined
+        return planes, s
+
     def mad(pred: np.ndarray) -> float:
         return float(np.median(np.abs(y - pred)))
 
     flat = np.array([[np.median(y), 0.0, 0.0]])
-    best = (flat, "flat", mad(flat[0, 0] + 0 * y))
+    s0 = score(flat[0, 0] + 0 * y)
+    best = (flat, "flat", s0)
     if len(points) < 24:
-        return best
-    one = plane(np.ones(len(y), bool))
-    tilt = np.degrees(np.arctan(np.hypot(one[1], one[2])))
-    m1 = mad(design @ one)
-    if tilt > 2.0 and tilt < 40.0 and m1 < 0.6 * best[2] and best[2] > 0.01:
-        best = (one[None], "sloped", m1)
-    two_best = None
-    for ang in np.radians(np.arange(0.0, 180.0, 15.0)):
-        s = x * np.cos(ang) + z * np.sin(ang)
-        for q in (0.3, 0.5, 0.7):
-            side = s < np.quantile(s, q)
-            if side.sum() < 12 or (~side).sum() < 12:
-                continue
-            p1, p2 = plane(side), plane(~side)
-            for _ in range(3):  # the envelope's own split: each point to the lower plane
-                side = design @ p1 <= design @ p2
-                if side.sum() < 12 or (~side).sum() < 12:
-                    break
-                p1, p2 = plane(side), plane(~side)
-            env = np.minimum(design @ p1, design @ p2)
-            m2 = mad(env)
-            if two_best is None or m2 < two_best[1]:
-                two_best = (np.stack([p1, p2]), m2)
-    if two_best is not None and two_best[1] < 0.6 * best[2] and best[2] > 0.01:
-        planes = two_best[0]
-        tilts = np.degrees(np.arctan(np.hypot(planes[:, 1], planes[:, 2])))
-        if np.all(tilts < 45.0):
-            best = (planes, "vaulted", two_best[1])
-    return best
+        return best[0], best[1], mad(flat[0, 0] + 0 * y)
+    searched, _ = _plane_search(points, cap)
+    one, s1 = refine(searched[None], score(design @ searched))
+    tilt = np.degrees(np.arctan(np.hypot(one[0, 1], one[0, 2])))
+    sloped = 2.0 < tilt < 40.0  # a plane a ceiling can be
+    if sloped and s1 < SLOPE_GAIN * s0 and mad(flat[0, 0] + 0 * y) > 0.01:  # (not where flat holds the edge's majority within 1 %)
+        best = (one, "sloped", s1)
+    planes, s2 = refine(*_ridge_search(points, cap))
+    tilts = np.degrees(np.arctan(np.hypot(planes[:, 1], planes[:, 2])))
+    falls_away = float(planes[0, 1:] @ planes[1, 1:]) < 0  # the halves' gradients opposed: a ridge; alike: one slope with a kink
+    if (s2 < RIDGE_GAIN * s0 and (not sloped or s2 < RIDGE_OVER_SLOPE * s1) and falls_away
+            and np.all(tilts < 45.0) and np.all(tilts > 5.0)):
+        best = (planes, "vaulted", s2)
+    pred = np.min([design @ p for p in best[0]], axis=0)
+    return best[0], best[1], mad(pred)
 
 
 def ceiling_distance(planes: np.ndarray, directions: np.ndarray) -> np.ndarray:
