@@ -6,7 +6,7 @@ The generator samples what it used to hold fixed (camera height 1-2 m, room yaw,
 slanted rooms, flat / sloped / vaulted ceilings, doorways, tilted ground), so each seed is a
 different capture. Two parts:
 
-- depth (every scene, fast): AbsRel and delta < 1.25 on non-sky pixels, and the camera height error,
+- depth (every scene, and the scenes tests hold to a bound, EXTRA, in classes of their own; fast): AbsRel and delta < 1.25 on non-sky pixels, and the camera height error,
   for both priors; classes: indoor by room shape, by ceiling and by camera band; outdoor by ground
   (flat or tilted) -- each with min / quartiles / max, not only a median;
 - off-centre (the first ``--builds`` scenes of each scene type; full builds): the whole build with
@@ -18,7 +18,7 @@ different capture. Two parts:
 Usage:
   python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--before REV] [--only TYPE ...] [--out bench/results/depth_varied.json]
   python bench/depth_varied.py --chart bench/results/depth_varied.json [--png bench/results/depth_varied.png]
-  python bench/depth_varied.py --maps living_room:1 bedroom:0 [--maps-dir bench/results/depth_maps]
+  python bench/depth_varied.py --maps living_room:1 bedroom:0 test_bedroom:7 [--maps-dir bench/results/depth_maps]
     (per-pixel error maps: the panorama | log2(prior / truth), blue too near, red too far, sky grey;
      the truth's depth | the prior's; the prior's classes | its enclosing surfaces)
 """
@@ -44,6 +44,13 @@ ROOT = Path(__file__).resolve().parent.parent
 # flat, relief and tilted ground)
 PROMPTS = {k: CAPTURE_PROMPTS[k] for k in ("living_room", "bedroom", "kitchen", "office", "street", "forest", "beach", "mountains")}
 INDOOR = ("living_room", "bedroom", "kitchen", "office")
+# scenes the tests hold to a bound, scored beside the set in a class of their own (not in "indoor: all"):
+# name -> (prompt, seed)
+EXTRA = {"test_bedroom": ("a bedroom with a bed, a nightstand, a wardrobe and a lamp", 7)}  # tests/test_layered.py's: a sloped ceiling
+
+
+def prompt_of(name: str) -> str:
+    return EXTRA[name][0] if name in EXTRA else PROMPTS[name]
 
 
 
@@ -54,6 +61,8 @@ def priors():
 
 
 def classes_of(name: str, layout: dict) -> list[str]:
+    if name in EXTRA:
+        return [f"test: {name} ({layout['ceiling']} ceiling)"]
     if name in INDOOR:
         h = layout["camera_height"]
         band = "low camera (< 1.3 m)" if h < 1.3 else "high camera (> 1.7 m)" if h > 1.7 else "camera 1.3-1.7 m"
@@ -71,27 +80,27 @@ def depth_rows(width: int, seeds: int) -> list[dict]:
     from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
     rows = []
-    for name, prompt in PROMPTS.items():
-        for seed in range(seeds):
-            result = generate_panorama(prompt, seed, PanoramaConfig(width=width))
-            layout = result.description.layout
-            row = {"scene": name, "seed": seed, "truth": {k: v for k, v in layout.items() if k != "room_polygon"},
-                   "classes": classes_of(name, layout)}
-            # given the capture's true camera height: what the depth would be once the scale is known (outdoors
-            # nothing in the image measures it), so the shape error shows apart from the scale error
-            variants = {**priors(), "given_height": PriorParams(camera_height=layout["camera_height"])}
-            for key, params in variants.items():
-                start = time.perf_counter()
-                prior = estimate_prior_depth(result.rgb, params)
-                m = depth_metrics(prior.depth, result.ground_truth.depth)
-                row[key] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4),
-                            "log2": round(log2_error(prior.depth, result.ground_truth.depth), 4), "indoor": prior.indoor,
-                            "camera_height": round(prior.camera_height, 3),
-                            "decided": prior.cues[-1].get("decided") if prior.cues else None,
-                            "ceiling": (prior.room or {}).get("ceiling"), "seconds": round(time.perf_counter() - start, 3)}
-            rows.append(row)
-            print(f"{name:12s} seed {seed}  h {layout['camera_height']:.2f} -> {row['estimated']['camera_height']:.2f}  "
-                  f"AbsRel fixed {row['fixed']['absrel']:.3f}  estimated {row['estimated']['absrel']:.3f}", flush=True)
+    scenes = [(name, prompt, seed) for name, prompt in PROMPTS.items() for seed in range(seeds)]
+    for name, prompt, seed in scenes + [(name, prompt, seed) for name, (prompt, seed) in EXTRA.items()]:
+        result = generate_panorama(prompt, seed, PanoramaConfig(width=width))
+        layout = result.description.layout
+        row = {"scene": name, "seed": seed, "truth": {k: v for k, v in layout.items() if k != "room_polygon"},
+               "classes": classes_of(name, layout)}
+        # given the capture's true camera height: what the depth would be once the scale is known (outdoors
+        # nothing in the image measures it), so the shape error shows apart from the scale error
+        variants = {**priors(), "given_height": PriorParams(camera_height=layout["camera_height"])}
+        for key, params in variants.items():
+            start = time.perf_counter()
+            prior = estimate_prior_depth(result.rgb, params)
+            m = depth_metrics(prior.depth, result.ground_truth.depth)
+            row[key] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4),
+                        "log2": round(log2_error(prior.depth, result.ground_truth.depth), 4), "indoor": prior.indoor,
+                        "camera_height": round(prior.camera_height, 3),
+                        "decided": prior.cues[-1].get("decided") if prior.cues else None,
+                        "ceiling": (prior.room or {}).get("ceiling"), "seconds": round(time.perf_counter() - start, 3)}
+        rows.append(row)
+        print(f"{name:12s} seed {seed}  h {layout['camera_height']:.2f} -> {row['estimated']['camera_height']:.2f}  "
+              f"AbsRel fixed {row['fixed']['absrel']:.3f}  estimated {row['estimated']['absrel']:.3f}", flush=True)
     return rows
 
 
@@ -131,7 +140,7 @@ def add_before(rows: list[dict], width: int, rev: str) -> str:
         try:
             paths, truths = [], []
             for row in rows:
-                result = generate_panorama(PROMPTS[row["scene"]], row["seed"], PanoramaConfig(width=width))
+                result = generate_panorama(prompt_of(row["scene"]), row["seed"], PanoramaConfig(width=width))
                 path = Path(tmp) / f"{row['scene']}_{row['seed']}.rgb.npy"
                 np.save(path, result.rgb)
                 paths.append(str(path))
@@ -210,7 +219,7 @@ def error_maps(scenes: list[str], width: int, folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     for spec in scenes:
         name, seed = spec.split(":")
-        result = generate_panorama(PROMPTS[name], int(seed), PanoramaConfig(width=width))
+        result = generate_panorama(prompt_of(name), int(seed), PanoramaConfig(width=width))
         truth = result.ground_truth.depth
         prior = estimate_prior_depth(result.rgb)
         sky = ~(np.isfinite(truth) & (truth < SKY_DEPTH))
