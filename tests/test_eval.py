@@ -50,6 +50,38 @@ def test_two_gaussians_composite_in_depth_order() -> None:
         np.testing.assert_allclose(out.depth[16, 16], (0.6 * 2 + 0.24 * 4) / 0.84, rtol=1e-9)
 
 
+def test_the_depth_order_is_distance_from_the_camera_the_same_in_every_direction() -> None:
+    """Red straight ahead 2.0 m away, blue off-axis 1.95 m down the view but 2.04 m away: by view z blue
+    would be in front, by distance (``SORT``) red is, in this view and in one turned towards blue. Each
+    pixel is red's alpha of red plus blue's alpha of what red lets through. The fast rasteriser and the
+    torch twin draw the same."""
+    import torch
+    from scipy.spatial.transform import Rotation
+
+    from strata.ops import raster_fast as rf
+    from strata.ops.raster_torch import render_dense
+    from strata.ops.rasterize_reference import SORT
+
+    assert SORT == "distance"
+    pos = np.array([[0.0, 0, -2.0], [0.6, 0, -1.95]])
+    p, s, r, c, a = gaussians(pos, 0.4, [[1.0, 0, 0], [0, 0, 1.0]], [0.6, 0.6])
+    for yaw in (0.0, -17.0):  # straight ahead, then turned towards blue (17.1 degrees to the right)
+        rot = Rotation.from_euler("y", yaw, degrees=True).as_matrix()
+        out = rasterize(p, s, r, c, a, None, rot, np.zeros(3), 60.0, 33, 33)
+        alone = [rasterize(p[k:k + 1], s[k:k + 1], r[k:k + 1], c[k:k + 1], a[k:k + 1], None, rot, np.zeros(3), 60.0, 33, 33).alpha
+                 for k in (0, 1)]
+        both = (alone[0] > 0.05) & (alone[1] > 0.05)
+        assert both.sum() > 50
+        np.testing.assert_allclose(out.rgb[..., 0][both], alone[0][both], atol=1e-9)  # red first: its own alpha
+        np.testing.assert_allclose(out.rgb[..., 2][both], ((1 - alone[0]) * alone[1])[both], atol=1e-9)
+        params = rf.GaussianParams.from_linear(p, s, r, c, a)
+        cam = rf.RasterCamera.from_fov(rot, np.zeros(3), 60.0, 33, 33)
+        np.testing.assert_allclose(rf.render(params, cam).rgb, out.rgb, atol=1e-6)
+        dense, _ = render_dense(*(torch.as_tensor(getattr(params, k)) for k in ("means", "log_scales", "quats", "colors", "opacity_logits")),
+                                rot, np.zeros(3), cam.focal, 33, 33)
+        np.testing.assert_allclose(dense.detach().numpy(), out.rgb, atol=1e-6)
+
+
 def test_behind_the_camera_is_not_drawn() -> None:
     p, s, r, c, a = gaussians([[0, 0, 3.0]], 0.3, [[1, 1, 1]], [0.9])
     out = rasterize(p, s, r, c, a, None, IDENTITY, np.zeros(3), 60.0, 16, 16)

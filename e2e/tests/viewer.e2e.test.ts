@@ -58,7 +58,7 @@ beforeAll(() => {
 });
 
 describe('rendering against the Python reference rasteriser', () => {
-  it('renders the reference bundle at the reference pose within 30 dB PSNR', async () => {
+  it('renders the reference bundle at the reference pose within 45 dB PSNR (its depth order too)', async () => {
     // pinned: the WebGPU renderer against the reference (without ?renderer= a page without WebGPU would fall back to WebGL2)
     const state = await openViewer(page, `${base}/scenes/viewer-ref?renderer=webgpu#${camFragment(meta.pose)}&ui=0`);
     expect(state.status).toBe('ready');
@@ -69,7 +69,9 @@ describe('rendering against the Python reference rasteriser', () => {
     expect(pixels.splatsDrawn).toBeGreaterThan(meta.splats * 0.5);
     const db = psnr(pixels, reference);
     console.log(`viewer vs reference rasteriser: PSNR ${db.toFixed(2)} dB (${pixels.splatsDrawn} of ${meta.splats} Gaussians drawn, ${WIDTH}x${HEIGHT})`);
-    expect(db).toBeGreaterThanOrEqual(30);
+    // 59.7 dB here; the same picture drawn in view-z order instead of by distance from the camera (the server's
+    // rasterisers' order, rasterize_reference.SORT) scores 36.5 dB, so 30 would not see a wrong order
+    expect(db).toBeGreaterThanOrEqual(45);
     // the same test fails for a wrong view: a 2 degree yaw error must lose the match
     await setPose(page, { ...meta.pose, yaw: meta.pose.yaw + 2 });
     expect(psnr(await readCanvas(page), reference)).toBeLessThan(25);

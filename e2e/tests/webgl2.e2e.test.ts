@@ -29,7 +29,7 @@ beforeAll(() => {
 const url = (search: string, pose: Pose) => `${base}/scenes/viewer-ref?${search}#${camFragment(pose)}&ui=0`;
 
 describe('WebGL2 renderer against the Python reference rasteriser', () => {
-  it('renders the reference bundle at the reference pose within 30 dB PSNR, and a 2 degree error loses the match', async () => {
+  it('renders the reference bundle at the reference pose within 45 dB PSNR (its depth order too), and a 2 degree error loses the match', async () => {
     const state = await openViewer(page, url('renderer=webgl2', meta.pose));
     expect(state.status).toBe('ready');
     expect(await page.getAttribute('.viewer', 'data-renderer')).toBe('webgl2');
@@ -39,7 +39,9 @@ describe('WebGL2 renderer against the Python reference rasteriser', () => {
     expect(pixels.splatsDrawn).toBeGreaterThan(meta.splats * 0.5);
     const db = psnr(pixels, reference);
     console.log(`WebGL2 vs reference rasteriser: PSNR ${db.toFixed(2)} dB (${pixels.splatsDrawn} of ${meta.splats} Gaussians kept by the worker cull, ${WIDTH}x${HEIGHT})`);
-    expect(db).toBeGreaterThanOrEqual(30);
+    // 59.7 dB here; the same picture drawn in view-z order instead of by distance from the camera (the server's
+    // rasterisers' order, rasterize_reference.SORT) scores 36.5 dB, so 30 would not see a wrong order
+    expect(db).toBeGreaterThanOrEqual(45);
     await setPose(page, { ...meta.pose, yaw: meta.pose.yaw + 2 });
     expect(psnr(await readCanvas(page), reference)).toBeLessThan(25);
     // back at the reference pose the worker's order follows the view again

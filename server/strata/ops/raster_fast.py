@@ -8,7 +8,7 @@ colour = 0.5 + C0 f_dc is linear, so d/d f_dc = C0 d/d colour), and the gradient
 composited RGB with respect to means, log-scales, quaternions (xyzw, unnormalised), colours and
 opacity logits.
 
-How it runs: one parallel pass projects every Gaussian; the visible ones are sorted by view depth
+How it runs: one parallel pass projects every Gaussian; the visible ones are sorted by distance from the camera
 and binned into 16x16-pixel tiles (each tile's list is front to back); the forward pass runs tiles
 in parallel and keeps, per pixel, the final transmittance and the last contributing list entry;
 the backward pass walks each pixel's list back to front (recovering T_i = T_{i+1} / (1 - a_i)),
@@ -100,7 +100,7 @@ def _checked(params: GaussianParams) -> GaussianParams:
 
 
 def _projected(p: GaussianParams, camera: RasterCamera):
-    """Every Gaussian's packed 2D data and pixel box, its visibility and view depth (``raster_project._project``)."""
+    """Every Gaussian's packed 2D data and pixel box, its visibility and depth-order key, the distance from the camera (``raster_project._project``)."""
     n = p.count
     packed = np.zeros((n, _NP))
     box = np.zeros((n, 4), np.int64)

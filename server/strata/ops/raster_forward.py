@@ -1,6 +1,6 @@
 """The fast rasteriser's forward pass (``strata.ops.raster_fast``): tile binning and compositing.
 
-The visible Gaussians, sorted by view depth, are gathered into depth order and binned into square
+The visible Gaussians, sorted by distance from the camera (``rasterize_reference.SORT``), are gathered into depth order and binned into square
 tiles (CSR lists, each front to back); tiles composite in parallel, Gaussian-major, keeping per
 pixel the final transmittance and the last contributing list entry for the backward pass.
 """

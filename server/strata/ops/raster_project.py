@@ -3,7 +3,8 @@
 One parallel pass turns the optimised parameters (means, log-scales, quaternions, colours, opacity
 logits) into packed 2D data per Gaussian: the image mean, the conic (inverse 2D covariance, the
 Jacobian clamped to FRUSTUM_CLAMP = 1.3x the frustum, plus LOW_PASS (0.1) px^2, both from
-``rasterize_reference``), opacity, clamped colour, radial depth and the pixel box the reference rasteriser enumerates. Also the packed layout's slot indices
+``rasterize_reference``), opacity, clamped colour, radial depth and the pixel box the reference rasteriser enumerates;
+and the depth order's key (``z_out``): the centre's distance from the camera (``rasterize_reference.SORT``). Also the packed layout's slot indices
 and the shared numba settings, which the forward, backward and weights passes read.
 """
 
@@ -150,7 +151,11 @@ def _project_one(i, means, log_scales, quats, colors, logits, wc, campos, focal,
     visible[i] = False
     ok, u, v, ca, cb, cc, o, x0, x1, y0, y1, z = _footprint(i, means, log_scales, quats, logits, wc, campos, focal, width,
                                                             height, near, lim_x, lim_y, True, rot, m, sig, tmp, sigc)
-    z_out[i] = z
+    d0 = means[i, 0] - campos[0]
+    d1 = means[i, 1] - campos[1]
+    d2 = means[i, 2] - campos[2]
+    dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    z_out[i] = dist  # the sort key: distance, not view z (rasterize_reference.SORT)
     if not ok:
         return
     box[i, 0] = x0
@@ -166,9 +171,6 @@ def _project_one(i, means, log_scales, quats, colors, logits, wc, campos, focal,
     packed[i, _R] = max(colors[i, 0], 0.0)
     packed[i, _G] = max(colors[i, 1], 0.0)
     packed[i, _BL] = max(colors[i, 2], 0.0)
-    d0 = means[i, 0] - campos[0]
-    d1 = means[i, 1] - campos[1]
-    d2 = means[i, 2] - campos[2]
-    packed[i, _D] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    packed[i, _D] = dist
     packed[i, _P] = np.log(ALPHA_MIN / o) - 1e-9
     visible[i] = True

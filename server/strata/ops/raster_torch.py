@@ -64,7 +64,8 @@ def render_dense(means: torch.Tensor,  # [N, 3] metres
         ey = torch.where(small, big, ey)
         bx, by = torch.floor(u), torch.floor(v)
     idx = torch.nonzero(visible).flatten()
-    idx = idx[torch.argsort(z[idx].detach(), stable=True)]  # front to back
+    dist = torch.linalg.norm(pc, dim=1).detach()  # the depth order's key: distance from the camera (rasterize_reference.SORT)
+    idx = idx[torch.argsort(dist[idx], stable=True)]  # front to back
     py, px = torch.meshgrid(torch.arange(height, dtype=dt), torch.arange(width, dtype=dt), indexing="ij")
     px, py = px.reshape(-1, 1), py.reshape(-1, 1)  # [P, 1]
     dx = px + 0.5 - u[idx][None]

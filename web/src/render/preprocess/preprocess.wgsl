@@ -2,7 +2,7 @@
 // 3D covariance from scale + rotation, EWA projection with the Jacobian clamped to 1.3x the frustum and
 // the LOW_PASS px^2 low-pass (strata/ops/rasterize_reference.py project()), the reference's culling (near,
 // det, 3-sigma radius outside the image, alpha <= 1/255), colour from SH in the model's frame, and a
-// back-to-front depth key. Visible Gaussians are compacted through an atomic counter.
+// back-to-front key (distance from the camera, as the server sorts). Visible Gaussians are compacted through an atomic counter.
 // The structs (Camera, Splat, Model, Projected) are prepended from gpu-layout.ts, the SH basis constants
 // (C1, C2, C3) from sh-constants.ts.
 
@@ -66,7 +66,7 @@ fn quat_to_mat(q_in: vec4f) -> mat3x3f {
   );
 }
 
-// depth keys ascend back to front: far (large z) first; z > 0 here, so its float bits are monotonic
+// depth keys ascend back to front: far (large distance) first; it is > 0 here, so its float bits are monotonic
 fn depth_key(z: f32) -> u32 {
   return ~bitcast<u32>(z);
 }
@@ -142,7 +142,7 @@ fn preprocess(@builtin(global_invocation_id) gid: vec3u, @builtin(num_workgroups
 
   let slot = atomicAdd(&visible_count[0], 1u);
   projected[slot] = Projected(mean, extent, vec3f(cyy, -cxy, cxx) / det, opacity, rgb, i);
-  keys[slot] = depth_key(z);
+  keys[slot] = depth_key(length(pc)); // distance from the camera, not z: the server rasterisers' order (rasterize_reference.SORT)
   values[slot] = slot;
 }
 

@@ -32,7 +32,7 @@ export function radixSortReference(keys: Uint32Array, values: Uint32Array): { ke
   return { keys: k, values: v };
 }
 
-/** Keys whose ascending order is back-to-front: far (large view depth z > 0) first. */
+/** Keys whose ascending order is back-to-front: far (large distance from the camera, > 0) first. */
 export function depthKey(z: number): number {
   const f = new Float32Array([z]);
   return ~new Uint32Array(f.buffer)[0] >>> 0;

@@ -59,11 +59,11 @@ describe('worker depth sort', () => {
     const got = sortByDepth(input, models, view, 0.05, 16);
     const want = sortReference(input, models, view, 0.05);
     expect(new Set(got.order)).toEqual(new Set(want));
-    // each Gaussian's view depth, as the reference computes it
+    // each Gaussian's distance from the camera (the sort key), as the reference computes it
     const z = (i: number) => {
       const m = models.matrices.subarray(input.models[i] * 16);
       const p = [0, 1, 2].map((r) => m[r] * input.positions[i * 3] + m[4 + r] * input.positions[i * 3 + 1] + m[8 + r] * input.positions[i * 3 + 2] + m[12 + r]);
-      return -(view[2] * p[0] + view[6] * p[1] + view[10] * p[2] + view[14]);
+      return Math.hypot(...[0, 1, 2].map((r) => view[r] * p[0] + view[4 + r] * p[1] + view[8 + r] * p[2] + view[12 + r]));
     };
     const zs = want.map(z);
     const step = (zs[0] - zs[zs.length - 1]) / 65535;
@@ -76,6 +76,25 @@ describe('worker depth sort', () => {
     expect(inversions).toBeLessThan(got.count * 0.2);
     const exact = sortByDepth(input, models, view, 0.05, 32);
     expect(exact.count).toBe(got.count);
+  });
+
+  it('orders by distance from the camera, not view z: the same order whichever way the camera turns', () => {
+    // B straight ahead 2.0 m away, A 1.95 m down the view but 2.04 m away: by view z A would be nearer
+    const positions = new Float32Array([0.6, 0, -1.95, 0, 0, -2.0]);
+    const input: SortInput = { positions, models: new Uint32Array(2), alphas: new Float32Array([0.9, 0.9]), kept: null, count: 2 };
+    const one: SortModels = { matrices: transformMatrix({ translation: [0, 0, 0], rotation: [0, 0, 0, 1], scale: 1 }) as Float32Array, visible: new Uint8Array([1]) };
+    for (const yaw of [0, -17, 10]) {
+      const v = viewMatrix({ position: [0, 0, 0], yaw, pitch: 0, fovY: 60 });
+      expect(Array.from(sortByDepth(input, one, v, 0.05).order)).toEqual([0, 1]); // back to front: A (2.04 m), then B
+      expect(sortReference(input, one, v, 0.05)).toEqual([0, 1]);
+    }
+    // a random scene seen from one point in two directions: one order (up to the cull of what is behind)
+    const { input: many, models } = scene(4000, 11);
+    const turned = [viewMatrix({ position: [0.5, 0.2, 3], yaw: 20, pitch: -10, fovY: 60 }), viewMatrix({ position: [0.5, 0.2, 3], yaw: 75, pitch: 30, fovY: 60 })];
+    const [a, b] = turned.map((v) => Array.from(sortByDepth(many, models, v, 0.05).order));
+    const both = new Set(a.filter((i) => b.includes(i)));
+    expect(both.size).toBeGreaterThan(500);
+    expect(a.filter((i) => both.has(i))).toEqual(b.filter((i) => both.has(i)));
   });
 
   it('radix sort is stable and sorts ascending', () => {

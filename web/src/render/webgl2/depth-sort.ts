@@ -1,12 +1,14 @@
 /**
  * The WebGL2 path's depth sort, pure (the sort worker runs it; vitest checks it against sortReference).
- * Per Gaussian: view depth z = -(row 2 of view * model) . (x, y, z, 1), culled when z <= near, its model is
+ * Per Gaussian: its camera-space centre c = (view * model) (x, y, z, 1), culled when z = -c.z <= near, its model is
  * hidden, its opacity is at most 1/255, the splat budget dropped it, or (given frusta: the view, both eyes)
  * the vertex shader's own screen test (EWA 3-sigma box vs the image, CULL_MARGIN_PX wider) fails in every
- * one, which spares the shader those instances; the rest are ordered back to front
- * (far first) by an LSD radix sort over 16-bit digits: 32-bit keys (the float bits of z, flipped: positive
- * floats order as their bits) take two counting passes, 16-bit keys (z quantised over this frame's depth
- * range) one. Both are stable, so equal keys keep index order, as the reference does.
+ * one, which spares the shader those instances; the rest are ordered back to front by their distance from
+ * the camera |c| (not z: the server's rasterisers' order, server/strata/ops/rasterize_reference.py SORT, the same in
+ * every direction from one point, which the capture point's colours are solved for; far first) by an LSD
+ * radix sort over 16-bit digits: 32-bit keys (the float bits of |c|, flipped: positive floats order as their
+ * bits) take two counting passes, 16-bit keys (|c| quantised over this frame's range) one. Both are stable,
+ * so equal keys keep index order, as the reference does.
  */
 import { mat3, quat, type ReadonlyQuat } from 'gl-matrix';
 import { REFERENCE } from '../raster-constants';
@@ -57,17 +59,19 @@ export interface SortModels {
 export const ALPHA_MIN = 1 / 255;
 const DIGIT = 1 << 16;
 
-/** Row 2 of (view * model) per model: z_view = r . (x, y, z, 1) (column-major inputs). */
-export function depthRows(view: ArrayLike<number>, models: SortModels): Float64Array {
+/** Rows 0-2 of (view * model) per model, 12 numbers each: camera-space c_row = r_row . (x, y, z, 1) (column-major inputs). */
+export function viewRows(view: ArrayLike<number>, models: SortModels): Float64Array {
   const n = models.visible.length;
-  const rows = new Float64Array(n * 4);
+  const rows = new Float64Array(n * 12);
   for (let m = 0; m < n; m++) {
     const b = m * 16;
-    for (let col = 0; col < 4; col++) {
-      // (V M)[2][col] = sum_k V[2][k] M[k][col]; V[row][k] is view[k * 4 + row]
-      let s = 0;
-      for (let k = 0; k < 4; k++) s += view[k * 4 + 2] * models.matrices[b + col * 4 + k];
-      rows[m * 4 + col] = s;
+    for (let row = 0; row < 3; row++) {
+      for (let col = 0; col < 4; col++) {
+        // (V M)[row][col] = sum_k V[row][k] M[k][col]; V[row][k] is view[k * 4 + row]
+        let s = 0;
+        for (let k = 0; k < 4; k++) s += view[k * 4 + row] * models.matrices[b + col * 4 + k];
+        rows[m * 12 + row * 4 + col] = s;
+      }
     }
   }
   return rows;
@@ -102,18 +106,7 @@ interface FrustumTest {
 }
 
 function frustumTest(f: CullFrustum, models: SortModels): FrustumTest {
-  const n = models.visible.length;
-  const rows = new Float64Array(n * 12);
-  for (let m = 0; m < n; m++) {
-    for (let row = 0; row < 3; row++) {
-      for (let col = 0; col < 4; col++) {
-        let s = 0;
-        for (let k = 0; k < 4; k++) s += f.view[k * 4 + row] * models.matrices[m * 16 + col * 4 + k];
-        rows[m * 12 + row * 4 + col] = s;
-      }
-    }
-  }
-  return { f, rows };
+  return { f, rows: viewRows(f.view, models) };
 }
 
 /** The vertex shader's screen test for Gaussian i of model m (EWA box against the image widened by CULL_MARGIN_PX). */
@@ -168,7 +161,7 @@ const u32 = new Uint32Array(f32.buffer);
 
 /** Cull and sort back to front. `scratch` buffers are reused across calls when large enough. */
 export function sortByDepth(input: SortInput, models: SortModels, view: ArrayLike<number>, near: number, keyBits: KeyBits = 32, frusta?: CullFrustum[]): SortResult {
-  const rows = depthRows(view, models);
+  const rows = viewRows(view, models);
   const inView = makeCull(input, models, frusta, near);
   const { positions, alphas, kept, count } = input;
   const modelOf = input.models;
@@ -180,10 +173,16 @@ export function sortByDepth(input: SortInput, models: SortModels, view: ArrayLik
   for (let i = 0; i < count; i++) {
     const m = modelOf[i];
     if (!models.visible[m] || alphas[i] <= ALPHA_MIN || (kept && !kept[i])) continue;
-    const r = m * 4;
-    const z = -(rows[r] * positions[i * 3] + rows[r + 1] * positions[i * 3 + 1] + rows[r + 2] * positions[i * 3 + 2] + rows[r + 3]);
-    if (!(z > near)) continue;
+    const r = m * 12;
+    const x = positions[i * 3];
+    const y = positions[i * 3 + 1];
+    const w = positions[i * 3 + 2];
+    const cz = rows[r + 8] * x + rows[r + 9] * y + rows[r + 10] * w + rows[r + 11];
+    if (!(-cz > near)) continue;
     if (inView && !inView(i, m)) continue;
+    const cx = rows[r] * x + rows[r + 1] * y + rows[r + 2] * w + rows[r + 3];
+    const cy = rows[r + 4] * x + rows[r + 5] * y + rows[r + 6] * w + rows[r + 7];
+    const z = Math.sqrt(cx * cx + cy * cy + cz * cz); // the sort key: distance from the camera
     depth[n] = z;
     index[n] = i;
     n++;
@@ -241,8 +240,9 @@ export function sortReference(input: SortInput, models: SortModels, view: ArrayL
     if (!models.visible[m] || input.alphas[i] <= ALPHA_MIN || (input.kept && !input.kept[i])) continue;
     const mat = models.matrices.subarray(m * 16, m * 16 + 16);
     const p = [0, 1, 2].map((r) => mat[r] * input.positions[i * 3] + mat[4 + r] * input.positions[i * 3 + 1] + mat[8 + r] * input.positions[i * 3 + 2] + mat[12 + r]);
-    const z = -(view[2] * p[0] + view[6] * p[1] + view[10] * p[2] + view[14]);
-    if (Math.fround(z) > near && (!inView || inView(i, m))) out.push({ i, z: Math.fround(z) });
+    const c = [0, 1, 2].map((r) => view[r] * p[0] + view[4 + r] * p[1] + view[8 + r] * p[2] + view[12 + r]);
+    const dist = Math.hypot(c[0], c[1], c[2]); // the key: distance from the camera (view z only culls)
+    if (-c[2] > near && (!inView || inView(i, m))) out.push({ i, z: Math.fround(dist) });
   }
   return out.sort((a, b) => b.z - a.z || a.i - b.i).map((x) => x.i);
 }
