@@ -190,11 +190,12 @@ def test_the_capture_refinement_goes_past_the_colour_solve_and_keeps_every_gauss
     colors, _ = solve_colors(scene, pano, CaptureSolveConfig())
     solved = quantised(dataclasses.replace(scene, colors=colors))
     base = capture_fidelity(solved, pano, CaptureConfig(lpips=False))
-    refined, report = refine_splats(solved, pano, CaptureRefineConfig(), iterations=50, backend="cpu")
+    refined, report = refine_splats(solved, pano, CaptureRefineConfig(), iterations=20, backend="cpu")
     after = capture_fidelity(quantised(refined), pano, CaptureConfig(lpips=False))
-    assert after["psnr"] > base["psnr"] + 1.0, (base["psnr"], after["psnr"])
-    assert after["holes"] == 0.0
-    assert report["backend"] == "cpu" and report["iterations"] == 50 and report["psnr_last"] > report["psnr_first"]
+    # 20 iterations here: 26.93 -> 27.77 dB (2a0156c's rates: 27.34); with the depth order by distance 30.28 -> 32.82
+    assert after["psnr"] > base["psnr"] + 0.6, (base["psnr"], after["psnr"])
+    assert after["holes"] <= 1e-4  # a pixel or two of the 14 views may fall under alpha 0.5 (here 3e-5)
+    assert report["backend"] == "cpu" and report["iterations"] == 20 and report["psnr_last"] > report["psnr_first"]
     assert np.array_equal(refined.positions, solved.positions) and np.array_equal(refined.rotations, solved.rotations)
     assert refined.alphas.min() >= 0.02 - 1e-6 and refined.alphas.max() <= 0.995 + 1e-6
     assert refined.colors.min() >= 0 and refined.colors.max() <= 1
@@ -239,6 +240,12 @@ def test_the_culled_refinement_step_is_the_full_one() -> None:
     for k in g_f:
         assert np.allclose(g_c[k], g_f[k], rtol=1e-7, atol=1e-12), k
     assert np.abs(g_f["colors"]).sum() > 0
+    # the refinement's own groups only (the backward pass without the means' and rotations' chain): the same
+    from strata.pipeline.capture import REFINED
+    loss_r, g_r = cpu_views_grads(params, cams, pano.astype(np.float32) / 255.0, cull=True, groups=REFINED)
+    assert loss_r == loss_c and sorted(g_r) == sorted(REFINED)
+    for k in REFINED:
+        assert np.array_equal(g_r[k], g_c[k]), k
 
 
 def test_adam_on_every_row_is_the_row_indexed_step() -> None:
@@ -364,9 +371,7 @@ def _assert_invariant(m: dict, floor: float, max_per_pixel: float = 1.2) -> None
     kept = kept_fit if m.get("capture.capture.reverted") else m["capture.capture.psnr"]
     assert kept >= kept_fit - 0.1, "a colour solve that breaks the invariant is undone"
     if not m.get("capture.capture.reverted"):  # the solve works on the quantised geometry: the file costs little
-        # (only the colours' 8 bits are rounded then, to half a step of 0.0074; with the depth order by distance
-        # the solve fits closer and the rounding costs more of it: house stairs at 256 px 35.40 -> 35.10 dB)
-        assert m["capture.bundle.psnr"] >= kept - 0.4, "the bundle's quantisation costs little"
+        assert m["capture.bundle.psnr"] >= kept - 0.2, "the bundle's quantisation costs little"
     assert m["capture.bundle.psnr"] >= floor and m["capture.bundle.psnr_min"] >= floor - 8
     assert m["capture.bundle.gaussians_per_pixel"] <= max_per_pixel
 

@@ -113,6 +113,11 @@ def test_gradients_match_torch_autograd(seed):
         theirs = t.grad.numpy()
         assert np.abs(theirs).max() > 1e-3, name  # the scene exercises this gradient
         np.testing.assert_allclose(mine, theirs, atol=1e-8 * max(1.0, np.abs(theirs).max()), rtol=1e-6, err_msg=name)
+    # without the geometry's chain (the capture refinement's backward): the other groups to the bit, means and quats zero
+    partial = rf.render_backward(out, upstream, geometry=False)
+    for name in ("log_scales", "colors", "opacity_logits", "mean2d"):
+        assert np.array_equal(getattr(partial, name), getattr(grads, name)), name
+    assert not partial.means.any() and not partial.quats.any()
 
 
 def test_torch_twin_matches_finite_differences():

@@ -3,7 +3,9 @@
 Each pixel's list is walked back to front (T_i = T_{i+1} / (1 - a_i)), tiles dealt round-robin to
 one gradient buffer per worker (no atomics), giving d loss / d (image mean, conic, colour, opacity)
 per Gaussian; one parallel pass then chains those back through the projection to means,
-log-scales, quaternions (xyzw, unnormalised), colours and opacity logits.
+log-scales, quaternions (xyzw, unnormalised), colours and opacity logits; with ``geometry`` False only to
+log-scales, colours and opacity logits (means and quaternions left zero: the capture refinement never
+steps them).
 """
 
 from __future__ import annotations
@@ -105,7 +107,7 @@ def _backward_pixels(start, entries, spacked, sbox, tile, tiles_x, width, height
 
 
 @njit(**JIT)
-def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, campos, focal, width, height,
+def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, campos, focal, width, height, geometry,
                       g_means, g_logs, g_quats, g_colors, g_logits, g_mean2):
     lim_x = FRUSTUM_CLAMP * (width / 2) / focal
     lim_y = FRUSTUM_CLAMP * (height / 2) / focal
@@ -178,38 +180,39 @@ def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, 
                         for b in range(2):
                             s += J[a, r] * Gm[a, b] * J[b, c]
                     gsc[r, c] = s
-            for a in range(2):
-                for c in range(3):
-                    s = 0.0
-                    for b in range(2):
-                        for q in range(3):
-                            s += Gm[a, b] * J[b, q] * sigc[q, c]
-                    gJ[a, c] = 2.0 * s
-            # J's dependence on the camera-space centre
-            gp0 = 0.0
-            gp1 = 0.0
-            gz = 0.0
-            gz += gJ[0, 0] * (-focal / (z * z)) + gJ[1, 1] * (focal / (z * z))
-            if clip_x:
-                lx = min(max(rx, -lim_x), lim_x)
-                gz += gJ[0, 2] * (-focal * lx / (z * z))
-            else:
-                gp0 += gJ[0, 2] * focal / (z * z)
-                gz += gJ[0, 2] * (-2.0 * focal * p0 / (z * z * z))
-            if clip_y:
-                ly = min(max(ry, -lim_y), lim_y)
-                gz += gJ[1, 2] * (focal * ly / (z * z))
-            else:
-                gp1 += gJ[1, 2] * (-focal / (z * z))
-                gz += gJ[1, 2] * (2.0 * focal * p1 / (z * z * z))
-            # the image mean
-            gp0 += gr[0] * focal / z
-            gz += gr[0] * (-focal * p0 / (z * z))
-            gp1 += gr[1] * (-focal / z)
-            gz += gr[1] * (focal * p1 / (z * z))
-            gp2 = -gz
-            for r in range(3):
-                g_means[i, r] = wc[0, r] * gp0 + wc[1, r] * gp1 + wc[2, r] * gp2
+            if geometry:  # the means' gradient: J's and the image mean's dependence on the camera-space centre
+                for a in range(2):
+                    for c in range(3):
+                        s = 0.0
+                        for b in range(2):
+                            for q in range(3):
+                                s += Gm[a, b] * J[b, q] * sigc[q, c]
+                        gJ[a, c] = 2.0 * s
+                # J's dependence on the camera-space centre
+                gp0 = 0.0
+                gp1 = 0.0
+                gz = 0.0
+                gz += gJ[0, 0] * (-focal / (z * z)) + gJ[1, 1] * (focal / (z * z))
+                if clip_x:
+                    lx = min(max(rx, -lim_x), lim_x)
+                    gz += gJ[0, 2] * (-focal * lx / (z * z))
+                else:
+                    gp0 += gJ[0, 2] * focal / (z * z)
+                    gz += gJ[0, 2] * (-2.0 * focal * p0 / (z * z * z))
+                if clip_y:
+                    ly = min(max(ry, -lim_y), lim_y)
+                    gz += gJ[1, 2] * (focal * ly / (z * z))
+                else:
+                    gp1 += gJ[1, 2] * (-focal / (z * z))
+                    gz += gJ[1, 2] * (2.0 * focal * p1 / (z * z * z))
+                # the image mean
+                gp0 += gr[0] * focal / z
+                gz += gr[0] * (-focal * p0 / (z * z))
+                gp1 += gr[1] * (-focal / z)
+                gz += gr[1] * (focal * p1 / (z * z))
+                gp2 = -gz
+                for r in range(3):
+                    g_means[i, r] = wc[0, r] * gp0 + wc[1, r] * gp1 + wc[2, r] * gp2
             # Sigma_c = Wc Sigma Wc^T -> d Sigma = Wc^T gsc Wc
             for r in range(3):
                 for c in range(3):
@@ -230,17 +233,18 @@ def _backward_project(order, buf, means, log_scales, quats, colors, logits, wc, 
                 s = 0.0
                 for r in range(3):
                     s += gm[r, c] * rot[r, c]
-                    gR[r, c] = gm[r, c] * sc
+                    gR[r, c] = gm[r, c] * sc  # for the quaternions
                 g_logs[i, c] = s * sc
-            qx, qy, qz, qw = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
-            nq = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-            x, y, zq, w = qx / nq, qy / nq, qz / nq, qw / nq
-            gx = 2 * y * (gR[0, 1] + gR[1, 0]) + 2 * zq * (gR[0, 2] + gR[2, 0]) - 4 * x * (gR[1, 1] + gR[2, 2]) + 2 * w * (gR[2, 1] - gR[1, 2])
-            gy = -4 * y * (gR[0, 0] + gR[2, 2]) + 2 * x * (gR[0, 1] + gR[1, 0]) + 2 * w * (gR[0, 2] - gR[2, 0]) + 2 * zq * (gR[1, 2] + gR[2, 1])
-            gzq = -4 * zq * (gR[0, 0] + gR[1, 1]) + 2 * w * (gR[1, 0] - gR[0, 1]) + 2 * x * (gR[0, 2] + gR[2, 0]) + 2 * y * (gR[1, 2] + gR[2, 1])
-            gw = 2 * zq * (gR[1, 0] - gR[0, 1]) + 2 * y * (gR[0, 2] - gR[2, 0]) + 2 * x * (gR[2, 1] - gR[1, 2])
-            dot = x * gx + y * gy + zq * gzq + w * gw
-            g_quats[i, 0] = (gx - x * dot) / nq
-            g_quats[i, 1] = (gy - y * dot) / nq
-            g_quats[i, 2] = (gzq - zq * dot) / nq
-            g_quats[i, 3] = (gw - w * dot) / nq
+            if geometry:
+                qx, qy, qz, qw = quats[i, 0], quats[i, 1], quats[i, 2], quats[i, 3]
+                nq = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+                x, y, zq, w = qx / nq, qy / nq, qz / nq, qw / nq
+                gx = 2 * y * (gR[0, 1] + gR[1, 0]) + 2 * zq * (gR[0, 2] + gR[2, 0]) - 4 * x * (gR[1, 1] + gR[2, 2]) + 2 * w * (gR[2, 1] - gR[1, 2])
+                gy = -4 * y * (gR[0, 0] + gR[2, 2]) + 2 * x * (gR[0, 1] + gR[1, 0]) + 2 * w * (gR[0, 2] - gR[2, 0]) + 2 * zq * (gR[1, 2] + gR[2, 1])
+                gzq = -4 * zq * (gR[0, 0] + gR[1, 1]) + 2 * w * (gR[1, 0] - gR[0, 1]) + 2 * x * (gR[0, 2] + gR[2, 0]) + 2 * y * (gR[1, 2] + gR[2, 1])
+                gw = 2 * zq * (gR[1, 0] - gR[0, 1]) + 2 * y * (gR[0, 2] - gR[2, 0]) + 2 * x * (gR[2, 1] - gR[1, 2])
+                dot = x * gx + y * gy + zq * gzq + w * gw
+                g_quats[i, 0] = (gx - x * dot) / nq
+                g_quats[i, 1] = (gy - y * dot) / nq
+                g_quats[i, 2] = (gzq - zq * dot) / nq
+                g_quats[i, 3] = (gw - w * dot) / nq

@@ -166,8 +166,10 @@ def render(params: GaussianParams, camera: RasterCamera, background=(0.0, 0.0, 0
     return RasterResult(rgb, acc, depth, (p, camera, bg, tile, tiles_x, order, start, entries, spacked, sbox, t_final, last))
 
 
-def render_backward(result: RasterResult, grad_rgb: np.ndarray) -> GaussianGrads:
-    """d loss / d parameters from d loss / d rgb ([H, W, 3])."""
+def render_backward(result: RasterResult, grad_rgb: np.ndarray, geometry: bool = True) -> GaussianGrads:
+    """d loss / d parameters from d loss / d rgb ([H, W, 3]). ``geometry`` False: the means' and quaternions'
+    gradients are not computed (left zero; every other group is the same to the bit): for an optimiser that
+    never steps them (the capture refinement)."""
     p, camera, bg, tile, tiles_x, order, start, entries, spacked, sbox, t_final, last = result.state
     w, h = camera.width, camera.height
     grad_rgb = np.ascontiguousarray(grad_rgb, np.float64)
@@ -180,7 +182,7 @@ def render_backward(result: RasterResult, grad_rgb: np.ndarray) -> GaussianGrads
     out = GaussianGrads(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 4)), np.zeros((n, 3)), np.zeros(n), np.zeros((n, 2)))
     wc = np.ascontiguousarray(camera.rotation.T, np.float64)
     _backward_project(order, buf, p.means, p.log_scales, p.quats, p.colors, p.opacity_logits, wc,
-                      np.ascontiguousarray(camera.position, np.float64), camera.focal, w, h,
+                      np.ascontiguousarray(camera.position, np.float64), camera.focal, w, h, bool(geometry),
                       out.means, out.log_scales, out.quats, out.colors, out.opacity_logits, out.mean2d)
     return out
 

@@ -35,7 +35,8 @@ from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
 from ..bundle.spz import SpzWriteOptions
 from ..ops import raster_fast as rf
-from ..ops.keyframes import pixel_rays
+from ..ops.keyframes import pixel_rays, view_cull
+from ..ops.keyframes import subset as view_subset
 from ..ops.raster_sums import weighted_sums_views
 from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, conjugate_gradients, render_weights_views, seen_columns
 from ..ops.tangent import cube_views, sample_erp, view_rotation
@@ -265,9 +266,13 @@ class CaptureRefineConfig:
     iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else 0: off on the CPU); 0: off
     scale: float = 0.25  # view side per panorama width (fov 90: a view's centre pixel spans an ERP pixel at the equator)
     max_size: int = 512
-    lr_color: float = 0.02  # (0.01 / 0.02 / 0.03 with the others in proportion: 33.20 / 33.36 / 33.32 dB after 30 iterations, bedroom photo at 512)
-    lr_opacity: float = 0.1  # on the logit
-    lr_log_scale: float = 0.02
+    # Adam's rates: colours start at the solve's optimum (a large colour step only adds noise), the gain is in
+    # opacities and sizes. Granite lake photo at 1024, 10 iterations, (colour, opacity, log-scale) x (0.02, 0.1,
+    # 0.02): (1, 1, 1) 34.65 dB / worst 25.77, (0.25, 2, 2) 36.56, (0.25, 4, 4) 36.77 / 26.99, (0.1, 4, 4) 36.83,
+    # (0.5, 4, 4) 36.35, (0.25, 8, 8) 36.34 / 27.52; (1, 1, 1) 37.29 / 27.40 at 39 iterations, (0.25, 4, 4) 39.21 / 29.66 at 34
+    lr_color: float = 0.005
+    lr_opacity: float = 0.4  # on the logit
+    lr_log_scale: float = 0.08
     backend: str = "auto"  # "cpu" (raster_fast), "gsplat" (CUDA), "auto" (gsplat when available)
     seed: int = 0
 
@@ -303,10 +308,11 @@ def refine_cameras(width: int, config: CaptureRefineConfig, rng: np.random.Gener
 
 def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
                   config: CaptureRefineConfig = CaptureRefineConfig(), iterations: int | None = None,
-                  backend: str | None = None, callback=None) -> tuple[Splats, dict]:
+                  backend: str | None = None, callback=None, views_grads=None) -> tuple[Splats, dict]:
     """-> (``splats`` with colours, opacities and scales refined; means and rotations as given), a report
     (per-iteration loss as PSNR, seconds, the backend). World space, everything the capture point shows.
-    ``callback(i, current)`` after iteration i (``current()`` -> the Splats so far): the bench's checkpoints."""
+    ``callback(i, current)`` after iteration i (``current()`` -> the Splats so far): the bench's checkpoints.
+    ``views_grads(params, cams, pano)`` -> (loss, grads): the step (None: the backend's; the bench's baselines)."""
     from .fit import Adam
 
     config.validate()
@@ -324,7 +330,8 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
     pano = panorama.astype(np.float32) / 255.0
     rng = np.random.default_rng(config.seed)
-    views_grads = gsplat_views_grads if backend == "gsplat" else partial(cpu_views_grads, groups=REFINED)
+    if views_grads is None:
+        views_grads = gsplat_views_grads if backend == "gsplat" else partial(cpu_views_grads, groups=REFINED)
     history = []
     for _ in range(iterations):
         loss, grads = views_grads(params, refine_cameras(panorama.shape[1], config, rng), pano)
@@ -342,18 +349,20 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
 def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray,  # [H, W, 3] float 0..1
                     cull: bool = True, groups: tuple[str, ...] | None = None) -> tuple[float, dict[str, np.ndarray]]:
     """-> (the mean squared error over ``cams``, its gradient per parameter group: ``groups``, default all) on
-    raster_fast. With ``cull`` each view renders only the Gaussians that can reach it (a cube face sees ~1/5
-    of the sphere: half the time of projecting everything six times); without, every Gaussian (the reference)."""
-    from .fit import _GROUPS, _cull, _subset
+    raster_fast. With ``cull`` each view renders only the Gaussians that can reach it (``ops.keyframes.view_cull``:
+    its frustum, padded; a cube face sees ~1/6 of the sphere); without, every Gaussian (the reference)."""
+    from .fit import _GROUPS
 
     grads = {k: np.zeros_like(getattr(params, k)) for k in (groups or _GROUPS)}
+    geometry = "means" in grads or "quats" in grads  # else the backward pass skips their chain (``render_backward``)
     loss = 0.0
     every = np.arange(params.count)
-    for cam, sel in zip(cams, _cull(params, [(None, c) for c in cams]) if cull else [every] * len(cams)):
-        out = rf.render(_subset(params, sel), cam)
+    for cam in cams:
+        sel = view_cull(params, cam) if cull else every
+        out = rf.render(view_subset(params, sel), cam)
         diff = out.rgb - sample_erp(pano, _camera_directions(cam))
         loss += float(np.mean(diff * diff)) / len(cams)
-        g = rf.render_backward(out, 2.0 * diff / diff.size)
+        g = rf.render_backward(out, 2.0 * diff / diff.size, geometry)
         for k in grads:
             grads[k][sel] += getattr(g, k)
     return loss, grads
