@@ -46,7 +46,7 @@ class BuildConfig:
     fit: FitConfig = field(default_factory=lambda: FitConfig(enabled=False))
     capture: CaptureSolveConfig = field(default_factory=CaptureSolveConfig)
     # colours, opacities and sizes refined against the panorama (means and rotations fixed): automatic = on with
-    # gsplat (CUDA), off on the CPU, where it costs ~1.5 s (512 px) to ~6 s (1024 px) an iteration; --refine N runs it
+    # gsplat (CUDA), off on the CPU, where it costs ~1 CPU s an iteration at 1024 px (README); --refine N runs it
     refine: CaptureRefineConfig = field(default_factory=CaptureRefineConfig)
     superres: SuperResConfig = field(default_factory=SuperResConfig)  # far layers x2 before the lift (off: bench/superres_layers.py)
     walkable: WalkableConfig = field(default_factory=WalkableConfig)  # scene.json "walkable" (strata.ops.walkable)
