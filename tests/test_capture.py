@@ -219,7 +219,9 @@ def test_refine_parts_gives_each_object_its_own_in_its_frame() -> None:
     whole, _ = refine_splats(merged([ScenePart(quantised(layer)), ScenePart(quantised(local), t)]), pano, CaptureRefineConfig(),
                              iterations=3, backend="cpu")
     back = merged(out)
-    assert np.allclose(back.scales, whole.scales, rtol=1e-4) and np.allclose(back.colors, whole.colors, atol=1e-6)
+    # colours at white / black are given back as the SPZ level just past them (stored_past_the_bounds)
+    from strata.pipeline.capture import stored_past_the_bounds
+    assert np.allclose(back.scales, whole.scales, rtol=1e-4) and np.allclose(back.colors, stored_past_the_bounds(whole.colors), atol=1e-6)
     assert np.allclose(out[1].splats.positions, quantised(local).positions)
 
 
@@ -289,11 +291,13 @@ def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
     assert np.corrcoef(res.grads.colors.ravel(), grads["colors"].ravel())[0, 1] > 0.95
 
 
-def test_the_capture_refinement_is_off_on_the_cpu_by_default_and_checks_its_fields() -> None:
+def test_the_capture_refinement_runs_a_few_cpu_iterations_up_to_1024_px_and_checks_its_fields() -> None:
     from strata.pipeline.fit import gsplat_available
 
-    iterations, backend = CaptureRefineConfig().resolved()
-    assert (iterations, backend) == ((300, "gsplat") if gsplat_available() else (0, "cpu"))
+    for width, cpu in ((512, 5), (1024, 5), (2048, 0), (None, 0)):
+        iterations, backend = CaptureRefineConfig().resolved(width)
+        assert (iterations, backend) == ((300, "gsplat") if gsplat_available() else (cpu, "cpu")), width
+    assert CaptureRefineConfig(iterations=0).resolved(512)[0] == 0 and CaptureRefineConfig(iterations=7).resolved(4096)[0] == 7
     for bad, field in ((dict(iterations=-2), "refine.iterations"), (dict(scale=0.0), "refine.scale"),
                        (dict(lr_opacity=-1.0), "refine.lr_opacity"), (dict(backend="tpu"), "refine.backend")):
         with pytest.raises(StageError, match=field):
@@ -413,3 +417,21 @@ def test_degenerate_panoramas_keep_the_invariant(tmp_path: Path) -> None:
     assert m["capture.bundle.holes"] < 0.002, "a dark sky keeps its Gaussians"
     assert m["capture.bundle.psnr"] > 25
 
+
+
+def test_white_and_black_are_stored_as_the_levels_past_them() -> None:
+    """SPZ rounds a colour of exactly 1.0 to 0.9978 (half a display level dark) and 0.0 to +0.0022; a colour the
+    solve holds at a bound is stored as the first level past it, which the clamps show as the bound itself."""
+    from strata.pipeline.capture import STORED_BLACK, STORED_WHITE, stored_past_the_bounds
+
+    c = np.array([[1.0, 0.0, 0.5], [1.2, -0.1, 0.999]])
+    out = stored_past_the_bounds(c)
+    assert np.array_equal(out, [[STORED_WHITE, STORED_BLACK, 0.5], [STORED_WHITE, STORED_BLACK, 0.999]])
+    n = len(c)
+    s = Splats(np.zeros((n, 3)), np.full((n, 3), 0.01), np.tile([0, 0, 0, 1.0], (n, 1)), out, np.full(n, 0.9))
+    stored = quantised(s).colors
+    assert np.allclose(stored[:, :2], out[:, :2], atol=1e-6)  # the levels themselves: the round trip keeps them
+    assert 1.0 < STORED_WHITE < 1.0 + 0.0075 and -0.0075 < STORED_BLACK < 0.0
+    assert np.all(np.clip(stored[:, :2], 0, 1) == [1.0, 0.0])  # shown at the bound
+    plain = quantised(dataclasses.replace(s, colors=c.clip(0, 1))).colors
+    assert plain[0, 0] < 0.998 and plain[0, 1] > 0.002  # what round-to-nearest would store

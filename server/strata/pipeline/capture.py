@@ -33,7 +33,8 @@ from scipy.spatial.transform import Rotation
 from ..bundle.io import decode_splats, encode_splats
 from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
-from ..bundle.spz import SpzWriteOptions
+from ..bundle.spz import COLOR_SCALE, SpzWriteOptions
+from ..ops.sh import C0
 from ..ops import raster_fast as rf
 from ..ops.keyframes import pixel_rays, view_cull
 from ..ops.keyframes import subset as view_subset
@@ -87,10 +88,35 @@ def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world u
 QUANTISE_SPZ = SpzWriteOptions(gzip_level=0)  # the bundle's SPZ quantisation, its gzip stream left uncompressed
 
 
-def quantised(s: Splats) -> Splats:
+def _level_colour(level: float) -> float:  # an SPZ colour byte's decoded colour (SPEC.md "SPZ")
+    return 0.5 + C0 * (level - 127.5) / (COLOR_SCALE * 255.0)
+
+
+def _colour_level(c: float) -> float:  # the (fractional) byte a colour encodes to before rounding
+    return (c - 0.5) / C0 * COLOR_SCALE * 255.0 + 127.5
+
+
+# SPZ stores a colour to 1/135 of the black-white range: round to nearest puts white (1.0) at 0.9978 and black at
+# +0.0022, half a level of the display off, and a scene clipped to white in places holds many such Gaussians
+# (the house-stairs render at 1024: 36 % of its Gaussians; the file cost 0.58 dB at the capture point). A colour at
+# a bound is stored as the first level at or past it instead, which the renderers' clamp (at 0) and the display's
+# (at 1) show as the bound itself.
+STORED_WHITE = _level_colour(np.ceil(_colour_level(CLIP_HI)))  # 1.0052
+STORED_BLACK = _level_colour(np.floor(_colour_level(CLIP_LO)))  # -0.0052
+
+
+def stored_past_the_bounds(colors: np.ndarray) -> np.ndarray:
+    """Colours at (or past) white / black -> the SPZ level just past that bound (STORED_WHITE / STORED_BLACK)."""
+    out = np.where(colors >= CLIP_HI, STORED_WHITE, colors)
+    return np.where(out <= CLIP_LO, STORED_BLACK, out)
+
+
+def quantised(s: Splats, fractional_bits: int | None = None) -> Splats:
     """``s`` as the bundle will store it: an SPZ round trip (``bundle.io.as_stored``) with the same blocks in an
-    uncompressed gzip stream, so the same values without the time compressing them (a 2048 scene: ~1 s)."""
-    return decode_splats(encode_splats(s, "spz", QUANTISE_SPZ), "stored.spz")
+    uncompressed gzip stream, so the same values without the time compressing them (a 2048 scene: ~1 s).
+    ``fractional_bits``: the positions' fixed point of the file ``s`` will be part of (None: ``s``'s own)."""
+    options = QUANTISE_SPZ if fractional_bits is None else replace(QUANTISE_SPZ, fractional_bits=fractional_bits)
+    return decode_splats(encode_splats(s, "spz", options), "stored.spz")
 
 
 def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
@@ -137,6 +163,7 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     step, held_before, held_after = _held_out_step(params, seen, x0, solved, pano, config, reference)
     out = c0.copy()
     out[seen] = x0 + step * (solved - x0)
+    out = stored_past_the_bounds(out)
     residual = a @ out[seen] - y
     report = {"solved": len(seen), "pixels": int(w.shape[0]), "weights": int(w.nnz), "iterations": it,
               "rms_before": round(float(np.sqrt(np.mean((a @ x0 - y) ** 2))) * 255, 3),
@@ -245,6 +272,11 @@ def give_back(stored: list[ScenePart], colors: np.ndarray, alphas: np.ndarray | 
 # ---------------------------------------------------------------- the capture refinement
 
 REFINE_GPU_ITERATIONS = 300  # the automatic count where gsplat runs (CUDA): seconds there, minutes on 2 CPU cores
+# ... and on the CPU, for panoramas up to REFINE_CPU_MAX_WIDTH: 5 iterations at 1024 cost ~5-6 s with their check for
+# +1.2..1.9 dB mean and +1.0..1.9 worst view at the capture point (bench/capture_refine.py, 37a31e8's rates); at 2048 an
+# iteration costs ~5 CPU s and the build is at its 90 s budget already, so none there
+REFINE_CPU_ITERATIONS = 5
+REFINE_CPU_MAX_WIDTH = 1024
 OPACITY_RANGE = (0.02, 0.995)  # a refined opacity stays within this (never gone: the pixel it stands for is seen)
 REFINED = ("log_scales", "colors", "opacity_logits")  # what the refinement steps (means and rotations never)
 
@@ -263,7 +295,7 @@ class CaptureRefineConfig:
 
     Views: each iteration a cube at a fresh random rotation (seeded), 90 degrees, at the evaluation's
     angular resolution (``scale`` x the panorama width a side): never the evaluation's fixed views."""
-    iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else 0: off on the CPU); 0: off
+    iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else REFINE_CPU_ITERATIONS up to REFINE_CPU_MAX_WIDTH px, 0 wider); 0: off
     scale: float = 0.25  # view side per panorama width (fov 90: a view's centre pixel spans an ERP pixel at the equator)
     max_size: int = 512
     # Adam's rates: colours start at the solve's optimum (a large colour step only adds noise), the gain is in
@@ -289,14 +321,15 @@ class CaptureRefineConfig:
         if self.backend not in ("cpu", "gsplat", "auto"):
             raise StageError("refine.backend", f"{self.backend!r} must be 'cpu', 'gsplat' or 'auto'")
 
-    def resolved(self) -> tuple[int, str]:
-        """-> (iterations, backend) this machine runs."""
+    def resolved(self, width: int | None = None) -> tuple[int, str]:
+        """-> (iterations, backend) this machine runs for a panorama ``width`` px wide (None: unknown, no CPU iterations)."""
         from .fit import gsplat_available
 
         gpu = self.backend == "gsplat" or (self.backend == "auto" and gsplat_available())
         if self.backend == "gsplat" and not gsplat_available():
             raise StageError("refine.backend", "'gsplat' needs CUDA and the gsplat package; use 'cpu' or 'auto'")
-        iterations = self.iterations if self.iterations >= 0 else (REFINE_GPU_ITERATIONS if gpu else 0)
+        cpu = REFINE_CPU_ITERATIONS if width is not None and width <= REFINE_CPU_MAX_WIDTH else 0
+        iterations = self.iterations if self.iterations >= 0 else (REFINE_GPU_ITERATIONS if gpu else cpu)
         return iterations, "gsplat" if gpu else "cpu"
 
 
@@ -397,4 +430,4 @@ def refine_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureRe
     refined, report = refine_splats(whole, panorama, config, iterations)
     if refined is whole:
         return stored, report
-    return give_back(stored, refined.colors, refined.alphas, refined.scales / np.maximum(whole.scales, 1e-12)), report
+    return give_back(stored, stored_past_the_bounds(refined.colors), refined.alphas, refined.scales / np.maximum(whole.scales, 1e-12)), report

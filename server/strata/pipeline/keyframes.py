@@ -41,6 +41,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..backends.diffusion.sds import SdsConfig
+from ..bundle.spz import choose_fractional_bits
 from ..bundle.splats import Splats
 from ..ops import keyframes as kf
 from ..ops.keyframe_probe import ProbeScene, probe_maps_many, reaching_new
@@ -48,7 +49,7 @@ from ..ops import raster_fast as rf
 from ..ops.erp import directions_to_erp
 from ..ops.inpaint import inpaint_view
 from ..ops.tangent import cube_views, sample_erp, view_rotation
-from .capture import CLIP_HI, CLIP_LO, OPACITY_RANGE, ScenePart
+from .capture import CLIP_HI, CLIP_LO, OPACITY_RANGE, ScenePart, quantised
 from .errors import StageError
 
 METHODS = ("migan", "membrane")
@@ -303,20 +304,34 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
         offset += m
     out_parts = list(parts)
     runs: dict[str, list] = {}
+    beyond = 0
     for l in range(layers):
         pieces = [parts[l].splats]
         at = parts[l].splats.count
+        # never coarsen the layer's stored precision: SPZ's fixed-point positions take fewer fractional bits when a
+        # coordinate grows past 2^(23 - bits) m, which moves every Gaussian already solved for the capture point
+        # (a hole's depth from a far ground plane can land kilometres out)
+        bits = choose_fractional_bits(parts[l].splats.positions, None) if parts[l].splats.count else None
+        reach = (2**23 - 1) / 2**bits if bits is not None else np.inf
         for batch in new:
             sel = batch["layer"] == l
+            far = sel & (np.abs(batch["positions"]).max(axis=1) > reach)
+            beyond += int(far.sum())
+            sel &= ~far
             if not sel.any():
                 continue
-            pieces.append(Splats(batch["positions"][sel], batch["scales"][sel], batch["rotations"][sel], batch["colors"][sel],
-                                 batch["alphas"][sel], np.zeros((int(sel.sum()), parts[l].splats.sh.shape[1], 3), np.float32)))
+            # as the bundle will store them, on the layer's own fixed point (the rows already there are, since the
+            # capture solve): by distance from the capture point the Gaussians of a surface tie with their
+            # neighbours, and a sub-millimetre move in the file would flip the order the build's check judged
+            pieces.append(quantised(Splats(batch["positions"][sel], batch["scales"][sel], batch["rotations"][sel], batch["colors"][sel],
+                                           batch["alphas"][sel], np.zeros((int(sel.sum()), parts[l].splats.sh.shape[1], 3), np.float32)),
+                                    bits))
             runs.setdefault(str(l), []).append([batch["keyframe"], at, int(sel.sum())])
             at += int(sel.sum())
         if len(pieces) > 1:
             out_parts[l] = ScenePart(Splats.concat(pieces), parts[l].transform)
-    report.update({"added": int(current.count - n_old), "layers": runs, "seconds": round(time.perf_counter() - start, 3)})
+    report.update({"added": int(current.count - n_old) - beyond, "beyond_range": beyond, "layers": runs,
+                   "seconds": round(time.perf_counter() - start, 3)})
     return out_parts, report
 
 
