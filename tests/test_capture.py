@@ -291,10 +291,11 @@ def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
     assert np.corrcoef(res.grads.colors.ravel(), grads["colors"].ravel())[0, 1] > 0.95
 
 
-def test_the_capture_refinement_runs_a_few_cpu_iterations_up_to_1024_px_and_checks_its_fields() -> None:
+def test_the_capture_refinement_is_off_on_the_cpu_by_default_and_checks_its_fields() -> None:
+    from strata.pipeline.capture import REFINE_CPU_ITERATIONS
     from strata.pipeline.fit import gsplat_available
 
-    for width, cpu in ((512, 5), (1024, 5), (2048, 0), (None, 0)):
+    for width, cpu in ((512, REFINE_CPU_ITERATIONS), (1024, REFINE_CPU_ITERATIONS), (2048, 0), (None, 0)):
         iterations, backend = CaptureRefineConfig().resolved(width)
         assert (iterations, backend) == ((300, "gsplat") if gsplat_available() else (cpu, "cpu")), width
     assert CaptureRefineConfig(iterations=0).resolved(512)[0] == 0 and CaptureRefineConfig(iterations=7).resolved(4096)[0] == 7
