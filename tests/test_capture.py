@@ -295,10 +295,9 @@ def test_the_capture_refinement_is_off_on_the_cpu_by_default_and_checks_its_fiel
     from strata.pipeline.capture import REFINE_CPU_ITERATIONS
     from strata.pipeline.fit import gsplat_available
 
-    for width, cpu in ((512, REFINE_CPU_ITERATIONS), (1024, REFINE_CPU_ITERATIONS), (2048, 0), (None, 0)):
-        iterations, backend = CaptureRefineConfig().resolved(width)
-        assert (iterations, backend) == ((300, "gsplat") if gsplat_available() else (cpu, "cpu")), width
-    assert CaptureRefineConfig(iterations=0).resolved(512)[0] == 0 and CaptureRefineConfig(iterations=7).resolved(4096)[0] == 7
+    iterations, backend = CaptureRefineConfig().resolved()
+    assert REFINE_CPU_ITERATIONS == 0 and (iterations, backend) == ((300, "gsplat") if gsplat_available() else (0, "cpu"))
+    assert CaptureRefineConfig(iterations=0).resolved()[0] == 0 and CaptureRefineConfig(iterations=7).resolved()[0] == 7
     for bad, field in ((dict(iterations=-2), "refine.iterations"), (dict(scale=0.0), "refine.scale"),
                        (dict(lr_opacity=-1.0), "refine.lr_opacity"), (dict(backend="tpu"), "refine.backend")):
         with pytest.raises(StageError, match=field):

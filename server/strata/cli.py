@@ -301,9 +301,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"strata: error: {folder}: neither ground truth (ground_truth/) nor a bundle (scene.json) to score; "
               "make one with `strata generate`", file=sys.stderr)
         return 2
-    if not (args.zoom == 0 or 1 <= args.zoom <= 8):
-        print(f"strata: error: --zoom: {args.zoom} must be 0 (off) or within 1..8", file=sys.stderr)
-        return 2
     config = EvalConfig(view_size=args.view_size, views_per_offset=args.views, baseline_width=args.baseline_width, seed=args.seed,
                         zoom=args.zoom)
     report = evaluate_folder(folder, config, sheet=not args.no_sheet)
@@ -450,7 +447,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--baseline-width", type=int, default=768, help="ERP width the baseline is lifted at (default 768)")
     ev.add_argument("--seed", type=int, default=0, help="camera placement seed (default 0)")
     ev.add_argument("--no-sheet", action="store_true", help="skip the contact sheet PNG (eval_contact_sheet.png)")
-    ev.add_argument("--zoom", type=int, default=3, help="also score the capture-point views magnified this many times, 1-8 (0: not; default 3)")
+    ev.add_argument("--zoom", type=int, default=3, choices=range(9), metavar="N", help="also score the capture-point views magnified this many times, 1-8 (0: not; default 3)")
     ev.set_defaults(func=cmd_eval)
 
     ed = sub.add_parser("edit", help="move / rotate / scale / hide an object of a scene folder (a new revision; undo with --undo)")

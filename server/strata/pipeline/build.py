@@ -149,7 +149,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         # the held-out views inside the solve can accept a step the capture check does not: then it is undone
         keep_or_undo("capture", before, ("fit", "lift"))
     refine_report = None
-    refine_iterations, _ = config.refine.resolved(reference.shape[1])
+    refine_iterations, _ = config.refine.resolved()
     if refine_iterations:
         report("refine", 0.94)
         start = time.perf_counter()

@@ -272,13 +272,12 @@ def give_back(stored: list[ScenePart], colors: np.ndarray, alphas: np.ndarray | 
 # ---------------------------------------------------------------- the capture refinement
 
 REFINE_GPU_ITERATIONS = 300  # the automatic count where gsplat runs (CUDA): seconds there, minutes on 2 CPU cores
-# ... and on the CPU for panoramas up to REFINE_CPU_MAX_WIDTH: none. 5 iterations at 1024 (~5-6 s with their check)
+# ... and on the CPU: none. 5 iterations at 1024 (~5-6 s with their check)
 # gained 0.9..2.8 dB at the capture views' resolution on all 19 bench inputs but lost up to 3.3 dB on the same views
 # magnified 3x (15 of 19; alpine photo 38.60 -> 35.35, lakeshore 38.93 -> 35.89, street 40.60 -> 38.95: 6b3fe08's
 # bench/capture_fidelity.py run): fitted at one resolution it shrinks Gaussians into a grid a screen shows. Off until
 # its loss sees magnified views too; --refine N runs it
 REFINE_CPU_ITERATIONS = 0
-REFINE_CPU_MAX_WIDTH = 1024
 OPACITY_RANGE = (0.02, 0.995)  # a refined opacity stays within this (never gone: the pixel it stands for is seen)
 REFINED = ("log_scales", "colors", "opacity_logits")  # what the refinement steps (means and rotations never)
 
@@ -297,7 +296,7 @@ class CaptureRefineConfig:
 
     Views: each iteration a cube at a fresh random rotation (seeded), 90 degrees, at the evaluation's
     angular resolution (``scale`` x the panorama width a side): never the evaluation's fixed views."""
-    iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else REFINE_CPU_ITERATIONS (0) up to REFINE_CPU_MAX_WIDTH px, 0 wider); 0: off
+    iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else REFINE_CPU_ITERATIONS, 0); 0: off
     scale: float = 0.25  # view side per panorama width (fov 90: a view's centre pixel spans an ERP pixel at the equator)
     max_size: int = 512
     # Adam's rates: colours start at the solve's optimum (a large colour step only adds noise), the gain is in
@@ -323,15 +322,14 @@ class CaptureRefineConfig:
         if self.backend not in ("cpu", "gsplat", "auto"):
             raise StageError("refine.backend", f"{self.backend!r} must be 'cpu', 'gsplat' or 'auto'")
 
-    def resolved(self, width: int | None = None) -> tuple[int, str]:
-        """-> (iterations, backend) this machine runs for a panorama ``width`` px wide (None: unknown, no CPU iterations)."""
+    def resolved(self) -> tuple[int, str]:
+        """-> (iterations, backend) this machine runs."""
         from .fit import gsplat_available
 
         gpu = self.backend == "gsplat" or (self.backend == "auto" and gsplat_available())
         if self.backend == "gsplat" and not gsplat_available():
             raise StageError("refine.backend", "'gsplat' needs CUDA and the gsplat package; use 'cpu' or 'auto'")
-        cpu = REFINE_CPU_ITERATIONS if width is not None and width <= REFINE_CPU_MAX_WIDTH else 0
-        iterations = self.iterations if self.iterations >= 0 else (REFINE_GPU_ITERATIONS if gpu else cpu)
+        iterations = self.iterations if self.iterations >= 0 else (REFINE_GPU_ITERATIONS if gpu else REFINE_CPU_ITERATIONS)
         return iterations, "gsplat" if gpu else "cpu"
 
 
