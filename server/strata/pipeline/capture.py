@@ -272,12 +272,12 @@ def give_back(stored: list[ScenePart], colors: np.ndarray, alphas: np.ndarray | 
 # ---------------------------------------------------------------- the capture refinement
 
 REFINE_GPU_ITERATIONS = 300  # the automatic count where gsplat runs (CUDA): seconds there, minutes on 2 CPU cores
-# ... and on the CPU: none. 5 iterations at 1024 (~5-6 s with their check)
-# gained 0.9..2.8 dB at the capture views' resolution on all 19 bench inputs but lost up to 3.3 dB on the same views
-# magnified 3x (15 of 19; alpine photo 38.60 -> 35.35, lakeshore 38.93 -> 35.89, street 40.60 -> 38.95: 6b3fe08's
-# bench/capture_fidelity.py run): fitted at one resolution it shrinks Gaussians into a grid a screen shows. Off until
-# its loss sees magnified views too; --refine N runs it
-REFINE_CPU_ITERATIONS = 0
+# ... and on the CPU, for panoramas up to REFINE_CPU_MAX_WIDTH px wide (~2.3 CPU s an iteration at 1024 with views
+# at 1.5x, ``scale``; 2048: ~4x the Gaussians and pixels, past the build's budget). Fitted on views at the capture
+# views' own resolution (6b3fe08's 5 iterations) it gained 0.9..2.8 dB there on all 19 bench inputs but lost up to
+# 3.3 dB on the same views magnified 3x (15 of 19); at 1.5x it gains at both (README "capture refinement")
+REFINE_CPU_ITERATIONS = 0  # off until the whole bench has run with views at 1.5x
+REFINE_CPU_MAX_WIDTH = 1024
 OPACITY_RANGE = (0.02, 0.995)  # a refined opacity stays within this (never gone: the pixel it stands for is seen)
 REFINED = ("log_scales", "colors", "opacity_logits")  # what the refinement steps (means and rotations never)
 
@@ -294,11 +294,23 @@ class CaptureRefineConfig:
     rotations are never stepped, so every Gaussian stays on its own pixel's ray (the capture-point
     invariant cannot be traded for the loss) and off-centre views keep the lifted geometry.
 
-    Views: each iteration a cube at a fresh random rotation (seeded), 90 degrees, at the evaluation's
-    angular resolution (``scale`` x the panorama width a side): never the evaluation's fixed views."""
-    iterations: int = -1  # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else REFINE_CPU_ITERATIONS, 0); 0: off
-    scale: float = 0.25  # view side per panorama width (fov 90: a view's centre pixel spans an ERP pixel at the equator)
-    max_size: int = 512
+    Views: each iteration a cube at a fresh random rotation (seeded), 90 degrees, ``scale`` x the panorama width a
+    side: never the evaluation's fixed views, and finer than the panorama. The rasterisers' LOW_PASS (0.1 px^2) is
+    0.4 of a lifted Gaussian's own variance (sigma ~0.5 px) at one view pixel per ERP pixel; fitted there, the loss pays the
+    low-pass back by sharpening (sizes shrunk, colours and opacities contrasted), which a screen that magnifies
+    the same Gaussians shows as a grid of dots (granite lake photo at 1024, 5 iterations at 1x: capture views
+    37.16 -> 38.42 dB, magnified 3x 37.82 -> 35.52; a floor on the sizes at their start still lost 0.67 dB
+    magnified, colours and opacities alone 1.21). At 1.5x the low-pass is 0.044 px^2 of an ERP pixel and
+    what the loss rewards holds magnified too (3 iterations: 38.68 / 39.23 dB)."""
+    # -1: automatic (REFINE_GPU_ITERATIONS with gsplat and CUDA, else REFINE_CPU_ITERATIONS up to REFINE_CPU_MAX_WIDTH
+    # px wide, none wider); 0: off
+    iterations: int = -1
+    # view side per panorama width (fov 90; 0.25: a view's centre pixel spans an ERP pixel at the equator, the
+    # capture views' own resolution): 1.5x finer. Lake / procedural street at 1024 (capture views / magnified 3x, dB,
+    # from 37.16 / 37.82 and 40.15 / 40.62): 0.25 x 5 iterations 38.42 / 35.52 and 41.59 / 38.95; 0.375 x 3
+    # 38.68 / 39.23 and 41.98 / 42.12; 0.5 x 3 38.01 / 39.96 and 41.42 / 42.78 (1.5x the CPU seconds of 0.375)
+    scale: float = 0.375
+    max_size: int = 1024  # px a side at most (2048 px panoramas: 768, 1.5x too)
     # Adam's rates: colours start at the solve's optimum (a large colour step only adds noise), the gain is in
     # opacities and sizes. Granite lake photo at 1024, 10 iterations, (colour, opacity, log-scale) x (0.02, 0.1,
     # 0.02): (1, 1, 1) 34.65 dB / worst 25.77, (0.25, 2, 2) 36.56, (0.25, 4, 4) 36.77 / 26.99, (0.1, 4, 4) 36.83,
@@ -322,14 +334,20 @@ class CaptureRefineConfig:
         if self.backend not in ("cpu", "gsplat", "auto"):
             raise StageError("refine.backend", f"{self.backend!r} must be 'cpu', 'gsplat' or 'auto'")
 
-    def resolved(self) -> tuple[int, str]:
-        """-> (iterations, backend) this machine runs."""
+    def resolved(self, width: int | None = None) -> tuple[int, str]:
+        """-> (iterations, backend) this machine runs on a panorama ``width`` px wide (None: at most
+        REFINE_CPU_MAX_WIDTH)."""
         from .fit import gsplat_available
 
         gpu = self.backend == "gsplat" or (self.backend == "auto" and gsplat_available())
         if self.backend == "gsplat" and not gsplat_available():
             raise StageError("refine.backend", "'gsplat' needs CUDA and the gsplat package; use 'cpu' or 'auto'")
-        iterations = self.iterations if self.iterations >= 0 else (REFINE_GPU_ITERATIONS if gpu else REFINE_CPU_ITERATIONS)
+        if self.iterations >= 0:
+            iterations = self.iterations
+        elif gpu:
+            iterations = REFINE_GPU_ITERATIONS
+        else:
+            iterations = REFINE_CPU_ITERATIONS if width is None or width <= REFINE_CPU_MAX_WIDTH else 0
         return iterations, "gsplat" if gpu else "cpu"
 
 
@@ -349,7 +367,7 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     from .fit import Adam
 
     config.validate()
-    auto_iterations, auto_backend = config.resolved()
+    auto_iterations, auto_backend = config.resolved(panorama.shape[1])
     iterations = auto_iterations if iterations is None else iterations
     backend = backend or auto_backend
     start = time.perf_counter()
@@ -424,7 +442,12 @@ def refine_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureRe
                  iterations: int | None = None) -> tuple[list[ScenePart], dict]:
     """``refine_splats`` over the whole scene (the parts as the bundle stores them), each part given back
     its own: colours and opacities as refined, its scales times the refined factor (an object's local
-    scales by the same factor as its world ones: its transform scales uniformly)."""
+    scales by the same factor as its world ones: its transform scales uniformly). With an automatic count
+    (``config.iterations`` -1) that is none for this panorama's width (CPU, wider than REFINE_CPU_MAX_WIDTH) the
+    parts come back as given, whatever ``iterations`` says (the build passes ``resolved()``'s, width-free)."""
+    _, backend = config.resolved()
+    if iterations == 0 or config.iterations == -1 and backend == "cpu" and panorama.shape[1] > REFINE_CPU_MAX_WIDTH:
+        return parts, {"iterations": 0, "backend": backend, "seconds": 0.0}
     stored = stored_parts(parts)
     whole = merged(stored)
     refined, report = refine_splats(whole, panorama, config, iterations)
