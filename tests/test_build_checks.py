@@ -9,6 +9,7 @@ from strata.bundle.manifest import read_manifest
 from strata.bundle.scene_bundle import load_bundle_splats
 from strata.eval.capture import CaptureConfig, capture_fidelity
 from strata.pipeline.build import BuildConfig, build_scene
+from strata.pipeline.keyframes import KeyframeConfig
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
 
@@ -25,3 +26,21 @@ def test_the_shared_reference_views_give_a_fresh_evaluations_figures(tmp_path):
     for key in ("psnr", "psnr_min", "ssim", "holes", "lpips", "views", "size"):
         assert metrics[f"capture.bundle.{key}"] == fresh[key], key
     assert np.isfinite(metrics["capture.lift.psnr"]) and metrics["capture.lift.psnr"] > 15
+
+
+def test_colours_are_solved_again_over_what_the_keyframes_add(tmp_path):
+    """The keyframes' Gaussians the capture point sees change what its pixels blend: the build solves the
+    colours again over everything, so the stage is kept and the capture point is no worse than after the
+    first solve (before, 1024 px real rooms lost 0.5-1.8 dB here and the stage was undone)."""
+    prompt = "a cozy living room with a sofa, a coffee table and a lamp"
+    rgb = generate_panorama(prompt, 7, PanoramaConfig(width=256)).rgb
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    config = BuildConfig(keyframes=KeyframeConfig(count=6, method="membrane", size=96, probe_size=32))
+    build_scene(folder, rgb, "scene", prompt, {}, config)
+    m = read_manifest(folder / "scene.json")["metrics"]
+    assert m["keyframes.added"] > 0, "the keyframes must add Gaussians for this test to mean anything"
+    assert m["keyframes.reverted"] == 0
+    assert m["capture_solve_keyframes.solved"] > m["capture_solve.solved"]  # the new Gaussians the capture point sees are unknowns too
+    assert m["capture.keyframes.psnr"] >= m["capture.capture.psnr"]
+    assert m["capture.keyframes.gaussians_per_pixel"] > m["capture.capture.gaussians_per_pixel"]

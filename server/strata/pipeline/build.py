@@ -168,8 +168,17 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         backdrop = 0 if config.fit.enabled and config.fit.iterations else lifted[0].report.get("backdrop", 0)
         parts, keyframes_report = run_keyframes(before, len(lifted), layered, config.layered.depth, config.walkable, config.keyframes, folder,
                                                 backdrop=backdrop)
-        set_scene_parts(lifted, extraction, parts)
         seconds["keyframes"] = round(time.perf_counter() - start, 3)
+        if config.capture.enabled and keyframes_report.get("added", 0):
+            # the new Gaussians the capture point sees (on its visible surface, or through a surface's last
+            # few per cent of alpha) change what its pixels blend: the colours are solved again over everything,
+            # from the first solve's (1024 px, four rooms: 0.5-1.8 dB lost and the stage undone before, now
+            # kept and +0.4-1.0 dB above the first solve)
+            start = time.perf_counter()
+            parts, resolve = solve_parts(parts, reference, config.capture)
+            keyframes_report["capture_solve"] = resolve
+            seconds["capture_keyframes"] = round(time.perf_counter() - start, 3)
+        set_scene_parts(lifted, extraction, parts)
         check("keyframes")
         keep_or_undo("keyframes", before, ("refine", "capture", "fit", "lift"))
     report("bundle", 0.95)
@@ -203,6 +212,8 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         if keyframes_report is not None:
             manifest["metrics"].update(flat_metrics("keyframes", {**keyframes_summary(keyframes_report),
                                                                   "reverted": checks.get("keyframes", {}).get("reverted", 0)}))
+            if "capture_solve" in keyframes_report:
+                manifest["metrics"].update(flat_metrics("capture_solve_keyframes", keyframes_report["capture_solve"]))
         write_manifest(folder / MANIFEST, manifest)
     return {"layers": layered.count, "gaussians": [x.splats.count for x in lifted],
             "objects": len(extraction.objects) if extraction else 0, "seconds": seconds, "capture": checks}

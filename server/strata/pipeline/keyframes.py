@@ -24,7 +24,9 @@ After the layered fit and the capture solve / refinement this stage
    rendered from only the Gaussians that meet a pixel the new ones reach (the same gradients:
    ``keyframe_probe.reaching_new``).
 
-The build checks the capture point after it and undoes it if the check falls (``build.keep_or_undo``).
+The build then solves the capture point's colours again over everything (``capture.solve_parts``: the new
+Gaussians it sees change what its pixels blend), checks the capture point and undoes the stage if the
+check falls (``build.keep_or_undo``).
 Every new Gaussian's keyframe is recorded: per layer, (keyframe, first index, count) runs of the
 Gaussians appended to it.
 """
