@@ -8,7 +8,7 @@ import numpy as np
 from strata.bundle.manifest import read_manifest
 from strata.bundle.scene_bundle import load_bundle_splats
 from strata.eval.capture import CaptureConfig, capture_fidelity
-from strata.pipeline.build import BuildConfig, build_scene
+from strata.pipeline.build import REVERT_DB, BuildConfig, build_scene
 from strata.pipeline.keyframes import KeyframeConfig
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
@@ -41,6 +41,8 @@ def test_colours_are_solved_again_over_what_the_keyframes_add(tmp_path):
     m = read_manifest(folder / "scene.json")["metrics"]
     assert m["keyframes.added"] > 0, "the keyframes must add Gaussians for this test to mean anything"
     assert m["keyframes.reverted"] == 0
+    # they cost the capture point (as in every real room at 1024), so they are solved for too: then it is no worse
+    assert m["capture_solve_keyframes.psnr_before"] < m["capture.capture.psnr"] - REVERT_DB
     assert m["capture_solve_keyframes.solved"] > m["capture_solve.solved"]  # the new Gaussians the capture point sees are unknowns too
     assert m["capture.keyframes.psnr"] >= m["capture.capture.psnr"]
     assert m["capture.keyframes.gaussians_per_pixel"] > m["capture.capture.gaussians_per_pixel"]

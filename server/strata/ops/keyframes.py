@@ -28,6 +28,7 @@ from scipy.spatial.transform import Rotation
 from . import raster_fast as rf
 from .erp import directions_to_erp
 from .fill import laplace_fill
+from .lift import block_mergeable, block_shapes
 
 HOLE_ALPHA = 0.9  # accumulated alpha under this: the scene is thin there (the issue's threshold: where the probes look)
 # ... and under this, a keyframe fills the pixel: the backdrop (left out of the keyframes' renders) shows
@@ -37,6 +38,9 @@ HOLE_ALPHA = 0.9  # accumulated alpha under this: the scene is thin there (the i
 FILL_ALPHA = 0.5
 FOOTPRINT = 0.6  # a new Gaussian's tangential sigma per keyframe pixel footprint (the lift's before it went to 0.5 for the capture view; these are seen only off-centre, not re-measured)
 THICKNESS = 0.1  # sigma along the normal, relative to the tangential one
+# a merged block's tangential sigma per block side: where four meet they cover ~0.98 (0.5, the lift's, leaves
+# 0.94 and the lift has its backdrop behind; these may have nothing behind them)
+BLOCK_FOOTPRINT = 0.7
 GRAZING = 0.25  # |ray . normal| under this: the Gaussian faces the keyframe instead of lying on the surface
 CULL_MARGIN = 3.5  # sigmas of a Gaussian's largest scale it can reach a view from (alpha 1/255 at 3.33 for opacity 0.99)
 CULL_PAD_PX = 4.0  # pixels the cull widens a view's frustum by (the rasteriser's low-pass)
@@ -363,6 +367,49 @@ def surface_gaussians(cam: rf.RasterCamera, radial: np.ndarray,  # [H, W] radial
     evecs[:, :, 0] *= np.sign(np.linalg.det(evecs))[:, None]
     scales = np.sqrt(np.maximum(evals, (1e-3 * thick)[:, None] ** 2))
     return centre, scales, Rotation.from_matrix(evecs).as_quat()
+
+
+def hidden_blocks(cam: rf.RasterCamera, radial: np.ndarray,  # [H, W] radial depth (nan: none)
+                  colors: np.ndarray,  # [H, W, 3] 0..1: the keyframe's completed image
+                  mask: np.ndarray,  # [H, W] bool: the pixels that may merge (holes the capture point cannot see)
+                  color_tol: float, plane_tol: float, max_level: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """-> (positions [M, 3], scales [M, 3], rotations xyzw [M, 4], colours [M, 3], covered [H, W] bool): the
+    ``mask`` pixels merged, as the lift merges a panorama (``strata.ops.lift``'s quadtree tests, seen from the
+    keyframe), into one Gaussian per square block of 2^level pixels (``max_level`` down to 1) that is flat in
+    colour (``color_tol``, 0..255), planar (``plane_tol`` of its distance) and not grazing; ``covered``: the
+    pixels the blocks stand for (the rest stay one Gaussian a pixel, ``surface_gaussians``)."""
+    h, w = radial.shape
+    pts = cam.position + pixel_rays(cam) * np.nan_to_num(radial, nan=0.0)[..., None]
+    col = np.asarray(colors, np.float64) * 255.0
+    covered = ~(mask & np.isfinite(radial))
+    out = []
+    for level in range(max_level, 0, -1):
+        s = 2**level
+        hs, ws = h // s, w // s
+        if hs == 0 or ws == 0:
+            continue
+
+        def blocks(a: np.ndarray) -> np.ndarray:  # [H, W, ...] -> [hs, ws, s*s, ...]
+            a = a[: hs * s, : ws * s]
+            return a.reshape(hs, s, ws, s, *a.shape[2:]).swapaxes(1, 2).reshape(hs, ws, s * s, *a.shape[2:])
+        fi, fj = np.nonzero(blocks(~covered).all(axis=2))
+        if len(fi) == 0:
+            continue
+        cells_p, cells_c = blocks(pts)[fi, fj], blocks(col)[fi, fj]
+        ok = block_mergeable(cells_c, cells_p, cam.position, color_tol, plane_tol)
+        if not ok.any():
+            continue
+        cells_p, cells_c = cells_p[ok], cells_c[ok]
+        scales, quats = block_shapes(cells_p, cam.position, sigma=BLOCK_FOOTPRINT * np.sqrt(12.0))
+        out.append((cells_p.mean(axis=1), scales, quats, cells_c.mean(axis=1) / 255.0))
+        mark = np.zeros((hs, ws), bool)
+        mark[fi[ok], fj[ok]] = True
+        covered[: hs * s, : ws * s] |= np.repeat(np.repeat(mark, s, axis=0), s, axis=1)
+    merged = covered & mask & np.isfinite(radial)
+    if not out:
+        z = np.zeros((0, 3))
+        return z, z, np.zeros((0, 4)), z, merged
+    return (*(np.concatenate([o[k] for o in out]) for k in range(4)), merged)
 
 
 def already_filled(points: np.ndarray, cam: rf.RasterCamera, holes: np.ndarray, radial: np.ndarray,

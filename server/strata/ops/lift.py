@@ -296,6 +296,49 @@ class InitGaussians:
     owner: np.ndarray | None = None  # [H, W] int32: the Gaussian standing for each pixel, -1 for none (``quadtree_gaussians``)
 
 
+def block_mergeable(c: np.ndarray,  # [F, K, 3] a block's pixel colours, 0..255
+                    p: np.ndarray,  # [F, K, 3] its pixel points, metres
+                    eye: np.ndarray, color_tol: float, plane_tol: float) -> np.ndarray:
+    """[F] bool: the block is one Gaussian -- its colour flat (std <= ``color_tol``, no pixel off by more than
+    4x), its points on a plane (off it by <= ``plane_tol`` of the distance from ``eye``, the camera they were
+    seen from) and that plane not grazing."""
+    cstd = c.std(axis=1).max(axis=-1)
+    mean_p = p.mean(axis=1, keepdims=True)
+    q = p - mean_p
+    cov = np.einsum("fki,fkj->fij", q, q) / p.shape[1]
+    evals = np.linalg.eigvalsh(cov)
+    rel = mean_p[:, 0] - eye
+    dist = np.linalg.norm(rel, axis=-1)
+    planar = np.sqrt(np.maximum(evals[:, 0], 0)) <= plane_tol * dist
+    # a block seen at a grazing angle (the ground towards the horizon) would be a Gaussian long along
+    # the ray, which the rasterisers' linearised projection smears across the view: its extent along
+    # the ray may be at most tan(arccos(1 / GRAZING)) times its extent across (the pixel
+    # Gaussians' bound), measured on its point covariance
+    ray = rel / np.maximum(dist, 1e-12)[:, None]
+    along = np.einsum("fi,fij,fj->f", ray, cov, ray)
+    across = 0.5 * (np.trace(cov, axis1=-2, axis2=-1) - along)
+    facing = along <= (GRAZING**2 - 1.0) * across
+    cdev = np.abs(c - c.mean(axis=1, keepdims=True)).max(axis=(1, 2))  # one odd pixel (a road marking) keeps a block apart
+    return (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing
+
+
+def block_shapes(cells_p: np.ndarray, eye: np.ndarray, sigma: float = BLOCK_SIGMA) -> tuple[np.ndarray, np.ndarray]:
+    """-> (scales [M, 3], rotations xyzw [M, 4]) of one Gaussian per block of points [M, K, 3]: ``sigma`` times
+    its points' spread in their plane (a uniform square's std is side / sqrt(12)), thin along its normal;
+    ``eye``: the camera they were seen from."""
+    centre = cells_p.mean(axis=1)
+    q = cells_p - centre[:, None]
+    cov = np.einsum("mki,mkj->mij", q, q) / cells_p.shape[1]
+    evals, evecs = np.linalg.eigh(cov)  # ascending: normal first
+    n, y, x = evecs[:, :, 0], evecs[:, :, 1], evecs[:, :, 2]
+    x = x * np.sign(np.einsum("mi,mi->m", np.cross(y, n), x))[:, None]  # right-handed (x = y cross n)
+    floor = 1e-4 * np.linalg.norm(centre - eye, axis=1)
+    sx = np.maximum(sigma * np.sqrt(np.maximum(evals[:, 2], 0)), floor)
+    sy = np.maximum(sigma * np.sqrt(np.maximum(evals[:, 1], 0)), floor)
+    sz = np.maximum(THICKNESS * np.minimum(sx, sy), np.sqrt(np.maximum(evals[:, 0], 0)))
+    return np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n)
+
+
 def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, color_tol: float = 6.0,
                        plane_tol: float = 0.004, max_level: int = 5, polar: bool = True) -> InitGaussians:
     """Adaptive Gaussians for the pixels in ``mask`` (see the module docstring)."""
@@ -338,30 +381,12 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         else:
             # the tests only for blocks still free (at fine levels most pixels are taken): same decisions
             fi, fj = np.nonzero(free)
-            c = blocks(col)[fi, fj]  # [F, s*s, 3]
-            p = blocks(pts)[fi, fj]
-            cstd = c.std(axis=1).max(axis=-1)
-            mean_p = p.mean(axis=1, keepdims=True)
-            q = p - mean_p
-            cov = np.einsum("fki,fkj->fij", q, q) / (s * s)
-            evals = np.linalg.eigvalsh(cov)
-            dist = np.linalg.norm(mean_p[:, 0], axis=-1)
-            planar = np.sqrt(np.maximum(evals[:, 0], 0)) <= plane_tol * dist
-            # a block seen at a grazing angle (the ground towards the horizon) would be a Gaussian long along
-            # the ray, which the rasterisers' linearised projection smears across the view: its extent along
-            # the ray may be at most tan(arccos(1 / GRAZING)) times its extent across (the pixel
-            # Gaussians' bound), measured on its point covariance
-            ray = mean_p[:, 0] / np.maximum(dist, 1e-12)[:, None]
-            along = np.einsum("fi,fij,fj->f", ray, cov, ray)
-            across = 0.5 * (np.trace(cov, axis1=-2, axis2=-1) - along)
-            facing = along <= (GRAZING**2 - 1.0) * across
-            cdev = np.abs(c - c.mean(axis=1, keepdims=True)).max(axis=(1, 2))  # one odd pixel (a road marking) keeps a block apart
             # near the poles a square block of the ERP is a radial sliver (cos(latitude) as wide as long); where
             # it is under a quarter as wide, slivers meeting at the pole made the colour solve ill-posed there (a
             # starburst of dark and light rays at the nadir): those rows are left to the polar runs
             slim = slim_rows[: hs * s].reshape(hs, s).any(axis=1)[fi]
             ok = np.zeros_like(free)
-            ok[fi, fj] = (cstd <= color_tol) & (cdev <= 4.0 * color_tol) & planar & facing & ~slim
+            ok[fi, fj] = block_mergeable(blocks(col)[fi, fj], blocks(pts)[fi, fj], np.zeros(3), color_tol, plane_tol) & ~slim
         if not ok.any():
             continue
         bi, bj = np.nonzero(ok)
@@ -376,18 +401,8 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
             out.append((centre, g[0], g[1], colour, np.ones(len(bi)), np.stack([bi, bj], 1)))
             owner[bi, bj] = index
         else:
-            q = cells_p - centre[:, None]
-            cov = np.einsum("mki,mkj->mij", q, q) / (s * s)
-            evals, evecs = np.linalg.eigh(cov)  # ascending: normal first
-            n, y, x = evecs[:, :, 0], evecs[:, :, 1], evecs[:, :, 2]
-            x = x * np.sign(np.einsum("mi,mi->m", np.cross(y, n), x))[:, None]  # right-handed (x = y cross n)
-            centre_dist = np.linalg.norm(centre, axis=1)
-            sx = BLOCK_SIGMA * np.sqrt(np.maximum(evals[:, 2], 0))
-            sy = BLOCK_SIGMA * np.sqrt(np.maximum(evals[:, 1], 0))
-            floor = 1e-4 * centre_dist
-            sx, sy = np.maximum(sx, floor), np.maximum(sy, floor)
-            sz = np.maximum(THICKNESS * np.minimum(sx, sy), np.sqrt(np.maximum(evals[:, 0], 0)))
-            out.append((centre, np.stack([sx, sy, sz], 1), _frame_quaternions(x, y, n), colour, np.full(len(bi), s * s),
+            scales, quats = block_shapes(cells_p, np.zeros(3))
+            out.append((centre, scales, quats, colour, np.full(len(bi), s * s),
                         np.stack([bi * s + s // 2, bj * s + s // 2], 1)))
             ids = np.full((hs, ws), -1, np.int32)
             ids[bi, bj] = index

@@ -116,9 +116,12 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
             seconds[f"check_{stage}"] = round(time.perf_counter() - start, 3)
     check("lift")
 
+    def last_kept(earlier: tuple[str, ...]) -> dict | None:  # the check of the last stage kept of ``earlier`` (latest first)
+        return next((checks[k] for k in earlier if k in checks and not checks[k].get("reverted")), None)
+
     def keep_or_undo(stage: str, before: list[ScenePart], earlier: tuple[str, ...]) -> None:
         """The capture-point invariant: a stage whose check falls below the last kept earlier stage's is undone."""
-        last = next((checks[k] for k in earlier if k in checks and not checks[k].get("reverted")), None)
+        last = last_kept(earlier)
         if stage in checks and last is not None and checks[stage]["psnr"] < last["psnr"] - REVERT_DB:
             set_scene_parts(lifted, extraction, before)
             checks[stage]["reverted"] = 1
@@ -169,17 +172,21 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         parts, keyframes_report = run_keyframes(before, len(lifted), layered, config.layered.depth, config.walkable, config.keyframes, folder,
                                                 backdrop=backdrop)
         seconds["keyframes"] = round(time.perf_counter() - start, 3)
-        if config.capture.enabled and keyframes_report.get("added", 0):
-            # the new Gaussians the capture point sees (on its visible surface, or through a surface's last
-            # few per cent of alpha) change what its pixels blend: the colours are solved again over everything,
-            # from the first solve's (1024 px, four rooms: 0.5-1.8 dB lost and the stage undone before, now
-            # kept and +0.4-1.0 dB above the first solve)
-            start = time.perf_counter()
-            parts, resolve = solve_parts(parts, reference, config.capture)
-            keyframes_report["capture_solve"] = resolve
-            seconds["capture_keyframes"] = round(time.perf_counter() - start, 3)
         set_scene_parts(lifted, extraction, parts)
         check("keyframes")
+        last = last_kept(("refine", "capture", "fit", "lift"))
+        if config.capture.enabled and keyframes_report.get("added", 0) and (
+                "keyframes" not in checks or last is None or checks["keyframes"]["psnr"] < last["psnr"] - REVERT_DB):
+            # the new Gaussians the capture point sees (on its visible surface, or through a surface's last
+            # few per cent of alpha) change what its pixels blend: where that costs it, the colours are solved
+            # again over everything, from the first solve's (1024 px, four rooms: 0.5-1.8 dB lost and the stage
+            # undone before; now kept, and 0.4-1.0 dB above the first solve)
+            start = time.perf_counter()
+            parts, resolve = solve_parts(parts, reference, config.capture)
+            keyframes_report["capture_solve"] = {**resolve, "psnr_before": checks.get("keyframes", {}).get("psnr")}
+            set_scene_parts(lifted, extraction, parts)
+            seconds["capture_keyframes"] = round(time.perf_counter() - start, 3)
+            check("keyframes")
         keep_or_undo("keyframes", before, ("refine", "capture", "fit", "lift"))
     report("bundle", 0.95)
     folder = Path(folder)

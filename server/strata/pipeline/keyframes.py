@@ -16,17 +16,18 @@ After the layered fit and the capture solve / refinement this stage
 3. for each keyframe in turn (later ones see the earlier ones' Gaussians): renders it, inpaints its holes
    (MI-GAN in the view, or the membrane), gives them depth from the far side of their rim or the layout
    plane there (``strata.ops.keyframes.hole_depth``: never in front of what the view shows), and lifts
-   one Gaussian per hole pixel into the layer of the nearest existing Gaussian. A point the capture
-   point would see in front of its panorama is dropped (it would break the capture-point invariant); one
-   on the capture point's visible surface takes the panorama's colour there;
+   the hole pixels into the layer of the nearest existing Gaussian: one Gaussian a pixel, except that what
+   the capture point cannot see merges into blocks where it is flat and planar (``detail``, the lift's
+   tests). A point the capture point would see in front of its panorama is dropped (it would break the
+   capture-point invariant); one on the capture point's visible surface takes the panorama's colour there;
 4. refines the new Gaussians' colours, opacities and sizes (means and rotations fixed) for a few Adam
    steps over the keyframes (their completed images) and the capture cube (the panorama), each view
    rendered from only the Gaussians that meet a pixel the new ones reach (the same gradients:
    ``keyframe_probe.reaching_new``).
 
-The build then solves the capture point's colours again over everything (``capture.solve_parts``: the new
-Gaussians it sees change what its pixels blend), checks the capture point and undoes the stage if the
-check falls (``build.keep_or_undo``).
+The build checks the capture point after it; where the new Gaussians it sees cost it, it solves the
+colours again over everything (``capture.solve_parts``), checks again and undoes the stage if the check
+still falls (``build.keep_or_undo``).
 Every new Gaussian's keyframe is recorded: per layer, (keyframe, first index, count) runs of the
 Gaussians appended to it.
 """
@@ -76,6 +77,8 @@ class KeyframeConfig:
     stretch_weight: float = 0.25  # a probe's score: its hole share + this x its stretched share (holes first)
     method: str = "migan"  # "migan" (MI-GAN in the view; the membrane where it is not installed) | "membrane"
     opacity: float = 0.99  # the new Gaussians' opacity (as the lift's)
+    detail: float = 3.0  # what the capture point cannot see merges into blocks flat to this colour tolerance (0..255, the lift's ``detail``); 0: one Gaussian a pixel
+    max_level: int = 3  # largest block: 2^max_level keyframe pixels a side
     iterations: int = 2  # refinement steps over the keyframes and the capture cube; 0: none
     lr_color: float = 0.02
     lr_opacity: float = 0.1
@@ -105,6 +108,10 @@ class KeyframeConfig:
             raise StageError("keyframes.opacity", f"{self.opacity} must be within (0, 1)")
         if self.iterations < 0:
             raise StageError("keyframes.iterations", f"{self.iterations} must be >= 0")
+        if not self.detail >= 0:
+            raise StageError("keyframes.detail", f"{self.detail} must be >= 0")
+        if not 0 <= self.max_level <= 6:
+            raise StageError("keyframes.max_level", f"{self.max_level} must be within 0..6")
         for name in ("stretch_ratio", "stretch_px"):
             if not getattr(self, name) > 0:
                 raise StageError(f"keyframes.{name}", f"{getattr(self, name)} must be > 0")
@@ -121,6 +128,7 @@ class KeyframeConfig:
 
 
 AUTO_COUNT = 8
+PLANE_TOL = 0.004  # a block of keyframe pixels is flat when its points leave their plane by less than this share of the distance (the lift's)
 AUTO_MIN_WIDTH = 512  # narrower panoramas are previews (keyframes under 128 px): automatic is off there (--keyframes N runs it)
 
 
@@ -281,12 +289,25 @@ def complete_keyframes(parts: list[ScenePart], layers: int, panorama: np.ndarray
             colors = frame.target[rows, cols]
             if on_surface.any():
                 colors[on_surface] = sample_erp(pano, pos[on_surface]).reshape(-1, 3)  # the capture point sees it: its panorama colour
+            dropped = int((~keep).sum())
+            blocks = None
+            if config.detail > 0 and config.max_level > 0:
+                # what the capture point cannot see is only ever seen off-centre, mostly inpainted: flat there, it
+                # need not be a Gaussian a pixel (those on its visible surface stay pixels: it compares them with the panorama)
+                hidden = np.zeros(holes.shape, bool)
+                hidden[rows[keep & behind], cols[keep & behind]] = True
+                *blocks, merged_px = kf.hidden_blocks(frame.camera, radial, frame.target, hidden, config.detail, PLANE_TOL, config.max_level)
+                keep &= ~merged_px[rows, cols]
+                row["merged_pixels"] = int(merged_px.sum())
+            from_plane = int((source[rows, cols][keep] == 2).sum())
             pos, scales, quats, colors = pos[keep], scales[keep], quats[keep], colors[keep]
+            if blocks is not None and len(blocks[0]):
+                pos, scales, quats, colors = (np.concatenate([b, x]) for b, x in zip(blocks, (pos, scales, quats, colors)))
             layer = np.searchsorted(bounds, tree.query(pos)[1], side="right") if tree is not None else np.zeros(len(pos), int)
             new.append({"keyframe": frame.index, "layer": layer, "positions": pos, "scales": scales, "rotations": quats, "colors": colors})
             added.append(rf.GaussianParams.from_linear(pos, scales, quats, colors, np.full(len(pos), config.opacity)))
-            row.update({"added": int(keep.sum()), "dropped": int((~keep).sum()), "on_capture_surface": int(on_surface[keep].sum()),
-                        "from_plane": int((source[rows, cols][keep] == 2).sum())})
+            row.update({"added": len(pos), "dropped": dropped, "on_capture_surface": int(on_surface[keep].sum()),
+                        "from_plane": from_plane})
     current = added[0] if len(added) == 1 else _concat(added)
     n_old = params.count
     if current.count > n_old and config.iterations:
