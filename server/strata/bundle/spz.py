@@ -147,17 +147,26 @@ def quantize_sh(sh: np.ndarray, sh1_bits: int, sh_rest_bits: int) -> bytes:  # [
     return out.tobytes()
 
 
+def colour_level(c):
+    """The fractional byte a colour (0..1 as displayed: the SH DC term's colour) encodes to before rounding."""
+    return (c - 0.5) / SH_C0 * (COLOR_SCALE * 255.0) + 127.5
+
+
+def level_colour(level):
+    """The colour a stored colour byte (0..255, or a fractional level) decodes to: ``colour_level``'s inverse."""
+    return 0.5 + SH_C0 * ((level / 255.0 - 0.5) / COLOR_SCALE)
+
+
 def encode_blocks(splats: Splats, version: int, options: SpzWriteOptions) -> tuple[int, list[bytes]]:
     """The uncompressed attribute blocks (positions, alphas, colours, scales, rotations[, sh])."""
     if not 1 <= options.sh1_bits <= 8 or not 1 <= options.sh_rest_bits <= 8:
         raise BundleFormatError("spz", "sh1_bits", "SH quantisation bits must be 1..8")
     splats.validate_finite("spz")
     bits = choose_fractional_bits(splats.positions, options.fractional_bits)
-    dc = (splats.colors.astype(np.float64) - 0.5) / SH_C0
     blocks = [
         pack_positions(splats.positions, bits),
         to_u8(np.clip(splats.alphas.astype(np.float64), 0.0, 1.0) * 255.0).tobytes(),
-        to_u8(dc * (COLOR_SCALE * 255.0) + 127.5).tobytes(),
+        to_u8(colour_level(splats.colors.astype(np.float64))).tobytes(),
         to_u8((np.log(splats.scales.astype(np.float64)) + 10.0) * 16.0).tobytes(),
         pack_rotations_xyz(splats.rotations) if version == 2 else pack_rotations_smallest_three(splats.rotations),
     ]
@@ -357,7 +366,6 @@ def unpack_rotations_xyz(block: bytes) -> np.ndarray:  # N*3 bytes -> [N, 4] xyz
 
 def _unpack(blocks: list[bytes], version: int, count: int, sh_degree: int, bits: int, flags: int) -> Splats:
     u8 = lambda b: np.frombuffer(b, np.uint8).astype(np.float64)  # noqa: E731
-    dc = (u8(blocks[2]) / 255.0 - 0.5) / COLOR_SCALE
     k = sh_rest_count(sh_degree)
     sh = ((u8(blocks[5]) - 128.0) / 128.0).reshape(count, k, 3) if sh_degree else None
     rotations = unpack_rotations_xyz(blocks[4]) if version == 2 else unpack_rotations_smallest_three(blocks[4])
@@ -365,7 +373,7 @@ def _unpack(blocks: list[bytes], version: int, count: int, sh_degree: int, bits:
         positions=unpack_positions(blocks[0], bits),
         scales=np.exp(u8(blocks[3]) / 16.0 - 10.0).reshape(count, 3),
         rotations=rotations,
-        colors=(0.5 + SH_C0 * dc).reshape(count, 3),
+        colors=level_colour(u8(blocks[2])).reshape(count, 3),
         alphas=u8(blocks[1]) / 255.0,
         sh=sh,
         antialiased=bool(flags & FLAG_ANTIALIASED),

@@ -33,8 +33,7 @@ from scipy.spatial.transform import Rotation
 from ..bundle.io import decode_splats, encode_splats
 from ..bundle.scene_bundle import object_to_world
 from ..bundle.splats import Splats
-from ..bundle.spz import COLOR_SCALE, SpzWriteOptions
-from ..ops.sh import C0
+from ..bundle.spz import SpzWriteOptions, colour_level, level_colour
 from ..ops import raster_fast as rf
 from ..ops.keyframes import pixel_rays, view_cull
 from ..ops.keyframes import subset as view_subset
@@ -88,21 +87,13 @@ def _camera_directions(cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] world u
 QUANTISE_SPZ = SpzWriteOptions(gzip_level=0)  # the bundle's SPZ quantisation, its gzip stream left uncompressed
 
 
-def _level_colour(level: float) -> float:  # an SPZ colour byte's decoded colour (SPEC.md "SPZ")
-    return 0.5 + C0 * (level - 127.5) / (COLOR_SCALE * 255.0)
-
-
-def _colour_level(c: float) -> float:  # the (fractional) byte a colour encodes to before rounding
-    return (c - 0.5) / C0 * COLOR_SCALE * 255.0 + 127.5
-
-
 # SPZ stores a colour to 1/135 of the black-white range: round to nearest puts white (1.0) at 0.9978 and black at
 # +0.0022, half a level of the display off, and a scene clipped to white in places holds many such Gaussians
 # (the house-stairs render at 1024: 36 % of its Gaussians; the file cost 0.58 dB at the capture point). A colour at
 # a bound is stored as the first level at or past it instead, which the renderers' clamp (at 0) and the display's
 # (at 1) show as the bound itself.
-STORED_WHITE = _level_colour(np.ceil(_colour_level(CLIP_HI)))  # 1.0052
-STORED_BLACK = _level_colour(np.floor(_colour_level(CLIP_LO)))  # -0.0052
+STORED_WHITE = level_colour(np.ceil(colour_level(CLIP_HI)))  # 1.0052
+STORED_BLACK = level_colour(np.floor(colour_level(CLIP_LO)))  # -0.0052
 
 
 def stored_past_the_bounds(colors: np.ndarray) -> np.ndarray:
