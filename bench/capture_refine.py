@@ -3,17 +3,18 @@
 Each input is built with the default pipeline but the keyframes (the colour solve, no refinement: what the
 CPU default writes; keyframes off, as the refinement runs before them in a build), then the written
 bundle's Gaussians (world space, as stored) are refined (``strata.pipeline.capture.refine_splats``) and
-scored at checkpoints by ``strata.eval.capture`` after the SPZ round trip (the file a viewer would read).
+scored at checkpoints by ``strata.eval.capture`` after the SPZ round trip (the file a viewer would read), at the
+capture views' resolution and magnified (``magnified_fidelity``, ``--zoom``: what a screen shows; 0 skips it).
 The refinement's seconds (wall and CPU, this process) exclude the scoring.
 
 Arms, each run on the same stored Gaussians in the same process: ``after``, the refinement as configured
-now; ``before``, as it was at 2a0156c (learning rates colour 0.02, opacity 0.1, log-scale 0.02; every
-gradient group through the backward pass; the fit's cone cull). ``--profile`` also times the parts of one
+now; ``before``, as it was at 2a0156c (learning rates colour 0.02, opacity 0.1, log-scale 0.02; views at the
+panorama's own resolution; every gradient group through the backward pass; the fit's cone cull). ``--profile`` also times the parts of one
 iteration of each (CPU seconds, the mean of a few).
 
 Usage:
   python bench/capture_refine.py [--width 1024] [--iterations 30] [--checkpoints 5 10 20 30] [--backend cpu|gsplat]
-                                 [--arms after before] [--profile] [--only NAME ...]
+                                 [--arms after before] [--profile] [--zoom 3] [--only NAME ...]
                                  [--out bench/results/capture_refine.json] [--png bench/results/capture_refine.png]
 """
 
@@ -39,7 +40,8 @@ sys.path.insert(0, str(ROOT / "server"))
 PANORAMAS = ROOT.parent / "shared" / "panoramas"
 INPUTS = ("procedural/living_room", "panorama/outdoor-lake-granite.jpg", "panorama/indoor-master-bedroom.png",
           "panorama/outdoor-alpine-valley.jpg")
-BEFORE_LR = dict(lr_color=0.02, lr_opacity=0.1, lr_log_scale=0.02)  # CaptureRefineConfig's rates at 2a0156c
+# CaptureRefineConfig at 2a0156c: its rates, its views at the panorama's own resolution (7ab3953 made them 1.5x finer)
+BEFORE_LR = dict(lr_color=0.02, lr_opacity=0.1, lr_log_scale=0.02, scale=0.25, max_size=512)
 
 
 def load(name: str, width: int) -> np.ndarray:
@@ -124,9 +126,22 @@ def profile_iteration(splats, rgb: np.ndarray, arm: str, repeats: int = 3) -> di
     return {**parts, "total": round(sum(parts.values()), 4), "culled": int(sum(len(s) for s in sels)), "gaussians": int(params.count)}
 
 
-def run_one(name: str, width: int, iterations: int, checkpoints: list[int], backend: str, arms: list[str], profile: bool) -> dict:
+def scored(splats, rgb: np.ndarray, zoom: int) -> dict:
+    """Capture fidelity (mean / worst view / SSIM / LPIPS / holes / Gaussians per pixel) and, with ``zoom``, the
+    same views magnified: "zoom_psnr", "zoom_psnr_min", "zoom_lpips"."""
+    from strata.eval.capture import CaptureConfig, capture_fidelity, magnified_fidelity
+
+    s = capture_fidelity(splats, rgb, CaptureConfig())
+    out = {k: s[k] for k in ("psnr", "psnr_min", "ssim", "lpips", "holes", "gaussians_per_pixel")}
+    if zoom:
+        z = magnified_fidelity(splats, rgb, zoom)
+        out.update(zoom_psnr=z["psnr"], zoom_psnr_min=z["psnr_min"], zoom_lpips=z["lpips"])
+    return out
+
+
+def run_one(name: str, width: int, iterations: int, checkpoints: list[int], backend: str, arms: list[str], profile: bool,
+            zoom: int = 3) -> dict:
     from strata.bundle.scene_bundle import load_bundle_splats
-    from strata.eval.capture import CaptureConfig, capture_fidelity
     from strata.pipeline.build import BuildConfig, build_scene
     from strata.pipeline.capture import CaptureRefineConfig, quantised, refine_splats
     from strata.pipeline.keyframes import KeyframeConfig
@@ -140,26 +155,25 @@ def run_one(name: str, width: int, iterations: int, checkpoints: list[int], back
                     BuildConfig(refine=CaptureRefineConfig(iterations=0), keyframes=KeyframeConfig(count=0)))
         build_s = time.perf_counter() - start
         _, splats = load_bundle_splats(folder)
-    keep = ("psnr", "psnr_min", "ssim", "lpips", "holes", "gaussians_per_pixel")
-    score = capture_fidelity(splats, rgb, CaptureConfig())
+    score = scored(splats, rgb, zoom)
     row = {"name": name, "width": width, "build_s": round(build_s, 2), "gaussians": int(splats.count), "arms": {}}
     for arm in arms:
         config, views_grads = arm_config(arm)
-        points = [{"iterations": 0, "seconds": 0.0, "cpu_seconds": 0.0, **{k: score[k] for k in keep}}]
+        points = [{"iterations": 0, "seconds": 0.0, "cpu_seconds": 0.0, **score}]
         scoring = [0.0, 0.0]
         start, cpu0 = time.perf_counter(), time.process_time()
 
         def checkpoint(i: int, current) -> None:
             if i in checkpoints:
                 t0, c0 = time.perf_counter(), time.process_time()
-                s = capture_fidelity(quantised(current()), rgb, CaptureConfig())
+                s = scored(quantised(current()), rgb, zoom)
                 scoring[0] += time.perf_counter() - t0
                 scoring[1] += time.process_time() - c0
                 points.append({"iterations": i, "seconds": round(time.perf_counter() - start - scoring[0], 2),
-                               "cpu_seconds": round(time.process_time() - cpu0 - scoring[1], 2), **{k: s[k] for k in keep}})
+                               "cpu_seconds": round(time.process_time() - cpu0 - scoring[1], 2), **s})
                 p = points[-1]
                 print(f"  {name} {arm:6s} {i:4d} it  {p['seconds']:6.1f} s ({p['cpu_seconds']:6.1f} CPU s)  {s['psnr']:.2f} dB "
-                      f"(worst {s['psnr_min']:.2f})  LPIPS {s['lpips']}", flush=True)
+                      f"(worst {s['psnr_min']:.2f})  LPIPS {s['lpips']}  magnified {s.get('zoom_psnr')}", flush=True)
         _, report = refine_splats(splats, rgb, config, iterations=iterations, backend=backend, callback=checkpoint,
                                   views_grads=views_grads if backend == "cpu" else None)
         row["arms"][arm] = {"backend": report["backend"], "lr": {k: getattr(config, k) for k in ("lr_color", "lr_opacity", "lr_log_scale")},
@@ -207,6 +221,7 @@ def main() -> int:
     ap.add_argument("--backend", default="cpu", choices=("cpu", "gsplat"))
     ap.add_argument("--arms", nargs="*", default=["after", "before"], choices=("after", "before"))
     ap.add_argument("--profile", action="store_true", help="also time the parts of one iteration of each arm")
+    ap.add_argument("--zoom", type=int, default=3, choices=range(0, 9), help="also score the views magnified this much (0: not)")
     ap.add_argument("--only", nargs="*", help="names (or substrings) of the inputs to run")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "capture_refine.json")
     ap.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "capture_refine.png")
@@ -214,9 +229,9 @@ def main() -> int:
     names = [n for n in INPUTS if not args.only or any(o in n for o in args.only)]
     checkpoints = sorted(c for c in args.checkpoints if 0 < c <= args.iterations)
     result = {"commit": commit(), "machine": machine(), "cpus": os.cpu_count(), "width": args.width, "backend": args.backend,
-              "iterations": args.iterations, "checkpoints": checkpoints, "arms": args.arms, "rows": []}
+              "iterations": args.iterations, "checkpoints": checkpoints, "arms": args.arms, "zoom": args.zoom, "rows": []}
     for name in names:
-        result["rows"].append(run_one(name, args.width, args.iterations, checkpoints, args.backend, args.arms, args.profile))
+        result["rows"].append(run_one(name, args.width, args.iterations, checkpoints, args.backend, args.arms, args.profile, args.zoom))
         args.out.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.out.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(result, indent=1) + "\n")
