@@ -17,6 +17,8 @@ different capture. Two parts:
 
 Usage:
   python bench/depth_varied.py [--width 512] [--seeds 6] [--builds 2] [--before REV] [--only TYPE ...] [--out bench/results/depth_varied.json]
+    [--offcentre-scenes TYPE:SEED ...] [--offcentre-priors fixed estimated no_door_cue]
+    (chosen scenes for the off-centre part, and the variants built: no_door_cue is today's prior without the door cue)
   python bench/depth_varied.py --chart bench/results/depth_varied.json [--png bench/results/depth_varied.png]
   python bench/depth_varied.py --maps living_room:1 bedroom:0 test_bedroom:7 [--maps-dir bench/results/depth_maps]
     (per-pixel error maps: the panorama | log2(prior / truth), blue too near, red too far, sky grey;
@@ -60,6 +62,14 @@ def priors():
     return {"fixed": PriorParams(walls="box", camera_height=1.6), "estimated": PriorParams()}
 
 
+def offcentre_priors(names: list[str]) -> dict:
+    """The variants the off-centre part builds: ``priors()`` and "no_door_cue" (today's prior without the door-height
+    cue, strata.ops.scale_cues: the scale from the floor-ceiling ratio alone)."""
+    from strata.ops.depth_prior import PriorParams
+
+    return {k: {**priors(), "no_door_cue": PriorParams(door_cue=False)}[k] for k in names}
+
+
 def classes_of(name: str, layout: dict) -> list[str]:
     if name in EXTRA:
         return [f"test: {name} ({layout['ceiling']} ceiling)"]
@@ -67,8 +77,7 @@ def classes_of(name: str, layout: dict) -> list[str]:
         h = layout["camera_height"]
         band = "low camera (< 1.3 m)" if h < 1.3 else "high camera (> 1.7 m)" if h > 1.7 else "camera 1.3-1.7 m"
         out = ["indoor: all", f"indoor: {layout['room_shape']}", f"indoor: {layout['ceiling']} ceiling", f"indoor: {band}"]
-        if layout.get("doorway"):
-            out.append("indoor: doorway")
+        out.append("indoor: doorway" if layout.get("doorway") else "indoor: no doorway")
         return out
     tilted = abs(layout.get("ground_slope_deg", 0.0)) > 0.5
     return ["outdoor: all", f"outdoor: {name}", f"outdoor: {'tilted' if tilted else 'flat'} ground"]
@@ -122,7 +131,8 @@ for path in sys.argv[1:]:
     rgb = np.load(path)
     prior = estimate_prior_depth(rgb)
     np.save(path.replace('.rgb.npy', '.before.npy'), prior.depth.astype(np.float32))
-    out[path] = bool(prior.indoor)
+    out[path] = {"indoor": bool(prior.indoor), "camera_height": float(prior.camera_height),
+                 "decided": prior.cues[-1].get("decided") if prior.cues else None}
 print(json.dumps(out))
 """
 
@@ -147,19 +157,20 @@ def add_before(rows: list[dict], width: int, rev: str) -> str:
                 truths.append(result.ground_truth.depth)
             env = {**os.environ, "PYTHONPATH": str(tree / "server")}
             done = subprocess.run([sys.executable, "-c", BEFORE_SCRIPT, *paths], check=True, capture_output=True, text=True, env=env)
-            indoor = json.loads(done.stdout.strip().splitlines()[-1])
+            read = json.loads(done.stdout.strip().splitlines()[-1])
             for row, path, truth in zip(rows, paths, truths):
                 m = depth_metrics(np.load(path.replace(".rgb.npy", ".before.npy")), truth)
                 before = np.load(path.replace(".rgb.npy", ".before.npy"))
                 row["before"] = {"absrel": round(m["absrel"], 4), "delta1": round(m["delta1"], 4), "log2": round(log2_error(before, truth), 4),
-                                 "indoor": indoor[path], "camera_height": 1.6}
+                                 "indoor": read[path]["indoor"], "camera_height": round(read[path]["camera_height"], 3),
+                                 "decided": read[path]["decided"]}
             resolved = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
     return resolved
 
 
-def offcentre_rows(width: int, builds: int) -> list[dict]:
+def offcentre_rows(width: int, builds: int, scenes: list[str] | None = None, variants: tuple = ("fixed", "estimated")) -> list[dict]:
     from strata.backends.procedural.render import pack_scene
     from strata.bundle.scene_bundle import load_bundle_splats
     from strata.eval.harness import EvalConfig, baseline_bundle, evaluate_splats, make_views, summarise
@@ -170,35 +181,37 @@ def offcentre_rows(width: int, builds: int) -> list[dict]:
 
     rows = []
     config = EvalConfig(view_size=128, views_per_offset=4, baseline_width=width)
-    for name, prompt in PROMPTS.items():
-        for seed in range(builds):
-            with tempfile.TemporaryDirectory() as tmp:
-                row: dict = {"scene": name, "seed": seed}
-                pano = PanoramaConfig(width=width)
-                result = generate_panorama(prompt, seed, pano)
-                arrays = pack_scene(result.description)
-                views = [v for v in make_views(arrays, config) if v.group in ("0.5", "1.0")]
-                row["truth"] = {k: v for k, v in result.description.layout.items() if k != "room_polygon"}
-                row["classes"] = classes_of(name, result.description.layout)
-                gt_cache: dict = {}
-                for key, params in priors().items():
-                    folder = Path(tmp) / key
-                    write_panorama(folder, result, pano, prompt, seed)
-                    build = BuildConfig(layered=LayeredConfig(depth=DepthConfig(prior=params)))
-                    start = time.perf_counter()
-                    build_scene(folder, result.rgb, "bench", prompt, {"width": width}, build)
-                    _, splats = load_bundle_splats(folder)
-                    groups, _ = evaluate_splats(splats, views, config, arrays, gt_cache)
-                    row[key] = {**summarise(groups)["offcentre"], "build_seconds": round(time.perf_counter() - start, 1)}
-                    if key == "fixed":
-                        base_folder = folder
-                _, splats = load_bundle_splats(baseline_bundle(base_folder, result.description, arrays, config))
+    chosen = [(n, int(s)) for n, s in (x.split(":") for x in scenes)] if scenes else \
+        [(name, seed) for name in PROMPTS for seed in range(builds)]
+    for name, seed in chosen:
+        prompt = PROMPTS[name]
+        with tempfile.TemporaryDirectory() as tmp:
+            row: dict = {"scene": name, "seed": seed}
+            pano = PanoramaConfig(width=width)
+            result = generate_panorama(prompt, seed, pano)
+            arrays = pack_scene(result.description)
+            views = [v for v in make_views(arrays, config) if v.group in ("0.5", "1.0")]
+            row["truth"] = {k: v for k, v in result.description.layout.items() if k != "room_polygon"}
+            row["classes"] = classes_of(name, result.description.layout)
+            gt_cache: dict = {}
+            base_folder = None
+            for key, params in offcentre_priors(list(variants)).items():
+                folder = Path(tmp) / key
+                write_panorama(folder, result, pano, prompt, seed)
+                build = BuildConfig(layered=LayeredConfig(depth=DepthConfig(prior=params)))
+                start = time.perf_counter()
+                build_scene(folder, result.rgb, "bench", prompt, {"width": width}, build)
+                _, splats = load_bundle_splats(folder)
                 groups, _ = evaluate_splats(splats, views, config, arrays, gt_cache)
-                row["true_depth_single_layer"] = summarise(groups)["offcentre"]
-                rows.append(row)
-                psnr = {k: {o: (row[k].get(o) or {}).get("psnr") for o in ("0.5", "1.0")} for k in ("fixed", "estimated", "true_depth_single_layer")}
-                print(f"{name:12s} seed {seed} off-centre PSNR 0.5 / 1.0 m: " +
-                      "  ".join(f"{k} {v['0.5']} / {v['1.0']}" for k, v in psnr.items()), flush=True)
+                row[key] = {**summarise(groups)["offcentre"], "build_seconds": round(time.perf_counter() - start, 1)}
+                base_folder = base_folder or folder  # the panorama and its ground truth: the same in every variant's folder
+            _, splats = load_bundle_splats(baseline_bundle(base_folder, result.description, arrays, config))
+            groups, _ = evaluate_splats(splats, views, config, arrays, gt_cache)
+            row["true_depth_single_layer"] = summarise(groups)["offcentre"]
+            rows.append(row)
+            psnr = {k: {o: (row[k].get(o) or {}).get("psnr") for o in ("0.5", "1.0")} for k in (*variants, "true_depth_single_layer")}
+            print(f"{name:12s} seed {seed} off-centre PSNR 0.5 / 1.0 m: " +
+                  "  ".join(f"{k} {v['0.5']} / {v['1.0']}" for k, v in psnr.items()), flush=True)
     return rows
 
 
@@ -252,7 +265,8 @@ def summarise_depth(rows: list[dict]) -> dict:
         sel = [r for r in rows if c in r["classes"]]
         out[c] = {k: {"absrel": distribution([r[k]["absrel"] for r in sel]), "log2": distribution([r[k]["log2"] for r in sel]),
                       "indoor_read_as_outdoor": round(float(np.mean([not r[k]["indoor"] for r in sel])), 3) if c.startswith("indoor") else None,
-                      "camera_height_error": distribution([abs(r[k]["camera_height"] - r["truth"]["camera_height"]) for r in sel])}
+                      "camera_height_error": distribution([abs(r[k]["camera_height"] - r["truth"]["camera_height"]) for r in sel]),
+                      "camera_height_log_error": distribution([abs(np.log(r[k]["camera_height"] / r["truth"]["camera_height"])) for r in sel])}
                   for k in keys}
     return out
 
@@ -263,12 +277,13 @@ def summarise_offcentre(rows: list[dict]) -> dict:
     for c in names:
         sel = [r for r in rows if c in r["classes"]]
         out[c] = {}
+        keys = [k for k in ("fixed", "estimated", "no_door_cue") if all(k in r for r in sel)]
         for offset in ("0.5", "1.0"):
             gap = {k: distribution([(r[k].get(offset) or {}).get("psnr", np.nan) - (r["true_depth_single_layer"].get(offset) or {}).get("psnr", np.nan)
-                                    for r in sel]) for k in ("fixed", "estimated")}
+                                    for r in sel]) for k in keys}
             out[c][offset] = {"psnr_minus_true_depth": gap,
                               "psnr": {k: distribution([(r[k].get(offset) or {}).get("psnr") for r in sel])
-                                       for k in ("fixed", "estimated", "true_depth_single_layer")}}
+                                       for k in (*keys, "true_depth_single_layer")}}
     return out
 
 
@@ -304,10 +319,12 @@ def chart(path: Path, png: Path) -> None:
         onames = sorted({c for r in orows for c in r["classes"]}, key=lambda c: (not c.startswith("indoor"), c))
         for i, c in enumerate(onames):
             sel = [r for r in orows if c in r["classes"]]
-            for off, key, colour in ((-0.18, "fixed", "#c44"), (0.18, "estimated", "#36c")):
+            for off, key, colour, label in ((-0.18, "fixed", "#c44", "today, box + 1.6 m"), (0.18, "estimated", "#36c", "today, room layout"),
+                                            (0.0, "no_door_cue", "#999", "today, no door-height cue")):
+                if not all(key in r for r in sel):
+                    continue
                 v = [(r[key].get("1.0") or {}).get("psnr", np.nan) - (r["true_depth_single_layer"].get("1.0") or {}).get("psnr", np.nan) for r in sel]
-                ax.scatter(np.full(len(v), i + off), v, s=14, color=colour, alpha=0.7,
-                           label=("today, box + 1.6 m" if key == "fixed" else "today, room layout") if i == 0 else None)
+                ax.scatter(np.full(len(v), i + off), v, s=14, color=colour, alpha=0.7, label=label if i == 0 else None)
         ax.axhline(-1.0, color="k", ls=":", lw=1, label="target: -1 dB")
         ax.set_xticks(range(len(onames)), onames, rotation=60, ha="right", fontsize=8)
         ax.set_ylabel("off-centre PSNR at 1 m minus the true-depth single layer (dB)")
@@ -323,6 +340,8 @@ def main() -> None:
     parser.add_argument("--builds", type=int, default=2, help="full builds per scene type for the off-centre part (0: skip)")
     parser.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "depth_varied.json")
     parser.add_argument("--before", help="also score the depth prior of this git revision on the same panoramas (e.g. 789753a)")
+    parser.add_argument("--offcentre-scenes", nargs="*", metavar="TYPE:SEED", help="build these scenes for the off-centre part (instead of --builds per type)")
+    parser.add_argument("--offcentre-priors", nargs="*", default=["fixed", "estimated"], choices=["fixed", "estimated", "no_door_cue"])
     parser.add_argument("--only", nargs="*", choices=sorted(PROMPTS), help="only these scene types")
     parser.add_argument("--chart", type=Path, help="only draw the chart of an existing result")
     parser.add_argument("--png", type=Path, default=ROOT / "bench" / "results" / "depth_varied.png")
@@ -340,7 +359,7 @@ def main() -> None:
     start = time.perf_counter()
     rows = depth_rows(args.width, args.seeds)
     before_commit = add_before(rows, args.width, args.before) if args.before else None
-    orows = offcentre_rows(args.width, args.builds) if args.builds else []
+    orows = offcentre_rows(args.width, args.builds, args.offcentre_scenes, tuple(args.offcentre_priors)) if args.builds or args.offcentre_scenes else []
     out = {"machine": machine(),
            "width": args.width, "seeds": args.seeds, "before_commit": before_commit, "priors": {"fixed": "walls='box', camera_height=1.6 (the prior before)",
                                                                 "estimated": "defaults (room layout, measured camera height)",

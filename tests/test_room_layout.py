@@ -195,7 +195,7 @@ def test_rendered_room_at_another_camera_height(lift):
     room_height = above + desc.camera_height + lift
     true_height = desc.camera_height + lift
     r = render_erp(desc, 384, 2, position=(0.0, lift, 0.0))
-    measured = estimate_prior_depth(r.rgb, PriorParams(default_room_height=room_height))
+    measured = estimate_prior_depth(r.rgb, PriorParams(default_room_height=room_height, door_cue=False))
     assert abs(measured.camera_height - true_height) / true_height < 0.05, (measured.camera_height, true_height, measured.cues)
     fixed = estimate_prior_depth(r.rgb, PriorParams(camera_height=1.6, walls="box"))
     assert depth_metrics(measured.depth, r.depth)["absrel"] < depth_metrics(fixed.depth, r.depth)["absrel"] - 0.05

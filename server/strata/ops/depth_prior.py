@@ -7,8 +7,8 @@ The scene is read as the classic "geometric context" of a panorama:
 - indoors or out: a blue zenith is sky; a room is a ceiling ending high above the horizon all round
   (cut back to the ceiling edge the floor line predicts, when walls and ceiling share a colour) with
   walls found near by; the room's *layout* -- walls at any angles, the ceiling's planes and the
-  camera height from the floor-ceiling ratio -- comes from ``strata.ops.room_layout``, a Manhattan
-  box (``strata.ops.manhattan``) being the fallback;
+  camera height from the floor-ceiling ratio and a doorway's height (``strata.ops.scale_cues``) -- comes
+  from ``strata.ops.room_layout``, a Manhattan box (``strata.ops.manhattan``) being the fallback;
 - everything else is vertical structure standing on the ground: a group of regions takes the
   horizontal distance of its contact with the floor (d = r / cos(latitude)), or, with no contact,
   that of the group it stands on; indoors, regions coloured like the walls and touching the
@@ -26,10 +26,9 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from . import room_edges, room_layout
+from . import outdoor_prior, room_edges, room_layout, scale_cues
 from .erp import edge_latitude, erp_latitudes, erp_longitudes, erp_pixel_directions
 from .manhattan import box_depth, box_lines, box_surface, fit_room
-from . import outdoor_prior
 from .superpixels import RegionStats, adjacency, region_stats, slic_labels
 from .superpixels import grow_regions as _grow, region_components as _components
 from .surface_runs import floor_islands, region_share, run_from_bottom, run_from_top
@@ -51,6 +50,7 @@ class PriorParams:
     grow_texture: float = 14.0  # regions rougher than this (RMS Lab) do not join the sky / ceiling
     outdoor_horizon_deg: float = 12.0  # outdoors if the upper region reaches below this latitude in most columns
     default_room_height: float = 2.7  # metres: the wall-height prior (flat ceiling, or the eaves) that turns the measured floor-ceiling ratio into metres
+    door_cue: bool = True  # indoors, a door's height as a second scale cue, combined with the floor-ceiling ratio (strata.ops.scale_cues)
     max_room_size: float = 30.0  # metres; floor contacts farther than this are not walls of a room
     walls: str = "polygon"  # "polygon": walls at any angles and the ceiling's planes (room_layout) | "box": one Manhattan box
     outdoor_sky: str = "regrown"  # outdoors: "regrown" (the sky regrown with its own texture and step, its fringe pixels) | "grown" (as grown with the room tolerances)
@@ -453,6 +453,8 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
     reading, lower, floor_top, lines_cue = _read_surfaces(upper, lower, reg, room_edges.horizontal_edges(rgb), cam_h, params, blue_sky)
     lower_px = lower[labels]
     floor_lat = edge_latitude(floor_top, h)
+    if reading.room is not None and params.camera_height is None and params.door_cue:  # a second scale cue: a door's height
+        reading = replace(reading, room=scale_cues.with_door(reading.room, rgb, np.where(floor_top < h, floor_lat, np.nan)))
     indoor, upper = reading.indoor, reading.upper
     sky_cue = None
     if not indoor and params.outdoor_sky == "regrown":
@@ -495,6 +497,4 @@ def refine_edge_aware(depth: np.ndarray, rgb: np.ndarray, keep: np.ndarray | Non
     src = np.concatenate([log_d[:, w - pad:], log_d, log_d[:, :pad]], axis=1)
     out = cv2.ximgproc.fastGlobalSmootherFilter(guide, src, lam, sigma_color)[:, pad:pad + w]
     result = np.exp(out).astype(np.float32)
-    if keep is not None:
-        result = np.where(keep, depth, result)
-    return result
+    return result if keep is None else np.where(keep, depth, result)

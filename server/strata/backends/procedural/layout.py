@@ -242,7 +242,8 @@ def _indoor(rng, kinds, palette, styles, lighting, notes, camera_height, layout)
     lo_ceil, hi_ceil = room.ceiling_range()
     layout.update({"room_yaw_deg": round(room.yaw, 4), "room_shape": room.shape, "ceiling": room.ceiling,
                    "room_polygon": [[round(c, 4) for c in room.to_world(x, z)] for x, z in poly],
-                   "ceiling_height_range": [round(lo_ceil, 4), round(hi_ceil, 4)], "doorway": room.door is not None})
+                   "ceiling_height_range": [round(lo_ceil, 4), round(hi_ceil, 4)], "doorway": room.door is not None,
+                   "door_height": None if room.door is None else round(room.door.height, 4)})
     if room.door is not None:  # the opening's two jambs on the wall's inner face, world (x, z)
         p, u, _, _ = list(room_edges(poly))[room.door.edge]
         layout["doorway_jambs"] = [[round(c, 4) for c in room.to_world(*(p + u * s))] for s in (room.door.s0, room.door.s1)]

@@ -19,7 +19,8 @@ from .scene import Material, Primitive, SceneObject
 ROOM_SHAPES = ("rectangle", "l_shape", "polygon")
 CEILINGS = ("flat", "sloped", "vaulted")
 WALL_T = 0.1  # half wall thickness, metres
-DOOR_W, DOOR_H = 0.9, 2.05  # doorway opening, metres
+DOOR_W = 0.9  # doorway opening's width, metres
+DOOR_HEIGHTS = (1.95, 2.2)  # metres: the opening's height is drawn from this range (real doors 1.98-2.13), so a door-height cue reads no constant
 CAMERA_WALL_CLEARANCE = 1.2  # the camera stands at least this far from every wall
 
 
@@ -29,6 +30,7 @@ class Door:
     s0: float  # opening along the edge, metres from its start
     s1: float
     beyond: str  # "room" or "corridor"
+    height: float = 2.05  # metres, floor to lintel
 
 
 @dataclass
@@ -246,7 +248,7 @@ def make_room(rng: np.random.Generator, camera_height: float, wall: Material, fl
         if door is not None and door.edge == i:
             walls.append([_slab(p, u, n, a, door.s0, 0.0, 2 * WALL_T, y0, y1, wall),
                           _slab(p, u, n, door.s1, b, 0.0, 2 * WALL_T, y0, y1, wall),
-                          _slab(p, u, n, door.s0 - 0.01, door.s1 + 0.01, 0.0, 2 * WALL_T, floor_y + DOOR_H, y1, wall)])
+                          _slab(p, u, n, door.s0 - 0.01, door.s1 + 0.01, 0.0, 2 * WALL_T, floor_y + door.height, y1, wall)])
         else:
             walls.append([_slab(p, u, n, a, b, 0.0, 2 * WALL_T, y0, y1, wall)])
 
@@ -280,7 +282,10 @@ def _pick_door(rng, poly: np.ndarray) -> Door | None:
         return None
     i, length = cands[int(rng.integers(len(cands)))]
     mid = rng.uniform(0.35 + 0.75, length - 0.35 - 0.75)
-    return Door(i, mid - DOOR_W / 2, mid + DOOR_W / 2, "corridor" if rng.random() < 0.35 else "room")
+    beyond = "corridor" if rng.random() < 0.35 else "room"
+    # from a child generator: spawning leaves the room's own stream where it was, so every other draw is as before
+    height = float(rng.spawn(1)[0].uniform(*DOOR_HEIGHTS))
+    return Door(i, mid - DOOR_W / 2, mid + DOOR_W / 2, beyond, height)
 
 
 def _beyond_door(rng, room: Room, door: Door, edge, wall: Material, floor_prims: list, next_id: int, bg) -> None:

@@ -127,7 +127,7 @@ class SceneDescription:
 def default_layout(camera_height: float, indoor: bool) -> dict:
     return {"camera_height": float(camera_height), "camera_word": None, "room_yaw_deg": 0.0 if indoor else None,
             "room_shape": "rectangle" if indoor else None, "room_polygon": None, "ceiling": "flat" if indoor else None,
-            "ceiling_height_range": None, "doorway": False, "doorway_jambs": None, "ground_slope_deg": 0.0}
+            "ceiling_height_range": None, "doorway": False, "doorway_jambs": None, "door_height": None, "ground_slope_deg": 0.0}
 
 
 def _v1_layout(desc: SceneDescription) -> dict:
