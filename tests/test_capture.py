@@ -391,7 +391,7 @@ def test_every_procedural_scene_type_reproduces_its_panorama(tmp_path: Path, kin
     m = _build(tmp_path, result.rgb, prompt)
     _assert_invariant(m, floor=24.0)
     # scene.json says what set the scale: the camera height and the cue that decided it
-    assert 0.3 <= m["depth.camera_height"] <= 10 and m["depth.camera_height_from"] in ("floor-ceiling ratio", "default", "given")
+    assert 0.3 <= m["depth.camera_height"] <= 10 and m["depth.camera_height_from"] in ("floor-ceiling ratio", "door height", "default", "given")
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in PANORAMAS.glob("*") if p.suffix in (".png", ".jpg") and ".depth." not in p.name)
