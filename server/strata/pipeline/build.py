@@ -151,20 +151,9 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         check("capture")
         # the held-out views inside the solve can accept a step the capture check does not: then it is undone
         keep_or_undo("capture", before, ("fit", "lift"))
-    refine_report = None
-    refine_iterations, _ = config.refine.resolved()
-    if refine_iterations:
-        report("refine", 0.94)
-        start = time.perf_counter()
-        before = scene_parts(lifted, extraction)
-        parts, refine_report = refine_parts(before, reference, config.refine, refine_iterations)
-        set_scene_parts(lifted, extraction, parts)
-        seconds["refine"] = round(time.perf_counter() - start, 3)
-        check("refine")
-        keep_or_undo("refine", before, ("capture", "fit", "lift"))
     keyframes_report = None
     if config.keyframes.resolved(reference.shape[1]):
-        report("keyframes", 0.945)
+        report("keyframes", 0.94)
         start = time.perf_counter()
         before = scene_parts(lifted, extraction)
         # the background's backdrop (its first Gaussians) stays out of the hole probes; a fit may reorder them
@@ -174,7 +163,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         seconds["keyframes"] = round(time.perf_counter() - start, 3)
         set_scene_parts(lifted, extraction, parts)
         check("keyframes")
-        last = last_kept(("refine", "capture", "fit", "lift"))
+        last = last_kept(("capture", "fit", "lift"))
         if config.capture.enabled and keyframes_report.get("added", 0) and (
                 "keyframes" not in checks or last is None or checks["keyframes"]["psnr"] < last["psnr"] - REVERT_DB):
             # the new Gaussians the capture point sees (on its visible surface, or through a surface's last
@@ -187,7 +176,22 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
             set_scene_parts(lifted, extraction, parts)
             seconds["capture_keyframes"] = round(time.perf_counter() - start, 3)
             check("keyframes")
-        keep_or_undo("keyframes", before, ("refine", "capture", "fit", "lift"))
+        keep_or_undo("keyframes", before, ("capture", "fit", "lift"))
+    refine_report = None
+    # the refinement last, over everything the capture point sees, the keyframes' Gaussians included: before
+    # the keyframes, their second solve undid part of its gain and the stage fell below its check and was undone
+    # (256 px living room: refined 40.54 dB, keyframes re-solved 40.10); after them both stand (1024, five inputs:
+    # stage kept on all five, capture point +1.2..1.8 dB over the keyframes' check)
+    refine_iterations, _ = config.refine.resolved(reference.shape[1])
+    if refine_iterations:
+        report("refine", 0.945)
+        start = time.perf_counter()
+        before = scene_parts(lifted, extraction)
+        parts, refine_report = refine_parts(before, reference, config.refine, refine_iterations)
+        set_scene_parts(lifted, extraction, parts)
+        seconds["refine"] = round(time.perf_counter() - start, 3)
+        check("refine")
+        keep_or_undo("refine", before, ("keyframes", "capture", "fit", "lift"))
     report("bundle", 0.95)
     folder = Path(folder)
     names = name_objects(extraction.objects, prompt) if extraction else {}  # "object" -> the prompt's nouns, by geometry

@@ -268,9 +268,9 @@ REFINE_GPU_ITERATIONS = 300  # the automatic count where gsplat runs (CUDA): sec
 # views' own resolution (6b3fe08's 5 iterations) it gained 0.9..2.8 dB there on all 19 bench inputs but lost up to
 # 3.3 dB on the same views magnified 3x (15 of 19); at 1.5x, 3 iterations, it gained on all 19 at both (+1.24..2.66 dB
 # at the capture views, +0.87..2.21 magnified; bench/results/capture_fidelity_refine.json, README "capture refinement").
-# Still off: the build's second colour solve after the keyframes (03d6cac) scores a refined scene below the refine
-# stage's check, so the keyframes are undone (living room at 256: refine 40.54 dB, keyframes re-solved 40.10, reverted)
-REFINE_CPU_ITERATIONS = 0
+# It runs after the keyframes (build.py): before them, their second colour solve (03d6cac) scored a refined scene below
+# the refine stage's check and the keyframes were undone (living room at 256: refine 40.54 dB, re-solved 40.10)
+REFINE_CPU_ITERATIONS = 3
 REFINE_CPU_MAX_WIDTH = 1024
 OPACITY_RANGE = (0.02, 0.995)  # a refined opacity stays within this (never gone: the pixel it stands for is seen)
 REFINED = ("log_scales", "colors", "opacity_logits")  # what the refinement steps (means and rotations never)

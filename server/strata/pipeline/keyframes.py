@@ -2,7 +2,7 @@
 
 Layers fill what the assets hide from the capture point; a walker still sees regions nothing in the
 panorama saw (the side of a sofa, the floor behind it seen from the side, a wall behind a door jamb).
-After the layered fit and the capture solve / refinement this stage
+After the layered fit and the capture solve (the capture refinement runs after it) this stage
 
 1. places candidate keyframes on straight paths out of the capture point inside the walkable region
    (``strata.ops.walkable``; without one, where the panorama's own depth leaves room), at ``distances``
