@@ -291,12 +291,15 @@ def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
     assert np.corrcoef(res.grads.colors.ravel(), grads["colors"].ravel())[0, 1] > 0.95
 
 
-def test_the_capture_refinement_is_off_on_the_cpu_by_default_and_checks_its_fields() -> None:
-    from strata.pipeline.capture import REFINE_CPU_ITERATIONS
+def test_the_capture_refinements_automatic_count_and_its_fields() -> None:
+    from strata.pipeline.capture import REFINE_CPU_ITERATIONS, REFINE_CPU_MAX_WIDTH
     from strata.pipeline.fit import gsplat_available
 
-    iterations, backend = CaptureRefineConfig().resolved()
-    assert REFINE_CPU_ITERATIONS == 0 and (iterations, backend) == ((300, "gsplat") if gsplat_available() else (0, "cpu"))
+    iterations, backend = CaptureRefineConfig().resolved(REFINE_CPU_MAX_WIDTH)
+    assert REFINE_CPU_ITERATIONS > 0 and (iterations, backend) == ((300, "gsplat") if gsplat_available() else (REFINE_CPU_ITERATIONS, "cpu"))
+    if not gsplat_available():  # past its width the CPU runs none automatically (a count asked for runs at any width)
+        assert CaptureRefineConfig().resolved(2 * REFINE_CPU_MAX_WIDTH)[0] == 0
+        assert CaptureRefineConfig(iterations=2).resolved(2 * REFINE_CPU_MAX_WIDTH)[0] == 2
     assert CaptureRefineConfig(iterations=0).resolved()[0] == 0 and CaptureRefineConfig(iterations=7).resolved()[0] == 7
     for bad, field in ((dict(iterations=-2), "refine.iterations"), (dict(scale=0.0), "refine.scale"),
                        (dict(lr_opacity=-1.0), "refine.lr_opacity"), (dict(backend="tpu"), "refine.backend")):

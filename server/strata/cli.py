@@ -418,8 +418,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--no-fit", action="store_true", help="no Gaussian fit (the default; overrides --fit)")
     gen.add_argument("--refine", type=int, default=None, metavar="N",
                      help="capture refinement iterations: colours, opacities and sizes against the panorama, Gaussians kept "
-                          "on their rays, on views 1.5x finer than the panorama (default: 300 with gsplat on a CUDA GPU, 0 on the "
-                          "CPU, where an iteration takes ~2.3 s at 1024 px and ~4x that at 2048; 0 = off)")
+                          "on their rays, on views 1.5x finer than the panorama (default: 300 with gsplat on a CUDA GPU, 3 on the "
+                          "CPU up to 1024 px wide, where an iteration takes ~2.3 s, none wider, ~4x that at 2048; 0 = off)")
     gen.add_argument("--superres", default=None, choices=("off", "bicubic", "realesrgan", "realcugan"),
                      help="x2 super-resolution of the far layers (median depth >= 3 m) before the lift (default: off; "
                           "see the README's super-resolution table)")
