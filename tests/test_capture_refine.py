@@ -62,7 +62,7 @@ def test_the_automatic_cpu_count_follows_the_width() -> None:
     assert auto.resolved(REFINE_CPU_MAX_WIDTH) == (REFINE_CPU_ITERATIONS, "cpu")
     assert auto.resolved(2 * REFINE_CPU_MAX_WIDTH) == (0, "cpu")
     assert CaptureRefineConfig(iterations=4).resolved(2 * REFINE_CPU_MAX_WIDTH) == (4, "cpu")  # --refine N: as asked
-    # the build passes the width-free count: past the width an automatic config gives the parts back untouched
+    # a count resolved without the width, passed in: past the width an automatic config still gives the parts back untouched
     w = 2 * REFINE_CPU_MAX_WIDTH
     pano = np.full((w // 2, w, 3), 90, np.uint8)
     layer = ScenePart(quantised(dataclasses.replace(_one_splat(), colors=np.full((1, 3), 0.3, np.float32))))

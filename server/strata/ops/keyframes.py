@@ -18,6 +18,8 @@ that pixel (the partial coverage's own depth), unless that would put it under th
 
 from __future__ import annotations
 
+from functools import partial
+
 import cv2
 import numpy as np
 import scipy.sparse as sp
@@ -28,7 +30,7 @@ from scipy.spatial.transform import Rotation
 from . import raster_fast as rf
 from .erp import directions_to_erp
 from .fill import laplace_fill
-from .lift import block_mergeable, block_shapes
+from .lift import block_mergeable, block_shapes, square_blocks
 
 HOLE_ALPHA = 0.9  # accumulated alpha under this: the scene is thin there (the issue's threshold: where the probes look)
 # ... and under this, a keyframe fills the pixel: the backdrop (left out of the keyframes' renders) shows
@@ -388,10 +390,7 @@ def hidden_blocks(cam: rf.RasterCamera, radial: np.ndarray,  # [H, W] radial dep
         hs, ws = h // s, w // s
         if hs == 0 or ws == 0:
             continue
-
-        def blocks(a: np.ndarray) -> np.ndarray:  # [H, W, ...] -> [hs, ws, s*s, ...]
-            a = a[: hs * s, : ws * s]
-            return a.reshape(hs, s, ws, s, *a.shape[2:]).swapaxes(1, 2).reshape(hs, ws, s * s, *a.shape[2:])
+        blocks = partial(square_blocks, side=s)
         fi, fj = np.nonzero(blocks(~covered).all(axis=2))
         if len(fi) == 0:
             continue

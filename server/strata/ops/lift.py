@@ -22,6 +22,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.ndimage import maximum_filter1d
@@ -296,6 +297,15 @@ class InitGaussians:
     owner: np.ndarray | None = None  # [H, W] int32: the Gaussian standing for each pixel, -1 for none (``quadtree_gaussians``)
 
 
+def square_blocks(a: np.ndarray, side: int) -> np.ndarray:
+    """[H, W, ...] -> [H // side, W // side, side * side, ...]: the image's whole side x side blocks, row-major
+    within each (the rows and columns past the last whole block left out)."""
+    hs, ws = a.shape[0] // side, a.shape[1] // side
+    a = a[: hs * side, : ws * side]
+    tail = a.shape[2:]
+    return a.reshape(hs, side, ws, side, *tail).swapaxes(1, 2).reshape(hs, ws, side * side, *tail)
+
+
 def block_mergeable(c: np.ndarray,  # [F, K, 3] a block's pixel colours, 0..255
                     p: np.ndarray,  # [F, K, 3] its pixel points, metres
                     eye: np.ndarray, color_tol: float, plane_tol: float) -> np.ndarray:
@@ -357,11 +367,7 @@ def quadtree_gaussians(rgb: np.ndarray, depth: np.ndarray, mask: np.ndarray, col
         if hs == 0 or ws == 0:
             continue
         crop = (slice(0, hs * s), slice(0, ws * s))
-
-        def blocks(a: np.ndarray) -> np.ndarray:  # [H, W, ...] -> [hs, ws, s*s, ...]
-            a = a[crop]
-            tail = a.shape[2:]
-            return a.reshape(hs, s, ws, s, *tail).swapaxes(1, 2).reshape(hs, ws, s * s, *tail)
+        blocks = partial(square_blocks, side=s)
         free = blocks(~covered).all(axis=2)
         if level == 0:
             if color_tol > 0 and polar:

@@ -438,7 +438,8 @@ def refine_parts(parts: list[ScenePart], panorama: np.ndarray, config: CaptureRe
     its own: colours and opacities as refined, its scales times the refined factor (an object's local
     scales by the same factor as its world ones: its transform scales uniformly). With an automatic count
     (``config.iterations`` -1) that is none for this panorama's width (CPU, wider than REFINE_CPU_MAX_WIDTH) the
-    parts come back as given, whatever ``iterations`` says (the build passes ``resolved()``'s, width-free)."""
+    parts come back as given, whatever ``iterations`` says (a caller that passes a count resolved without the width
+still gets none there; the build resolves it with the width)."""
     _, backend = config.resolved()
     if iterations == 0 or config.iterations == -1 and backend == "cpu" and panorama.shape[1] > REFINE_CPU_MAX_WIDTH:
         return parts, {"iterations": 0, "backend": backend, "seconds": 0.0}
