@@ -5,7 +5,9 @@ Inputs: one prompt per procedural scene type (seed 7) and every panorama in ../s
 the whole build (``strata.pipeline.build.build_scene``, default config, as `strata generate` runs
 it) into a temporary scene folder; the written bundle is scored by ``strata.eval.capture`` (14 views
 covering the sphere at the panorama's angular resolution; PSNR mean / worst view, SSIM, LPIPS,
-holes) and the build's own per-stage record (``metrics.capture``) is kept, with NIQE / BRISQUE of the
+holes) and the build's own per-stage record (``metrics.capture``) is kept, and the same renders' scores against
+the bilinear point-sampled reference used before 2026-12-25 (``point_reference``: the area reference
+integrates what a view pixel spans where that is more than an ERP pixel, i.e. towards the poles), with NIQE / BRISQUE of the
 panorama, the bundle's level views and the panorama's (``no_reference``). Seconds per stage come
 from the build's summary.
 
@@ -86,8 +88,12 @@ def run_one(name: str, kind: str, source, width: int) -> dict:
         summary = build_scene(folder, rgb, "bench", source if isinstance(source, str) else name, {"width": width}, BuildConfig())
         build_s = time.perf_counter() - start
         manifest, splats = load_bundle_splats(folder)
-        score = capture_fidelity(splats, rgb, CaptureConfig(), keep_images=True)
+        score = capture_fidelity(splats, rgb, CaptureConfig(), keep_images=True, keep_renders=True)
         no_ref = no_reference(folder, score.pop("images"))  # NIQE / BRISQUE: panorama, bundle views, panorama's views
+        # the same renders against the bilinear point-sampled reference every run before 2026-12-25 used
+        point = capture_fidelity(splats, rgb, CaptureConfig(reference="point", lpips=False),
+                                 since=(score.pop("renders"), np.zeros(splats.count, bool)))
+        score["point_reference"] = {k: point[k] for k in ("psnr", "psnr_min", "ssim")}
         score["zoom"] = magnified_fidelity(splats, rgb, ZOOM)  # the same views magnified (strata.eval.capture)
     score.pop("per_view", None)
     metrics = manifest.get("metrics", {})

@@ -276,9 +276,8 @@ def test_adam_on_every_row_is_the_row_indexed_step() -> None:
 @pytest.mark.skipif(not __import__("strata.pipeline.fit", fromlist=["gsplat_available"]).gsplat_available(), reason="needs CUDA and gsplat")
 def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
     from strata.eval.baseline import lift_erp_pixels
-    from strata.pipeline.capture import _camera_directions, cpu_views_grads, refine_cameras
+    from strata.pipeline.capture import cpu_views_grads, refine_cameras, view_targets
     from strata.pipeline.fit import gsplat_step, mse
-    from strata.ops.tangent import sample_erp
 
     h, w = 64, 128
     pano = _textured_panorama(h, w, seed=6).astype(np.float32) / 255.0
@@ -286,7 +285,7 @@ def test_the_gsplat_refinement_step_matches_the_cpu_one() -> None:
     params = rf.GaussianParams.from_linear(s.positions, s.scales, s.rotations, s.colors, np.full(s.count, 0.9))
     cam = refine_cameras(w, CaptureRefineConfig(), np.random.default_rng(2))[0]
     loss, grads = cpu_views_grads(params, [cam], pano)
-    res = gsplat_step(params, cam, sample_erp(pano, _camera_directions(cam)), 0.0, None, mse)
+    res = gsplat_step(params, cam, view_targets(pano, cam), 0.0, None, mse)
     assert res.loss == pytest.approx(loss, rel=0.02)
     assert np.corrcoef(res.grads.colors.ravel(), grads["colors"].ravel())[0, 1] > 0.95
 

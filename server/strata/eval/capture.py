@@ -4,9 +4,12 @@ From the capture point depth does not matter (a Gaussian on its own pixel's ray 
 at any depth), so every stage must leave the composed scene reproducing the input panorama. The views
 cover the whole sphere: the six cube faces (the back face holds the ERP seam, up and down the poles)
 and eight oblique views between them (yaw 45 + 90 k, pitch +-40), square, 90 degrees, at about the
-panorama's own angular resolution (``size_for``: a quarter of its width, so a view pixel at the centre
-spans what an ERP pixel spans at the equator). The reference is the panorama resampled bilinearly into
-each view (``strata.ops.tangent.erp_to_view``); the render is the fast rasteriser
+panorama's own angular resolution (``size_for``: a quarter of its width, so a view's pixels span on
+average what an ERP pixel spans at the equator). The reference is the panorama resampled into each view,
+every view pixel the mean of the ERP over what it spans (``strata.ops.erp_area``: bilinear where that is
+a pixel or less, integrated where more -- towards the poles, where a row's W samples crowd a short
+circle and a bilinear point sample keeps an aliased grain of them; ``CaptureConfig.reference = "point"``
+keeps the bilinear sample everywhere, as before 2026-12-25); the render is the fast rasteriser
 (``strata.ops.raster_fast``, checked against the reference rasteriser by its tests) on a black
 background, so anything the scene leaves empty counts against it.
 
@@ -25,10 +28,12 @@ import numpy as np
 
 from ..bundle.splats import Splats
 from ..ops import raster_fast as rf
+from ..ops.erp_area import erp_to_view_area, summed_area
 from ..ops.keyframes import subset as view_subset
 from ..ops.keyframes import view_cull
 from ..ops.tangent import TangentView, cube_views, erp_to_view, view_rotation
 
+REFERENCES = ("area", "point")
 OBLIQUE_PITCH = 40.0  # degrees: halfway between the horizon ring and the poles' faces
 
 
@@ -38,6 +43,7 @@ class CaptureConfig:
     max_size: int = 512  # ... at most this (2048 px panoramas: 512 px views)
     fov: float = 90.0  # degrees, every view
     lpips: bool = True  # score LPIPS too where the weights are installed (``make setup``)
+    reference: str = "area"  # "area": each view pixel the ERP's mean over its footprint; "point": bilinear samples
 
     def validate(self) -> None:
         if self.size and not 32 <= self.size <= 2048:
@@ -46,6 +52,8 @@ class CaptureConfig:
             raise ValueError(f"capture.max_size: {self.max_size} must be within 32..2048")
         if not 30 <= self.fov <= 120:
             raise ValueError(f"capture.fov: {self.fov} must be within 30..120 degrees")
+        if self.reference not in REFERENCES:
+            raise ValueError(f"capture.reference: {self.reference!r} must be one of {', '.join(REFERENCES)}")
 
 
 def capture_views(fov: float = 90.0) -> list[TangentView]:
@@ -62,8 +70,13 @@ def size_for(width: int, config: CaptureConfig = CaptureConfig()) -> int:
 
 
 def reference_views(panorama: np.ndarray,  # [H, W, 3] uint8
-                    views: list[TangentView], size: int) -> list[np.ndarray]:  # [size, size, 3] uint8 each
+                    views: list[TangentView], size: int, reference: str = "area") -> list[np.ndarray]:  # [size, size, 3] uint8 each
+    if reference not in REFERENCES:
+        raise ValueError(f"reference: {reference!r} must be one of {', '.join(REFERENCES)}")
     pano = panorama.astype(np.float32)
+    if reference == "area":
+        table = summed_area(pano)
+        return [np.clip(erp_to_view_area(pano, view, size, table) + 0.5, 0, 255).astype(np.uint8) for view in views]
     return [np.clip(erp_to_view(pano, view, size) + 0.5, 0, 255).astype(np.uint8) for view in views]
 
 
@@ -169,7 +182,7 @@ def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig
     config.validate()
     views = capture_views(config.fov)
     size = size_for(panorama.shape[1], config)
-    refs = references if references is not None else reference_views(panorama, views, size)
+    refs = references if references is not None else reference_views(panorama, views, size, config.reference)
     renders = render_views(splats, views, size, since=since)
     model, why = _lpips_model() if config.lpips else (None, "off")
     rows = []
@@ -186,7 +199,7 @@ def capture_fidelity(splats: Splats, panorama: np.ndarray, config: CaptureConfig
            "ssim": round(float(np.mean([r["ssim"] for r in rows])), 4),
            "holes": round(float(np.mean([r["holes"] for r in rows])), 5),
            "lpips": round(float(np.mean([r["lpips"] for r in rows])), 4) if model is not None else None,
-           "views": len(rows), "size": size, "fov": config.fov, "gaussians": int(splats.count),
+           "views": len(rows), "size": size, "fov": config.fov, "reference": config.reference, "gaussians": int(splats.count),
            "gaussians_per_pixel": round(splats.count / float(panorama.shape[0] * panorama.shape[1]), 4),
            "per_view": rows}
     if model is None:

@@ -39,7 +39,8 @@ from ..ops.keyframes import pixel_rays, view_cull
 from ..ops.keyframes import subset as view_subset
 from ..ops.raster_sums import weighted_sums_views
 from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, conjugate_gradients, render_weights_views, seen_columns
-from ..ops.tangent import cube_views, sample_erp, view_rotation
+from ..ops.erp_area import pinhole_pixel_radius, sample_erp_area
+from ..ops.tangent import cube_views, view_rotation
 from .errors import StageError
 
 CLIP_LO, CLIP_HI = 0.0, 1.0  # the renderers clamp colours at 0; above 1 is clipped by the display
@@ -191,8 +192,14 @@ def _conjugate_gradients_reference(a, lam: np.ndarray, precond: np.ndarray, b: n
     return x, it
 
 
+def view_targets(pano: np.ndarray, cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] float32
+    """The panorama resampled into ``cam`` as the capture check's reference is (``strata.eval.capture``): each
+    pixel the mean of what it spans (``ops.erp_area``), bilinear where that is a pixel or less."""
+    return sample_erp_area(pano, _camera_directions(cam), pinhole_pixel_radius(cam.focal, cam.width, cam.height))
+
+
 def _targets(pano: np.ndarray, cam: rf.RasterCamera) -> np.ndarray:  # [H*W, 3] float64: the panorama resampled into cam
-    return sample_erp(pano, _camera_directions(cam)).reshape(-1, 3).astype(np.float64)
+    return view_targets(pano, cam).reshape(-1, 3).astype(np.float64)
 
 
 def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, solved: np.ndarray, pano: np.ndarray,
@@ -405,7 +412,7 @@ def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano
     for cam in cams:
         sel = view_cull(params, cam) if cull else every
         out = rf.render(view_subset(params, sel), cam)
-        diff = out.rgb - sample_erp(pano, _camera_directions(cam))
+        diff = out.rgb - view_targets(pano, cam)
         loss += float(np.mean(diff * diff)) / len(cams)
         g = rf.render_backward(out, 2.0 * diff / diff.size, geometry)
         for k in grads:
@@ -420,7 +427,7 @@ def gsplat_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], p
     grads = {k: np.zeros_like(getattr(params, k)) for k in _GROUPS}
     loss = 0.0
     for cam in cams:
-        res = gsplat_step(params, cam, sample_erp(pano, _camera_directions(cam)), 0.0, None, mse)
+        res = gsplat_step(params, cam, view_targets(pano, cam), 0.0, None, mse)
         loss += res.loss / len(cams)
         for k in grads:
             grads[k] += getattr(res.grads, k)
