@@ -173,6 +173,13 @@ def table(before_path: Path, after_path: Path) -> str:
     return "\n".join(lines)
 
 
+def write(out: Path, meta: dict, rows: list[dict]) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+    os.replace(tmp, out)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--width", type=int, default=1024)
@@ -202,10 +209,8 @@ def main() -> int:
         print(f"{name:40s} {c['psnr']:6.2f} dB (worst {c['psnr_min']:6.2f}) lpips {c['lpips']} gpp {c['gaussians_per_pixel']:.3f} "
               f"build {row['seconds']['build_total']:.1f} s", flush=True)
         rows.append(row)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
-    os.replace(tmp, args.out)
+        write(args.out, meta, rows)  # after every input: a long run stopped early keeps what it measured
+    write(args.out, meta, rows)
     print(f"wrote {args.out}")
     return 0
 
