@@ -12,16 +12,19 @@ asin(sin(r) / cos(phi)) (the whole row where the disc holds the pole) and r, at 
 each way. A box exactly one pixel wide on each axis averages the same four pixels with the same weights
 as bilinear interpolation, so the two agree wherever a footprint is no larger than a pixel, and there the
 samples are ``sample_erp``'s, bit for bit; only the larger footprints are integrated, by a summed-area
-table (float64) wrapped round the seam. ``sample_erp_area_reference`` is the slow reference: each ERP
+table (float64) wrapped round the seam (compiled, both cores). ``sample_erp_area_reference`` is the slow reference: each ERP
 pixel's overlap with the box, summed pixel by pixel.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, prange
 
 from .erp import directions_to_erp
 from .tangent import TangentView, focal, sample_erp, view_directions
+
+JIT = dict(cache=True, error_model="numpy", fastmath=False)
 
 
 def pinhole_pixel_radius(f: float, width: int, height: int) -> np.ndarray:  # [height, width] radians
@@ -59,29 +62,40 @@ def summed_area(erp: np.ndarray) -> np.ndarray:  # [H, W, C] -> [H + 1, W + 1, C
     return s
 
 
-def _integral(s: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:  # [N] edge coordinates -> [N, C]
-    """The ERP's integral over [0, x] x [0, y] (pixel (r, c) the unit square [c, c + 1] x [r, r + 1]):
-    bilinear in the summed-area table, x wrapped round the seam (each turn adds a whole row span)."""
+@njit(**JIT)
+def _integral(s: np.ndarray, x: float, y: float, c: int) -> float:
+    """The ERP's integral over [0, x] x [0, y] in channel c (pixel (r, c) the unit square [c, c + 1] x
+    [r, r + 1]): bilinear in the summed-area table, x wrapped round the seam (each turn a whole row span)."""
     h, w = s.shape[0] - 1, s.shape[1] - 1
     turns = np.floor(x / w)
     xr = x - turns * w
-    i = np.minimum(np.floor(xr).astype(np.int64), w - 1)
-    fu = (xr - i)[:, None]
-    j = np.minimum(np.floor(y).astype(np.int64), h - 1)
-    fv = (y - j)[:, None]
-    top = (1 - fu) * s[j, i] + fu * s[j, i + 1]
-    bottom = (1 - fu) * s[j + 1, i] + fu * s[j + 1, i + 1]
-    whole = (1 - fv) * s[j, w] + fv * s[j + 1, w]
-    return (1 - fv) * top + fv * bottom + turns[:, None] * whole
+    i = min(int(np.floor(xr)), w - 1)
+    fu = xr - i
+    j = min(int(np.floor(y)), h - 1)
+    fv = y - j
+    top = (1 - fu) * s[j, i, c] + fu * s[j, i + 1, c]
+    bottom = (1 - fu) * s[j + 1, i, c] + fu * s[j + 1, i + 1, c]
+    whole = (1 - fv) * s[j, w, c] + fv * s[j + 1, w, c]
+    return (1 - fv) * top + fv * bottom + turns * whole
 
 
-def _box_mean(s: np.ndarray, u: np.ndarray, v: np.ndarray, du: np.ndarray, dv: np.ndarray) -> np.ndarray:
+@njit(parallel=True, **JIT)
+def _box_means(s: np.ndarray, u: np.ndarray, v: np.ndarray, du: np.ndarray, dv: np.ndarray, out: np.ndarray) -> None:
     h = s.shape[0] - 1
-    x0, x1 = u + 0.5 - du / 2, u + 0.5 + du / 2
-    y0 = np.clip(v + 0.5 - dv / 2, 0.0, h)
-    y1 = np.clip(v + 0.5 + dv / 2, 0.0, h)
-    total = _integral(s, x1, y1) - _integral(s, x0, y1) - _integral(s, x1, y0) + _integral(s, x0, y0)
-    return total / ((x1 - x0) * (y1 - y0))[:, None]
+    for n in prange(len(u)):
+        x0, x1 = u[n] + 0.5 - du[n] / 2, u[n] + 0.5 + du[n] / 2
+        y0 = min(max(v[n] + 0.5 - dv[n] / 2, 0.0), h)
+        y1 = min(max(v[n] + 0.5 + dv[n] / 2, 0.0), h)
+        area = (x1 - x0) * (y1 - y0)
+        for c in range(s.shape[2]):
+            out[n, c] = (_integral(s, x1, y1, c) - _integral(s, x0, y1, c) - _integral(s, x1, y0, c)
+                         + _integral(s, x0, y0, c)) / area
+
+
+def _box_mean(s: np.ndarray, u: np.ndarray, v: np.ndarray, du: np.ndarray, dv: np.ndarray) -> np.ndarray:  # -> [N, C]
+    out = np.empty((len(u), s.shape[2]), np.float64)
+    _box_means(np.ascontiguousarray(s, np.float64), *(np.ascontiguousarray(a, np.float64).ravel() for a in (u, v, du, dv)), out)
+    return out
 
 
 def sample_erp_area(erp: np.ndarray,  # [H, W] or [H, W, C]
