@@ -44,19 +44,22 @@ def load(folder):
 
 # the street's bound, given the true camera height: 0.071 measured since the outdoor sky is regrown with
 # its own smoothness (0.29 before: the houses' shaded walls joined the sky at 1500 m); outdoors the camera
-# height itself is not measured (README "Depth beyond the generator's assumptions")
+# height is read from a house's door (strata.ops.facade_doors: 1.68 m for 1.94 here, the houses standing on a
+# 0.12 m sidewalk and their door 1.95-2.2 m against a 2.05 m prior), the shape tested given the true height
 @pytest.mark.parametrize("name,absrel,delta1", [("bedroom", 0.12, 0.85), ("street", 0.12, 0.9)])
 def test_geometric_depth_is_close_to_the_ground_truth(scenes, name, absrel, delta1):
-    """Indoors the camera height is measured (floor-ceiling ratio); outdoors nothing in the image
-    measures it, the estimator says so, and is tested given the capture's height (as a user or the
+    """Indoors the camera height is measured (floor-ceiling ratio); outdoors a door in a facade measures it
+    (the estimator says so); the street's shape is tested given the capture's height (as a user or the
     generator's prompt words would give it)."""
     rgb, desc, gt, _, _ = load(scenes[name])
     result = estimate_depth(rgb)
     assert result.indoor == (name == "bedroom")
     if name == "street":
-        assert result.cues[-1] == {"decided": "default", "camera_height": 1.6}
-        default = next(c for c in result.cues if c.get("cue") == "default")
-        assert "outdoors nothing in the image measures the camera height" in default["note"]
+        assert result.cues[-1]["decided"] == "facade door height"
+        assert abs(result.camera_height - desc.camera_height) < 0.2 * desc.camera_height
+        without = estimate_depth(rgb, DepthConfig(prior=PriorParams(facade_doors=False)))
+        default = next(c for c in without.cues if c.get("cue") == "default")
+        assert "outdoors nothing in the image measured the camera height" in default["note"]
         result = estimate_depth(rgb, DepthConfig(prior=PriorParams(camera_height=desc.camera_height)))
     else:
         assert result.cues[-1]["decided"] == "floor-ceiling ratio"

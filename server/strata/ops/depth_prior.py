@@ -1,22 +1,21 @@
 """Geometric depth priors for an equirectangular image (no learned model, no ground truth).
 
 The scene is read as the classic "geometric context" of a panorama:
-- the *upper* region (grown from the zenith over smooth, similar superpixels) is sky outdoors or the
-  ceiling indoors; the *lower* region (grown from the nadir, carried on beyond a rug) is the floor /
-  ground plane, whose depth follows from the camera height: d = h / sin(-latitude);
-- indoors or out: a blue zenith is sky; a room is a ceiling ending high above the horizon all round
-  (cut back to the ceiling edge the floor line predicts, when walls and ceiling share a colour) with
-  walls found near by; the room's *layout* -- walls at any angles, the ceiling's planes and the
-  camera height from the floor-ceiling ratio and a doorway's height (``strata.ops.scale_cues``) -- comes
-  from ``strata.ops.room_layout``, a Manhattan box (``strata.ops.manhattan``) being the fallback;
-- everything else is vertical structure standing on the ground: a group of regions takes the
-  horizontal distance of its contact with the floor (d = r / cos(latitude)), or, with no contact,
-  that of the group it stands on; indoors, regions coloured like the walls and touching the
-  ceiling are the walls themselves.
+- the *upper* region (grown from the zenith over smooth, similar superpixels) is sky outdoors or the ceiling indoors;
+  the *lower* region (grown from the nadir, carried on beyond a rug) is the floor / ground plane, whose depth follows
+  from the camera height: d = h / sin(-latitude);
+- indoors or out: a blue zenith is sky; a room is a ceiling ending high above the horizon all round (cut back to the
+  ceiling edge the floor line predicts, when walls and ceiling share a colour) with walls found near by; the room's
+  *layout* -- walls at any angles, the ceiling's planes and the camera height from the floor-ceiling ratio and a
+  doorway's height (``strata.ops.scale_cues``) -- comes from ``strata.ops.room_layout``, a Manhattan box
+  (``strata.ops.manhattan``) being the fallback; outdoors a facade's door gives it (``strata.ops.facade_doors``);
+- everything else is vertical structure standing on the ground: a group of regions takes the horizontal distance of
+  its contact with the floor (d = r / cos(latitude)), or, with no contact, that of the group it stands on; indoors,
+  regions coloured like the walls and touching the ceiling are the walls themselves.
 
-Scale is metric under the camera height the cues settle on (measured, given, from the prompt, or the
-default -- each said in ``PriorResult.cues``); everything is returned with the per-pixel class, so
-later stages (segmentation, layer completion) can use the layout as the background envelope.
+Scale is metric under the camera height the cues settle on (measured, given, from the prompt, or the default -- each
+said in ``PriorResult.cues``); everything is returned with the per-pixel class, so later stages (segmentation, layer
+completion) can use the layout as the background envelope.
 """
 
 from __future__ import annotations
@@ -26,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from . import outdoor_prior, room_edges, room_layout, scale_cues
+from . import facade_doors, outdoor_prior, room_edges, room_layout, scale_cues
 from .erp import edge_latitude, erp_latitudes, erp_longitudes, erp_pixel_directions
 from .manhattan import box_depth, box_lines, box_surface, fit_room
 from .superpixels import RegionStats, adjacency, region_stats, slic_labels
@@ -51,6 +50,7 @@ class PriorParams:
     outdoor_horizon_deg: float = 12.0  # outdoors if the upper region reaches below this latitude in most columns
     default_room_height: float = 2.7  # metres: the wall-height prior (flat ceiling, or the eaves) that turns the measured floor-ceiling ratio into metres
     door_cue: bool = True  # indoors, a door's height as a second scale cue, combined with the floor-ceiling ratio (strata.ops.scale_cues)
+    facade_doors: bool = True  # outdoors, a door in a facade sets the camera height where nothing else does (strata.ops.facade_doors)
     max_room_size: float = 30.0  # metres; floor contacts farther than this are not walls of a room
     walls: str = "polygon"  # "polygon": walls at any angles and the ceiling's planes (room_layout) | "box": one Manhattan box
     outdoor_sky: str = "regrown"  # outdoors: "regrown" (the sky regrown with its own texture and step, its fringe pixels) | "grown" (as grown with the room tolerances)
@@ -241,8 +241,7 @@ def _read_room(upper: np.ndarray, labels: np.ndarray, floor_lat: np.ndarray, flo
             box_from_ceiling = box is not None
     room = None
     if (ceiling_high or params.scene == "indoor") and params.scene != "outdoor" and params.walls == "polygon":
-        room = room_layout.estimate_room(
-            np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
+        room = room_layout.estimate_room(np.where(floor_top < h, floor_lat, np.nan), np.where(upper_end > 0, upper_lat, np.nan),
             room_height=params.default_room_height, default_height=cam_h, given_height=params.camera_height,
             max_room=params.max_room_size, default_source=params.default_camera_source,
             box_lines=box_lines(box, cam_h) if box is not None and not box_from_ceiling else None, edges=edges)
@@ -371,11 +370,10 @@ def _read_surfaces(upper: np.ndarray, lower: np.ndarray, reg: _Regions, edges: n
     return cut_reading, cut[1], cut_top, cut[2]
 
 
-def _height_cues(reading: _Reading, floor_lat: np.ndarray, cam_h: float, params: PriorParams,
+def _height_cues(reading: _Reading, rgb: np.ndarray, floor_lat: np.ndarray, standing: np.ndarray, cam_h: float, params: PriorParams,
                  zenith_b: float | None) -> tuple[float, list[dict], np.ndarray]:
-    """The camera height as used, the cues that decided it, and the floor contacts' horizontal metres at that height:
-    the room layout's measurement, else the given / prompted / default height with the reason nothing measured it
-    (``zenith_b``: the blue zenith that made the scene outdoors)."""
+    """The camera height as used, the cues that decided it, and the floor contacts' metres at that height: the room's measurement,
+    outdoors a door on the ``standing`` pixels, else the given / prompted / default height and why (``zenith_b``: a blue zenith)."""
     if reading.room is not None:
         cam_h = reading.room.camera_height
         return cam_h, reading.room.cues, _contact_distance(floor_lat, cam_h, params.max_distance)
@@ -387,9 +385,13 @@ def _height_cues(reading: _Reading, floor_lat: np.ndarray, cam_h: float, params:
             (f"{misread}; walls assumed {params.no_room_radius} m round" if misread else "no room box was found") if reading.box is None else \
             f"{misread}; the walls are the floor contacts' Manhattan box" if misread else "box walls were asked for"
         note = f"{why}: the camera height is not measured; assumed {cam_h} m{source}"
-    else:
+    else:  # outdoors a door in a facade is a ruler (the prompt's words and a given height stand)
+        door = facade_doors.door_cue(rgb, standing) if fallback == "default" and params.facade_doors else None
+        if door is not None and door["camera_height"] is not None:
+            cam_h = door["camera_height"]
+            return cam_h, [door, {"decided": "facade door height", "camera_height": cam_h}], _contact_distance(floor_lat, cam_h, params.max_distance)
         sky = f"; the zenith is sky blue (b* {zenith_b:.0f}): outdoors whatever the skyline" if zenith_b is not None else ""
-        note = f"outdoors nothing in the image measures the camera height; assumed {cam_h} m{source}{sky}"
+        note = f"outdoors nothing in the image measured the camera height ({door['note'] if door else 'not read'}); assumed {cam_h} m{source}{sky}"
     return cam_h, [{"cue": "default", "camera_height": cam_h, "note": note}, {"decided": fallback, "camera_height": cam_h}], reading.contact_r
 
 
@@ -462,7 +464,7 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         sky_cue = None if sky_pruned is None else {"cue": "sky texture", **sky_pruned}
     upper_px = upper[labels]
 
-    cam_h, cues, contact_r = _height_cues(reading, floor_lat, cam_h, params, zenith_b if blue_sky else None)
+    cam_h, cues, contact_r = _height_cues(reading, rgb, floor_lat, ~(upper | lower)[labels], cam_h, params, zenith_b if blue_sky else None)
     dirs = erp_pixel_directions(w, h)
     ground_plane, contact_r, tilt_cue = _ground_plane(floor_top, upper_px, dirs, cam_h, contact_r, indoor, params)
     cues = [c for c in (tilt_cue, sky_cue, lines_cue) if c is not None] + cues
@@ -482,14 +484,12 @@ def estimate_prior_depth(rgb: np.ndarray, params: PriorParams = PriorParams()) -
         layout = np.where(fringe, params.sky_distance, layout)
         sky_cue["fringe_pixels"] = int(fringe.sum())
     depth = np.clip(depth, params.min_depth, max(params.sky_distance, params.max_distance))
-    return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room,
-                       float(cam_h), cues)
+    return PriorResult(depth.astype(np.float32), layout.astype(np.float32), surfaces.astype(np.uint8), classes, labels, indoor, room, float(cam_h), cues)
 
 
-def refine_edge_aware(depth: np.ndarray, rgb: np.ndarray, keep: np.ndarray | None = None,
-                      lam: float = 30.0, sigma_color: float = 8.0) -> np.ndarray:
-    """Edge-aware smoothing of log depth guided by the image (ximgproc fast global smoother),
-    wrap-padded so the seam stays continuous; pixels in ``keep`` keep their value."""
+def refine_edge_aware(depth: np.ndarray, rgb: np.ndarray, keep: np.ndarray | None = None, lam: float = 30.0, sigma_color: float = 8.0) -> np.ndarray:
+    """Edge-aware smoothing of log depth guided by the image (ximgproc fast global smoother), wrap-padded so the seam
+    stays continuous; pixels in ``keep`` keep their value."""
     h, w = depth.shape
     pad = min(w // 4, 64)
     log_d = np.log(np.maximum(depth, 1e-3)).astype(np.float32)

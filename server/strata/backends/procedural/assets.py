@@ -13,6 +13,7 @@ import numpy as np
 from .scene import Material, Primitive
 
 Palette = dict[str, Material]
+HOUSE_DOOR_HEIGHTS = (1.95, 2.2)  # metres, a house's front door (real ones 1.98-2.13 m); was a fixed 1.9 m
 
 
 def _box(c, s, m, rot=(0.0, 0.0, 0.0)) -> Primitive:
@@ -208,8 +209,11 @@ def house(rng, p):
     wall = p["house"]
     window = Material("emissive", (0.9, 0.75, 0.45), emission=p["window_glow"].emission) \
         if p["window_glow"].emission > 0 else Material("glass", (0.08, 0.1, 0.13))
+    # the door's height from a child generator (spawning leaves this stream where it was, so every other draw is as
+    # before): a door-height cue outdoors (strata.ops.facade_doors) reads no constant
+    door = float(rng.spawn(1)[0].uniform(*HOUSE_DOOR_HEIGHTS))
     parts = [_box((0, h, 0), (w, h, d), wall), _cone((0, h * 2 + d * 0.45, 0), max(w, d) * 1.05, d * 0.45, p["roof"]),
-             _box((0, 0.95, d + 0.01), (0.45, 0.95, 0.02), p["wood2"])]
+             _box((0, door / 2, d + 0.01), (0.45, door / 2, 0.02), p["wood2"])]
     for x in (-w * 0.55, w * 0.55):
         parts.append(_box((x, h * 1.05, d + 0.01), (0.45, 0.5, 0.02), window))
     return parts, max(w, d) * 1.1, "ground"
