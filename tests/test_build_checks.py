@@ -10,6 +10,7 @@ from strata.bundle.scene_bundle import load_bundle_splats
 from strata.eval.capture import CaptureConfig, capture_fidelity
 from strata.pipeline.build import REVERT_DB, BuildConfig, build_scene
 from strata.pipeline.keyframes import KeyframeConfig
+from strata.pipeline.lift import LiftConfig
 from strata.pipeline.panorama import PanoramaConfig, generate_panorama
 
 
@@ -36,7 +37,9 @@ def test_colours_are_solved_again_over_what_the_keyframes_add(tmp_path):
     rgb = generate_panorama(prompt, 7, PanoramaConfig(width=256)).rgb
     folder = tmp_path / "scene"
     folder.mkdir()
-    config = BuildConfig(keyframes=KeyframeConfig(count=6, method="membrane", size=96, probe_size=32))
+    # the lift's budget off: at 256 px its merges leave this scene's six keyframes no hole to fill (their
+    # renders 0 % holes with it and without; without it one picks 0.1 %, ten Gaussians), and the test needs some
+    config = BuildConfig(lift=LiftConfig(budget=0.0), keyframes=KeyframeConfig(count=6, method="membrane", size=96, probe_size=32))
     build_scene(folder, rgb, "scene", prompt, {}, config)
     m = read_manifest(folder / "scene.json")["metrics"]
     assert m["keyframes.added"] > 0, "the keyframes must add Gaussians for this test to mean anything"

@@ -117,6 +117,7 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
                     rows: np.ndarray, cols: np.ndarray,  # [M] int: the pixels to make Gaussians for
                     h: int, w: int, facing: bool = False,
                     across: np.ndarray | None = None,  # [M] int: pixels along the row from ``cols`` each one spans (default 1)
+                    tall: np.ndarray | None = None,  # [M] int: pixels down the column from ``rows`` each one spans (default 1)
                     ) -> tuple[np.ndarray, np.ndarray]:  # scales [M, 3] (linear sigmas), xyzw [M, 4]
     """One Gaussian per pixel that lies on the pixel's surface and, seen from the capture point, covers
     exactly the pixel's footprint: sigma = FOOTPRINT x the pixel's angular width and height (the
@@ -134,13 +135,17 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     nothing streaks.
 
     With ``across`` a Gaussian spans that many pixels of its row (``polar_runs``): its ray the run's middle,
-    its width the run's (still never narrower than high), its normal and distance the middle pixel's."""
-    mid = cols
+    its width the run's (still never narrower than high), its normal and distance the middle pixel's; with
+    ``tall`` likewise down its column (``strata.ops.lift_merge``'s pairs and quads)."""
+    mid, mid_row = cols, rows
     if across is not None:
         mid = cols + (across - 1) / 2.0
         cols = cols + across // 2  # the middle pixel (of an even run, the right one of the middle two)
+    if tall is not None:
+        mid_row = rows + (tall - 1) / 2.0
+        rows = rows + tall // 2
     centre = pts[rows, cols]
-    ray, east, down, lat = _erp_tangents(rows, mid, h, w)
+    ray, east, down, lat = _erp_tangents(mid_row, mid, h, w)
 
     def side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         fwd, back = a - centre, centre - b
@@ -148,7 +153,7 @@ def pixel_gaussians(pts: np.ndarray,  # [H, W, 3] every pixel's point, metres
     pu = side(pts[rows, (cols + 1) % w], pts[rows, (cols - 1) % w])
     pv = side(pts[np.minimum(rows + 1, h - 1), cols], pts[np.maximum(rows - 1, 0), cols])
     d = np.linalg.norm(centre, axis=1)
-    sig_v = FOOTPRINT * d * np.pi / h
+    sig_v = FOOTPRINT * d * np.pi / h * (1.0 if tall is None else tall)
     # as wide as high, in angle: towards the poles a row's pixels crowd together (2 pi / W cos(latitude)
     # apart) and a footprint that narrow would be a sliver, which the rasterisers' low-pass
     # turns into a view-dependent smear (the starburst at the zenith)

@@ -92,7 +92,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     sr = superres_layers(layered.rgb, layered.depth, extraction.own if extraction else layered.own, config.superres, config.lift.max_width)
     record_superres(folder, sr.report)
     start = time.perf_counter()
-    lifted = lift_layers(sr.rgb, sr.depth, sr.own, config.lift)
+    lifted = lift_layers(sr.rgb, sr.depth, sr.own, config.lift, others=sum(o.splats.count for o in extraction.objects) if extraction else 0)
     lift_s = time.perf_counter() - start
     seconds = {**layered.seconds, "objects": extraction.seconds if extraction else 0.0, "superres": sr.report.get("seconds", 0.0), "lift": round(lift_s, 3)}
     # the capture-point invariant, checked after every stage against the panorama the stages started from

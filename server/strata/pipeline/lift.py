@@ -15,6 +15,10 @@ the edges show the local colour instead of the empty background (living room at 
 colour solve: 33.2 -> 35.2 dB, LPIPS 0.107 -> 0.049). The bundle is written by
 ``strata.pipeline.scene_writer``.
 
+Over ``budget`` Gaussians per panorama pixel (all layers, their discs and backdrop, and the objects' Gaussians
+together) the cheapest single pixels of every layer merge into pairs and quads, by one rate-distortion
+multiplier bounded by the image's noise (``strata.ops.lift_merge``); within it nothing changes.
+
 Before each layer l > 0 the Gaussian selector (``strata.ops.selector``) finds the earlier layers'
 Gaussians that reach in front of its points; their count is reported here, and the fitting stage
 optimises exactly those along with the new layer.
@@ -29,7 +33,8 @@ import cv2
 import numpy as np
 
 from ..bundle.splats import Splats
-from ..ops.lift import backdrop_gaussians, erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
+from ..ops.lift import BACKDROP_CELL, backdrop_gaussians, erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
+from ..ops.lift_merge import QuadOptions, apply_merges, budget_lambda, max_lambda, mergeable_singles, noise_sigma
 from ..ops.selector import blocking_gaussians
 from .errors import StageError
 
@@ -52,6 +57,7 @@ class LiftConfig:
     opacity: float = 0.99
     backdrop: bool = True  # a coarse shell behind the background layer (``strata.ops.lift.backdrop_gaussians``): block seams show it, not the empty background
     max_width: int = 2048  # wider panoramas are lifted at this width (4096 px would be ~4x the Gaussians for detail a viewer cannot resolve)
+    budget: float = 0.45  # Gaussians per panorama pixel the lift may make, all layers (and ``others``) together: over it the cheapest single pixels merge into pairs and quads (``strata.ops.lift_merge``); 0: no budget
 
     def validate(self) -> None:
         if self.detail < 0:
@@ -60,6 +66,8 @@ class LiftConfig:
             raise StageError("lift.max_level", f"{self.max_level} must be within 0..8")
         if self.max_width and (self.max_width < 64 or self.max_width % 2):
             raise StageError("lift.max_width", f"{self.max_width} must be 0 (no limit) or even and >= 64")
+        if self.budget < 0:
+            raise StageError("lift.budget", f"{self.budget} must be >= 0 (0: no budget)")
         if not 0 < self.opacity < 1:
             raise StageError("lift.opacity", f"{self.opacity} must be within (0, 1)")
 
@@ -73,30 +81,15 @@ class LiftedLayer:
 
 
 def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.ndarray],
-                config: LiftConfig = LiftConfig()) -> list[LiftedLayer]:
+                config: LiftConfig = LiftConfig(), others: int = 0) -> list[LiftedLayer]:
+    """``others``: Gaussians made elsewhere (the objects) that count against ``config.budget``."""
     config.validate()
+    prepared = [_prepare_layer(image, d, mask, config) for image, d, mask in zip(rgb, depth, own)]
+    if prepared:
+        _within_budget(prepared, config, others)
     out = []
-    for layer, (image, d, mask) in enumerate(zip(rgb, depth, own)):
-        if config.max_width and image.shape[1] > config.max_width:
-            size = (config.max_width, config.max_width // 2)
-            image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-            d = cv2.resize(d.astype(np.float32), size, interpolation=cv2.INTER_NEAREST)  # no depths mixed across edges
-            mask = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
+    for layer, (image, d, keep, stretched, g, report, seconds) in enumerate(prepared):
         start = time.perf_counter()
-        keep = mask & np.isfinite(d) & (d > 0)
-        report: dict = {"pixels": int(keep.sum())}
-        near = keep & (d < NEAREST)
-        if near.any():
-            d = np.where(near, NEAREST, d)
-            report["moved_out_to_nearest"] = int(near.sum())
-        stretched = np.zeros_like(keep)
-        if config.filter and keep.any():
-            kept, removed = stretched_points(d, keep, config.beta1, config.beta2)
-            stretched = keep & ~kept
-            keep = kept
-            report["removed_nearest_neighbour"] = removed.nearest_neighbour
-            report["removed_sparse_cell"] = removed.sparse_cell
-        g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
         splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
         if stretched.any():
             # a stretched point is not dropped (its pixel would be a hole at the capture point) but lifted as a
@@ -118,7 +111,65 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
             earlier_p = np.concatenate([x.splats.positions for x in out])
             earlier_s = np.concatenate([x.splats.scales for x in out])
             report["selector_active"] = int(blocking_gaussians(earlier_p, earlier_s, d, keep, refine=False).sum())
-        report.update({"gaussians": int(len(g.positions)), "seconds": round(time.perf_counter() - start, 3)})
+        report.update({"gaussians": int(len(g.positions)), "seconds": round(seconds + time.perf_counter() - start, 3)})
         out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
                                (float(dists.min()), float(dists.max())), report))
     return out
+
+
+def _prepare_layer(image: np.ndarray, d: np.ndarray, mask: np.ndarray, config: LiftConfig) -> list:
+    """-> [image, depth, kept pixels, stretched pixels, the quadtree's Gaussians, report, seconds]: a layer up to
+    its quadtree (at most ``config.max_width`` wide)."""
+    if config.max_width and image.shape[1] > config.max_width:
+        size = (config.max_width, config.max_width // 2)
+        image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+        d = cv2.resize(d.astype(np.float32), size, interpolation=cv2.INTER_NEAREST)  # no depths mixed across edges
+        mask = cv2.resize(mask.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
+    start = time.perf_counter()
+    keep = mask & np.isfinite(d) & (d > 0)
+    report: dict = {"pixels": int(keep.sum())}
+    near = keep & (d < NEAREST)
+    if near.any():
+        d = np.where(near, NEAREST, d)
+        report["moved_out_to_nearest"] = int(near.sum())
+    stretched = np.zeros_like(keep)
+    if config.filter and keep.any():
+        kept, removed = stretched_points(d, keep, config.beta1, config.beta2)
+        stretched = keep & ~kept
+        keep = kept
+        report["removed_nearest_neighbour"] = removed.nearest_neighbour
+        report["removed_sparse_cell"] = removed.sparse_cell
+    g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
+    return [image, d, keep, stretched, g, report, time.perf_counter() - start]
+
+
+def _within_budget(prepared: list[list], config: LiftConfig, others: int) -> None:
+    """``config.budget``: where the layers' Gaussians (with their discs, the backdrop and ``others``) exceed it,
+    one rate-distortion multiplier for every layer merges the cheapest single pixels (``strata.ops.lift_merge``),
+    no further than the image's own noise allows; each layer's report says what it merged."""
+    if config.budget <= 0 or config.detail <= 0:
+        return
+    start = time.perf_counter()
+    pixels = min(p[1].size for p in prepared)  # the panorama's (super-resolved far layers are larger)
+    count = others + sum(len(p[4].positions) + int(p[3].sum()) for p in prepared)
+    if config.backdrop:
+        count += backdrop_count(prepared[0][2] | prepared[0][3])
+    excess = count - int(config.budget * pixels)
+    if excess <= 0:
+        return
+    quads = [QuadOptions(p[0], p[1], mergeable_singles(p[4], p[1].shape[0])) for p in prepared]
+    cap = max_lambda(noise_sigma(prepared[0][0]))
+    lam = budget_lambda(quads, excess, cap)
+    for p, q in zip(prepared, quads):
+        p[4], saved = apply_merges(p[4], p[0], p[1], q, q.choose(lam))
+        p[5]["budget_merged"] = {"saved": saved, "lambda": round(lam, 2), "lambda_cap": round(cap, 2), "over_budget": int(excess)}
+    prepared[0][6] += time.perf_counter() - start
+
+
+def backdrop_count(mask: np.ndarray, cell: int = BACKDROP_CELL) -> int:
+    """How many Gaussians ``backdrop_gaussians`` makes for ``mask``: one per cell with any pixel in it."""
+    h, w = mask.shape
+    hs, ws = -(-h // cell), -(-w // cell)
+    padded = np.zeros((hs * cell, ws * cell), bool)
+    padded[:h, :w] = mask
+    return int(padded.reshape(hs, cell, ws, cell).any(axis=(1, 3)).sum())
