@@ -84,6 +84,14 @@ def _rect(s: np.ndarray, r0, r1, c0, c1) -> tuple[np.ndarray, np.ndarray, np.nda
     return mean, np.sqrt(var.mean(axis=-1)), total[..., 6] / n[..., 0]
 
 
+def _share(st: np.ndarray, r0, r1, c0, c1) -> np.ndarray:
+    """Share of rows r0..r1-1, columns c0..c1-1 (rows clipped to the image) set in the mask whose table is ``st``."""
+    rows = st.shape[0] - 1
+    r0, r1 = np.clip(r0, 0, rows), np.clip(r1, 0, rows)
+    n = np.maximum((r1 - r0) * (c1 - c0), 1)
+    return (st[r1, c1] - st[r0, c1] - st[r1, c0] + st[r0, c0]) / n
+
+
 def _boundary(col: np.ndarray, upper: np.ndarray, lower: np.ndarray, start: int) -> float:
     """Fractional row of the boundary between colour ``upper`` above and ``lower`` below in the pixels ``col`` [n, 3]
     (rows start .. start + n - 1): start plus the summed share of ``upper`` in each pixel."""
@@ -117,6 +125,7 @@ def find_doors(rgb: np.ndarray,  # [H, W, 3] uint8 panorama
     if standing.shape[1] != width:
         standing = cv2.resize(standing.astype(np.uint8), (width, height), interpolation=cv2.INTER_NEAREST) > 0
     s = _integral(lab, standing, pad)
+    st = np.ascontiguousarray(s[..., 6])  # the standing mask's own summed-area table
     edges = _row_edges(lab)
     near = np.maximum.reduce([np.roll(edges, o, axis=0) for o in (-1, 0, 1)]) >= FOOT_EDGE * MIN_CONTRAST  # an edge within a row
     near_p = np.concatenate([near[:, -pad:], near, near[:, :pad]], axis=1)
@@ -142,17 +151,24 @@ def find_doors(rgb: np.ndarray,  # [H, W, 3] uint8 panorama
             top = latitude_to_row(np.arctan((D_RANGE[1] - 1.0) * np.tan(-edge_latitude(b, height))), height)
             n = np.arange(min_rows, max(min_rows + 1, min(height // 4, int(np.max(b - top)) + 2)))[:, None]
             t = b[None, :] - n  # the door's first (lintel) row
-            door, door_sd, door_st = _rect(s, t + 1, b - 1, cp + 1, cp + span - 1)
-            left, left_sd, left_st = _rect(s, t + 1, b - 1, cp - 1 - SIDE, cp - 1)
-            right, right_sd, right_st = _rect(s, t + 1, b - 1, cp + span + 1, cp + span + 1 + SIDE)
-            above, above_sd, above_st = _rect(s, t - 1 - ABOVE, t - 1, cp + 1, cp + span - 1)
+            # door and wall are standing structure (a trunk against the sky or the far ground is not a door in a wall):
+            # tested first, on the mask's own table, so the colours are read only where it holds
+            stands = np.minimum.reduce([_share(st, t + 1, b - 1, cp + 1, cp + span - 1), _share(st, t + 1, b - 1, cp - 1 - SIDE, cp - 1),
+                                        _share(st, t + 1, b - 1, cp + span + 1, cp + span + 1 + SIDE),
+                                        _share(st, t - 1 - ABOVE, t - 1, cp + 1, cp + span - 1)]) >= STANDING
+            keep = np.flatnonzero(stands.any(axis=0))
+            if len(keep) == 0:
+                continue
+            sel, cp, b, t, stands = sel[keep], cp[keep], b[keep], t[:, keep], stands[:, keep]
+            door, door_sd, _ = _rect(s, t + 1, b - 1, cp + 1, cp + span - 1)
+            left, left_sd, _ = _rect(s, t + 1, b - 1, cp - 1 - SIDE, cp - 1)
+            right, right_sd, _ = _rect(s, t + 1, b - 1, cp + span + 1, cp + span + 1 + SIDE)
+            above, above_sd, _ = _rect(s, t - 1 - ABOVE, t - 1, cp + 1, cp + span - 1)
             under, _, _ = _rect(s, b + 1, b + 3, cp + 1, cp + span - 1)
             beside, _, _ = _rect(s, b + 1, b + 3, cp - 1 - SIDE, cp - 1)
             # the wall runs on up beside the lintel, half a door's height (a trunk's "wall" is what lies behind it)
             left_up, left_up_sd, _ = _rect(s, t - n // 2, t - 1, cp - 1 - SIDE, cp - 1)
             right_up, right_up_sd, _ = _rect(s, t - n // 2, t - 1, cp + span + 1, cp + span + 1 + SIDE)
-            # door and wall are standing structure (a trunk against the sky or the far ground is not a door in a wall)
-            stands = np.minimum.reduce([door_st, left_st, right_st, above_st]) >= STANDING
             contrast = np.minimum.reduce([dist(door, left), dist(door, right), dist(door, above)])
             agree = np.maximum.reduce([dist(left, above), dist(right, above), dist(left, right), dist(left_up, left), dist(right_up, right)])
             plain = np.maximum.reduce([door_sd, left_sd, right_sd, above_sd, left_up_sd, right_up_sd])
