@@ -126,7 +126,9 @@ def chart(before_path: Path, after_path: Path, png: Path) -> None:
     ax.axhline(34, color="g", ls=":", lw=1, label="target worst 34 dB")
     ax.set_xticks(x, [n.split("/")[1] for n in names], rotation=70, fontsize=8)
     ax.set_ylabel("capture-point PSNR, dB (dots: worst view)")
-    ax.set_ylim(10, 45)
+    tops = [rows[n]["capture"]["psnr"] for rows in (before, after) for n in names]
+    lows = [rows[n]["capture"]["psnr_min"] for rows in (before, after) for n in names]
+    ax.set_ylim(min(30.0, min(lows) - 2), max(tops) + 2)  # every bar's top and every worst view in the frame
     ax.legend(fontsize=8)
     ax = axes[1]
     for rows, label, colour in ((before, "before", "#c44"), (after, "after", "#36c")):
@@ -153,9 +155,10 @@ def table(before_path: Path, after_path: Path) -> str:
         if name in before:
             classes.setdefault(row["class"], []).append(name)
     zoomed = all("zoom" in r["capture"] for r in list(before.values()) + list(after.values()))
+    pointed = all("point_reference" in r["capture"] for r in after.values())  # the after run scored both ways
     lines = ["| input class (n) | PSNR mean, before → after | worst view | LPIPS | Gaussians / pixel | build s (lift / solve / checks) |"
-             + (f" magnified {ZOOM}x: PSNR / LPIPS |" if zoomed else ""),
-             "|---|---|---|---|---|---|" + ("---|" if zoomed else "")]
+             + (f" magnified {ZOOM}x: PSNR / LPIPS |" if zoomed else "") + (" after, point reference: mean / worst |" if pointed else ""),
+             "|---|---|---|---|---|---|" + ("---|" if zoomed else "") + ("---|" if pointed else "")]
 
     def avg(rows, f):
         return float(np.mean([f(r) for r in rows]))
@@ -169,7 +172,9 @@ def table(before_path: Path, after_path: Path) -> str:
                      f"| {avg(b, lambda r: r['seconds']['build_total']):.0f} → {avg(a, lambda r: r['seconds']['build_total']):.0f} "
                      f"({avg(a, lambda r: r['seconds'].get('lift', 0)):.1f} / {avg(a, lambda r: r['seconds'].get('capture', 0)):.1f} / {checks:.1f}) |"
                      + (f" {avg(b, lambda r: r['capture']['zoom']['psnr']):.1f} → {avg(a, lambda r: r['capture']['zoom']['psnr']):.1f} / "
-                        f"{avg(b, lambda r: r['capture']['zoom']['lpips']):.3f} → {avg(a, lambda r: r['capture']['zoom']['lpips']):.3f} |" if zoomed else ""))
+                        f"{avg(b, lambda r: r['capture']['zoom']['lpips']):.3f} → {avg(a, lambda r: r['capture']['zoom']['lpips']):.3f} |" if zoomed else "")
+                     + (f" {avg(a, lambda r: r['capture']['point_reference']['psnr']):.1f} / "
+                        f"{avg(a, lambda r: r['capture']['point_reference']['psnr_min']):.1f} |" if pointed else ""))
     return "\n".join(lines)
 
 

@@ -45,8 +45,8 @@ class BuildConfig:
     # living room 30.9 -> 30.4 at 1024) and gains nothing measurable off-centre; BuildConfig(fit=FitConfig()) runs it
     fit: FitConfig = field(default_factory=lambda: FitConfig(enabled=False))
     capture: CaptureSolveConfig = field(default_factory=CaptureSolveConfig)
-    # colours, opacities and sizes refined against the panorama (means and rotations fixed): automatic = on with
-    # gsplat (CUDA), off on the CPU, where it costs ~1 CPU s an iteration at 1024 px (README); --refine N runs it
+    # colours, opacities and sizes refined against the panorama (means and rotations fixed): automatic = 300
+    # iterations with gsplat (CUDA), 3 on the CPU up to 1024 px wide and none wider (capture.REFINE_CPU_*); --refine N
     refine: CaptureRefineConfig = field(default_factory=CaptureRefineConfig)
     superres: SuperResConfig = field(default_factory=SuperResConfig)  # far layers x2 before the lift (off: bench/superres_layers.py)
     walkable: WalkableConfig = field(default_factory=WalkableConfig)  # scene.json "walkable" (strata.ops.walkable)
