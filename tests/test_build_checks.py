@@ -49,3 +49,22 @@ def test_colours_are_solved_again_over_what_the_keyframes_add(tmp_path):
     assert m["capture_solve_keyframes.solved"] > m["capture_solve.solved"]  # the new Gaussians the capture point sees are unknowns too
     assert m["capture.keyframes.psnr"] >= m["capture.capture.psnr"]
     assert m["capture.keyframes.gaussians_per_pixel"] > m["capture.capture.gaussians_per_pixel"]
+
+
+def test_past_1024_px_the_refinement_is_judged_at_the_capture_views_own_size(tmp_path):
+    """The stage checks draw at most 256 px views; past 1024 px that is coarser than the panorama, and a coarse
+    view point-samples the refinement's sharper Gaussians into aliasing (the granite lake at 2048 lost 0.45 dB
+    there and the refinement was undone while its own views gained 2 dB). Then the stage is judged at the
+    capture views' own size, before against after, and undone only if that falls."""
+    from strata.eval.capture import size_for
+    from strata.pipeline.capture import CaptureRefineConfig
+
+    rgb = generate_panorama("a desert with dunes and rocks", 4, PanoramaConfig(width=1280)).rgb
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    config = BuildConfig(keyframes=KeyframeConfig(count=0), refine=CaptureRefineConfig(iterations=1))
+    build_scene(folder, rgb, "scene", "a desert", {}, config)
+    m = read_manifest(folder / "scene.json")["metrics"]
+    assert m["capture.refine.judged_size"] == size_for(1280) == m["capture.bundle.size"] == 320
+    undone = m["capture.refine.judged_psnr"] < m["capture.refine.judged_psnr_before"] - REVERT_DB
+    assert m.get("capture.refine.reverted", 0) == int(undone)

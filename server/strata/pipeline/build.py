@@ -183,6 +183,23 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     # (256 px living room: refined 40.54 dB, keyframes re-solved 40.10); after them both stand (1024, five inputs:
     # stage kept on all five, capture point +1.2..1.8 dB over the keyframes' check)
     refine_iterations, _ = config.refine.resolved(reference.shape[1])
+    refine_size, stage_size = size_for(reference.shape[1], CaptureConfig()), size_for(reference.shape[1], stage_check)
+
+    def judge_refine(before: list[ScenePart], after: list[ScenePart]) -> None:
+        """The refinement judged at the capture views' own resolution where the stage checks are coarser (2048 px:
+        512 against 256): a coarser view point-samples the sharper refined Gaussians into aliasing and scores them
+        below the unrefined ones (granite lake photo at 2048, 3 iterations: 256 px 35.00 -> 34.55 dB, so undone,
+        while its own views went 35.24 -> 37.30). Before against after, both drawn at that size."""
+        start = time.perf_counter()
+        judge = CaptureConfig(lpips=False)
+        refs = reference_views(reference, capture_views(judge.fov), refine_size)
+        was, now = (capture_fidelity(merged(p), reference, judge, references=refs)["psnr"] for p in (before, after))
+        checks["refine"].update(judged_size=refine_size, judged_psnr_before=was, judged_psnr=now)
+        if now < was - REVERT_DB:
+            set_scene_parts(lifted, extraction, before)
+            checks["refine"]["reverted"] = 1
+        seconds["check_refine"] = round(seconds.get("check_refine", 0.0) + time.perf_counter() - start, 3)
+
     if refine_iterations:
         report("refine", 0.945)
         start = time.perf_counter()
@@ -191,7 +208,10 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         set_scene_parts(lifted, extraction, parts)
         seconds["refine"] = round(time.perf_counter() - start, 3)
         check("refine")
-        keep_or_undo("refine", before, ("keyframes", "capture", "fit", "lift"))
+        if "refine" in checks and refine_size != stage_size:
+            judge_refine(before, parts)
+        else:
+            keep_or_undo("refine", before, ("keyframes", "capture", "fit", "lift"))
     report("bundle", 0.95)
     folder = Path(folder)
     names = name_objects(extraction.objects, prompt) if extraction else {}  # "object" -> the prompt's nouns, by geometry
