@@ -84,3 +84,14 @@ def test_merged_texture_still_covers_its_pixels_from_the_capture_point():
         # backdrop lies behind both), and the picture kept, before any colour solve, at a third fewer Gaussians
         assert a1.min() > a0.min() - 0.1 and a1.mean() > a0.mean() - 0.02
         assert psnr(ref, img1) > psnr(ref, img0) - 3.0
+
+
+def test_free_merges_end_the_bisection_with_a_positive_lambda():
+    """Flat colour: every merge costs nothing, so the budget is met at any lambda > 0 and none at 0; the
+    bisection must stop (it once halved towards 0 for ever: 1e-3 hi underflowed) at a small positive lambda."""
+    h, w = 16, 32
+    rgb = np.full((h, w, 3), 120, np.uint8)
+    depth = np.full((h, w), 3.0)
+    quads = lift_merge.QuadOptions(rgb, depth, np.ones((h, w), bool))
+    lam = lift_merge.budget_lambda([quads], 100, cap=6.5)
+    assert 0 < lam < 1e-12 and quads.saved(lam) >= 100

@@ -38,6 +38,7 @@ GROUPS = ((0, 1), (2, 3), (0, 2), (1, 3), (0, 1, 2, 3))  # top, bottom, left, ri
 OPTIONS = ((), (0,), (1,), (2,), (3,), (0, 1), (2, 3), (4,))
 RATE = np.array([4, 3, 3, 3, 3, 2, 2, 1], np.int64)
 DEPTH_TOL = 0.016  # a group's depths may spread by this share of their mean (the polar runs' test)
+BISECTION_STEPS = 64  # budget_lambda's halvings at most: 64 take the cap down to 5e-20 of itself
 MAX_NOISE = 4.0  # lambda at most: a pair differing by this many noise sigmas in every channel (measured: module docstring)
 
 
@@ -136,7 +137,12 @@ def budget_lambda(options: list[QuadOptions], excess: int, cap: float) -> float:
     if saved(cap) <= excess:
         return cap
     lo, hi = 0.0, cap
-    while hi - lo > 1e-3 * hi:
+    # at most BISECTION_STEPS halvings: where merges that cost nothing meet the excess (flat colours: a procedural
+    # street at 512 px) the answer is lambda -> 0+, hi halves towards 0 and 1e-3 hi underflows with it, so the
+    # relative test alone never ended (the build hung there)
+    for _ in range(BISECTION_STEPS):
+        if hi - lo <= 1e-3 * hi:
+            break
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if saved(mid) >= excess else (mid, hi)
     return hi
