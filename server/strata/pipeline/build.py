@@ -184,6 +184,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
     # stage kept on all five, capture point +1.2..1.8 dB over the keyframes' check)
     refine_iterations, _ = config.refine.resolved(reference.shape[1])
     refine_size, stage_size = size_for(reference.shape[1], CaptureConfig()), size_for(reference.shape[1], stage_check)
+    full_refs: list[np.ndarray] = []  # the panorama's views at the capture views' own size, once (the refinement's judge, the bundle's check)
 
     def judge_refine(before: list[ScenePart], after: list[ScenePart]) -> None:
         """The refinement judged at the capture views' own resolution where the stage checks are coarser (2048 px:
@@ -192,8 +193,8 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         while its own views went 35.24 -> 37.30). Before against after, both drawn at that size."""
         start = time.perf_counter()
         judge = CaptureConfig(lpips=False)
-        refs = reference_views(reference, capture_views(judge.fov), refine_size)
-        was, now = (capture_fidelity(merged(p), reference, judge, references=refs)["psnr"] for p in (before, after))
+        full_refs.extend(reference_views(reference, capture_views(judge.fov), refine_size))
+        was, now = (capture_fidelity(merged(p), reference, judge, references=full_refs)["psnr"] for p in (before, after))
         checks["refine"].update(judged_size=refine_size, judged_psnr_before=was, judged_psnr=now)
         if now < was - REVERT_DB:
             set_scene_parts(lifted, extraction, before)
@@ -232,7 +233,7 @@ def build_scene(folder: Path, rgb: np.ndarray, scene_id: str, prompt: str, setti
         _, stored = load_bundle_splats(folder)
         full = CaptureConfig()
         same = bool(stage_refs) and size_for(reference.shape[1], full) == size_for(reference.shape[1], stage_check) and full.fov == stage_check.fov
-        final = capture_fidelity(stored, reference, full, references=stage_refs if same else None)
+        final = capture_fidelity(stored, reference, full, references=stage_refs if same else full_refs or None)
         checks["bundle"] = {k: v for k, v in final.items() if k != "per_view"}
         seconds["check_bundle"] = round(time.perf_counter() - start, 3)
         manifest["metrics"].update(flat_metrics("capture", checks))

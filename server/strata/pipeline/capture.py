@@ -39,7 +39,7 @@ from ..ops.keyframes import pixel_rays, view_cull
 from ..ops.keyframes import subset as view_subset
 from ..ops.raster_sums import weighted_sums_views
 from ..ops.raster_weights import ScipyWeightProducts, WeightProducts, conjugate_gradients, render_weights_views, seen_columns
-from ..ops.erp_area import pinhole_pixel_radius, sample_erp_area
+from ..ops.erp_area import pinhole_pixel_radius, sample_erp_area, summed_area
 from ..ops.tangent import cube_views, view_rotation
 from .errors import StageError
 
@@ -128,7 +128,7 @@ def solve_colors(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     products = ScipyWeightProducts if reference else WeightProducts
     cams = solve_cameras(panorama.shape[1], config)
     w, _ = render_weights_views(params, cams, min_weight=config.min_weight, dtype=np.float64 if reference else np.float32)
-    y = np.concatenate([_targets(pano, cam) for cam in cams])
+    y = _targets(pano, cams)
     # only the Gaussians some view sees are unknowns: their columns, renumbered (every stored weight is > 0)
     w, seen = seen_columns(w)
     if len(seen) == 0:  # no view sees anything: every colour stays
@@ -192,14 +192,16 @@ def _conjugate_gradients_reference(a, lam: np.ndarray, precond: np.ndarray, b: n
     return x, it
 
 
-def view_targets(pano: np.ndarray, cam: rf.RasterCamera) -> np.ndarray:  # [H, W, 3] float32
+def view_targets(pano: np.ndarray, cam: rf.RasterCamera, table: np.ndarray | None = None) -> np.ndarray:  # [H, W, 3] float32
     """The panorama resampled into ``cam`` as the capture check's reference is (``strata.eval.capture``): each
-    pixel the mean of what it spans (``ops.erp_area``), bilinear where that is a pixel or less."""
-    return sample_erp_area(pano, _camera_directions(cam), pinhole_pixel_radius(cam.focal, cam.width, cam.height))
+    pixel the mean of what it spans (``ops.erp_area``), bilinear where that is a pixel or less. ``table``:
+    ``summed_area(pano)``, made once for every view of a solve or a refinement (0.04 CPU s at 1024, 0.16 at 2048)."""
+    return sample_erp_area(pano, _camera_directions(cam), pinhole_pixel_radius(cam.focal, cam.width, cam.height), table)
 
 
-def _targets(pano: np.ndarray, cam: rf.RasterCamera) -> np.ndarray:  # [H*W, 3] float64: the panorama resampled into cam
-    return view_targets(pano, cam).reshape(-1, 3).astype(np.float64)
+def _targets(pano: np.ndarray, cams: list[rf.RasterCamera]) -> np.ndarray:  # [sum H*W, 3] float64: the panorama resampled into cams
+    table = summed_area(pano)
+    return np.concatenate([view_targets(pano, cam, table).reshape(-1, 3) for cam in cams]).astype(np.float64)
 
 
 def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, solved: np.ndarray, pano: np.ndarray,
@@ -208,7 +210,7 @@ def _held_out_step(params: rf.GaussianParams, seen: np.ndarray, x0: np.ndarray, 
     ``seen``: the indices of the solved Gaussians."""
     held = replace(config, tilt=HELD_OUT_TILT, scale=config.held_out_scale)
     cams = solve_cameras(pano.shape[1], held)
-    y = np.concatenate([_targets(pano, cam) for cam in cams])
+    y = _targets(pano, cams)
     delta = np.zeros_like(params.colors)
     delta[seen] = solved - x0
     if reference:
@@ -382,8 +384,10 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
     lo, hi = (np.log(a / (1 - a)) for a in OPACITY_RANGE)
     pano = panorama.astype(np.float32) / 255.0
     rng = np.random.default_rng(config.seed)
-    if views_grads is None:
-        views_grads = gsplat_views_grads if backend == "gsplat" else partial(cpu_views_grads, groups=REFINED)
+    if views_grads is None:  # the panorama's summed-area table made once, not once a view an iteration
+        table = summed_area(pano)
+        views_grads = (partial(gsplat_views_grads, table=table) if backend == "gsplat"
+                       else partial(cpu_views_grads, groups=REFINED, table=table))
     history = []
     for _ in range(iterations):
         loss, grads = views_grads(params, refine_cameras(panorama.shape[1], config, rng), pano)
@@ -399,20 +403,23 @@ def refine_splats(splats: Splats, panorama: np.ndarray,  # [H, W, 3] uint8
 
 
 def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray,  # [H, W, 3] float 0..1
-                    cull: bool = True, groups: tuple[str, ...] | None = None) -> tuple[float, dict[str, np.ndarray]]:
+                    cull: bool = True, groups: tuple[str, ...] | None = None,
+                    table: np.ndarray | None = None) -> tuple[float, dict[str, np.ndarray]]:
     """-> (the mean squared error over ``cams``, its gradient per parameter group: ``groups``, default all) on
     raster_fast. With ``cull`` each view renders only the Gaussians that can reach it (``ops.keyframes.view_cull``:
-    its frustum, padded; a cube face sees ~1/6 of the sphere); without, every Gaussian (the reference)."""
+    its frustum, padded; a cube face sees ~1/6 of the sphere); without, every Gaussian (the reference).
+    ``table``: ``summed_area(pano)`` (``view_targets``), else made here."""
     from .fit import _GROUPS
 
     grads = {k: np.zeros_like(getattr(params, k)) for k in (groups or _GROUPS)}
     geometry = "means" in grads or "quats" in grads  # else the backward pass skips their chain (``render_backward``)
     loss = 0.0
     every = np.arange(params.count)
+    table = summed_area(pano) if table is None else table
     for cam in cams:
         sel = view_cull(params, cam) if cull else every
         out = rf.render(view_subset(params, sel), cam)
-        diff = out.rgb - view_targets(pano, cam)
+        diff = out.rgb - view_targets(pano, cam, table)
         loss += float(np.mean(diff * diff)) / len(cams)
         g = rf.render_backward(out, 2.0 * diff / diff.size, geometry)
         for k in grads:
@@ -420,14 +427,16 @@ def cpu_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano
     return loss, grads
 
 
-def gsplat_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray) -> tuple[float, dict[str, np.ndarray]]:
+def gsplat_views_grads(params: rf.GaussianParams, cams: list[rf.RasterCamera], pano: np.ndarray,
+                       table: np.ndarray | None = None) -> tuple[float, dict[str, np.ndarray]]:
     """``cpu_views_grads`` on the GPU: every Gaussian through gsplat (the fit's step, with the squared error)."""
     from .fit import _GROUPS, gsplat_step, mse
 
     grads = {k: np.zeros_like(getattr(params, k)) for k in _GROUPS}
     loss = 0.0
+    table = summed_area(pano) if table is None else table
     for cam in cams:
-        res = gsplat_step(params, cam, view_targets(pano, cam), 0.0, None, mse)
+        res = gsplat_step(params, cam, view_targets(pano, cam, table), 0.0, None, mse)
         loss += res.loss / len(cams)
         for k in grads:
             grads[k] += getattr(res.grads, k)
