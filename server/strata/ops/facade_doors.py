@@ -32,6 +32,7 @@ import cv2
 import numpy as np
 
 from .erp import edge_latitude, latitude_to_row
+from .erp_area import summed_area
 from .scale_cues import DOOR_HEIGHT
 
 WORK_WIDTH = 512  # wider panoramas are read at this width (a row is ~5 % of a door 8 m away; the search costs ~0.4 s)
@@ -64,10 +65,7 @@ def _integral(lab: np.ndarray, standing: np.ndarray, pad: int) -> np.ndarray:
     """[H + 1, W + 2 pad + 1, 7] integral image of the CIELAB channels, their squares and the ``standing`` mask [H, W],
     the seam wrapped by ``pad``."""
     x = np.concatenate([lab, lab ** 2, standing[..., None].astype(np.float64)], axis=2)
-    x = np.concatenate([x[:, -pad:], x, x[:, :pad]], axis=1)
-    s = np.zeros((x.shape[0] + 1, x.shape[1] + 1, 7))
-    s[1:, 1:] = x.cumsum(0).cumsum(1)
-    return s
+    return summed_area(np.concatenate([x[:, -pad:], x, x[:, :pad]], axis=1))
 
 
 def _rect(s: np.ndarray, r0, r1, c0, c1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

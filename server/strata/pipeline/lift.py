@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 from ..bundle.splats import Splats
-from ..ops.lift import BACKDROP_CELL, backdrop_gaussians, erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
+from ..ops.lift import BACKDROP_CELL, InitGaussians, backdrop_gaussians, erp_points, pixel_gaussians, quadtree_gaussians, stretched_points
 from ..ops.lift_merge import QuadOptions, apply_merges, budget_lambda, max_lambda, mergeable_singles, noise_sigma
 from ..ops.selector import blocking_gaussians
 from .errors import StageError
@@ -88,7 +88,8 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
     if prepared:
         _within_budget(prepared, config, others)
     out = []
-    for layer, (image, d, keep, stretched, g, report, seconds) in enumerate(prepared):
+    for layer, prep in enumerate(prepared):
+        image, d, keep, stretched, g, report = prep.image, prep.depth, prep.keep, prep.stretched, prep.g, prep.report
         start = time.perf_counter()
         splats = Splats(g.positions, g.scales, g.rotations, g.colors, np.full(len(g.positions), config.opacity))
         if stretched.any():
@@ -111,15 +112,26 @@ def lift_layers(rgb: list[np.ndarray], depth: list[np.ndarray], own: list[np.nda
             earlier_p = np.concatenate([x.splats.positions for x in out])
             earlier_s = np.concatenate([x.splats.scales for x in out])
             report["selector_active"] = int(blocking_gaussians(earlier_p, earlier_s, d, keep, refine=False).sum())
-        report.update({"gaussians": int(len(g.positions)), "seconds": round(seconds + time.perf_counter() - start, 3)})
+        report.update({"gaussians": int(len(g.positions)), "seconds": round(prep.seconds + time.perf_counter() - start, 3)})
         out.append(LiftedLayer("background" if layer == 0 else f"layer {layer}", splats,
                                (float(dists.min()), float(dists.max())), report))
     return out
 
 
-def _prepare_layer(image: np.ndarray, d: np.ndarray, mask: np.ndarray, config: LiftConfig) -> list:
-    """-> [image, depth, kept pixels, stretched pixels, the quadtree's Gaussians, report, seconds]: a layer up to
-    its quadtree (at most ``config.max_width`` wide)."""
+@dataclass
+class _PreparedLayer:
+    """A layer up to its quadtree (``_prepare_layer``), which the budget may still merge (``_within_budget``)."""
+    image: np.ndarray  # [H, W, 3] uint8, at most ``LiftConfig.max_width`` wide
+    depth: np.ndarray  # [H, W] metres
+    keep: np.ndarray  # [H, W] bool: the pixels the quadtree lifted
+    stretched: np.ndarray  # [H, W] bool: the stretched points, lifted as discs
+    g: InitGaussians  # the quadtree's Gaussians
+    report: dict
+    seconds: float
+
+
+def _prepare_layer(image: np.ndarray, d: np.ndarray, mask: np.ndarray, config: LiftConfig) -> _PreparedLayer:
+    """A layer up to its quadtree (at most ``config.max_width`` wide)."""
     if config.max_width and image.shape[1] > config.max_width:
         size = (config.max_width, config.max_width // 2)
         image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
@@ -140,30 +152,30 @@ def _prepare_layer(image: np.ndarray, d: np.ndarray, mask: np.ndarray, config: L
         report["removed_nearest_neighbour"] = removed.nearest_neighbour
         report["removed_sparse_cell"] = removed.sparse_cell
     g = quadtree_gaussians(image, d, keep, color_tol=config.detail, plane_tol=config.plane_tol, max_level=config.max_level)
-    return [image, d, keep, stretched, g, report, time.perf_counter() - start]
+    return _PreparedLayer(image, d, keep, stretched, g, report, time.perf_counter() - start)
 
 
-def _within_budget(prepared: list[list], config: LiftConfig, others: int) -> None:
+def _within_budget(prepared: list[_PreparedLayer], config: LiftConfig, others: int) -> None:
     """``config.budget``: where the layers' Gaussians (with their discs, the backdrop and ``others``) exceed it,
     one rate-distortion multiplier for every layer merges the cheapest single pixels (``strata.ops.lift_merge``),
     no further than the image's own noise allows; each layer's report says what it merged."""
     if config.budget <= 0 or config.detail <= 0:
         return
     start = time.perf_counter()
-    pixels = min(p[1].size for p in prepared)  # the panorama's (super-resolved far layers are larger)
-    count = others + sum(len(p[4].positions) + int(p[3].sum()) for p in prepared)
+    pixels = min(p.depth.size for p in prepared)  # the panorama's (super-resolved far layers are larger)
+    count = others + sum(len(p.g.positions) + int(p.stretched.sum()) for p in prepared)
     if config.backdrop:
-        count += backdrop_count(prepared[0][2] | prepared[0][3])
+        count += backdrop_count(prepared[0].keep | prepared[0].stretched)
     excess = count - int(config.budget * pixels)
     if excess <= 0:
         return
-    quads = [QuadOptions(p[0], p[1], mergeable_singles(p[4], p[1].shape[0])) for p in prepared]
-    cap = max_lambda(noise_sigma(prepared[0][0]))
+    quads = [QuadOptions(p.image, p.depth, mergeable_singles(p.g, p.depth.shape[0])) for p in prepared]
+    cap = max_lambda(noise_sigma(prepared[0].image))
     lam = budget_lambda(quads, excess, cap)
     for p, q in zip(prepared, quads):
-        p[4], saved = apply_merges(p[4], p[0], p[1], q, q.choose(lam))
-        p[5]["budget_merged"] = {"saved": saved, "lambda": round(lam, 2), "lambda_cap": round(cap, 2), "over_budget": int(excess)}
-    prepared[0][6] += time.perf_counter() - start
+        p.g, saved = apply_merges(p.g, p.image, p.depth, q, q.choose(lam))
+        p.report["budget_merged"] = {"saved": saved, "lambda": round(lam, 2), "lambda_cap": round(cap, 2), "over_budget": int(excess)}
+    prepared[0].seconds += time.perf_counter() - start
 
 
 def backdrop_count(mask: np.ndarray, cell: int = BACKDROP_CELL) -> int:
